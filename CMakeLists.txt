@@ -1,0 +1,101 @@
+cmake_minimum_required(VERSION 3.16)
+project(satloc)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+option(SATLOC_WERROR "Treat warnings in satloc's own code as errors" ON)
+
+set(SATLOC_ROS_DEPS roscpp std_msgs std_srvs sensor_msgs nav_msgs geometry_msgs cv_bridge)
+find_package(catkin REQUIRED COMPONENTS ${SATLOC_ROS_DEPS})
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d)
+find_package(Eigen3 REQUIRED)
+find_package(GDAL REQUIRED)
+find_package(yaml-cpp REQUIRED)
+# GeographicLib ships a Find module outside CMake's default path on Debian and Ubuntu.
+find_path(GeographicLib_INCLUDE_DIR GeographicLib/LocalCartesian.hpp REQUIRED)
+find_library(GeographicLib_LIBRARY NAMES GeographicLib Geographic REQUIRED)
+
+catkin_python_setup()
+
+catkin_package(
+  INCLUDE_DIRS include
+  LIBRARIES satloc_core
+  CATKIN_DEPENDS ${SATLOC_ROS_DEPS}
+)
+
+set(SATLOC_WARNINGS -Wall -Wextra)
+if(SATLOC_WERROR)
+  list(APPEND SATLOC_WARNINGS -Werror)
+endif()
+
+# ---------------------------------------------------------------------------
+# satloc_core: the ROS-free library. Every module lives in src/core/<module>/ with its
+# headers in include/satloc/<module>/; it links OpenCV, Eigen, GDAL, yaml-cpp and
+# GeographicLib but never roscpp. Sources are globbed per module so that adding a
+# module needs no edit here.
+file(GLOB_RECURSE SATLOC_CORE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/core/*.cpp)
+add_library(satloc_core ${SATLOC_CORE_SOURCES})
+target_include_directories(satloc_core PUBLIC ${PROJECT_SOURCE_DIR}/include)
+target_include_directories(satloc_core SYSTEM PUBLIC
+  ${OpenCV_INCLUDE_DIRS} ${GeographicLib_INCLUDE_DIR} ${YAML_CPP_INCLUDE_DIR})
+target_link_libraries(satloc_core PUBLIC
+  ${OpenCV_LIBS} Eigen3::Eigen GDAL::GDAL ${YAML_CPP_LIBRARIES} ${GeographicLib_LIBRARY})
+target_compile_options(satloc_core PRIVATE ${SATLOC_WARNINGS})
+
+# ---------------------------------------------------------------------------
+# ROS layer: one class per node in src/ros/<node>.cpp (a library, so that a nodelet can
+# wrap it), and a tiny main() in src/ros/<node>_node.cpp.
+function(satloc_add_node name)
+  add_library(satloc_${name} src/ros/${name}.cpp)
+  target_include_directories(satloc_${name} SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
+  target_link_libraries(satloc_${name} PUBLIC satloc_core ${catkin_LIBRARIES})
+  target_compile_options(satloc_${name} PRIVATE ${SATLOC_WARNINGS})
+  add_executable(${name} src/ros/${name}_node.cpp)
+  target_link_libraries(${name} satloc_${name})
+  target_compile_options(${name} PRIVATE ${SATLOC_WARNINGS})
+  install(TARGETS satloc_${name} ${name}
+    ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+    LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+    RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+endfunction()
+
+satloc_add_node(map_server)
+
+# ---------------------------------------------------------------------------
+# Install
+install(TARGETS satloc_core
+  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+install(DIRECTORY include/satloc/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
+install(DIRECTORY launch config rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+file(GLOB SATLOC_SCRIPTS ${PROJECT_SOURCE_DIR}/scripts/*)
+catkin_install_python(PROGRAMS ${SATLOC_SCRIPTS} DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+
+# ---------------------------------------------------------------------------
+# Tests: gtest for the core (test/core/test_*.cpp), rostest for the nodes
+# (test/ros/*.test). The Python tools' tests (test/python) run under pytest from
+# tools/run_tests.sh, which also sums up the three tiers.
+if(CATKIN_ENABLE_TESTING)
+  find_package(rostest REQUIRED)
+  include(cmake/test_fixtures.cmake)
+  file(GLOB SATLOC_CORE_TESTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/test/core/test_*.cpp)
+  foreach(test_source ${SATLOC_CORE_TESTS})
+    get_filename_component(test_name ${test_source} NAME_WE)
+    catkin_add_gtest(${test_name} ${test_source}
+      WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+    target_link_libraries(${test_name} satloc_core)
+    target_compile_options(${test_name} PRIVATE ${SATLOC_WARNINGS})
+    target_compile_definitions(${test_name} PRIVATE
+      SATLOC_SHARED_DATA="${SATLOC_SHARED_DATA}"
+      SATLOC_FIXTURES="${SATLOC_FIXTURES}")
+    add_dependencies(${test_name} satloc_test_fixtures)
+  endforeach()
+  file(GLOB SATLOC_ROS_TESTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/test/ros/*.test)
+  foreach(rostest_file ${SATLOC_ROS_TESTS})
+    add_rostest(${rostest_file} ARGS fixtures:=${SATLOC_FIXTURES}
+      DEPENDENCIES satloc_test_fixtures)
+  endforeach()
+endif()

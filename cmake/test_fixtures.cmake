@@ -1,0 +1,22 @@
+# Test fixtures made from the real public data in ../shared/data (never copied into
+# the repository): SATLOC_SHARED_DATA can point elsewhere, from CMake or the
+# environment. The fixtures are generated into the build tree by the package's own
+# tools, so building them is itself a test of those tools.
+get_filename_component(_satloc_real_source ${PROJECT_SOURCE_DIR} REALPATH)
+if(DEFINED ENV{SATLOC_SHARED_DATA})
+  set(_satloc_shared_default $ENV{SATLOC_SHARED_DATA})
+else()
+  get_filename_component(_satloc_shared_default ${_satloc_real_source}/../shared/data ABSOLUTE)
+endif()
+set(SATLOC_SHARED_DATA ${_satloc_shared_default} CACHE PATH "Folder of the shared real test data")
+set(SATLOC_FIXTURES ${CMAKE_BINARY_DIR}/satloc_fixtures)
+
+add_custom_target(satloc_test_fixtures
+  COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${_satloc_real_source}/src
+          /usr/bin/python3 ${_satloc_real_source}/test/make_fixtures.py
+          --shared ${SATLOC_SHARED_DATA} --out ${SATLOC_FIXTURES}
+  COMMENT "satloc: test fixtures from ${SATLOC_SHARED_DATA}"
+  VERBATIM)
+if(TARGET tests)
+  add_dependencies(tests satloc_test_fixtures)
+endif()

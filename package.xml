@@ -1,0 +1,46 @@
+<?xml version="1.0"?>
+<package format="3">
+  <name>satloc</name>
+  <version>0.1.0</version>
+  <description>
+    Global vehicle localization without GPS: stereo visual odometry, stereo top views,
+    satellite images and road maps fused in a particle filter (Senlet and Elgammal,
+    ICCV Workshops 2011). Also builds a 3D point cloud of the road and a
+    high-resolution road overlay on the satellite map.
+  </description>
+  <maintainer email="satloc@example.org">satloc developers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <buildtool_depend>catkin</buildtool_depend>
+
+  <!-- ROS layer -->
+  <depend>roscpp</depend>
+  <depend>rospy</depend>
+  <depend>std_msgs</depend>
+  <depend>std_srvs</depend>
+  <depend>sensor_msgs</depend>
+  <depend>nav_msgs</depend>
+  <depend>geometry_msgs</depend>
+  <depend>cv_bridge</depend>
+
+  <!-- ROS-free core -->
+  <depend>libopencv-dev</depend>
+  <depend>eigen</depend>
+  <depend>yaml-cpp</depend>
+  <depend>libgdal-dev</depend>
+  <depend>geographiclib</depend>
+
+  <!-- Python tools -->
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-gdal</exec_depend>
+  <exec_depend>rosbag</exec_depend>
+
+  <test_depend>rostest</test_depend>
+  <test_depend>rosunit</test_depend>
+  <test_depend>gtest</test_depend>
+  <test_depend>python3-pytest</test_depend>
+</package>

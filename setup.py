@@ -1,0 +1,5 @@
+# Installs the Python package src/satloc for catkin (never run setup.py by hand).
+from setuptools import setup
+from catkin_pkg.python_setup import generate_distutils_setup
+
+setup(**generate_distutils_setup(packages=['satloc'], package_dir={'': 'src'}))

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Builds satloc in a catkin workspace under build/ws whose src/satloc links back to this
+# repository, and writes build/env.sh, the environment for running and testing it.
+set -euo pipefail
+repo=$(cd "$(dirname "$0")/.." && pwd)
+ws=$repo/build/ws
+mkdir -p "$ws/src" "$repo/build/ros_home"
+[ -L "$ws/src/satloc" ] || ln -sfn "$repo" "$ws/src/satloc"
+
+cat > "$repo/build/env.sh" <<ENV
+# satloc environment, written by 'make build'. Source it: . build/env.sh
+[ -f /opt/ros/noetic/setup.bash ] && . /opt/ros/noetic/setup.bash
+export PYENV_VERSION=system                  # python3 -> /usr/bin/python3, which sees rospy
+export ROS_HOME=$repo/build/ros_home         # logs stay in the build tree
+export ROSCONSOLE_STDOUT_LINE_BUFFERED=1     # keep roscpp output when stdout is a pipe
+export PYTHONUNBUFFERED=1
+export SATLOC_REPO=$repo
+[ -f $ws/devel/setup.bash ] && . $ws/devel/setup.bash
+ENV
+
+# shellcheck disable=SC1091
+source "$repo/build/env.sh"
+jobs=${JOBS:-$(nproc)}
+log=$repo/build/catkin_make.log
+if ! catkin_make -C "$ws" -j"$jobs" \
+      -DPYTHON_EXECUTABLE=/usr/bin/python3 -DPython3_EXECUTABLE=/usr/bin/python3 \
+      -DCMAKE_BUILD_TYPE=Release "$@" >"$log" 2>&1; then
+  grep -E "error|Error|CMake Error" -A3 "$log" | head -60 >&2
+  echo "satloc build: FAILED; the full log is $log" >&2
+  exit 1
+fi
+echo "satloc build: ok (log: $log)"
