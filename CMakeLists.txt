@@ -8,7 +8,8 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 option(SATLOC_WERROR "Treat warnings in satloc's own code as errors" ON)
 
-set(SATLOC_ROS_DEPS roscpp std_msgs std_srvs sensor_msgs nav_msgs geometry_msgs cv_bridge)
+set(SATLOC_ROS_DEPS roscpp nodelet std_msgs std_srvs sensor_msgs nav_msgs geometry_msgs
+  stereo_msgs cv_bridge image_transport message_filters tf2 tf2_ros tf2_eigen tf2_geometry_msgs)
 find_package(catkin REQUIRED COMPONENTS ${SATLOC_ROS_DEPS})
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d)
 find_package(Eigen3 REQUIRED)
@@ -37,6 +38,11 @@ endif()
 # GeographicLib but never roscpp. Sources are globbed per module so that adding a
 # module needs no edit here.
 file(GLOB_RECURSE SATLOC_CORE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/core/*.cpp)
+set(SATLOC_SKIP_MODULES "" CACHE STRING
+  "Core modules (folders of src/core) to leave out, with their gtests; for development only")
+foreach(module ${SATLOC_SKIP_MODULES})
+  list(FILTER SATLOC_CORE_SOURCES EXCLUDE REGEX "/src/core/${module}/")
+endforeach()
 add_library(satloc_core ${SATLOC_CORE_SOURCES})
 target_include_directories(satloc_core PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_include_directories(satloc_core SYSTEM PUBLIC
@@ -48,8 +54,14 @@ target_compile_options(satloc_core PRIVATE ${SATLOC_WARNINGS})
 # ---------------------------------------------------------------------------
 # ROS layer: one class per node in src/ros/<node>.cpp (a library, so that a nodelet can
 # wrap it), and a tiny main() in src/ros/<node>_node.cpp.
+# A node that also runs as a nodelet adds src/ros/<node>_nodelet.cpp to its library and
+# lists it in nodelet_plugins.xml.
 function(satloc_add_node name)
-  add_library(satloc_${name} src/ros/${name}.cpp)
+  set(sources src/ros/${name}.cpp)
+  if(EXISTS ${PROJECT_SOURCE_DIR}/src/ros/${name}_nodelet.cpp)
+    list(APPEND sources src/ros/${name}_nodelet.cpp)
+  endif()
+  add_library(satloc_${name} ${sources})
   target_include_directories(satloc_${name} SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
   target_link_libraries(satloc_${name} PUBLIC satloc_core ${catkin_LIBRARIES})
   target_compile_options(satloc_${name} PRIVATE ${SATLOC_WARNINGS})
@@ -63,6 +75,9 @@ function(satloc_add_node name)
 endfunction()
 
 satloc_add_node(map_server)
+
+# Python bindings of the core, where a tool needs them (the simulator).
+include(${PROJECT_SOURCE_DIR}/cmake/sim.cmake OPTIONAL)
 
 # ---------------------------------------------------------------------------
 # Install
@@ -81,12 +96,20 @@ catkin_install_python(PROGRAMS ${SATLOC_SCRIPTS} DESTINATION ${CATKIN_PACKAGE_BI
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   include(cmake/test_fixtures.cmake)
+  if(TARGET GTest::gtest_main)
+    set(SATLOC_GTEST_MAIN GTest::gtest_main)
+  else()
+    set(SATLOC_GTEST_MAIN gtest_main)
+  endif()
   file(GLOB SATLOC_CORE_TESTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/test/core/test_*.cpp)
+  foreach(module ${SATLOC_SKIP_MODULES})
+    list(FILTER SATLOC_CORE_TESTS EXCLUDE REGEX "/test_${module}[^/]*$")
+  endforeach()
   foreach(test_source ${SATLOC_CORE_TESTS})
     get_filename_component(test_name ${test_source} NAME_WE)
     catkin_add_gtest(${test_name} ${test_source}
       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-    target_link_libraries(${test_name} satloc_core)
+    target_link_libraries(${test_name} satloc_core ${SATLOC_GTEST_MAIN})
     target_compile_options(${test_name} PRIVATE ${SATLOC_WARNINGS})
     target_compile_definitions(${test_name} PRIVATE
       SATLOC_SHARED_DATA="${SATLOC_SHARED_DATA}"

@@ -15,13 +15,21 @@
 
   <!-- ROS layer -->
   <depend>roscpp</depend>
+  <depend>nodelet</depend>
   <depend>rospy</depend>
   <depend>std_msgs</depend>
   <depend>std_srvs</depend>
   <depend>sensor_msgs</depend>
   <depend>nav_msgs</depend>
   <depend>geometry_msgs</depend>
+  <depend>stereo_msgs</depend>
   <depend>cv_bridge</depend>
+  <depend>image_transport</depend>
+  <depend>message_filters</depend>
+  <depend>tf2</depend>
+  <depend>tf2_ros</depend>
+  <depend>tf2_eigen</depend>
+  <depend>tf2_geometry_msgs</depend>
 
   <!-- ROS-free core -->
   <depend>libopencv-dev</depend>

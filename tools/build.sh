@@ -9,17 +9,19 @@ mkdir -p "$ws/src" "$repo/build/ros_home"
 
 cat > "$repo/build/env.sh" <<ENV
 # satloc environment, written by 'make build'. Source it: . build/env.sh
-[ -f /opt/ros/noetic/setup.bash ] && . /opt/ros/noetic/setup.bash
+if [ -f /opt/ros/noetic/setup.bash ]; then . /opt/ros/noetic/setup.bash; fi
 export PYENV_VERSION=system                  # python3 -> /usr/bin/python3, which sees rospy
 export ROS_HOME=$repo/build/ros_home         # logs stay in the build tree
 export ROSCONSOLE_STDOUT_LINE_BUFFERED=1     # keep roscpp output when stdout is a pipe
 export PYTHONUNBUFFERED=1
 export SATLOC_REPO=$repo
-[ -f $ws/devel/setup.bash ] && . $ws/devel/setup.bash
+if [ -f $ws/devel/setup.bash ]; then . $ws/devel/setup.bash; fi
 ENV
 
+set +u  # the ROS setup scripts read unset variables
 # shellcheck disable=SC1091
 source "$repo/build/env.sh"
+set -u
 jobs=${JOBS:-$(nproc)}
 log=$repo/build/catkin_make.log
 if ! catkin_make -C "$ws" -j"$jobs" \

@@ -1,0 +1,33 @@
+#include "satloc/maps/occupancy.h"
+
+#include <opencv2/imgproc.hpp>
+
+namespace satloc::maps {
+
+cv::Mat satelliteIntensityLayer(const MapBundle& bundle) {
+  cv::Mat grey, layer;
+  cv::cvtColor(bundle.satellite, grey, cv::COLOR_BGR2GRAY);
+  grey.convertTo(layer, CV_8SC1, 100.0 / 255.0);  // rounds to the nearest of 0..100
+  layer.setTo(-1, bundle.satellite_valid == 0);
+  return layer;
+}
+
+cv::Mat roadLayer(const MapBundle& bundle) {
+  if (!bundle.hasRoad()) return {};
+  cv::Mat layer(bundle.road.size(), CV_8SC1, cv::Scalar(0));
+  layer.setTo(100, bundle.road);
+  layer.setTo(-1, bundle.road_valid == 0);
+  return layer;
+}
+
+std::vector<int8_t> toOccupancyData(const cv::Mat& layer) {
+  CV_Assert(layer.type() == CV_8SC1);
+  std::vector<int8_t> data(static_cast<size_t>(layer.rows) * layer.cols);
+  for (int r = 0; r < layer.rows; ++r) {
+    const int8_t* src = layer.ptr<int8_t>(layer.rows - 1 - r);
+    std::copy(src, src + layer.cols, data.begin() + static_cast<size_t>(r) * layer.cols);
+  }
+  return data;
+}
+
+}  // namespace satloc::maps
