@@ -6,6 +6,7 @@ that is still too large is re-encoded with a 256-colour palette, then shrunk.
 """
 import io
 import math
+import warnings
 
 import matplotlib
 
@@ -113,6 +114,10 @@ def plot_trajectory(path, ground_truth, estimates, bundle=None):
     scale = MAX_FIGURE_INCHES / max(span_x, span_y)
     fig, ax = plt.subplots(figsize=(max(4.0, span_x * scale), max(4.0, span_y * scale) + 0.4))
     crop = satellite_crop(bundle, extent, MAX_FIGURE_INCHES * DPI) if bundle is not None else None
+    if bundle is not None and crop is None:
+        where = getattr(bundle, "folder", "the map bundle")
+        warnings.warn(f"{where}: the paths lie outside the satellite image: "
+                      "trajectory.png has no satellite background")
     if crop is not None:
         ax.imshow(crop[0], extent=crop[1], origin="upper", interpolation="bilinear", alpha=0.85)
         ax.set_facecolor("#404040")

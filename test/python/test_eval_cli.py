@@ -204,3 +204,15 @@ def test_scale_bar_lengths():
     assert plots.nice_length(250.0) == 50.0
     assert plots.nice_length(1000.0) == 200.0
     assert plots.nice_length(30.0) == 5.0
+
+
+def test_cli_paths_outside_the_map_warn(run):
+    pytest.importorskip("satloc.mapbundle")
+    dataset, out, _ = run
+    yaml_path = dataset / "map" / "map.yaml"
+    text = yaml_path.read_text().replace("origin: [0.0, 0.0, 0.0]", "origin: [5000.0, 0.0, 0.0]")
+    yaml_path.write_text(text)
+    r = evaluate("--dataset", dataset, "--results", out)
+    assert r.returncode == 0, r.stderr
+    assert "outside the satellite image" in r.stderr
+    assert_small_png(out / "trajectory.png")
