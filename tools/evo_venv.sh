@@ -36,7 +36,7 @@ if ! "$py" -m venv --system-site-packages "$venv" >"$log" 2>&1; then
   exit 1
 fi
 # PYENV_VERSION is irrelevant inside the venv; the pip of the venv itself is used.
-if ! "$venv/bin/python" -m pip install --quiet --disable-pip-version-check evo >"$log" 2>&1; then
+if ! "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "evo<2" >"$log" 2>&1; then
   echo "evo_venv: error: 'pip install evo' failed in $venv:" >&2
   tail -n 20 "$log" >&2
   exit 1

@@ -9,7 +9,8 @@
   "global" the figures are counted from that frame (the smoothed trajectory uses the
   online filter's convergence time, or its own when there is no online trajectory); with
   init "known" from frame 0. If the filter never converges, converged_after_s is None and
-  the figures cover all frames.
+  the figures cover all frames. p95_error_m is numpy's linearly interpolated 95th
+  percentile; heading errors are yaw differences wrapped to [-180, 180) degrees.
 - VO: anchored at the true start pose, T_gt(0) T_vo(0)^-1 T_vo(t), then horizontal errors
   like the PF, and the KITTI odometry metric (devkit definition: sub-sequences of 100 to
   800 m by distance along the ground truth, a first frame every 10 frames).
