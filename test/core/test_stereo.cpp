@@ -1,0 +1,224 @@
+// Synthetic known answers of the stereo module: rectified pairs made by warping one seeded
+// random texture with a known disparity field, hole filling, and reprojection.
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "satloc/stereo/mr_sgbm.h"
+#include "satloc/stereo/point_cloud.h"
+
+using namespace satloc::stereo;
+
+namespace {
+
+// A rectified pair seeing a textured disparity plane d(u, v) = a + b u + c v (in left
+// pixels). The texture is seeded noise blurred by about 1 px, rendered at 4x and area-averaged
+// down as a camera integrates over its pixels, so that both images are equally sharp at
+// any sub-pixel shift. The left pixel u_l appears in the right image at u_r = u_l - d, so
+// u_l = (u_r + a + c v) / (1 - b).
+struct Pair {
+  cv::Mat left, right;
+};
+Pair renderPlane(cv::Size size, double a, double b, double c, uint64_t seed) {
+  const int s = 4;
+  cv::RNG rng(seed);
+  cv::Mat noise(size * s, CV_32F);
+  rng.fill(noise, cv::RNG::UNIFORM, 0.0, 255.0);
+  cv::GaussianBlur(noise, noise, cv::Size(0, 0), 1.0 * s);
+  cv::normalize(noise, noise, 0, 255, cv::NORM_MINMAX);
+  cv::Mat map_x(noise.size(), CV_32F), map_y(noise.size(), CV_32F);
+  for (int y = 0; y < noise.rows; ++y) {
+    for (int x = 0; x < noise.cols; ++x) {
+      // Fine pixel centre -> image coordinates -> left image position -> fine pixel.
+      const double u = (x + 0.5) / s - 0.5, v = (y + 0.5) / s - 0.5;
+      map_x.at<float>(y, x) = static_cast<float>(((u + a + c * v) / (1.0 - b) + 0.5) * s - 0.5);
+      map_y.at<float>(y, x) = static_cast<float>(y);
+    }
+  }
+  cv::Mat warped;
+  cv::remap(noise, warped, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  Pair p;
+  cv::resize(noise, noise, size, 0, 0, cv::INTER_AREA);
+  cv::resize(warped, warped, size, 0, 0, cv::INTER_AREA);
+  noise.convertTo(p.left, CV_8U);
+  warped.convertTo(p.right, CV_8U);
+  return p;
+}
+
+StereoParams fullFrame(int levels) {
+  StereoParams p;
+  p.levels = levels;
+  p.num_disparities = 32;
+  p.roi_top_fraction = 0.0;
+  return p;
+}
+
+struct PlaneErrors {
+  double density = 0.0;      // share of the pixels with a match that have a disparity
+  double median_abs = 0.0;   // px
+  double within_quarter = 0.0;  // share of the valid pixels within 0.25 px of the truth
+  double within_half = 0.0;     // ... within 0.5 px
+};
+
+// Scores a disparity against the plane on the pixels whose match lies inside the right image
+// (u - d >= margin), away from the image borders.
+PlaneErrors scorePlane(const cv::Mat& disp, double a, double b, double c, int margin) {
+  size_t n = 0;
+  std::vector<double> err;
+  for (int v = margin; v < disp.rows - margin; ++v) {
+    for (int u = margin; u < disp.cols - margin; ++u) {
+      const double truth = a + b * u + c * v;
+      if (u - truth < margin) continue;
+      ++n;
+      const float d = disp.at<float>(v, u);
+      if (d >= 0) err.push_back(std::abs(d - truth));
+    }
+  }
+  PlaneErrors e;
+  if (err.empty()) return e;
+  std::sort(err.begin(), err.end());
+  e.density = static_cast<double>(err.size()) / n;
+  e.median_abs = err[err.size() / 2];
+  auto share = [&](double t) {
+    return static_cast<double>(std::upper_bound(err.begin(), err.end(), t) - err.begin()) / err.size();
+  };
+  e.within_quarter = share(0.25);
+  e.within_half = share(0.5);
+  return e;
+}
+
+}  // namespace
+
+TEST(MrSgbm, ConstantDisparityIsRecoveredWithinAQuarterPixel) {
+  // A quarter-pixel offset, so that the sub-pixel estimate is tested too.
+  const Pair pair = renderPlane({320, 240}, 12.25, 0.0, 0.0, 7);
+  for (int levels : {1, 4}) {
+    MrSgbm matcher(fullFrame(levels));
+    const cv::Mat disp = matcher.compute(pair.left, pair.right);
+    ASSERT_EQ(disp.size(), pair.left.size());
+    ASSERT_EQ(disp.type(), CV_32FC1);
+    const PlaneErrors e = scorePlane(disp, 12.25, 0.0, 0.0, 8);
+    EXPECT_GT(e.density, 0.98) << "levels " << levels;
+    EXPECT_GT(e.within_quarter, 0.99) << "levels " << levels;
+    EXPECT_EQ(e.within_half, 1.0) << "levels " << levels;
+  }
+}
+
+TEST(MrSgbm, SlantedPlaneIsRecoveredWithinAQuarterPixel) {
+  // A plane from 6 px (top left) to about 21 px (bottom right), like a road seen ahead.
+  // OpenCV's parabolic sub-pixel fit pulls disparities toward whole pixels by up to about
+  // 0.3 px near half-pixel values, so a few per cent of the pixels of a plane, which passes
+  // through every fraction, exceed 0.25 px; none may exceed 0.5 px.
+  const double a = 6.0, b = 0.02, c = 0.035;
+  const Pair pair = renderPlane({320, 240}, a, b, c, 11);
+  MrSgbm matcher(fullFrame(4));
+  const PlaneErrors e = scorePlane(matcher.compute(pair.left, pair.right), a, b, c, 8);
+  EXPECT_GT(e.density, 0.97);
+  EXPECT_LT(e.median_abs, 0.15);
+  EXPECT_GT(e.within_quarter, 0.90);
+  EXPECT_GT(e.within_half, 0.995);
+}
+
+TEST(FillHoles, AMaskedRegionTakesTwiceTheCoarseDisparity) {
+  cv::Mat fine(40, 60, CV_32FC1, cv::Scalar(10.0f));
+  const cv::Rect hole(20, 10, 16, 12);
+  fine(hole).setTo(kInvalidDisparity);
+  // The coarse level sees the same surface at half the resolution: 5.25 px there is 10.5 here.
+  const cv::Mat coarse(20, 30, CV_32FC1, cv::Scalar(5.25f));
+  fillHolesFromCoarser(fine, coarse, 1.0);
+  for (int v = 0; v < fine.rows; ++v)
+    for (int u = 0; u < fine.cols; ++u)
+      ASSERT_FLOAT_EQ(fine.at<float>(v, u), hole.contains({u, v}) ? 10.5f : 10.0f) << u << "," << v;
+}
+
+TEST(FillHoles, KeepsHolesWhereTheCoarseLevelHasNone) {
+  cv::Mat fine(8, 8, CV_32FC1, cv::Scalar(kInvalidDisparity));
+  cv::Mat coarse(4, 4, CV_32FC1, cv::Scalar(3.0f));
+  coarse(cv::Rect(0, 0, 2, 4)).setTo(kInvalidDisparity);  // the left half of the coarse level
+  fillHolesFromCoarser(fine, coarse, 1.0);
+  EXPECT_EQ(cv::countNonZero(fine(cv::Rect(0, 0, 4, 8)) >= 0), 0);
+  EXPECT_EQ(cv::countNonZero(fine(cv::Rect(4, 0, 4, 8)) == 6.0f), 32);
+}
+
+TEST(FillHoles, RejectsAForegroundValueInAnOcclusion) {
+  // One row: background 10 px, an occlusion hole, then a foreground object at 20 px.
+  cv::Mat fine(1, 8, CV_32FC1, cv::Scalar(10.0f));
+  fine(cv::Rect(4, 0, 4, 1)).setTo(20.0f);
+  fine(cv::Rect(2, 0, 2, 1)).setTo(kInvalidDisparity);
+  cv::Mat fattened(1, 4, CV_32FC1, cv::Scalar(10.0f));  // 20 px at full resolution
+  cv::Mat checked = fine.clone();
+  fillHolesFromCoarser(checked, fattened, 1.0);
+  EXPECT_LT(checked.at<float>(0, 2), 0.0f);
+  EXPECT_LT(checked.at<float>(0, 3), 0.0f);
+  fillHolesFromCoarser(fine, fattened, -1.0);  // the check disabled: every hole is filled
+  EXPECT_FLOAT_EQ(fine.at<float>(0, 2), 20.0f);
+  // The background value passes the check.
+  cv::Mat again(1, 8, CV_32FC1, cv::Scalar(10.0f));
+  again(cv::Rect(2, 0, 2, 1)).setTo(kInvalidDisparity);
+  fillHolesFromCoarser(again, cv::Mat(1, 4, CV_32FC1, cv::Scalar(5.0f)), 1.0);
+  EXPECT_FLOAT_EQ(again.at<float>(0, 3), 10.0f);
+}
+
+TEST(MrSgbm, RejectsBadInputAndParameters) {
+  MrSgbm matcher(fullFrame(4));
+  const cv::Mat grey(120, 160, CV_8UC1, cv::Scalar(0));
+  EXPECT_THROW(matcher.compute(grey, cv::Mat(120, 161, CV_8UC1)), StereoError);
+  EXPECT_THROW(matcher.compute(cv::Mat(120, 160, CV_16UC1), grey), StereoError);
+  EXPECT_THROW(matcher.compute(cv::Mat(), grey), StereoError);
+  StereoParams p;
+  p.block_size = 4;
+  EXPECT_THROW(MrSgbm{p}, StereoError);
+  p = StereoParams();
+  p.roi_top_fraction = 0.8;
+  p.roi_bottom_fraction = 0.5;
+  EXPECT_THROW(MrSgbm{p}, StereoError);
+  EXPECT_EQ(sgbmModeFromString("hh4"), SgbmMode::kHh4);
+  EXPECT_THROW(sgbmModeFromString("SGBM"), StereoError);
+}
+
+TEST(MrSgbm, RegionOfInterestLeavesTheRowsAboveInvalid) {
+  const Pair pair = renderPlane({320, 240}, 12.25, 0.0, 0.0, 3);
+  StereoParams p = fullFrame(4);
+  p.roi_top_fraction = 0.5;
+  MrSgbm matcher(p);
+  EXPECT_EQ(matcher.roiRows(240), cv::Range(120, 240));
+  const cv::Mat disp = matcher.compute(pair.left, pair.right);
+  EXPECT_EQ(cv::countNonZero(disp.rowRange(0, 120) >= 0), 0);
+  EXPECT_GT(disparityDensity(disp.rowRange(128, 232).colRange(24, 312).clone()), 0.98);
+}
+
+TEST(PointCloud, AKnownDisparityReprojectsToAKnownPoint) {
+  // fx 800, fy 810, cx 320, cy 240, B 0.12 m: the right camera's P[3] = -fx B = -96.
+  const std::array<double, 12> p_left{800, 0, 320, 0, 0, 810, 240, 0, 0, 0, 1, 0};
+  const std::array<double, 12> p_right{800, 0, 320, -96, 0, 810, 240, 0, 0, 0, 1, 0};
+  const StereoModel model = StereoModel::fromProjections(p_left, p_right);
+  EXPECT_DOUBLE_EQ(model.baseline, 0.12);
+  cv::Mat disp(480, 640, CV_32FC1, cv::Scalar(kInvalidDisparity));
+  disp.at<float>(300, 420) = 16.0f;   // Z = 800 * 0.12 / 16 = 6 m
+  disp.at<float>(10, 10) = NAN;       // dropped
+  disp.at<float>(20, 20) = 1.0f;      // Z = 96 m, beyond max_depth: dropped
+  disp.at<float>(30, 30) = 200.0f;    // Z = 0.48 m, nearer than min_depth: dropped
+  cv::Mat colour(480, 640, CV_8UC3, cv::Scalar(0, 0, 0));
+  colour.at<cv::Vec3b>(300, 420) = cv::Vec3b(10, 20, 30);  // B, G, R
+  const PointCloud cloud = reprojectToCloud(disp, colour, model);
+  ASSERT_EQ(cloud.size(), 1u);
+  EXPECT_NEAR(cloud.xyz[0].z, 6.0, 1e-5);
+  EXPECT_NEAR(cloud.xyz[0].x, (420 - 320) * 6.0 / 800, 1e-5);
+  EXPECT_NEAR(cloud.xyz[0].y, (300 - 240) * 6.0 / 810, 1e-5);
+  EXPECT_EQ(cloud.rgb[0], cv::Vec3b(30, 20, 10));
+  CloudLimits wide;
+  wide.max_depth = 100.0;
+  wide.min_depth = 0.1;
+  EXPECT_EQ(reprojectToCloud(disp, cv::Mat(), model, wide).size(), 3u);
+}
+
+TEST(PointCloud, RejectsAMissingProjectionOrBaseline) {
+  const std::array<double, 12> zero{};
+  const std::array<double, 12> p{800, 0, 320, 0, 0, 810, 240, 0, 0, 0, 1, 0};
+  EXPECT_THROW(StereoModel::fromProjections(zero, p), StereoError);
+  EXPECT_THROW(StereoModel::fromProjections(p, p), StereoError);  // P[3] = 0: no baseline
+  EXPECT_THROW(StereoModel::fromProjections(p, zero), StereoError);
+}
