@@ -20,7 +20,7 @@ from PIL import Image  # noqa: E402
 from satloc.evaluation import CONVERGENCE_RADIUS_M  # noqa: E402
 from satloc.tum import atomic_write_bytes  # noqa: E402
 
-MAX_PNG_BYTES = 300 * 1024
+MAX_PNG_BYTES = 300_000  # "300 KB", read either way
 DPI = 100
 MAX_FIGURE_INCHES = 8.0
 
@@ -45,6 +45,19 @@ def path_extent(paths, margin_fraction=0.08, min_margin_m=15.0):
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     margin = max(min_margin_m, margin_fraction * float(np.max(hi - lo)))
     return lo[0] - margin, hi[0] + margin, lo[1] - margin, hi[1] + margin
+
+
+def clip_extent(extent, keep):
+    """extent cut down to keep (both xmin, xmax, ymin, ymax), so that one estimate that
+    diverged far off the map does not shrink the map to a dot."""
+    return (max(extent[0], keep[0]), min(extent[1], keep[1]),
+            max(extent[2], keep[2]), min(extent[3], keep[3]))
+
+
+def map_extent(bundle):
+    """The satellite image's footprint in map metres (xmin, xmax, ymin, ymax)."""
+    x0, y0 = bundle.origin[:2]
+    return x0, x0 + bundle.width * bundle.resolution, y0, y0 + bundle.height * bundle.resolution
 
 
 def satellite_crop(bundle, extent, max_pixels):
@@ -82,7 +95,7 @@ def _figure_png(fig, max_bytes=MAX_PNG_BYTES):
     image = Image.open(io.BytesIO(data)).convert("RGB")
     while True:
         out = io.BytesIO()
-        image.quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
+        image.quantize(256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(
             out, format="PNG", optimize=True)
         if out.tell() <= max_bytes or min(image.size) < 200:
             return out.getvalue()
@@ -110,6 +123,11 @@ def plot_trajectory(path, ground_truth, estimates, bundle=None):
     """
     paths = [ground_truth.positions] + [t.positions for t in estimates.values()]
     extent = path_extent(paths)
+    if bundle is not None:
+        # Show everything on the map and the whole ground truth, but not beyond.
+        gt_box, map_box = path_extent([ground_truth.positions]), map_extent(bundle)
+        extent = clip_extent(extent, (min(gt_box[0], map_box[0]), max(gt_box[1], map_box[1]),
+                                      min(gt_box[2], map_box[2]), max(gt_box[3], map_box[3])))
     span_x, span_y = extent[1] - extent[0], extent[3] - extent[2]
     scale = MAX_FIGURE_INCHES / max(span_x, span_y)
     fig, ax = plt.subplots(figsize=(max(4.0, span_x * scale), max(4.0, span_y * scale) + 0.4))

@@ -13,7 +13,7 @@ from satloc.tum import Trajectory, write_tum, yaw_quaternions
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 EVALUATE = os.path.join(REPO, "scripts", "evaluate")
-MAX_PNG = 300 * 1024
+MAX_PNG = 300_000
 
 # The synthetic drive: a circle of radius 80 m about (125, 125) in a 250 m square map,
 # at 10 m/s and 10 Hz, starting heading north at the circle's east point.
@@ -173,6 +173,10 @@ def test_bad_inputs(run):
     (out / "timing.json").write_text('{"wall_s": "long"}')
     check_error(evaluate("--dataset", dataset, "--results", out), out / "timing.json", "wall_s")
     (out / "timing.json").unlink()
+
+    (out / "metrics.json").mkdir()  # cannot be replaced by a file
+    check_error(evaluate("--dataset", dataset, "--results", out), f"cannot write {out / 'metrics.json'}")
+    (out / "metrics.json").rmdir()
 
     for name in ("vo", "pf_online", "pf_smoothed"):
         (out / f"trajectory_{name}.tum").unlink()
