@@ -58,6 +58,9 @@ class Series:
 
 @dataclass
 class Evaluation:
+    """The result of evaluate_run: metrics.json's content, the per-trajectory Series
+    (keyed by vo, pf_online, pf_smoothed, for those that exist) and warnings to print."""
+
     metrics: dict
     ground_truth: Trajectory
     series: dict = field(default_factory=dict)
