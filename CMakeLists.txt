@@ -9,9 +9,10 @@ endif()
 option(SATLOC_WERROR "Treat warnings in satloc's own code as errors" ON)
 
 set(SATLOC_ROS_DEPS roscpp nodelet std_msgs std_srvs sensor_msgs nav_msgs geometry_msgs
-  stereo_msgs cv_bridge image_transport message_filters tf2 tf2_ros tf2_eigen tf2_geometry_msgs)
+  stereo_msgs cv_bridge image_transport message_filters tf2 tf2_ros tf2_eigen tf2_geometry_msgs
+  diagnostic_msgs)
 find_package(catkin REQUIRED COMPONENTS ${SATLOC_ROS_DEPS})
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d video)
 find_package(Eigen3 REQUIRED)
 find_package(GDAL REQUIRED)
 find_package(yaml-cpp REQUIRED)

@@ -30,6 +30,7 @@
   <depend>tf2_ros</depend>
   <depend>tf2_eigen</depend>
   <depend>tf2_geometry_msgs</depend>
+  <depend>diagnostic_msgs</depend>
 
   <!-- ROS-free core -->
   <depend>libopencv-dev</depend>

@@ -1,0 +1,119 @@
+/**
+ * @file stereo_odometry.h
+ * @brief The stereo visual odometry pipeline (StereoScan-like): bucketed features,
+ *        circular matching, RANSAC + Gauss-Newton motion, a constant-acceleration Kalman
+ *        filter, and lost-frame handling.
+ */
+#pragma once
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include "satloc/odometry/features.h"
+#include "satloc/odometry/kalman.h"
+#include "satloc/odometry/matching.h"
+#include "satloc/odometry/motion.h"
+
+namespace satloc {
+namespace odometry {
+
+/** All parameters of the pipeline (one struct per stage). */
+struct OdometryParams {
+  FeatureParams features;
+  MatchParams matching;
+  MotionParams motion;
+  KalmanParams kalman;
+  /** Integrate the Kalman-filtered velocity instead of the measured increment. */
+  bool use_filtered_motion = false;
+  /** Predict the search windows from the Kalman velocity (else search around the same pixel). */
+  bool use_prediction = true;
+  /** Compute the rectification check (median row disparity) every frame. */
+  bool check_rectification = true;
+  /**
+   * Lost frames in a row during which the last good frame stays the reference, so that a
+   * single blank or blurred frame is bridged by a real measurement; after that the newest
+   * frame becomes the reference.
+   */
+  int max_frames_bridged = 3;
+};
+
+/** The result of one frame. */
+struct FrameResult {
+  bool first = false;  ///< The first frame after start or reset: no motion yet.
+  bool lost = false;   ///< Too few inliers: the increment is the Kalman prediction.
+  double dt = 0.0;     ///< Time since the previous frame (s).
+  /** Pose of the left camera at t in the left camera frame at t-1. */
+  Eigen::Isometry3d increment = Eigen::Isometry3d::Identity();
+  /** Pose of the left camera at t in the left camera frame of the first frame. */
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  /** Covariance of the increment (x,y,z,roll,pitch,yaw of the camera at t; m, rad). */
+  Matrix6d covariance = Matrix6d::Zero();
+  /** Covariance of the accumulated pose, propagated increment by increment (same order, camera at t). */
+  Matrix6d pose_covariance = Matrix6d::Zero();
+  /** Kalman velocity (vx,vy,vz,wx,wy,wz of the camera at t; m/s, rad/s). */
+  Vector6d velocity = Vector6d::Zero();
+  /** Kalman velocity covariance. */
+  Matrix6d velocity_covariance = Matrix6d::Zero();
+  int features_left = 0;         ///< Features detected in the left image.
+  int circles_closed = 0;        ///< Circular matches before bucketing.
+  int matches = 0;               ///< Refined, bucketed matches given to the motion fit.
+  int inliers = 0;               ///< RANSAC inliers of the final fit.
+  double rms_px = 0.0;           ///< RMS reprojection error of the inliers (px).
+  double row_disparity_px = -1;  ///< Median row difference of stereo matches (-1: unknown).
+  double ms = 0.0;               ///< Processing time of the frame (ms).
+};
+
+/**
+ * @brief Frame-to-frame stereo visual odometry.
+ *
+ * Feed rectified grey pairs in time order. On a lost frame the filter's prediction is
+ * integrated and the frame becomes the new reference, so that tracking recovers as soon as
+ * two consecutive frames match again.
+ */
+class StereoOdometry {
+ public:
+  /** @throws std::invalid_argument if the camera is not valid. */
+  StereoOdometry(const StereoCamera& camera, const OdometryParams& params = OdometryParams());
+
+  /**
+   * @brief Processes one rectified pair.
+   * @param left,right  8-bit grey images of the same size.
+   * @param stamp       capture time (s); must increase.
+   * @throws std::invalid_argument on images of the wrong type or size, or a stamp that does
+   *         not increase.
+   */
+  FrameResult process(const cv::Mat& left, const cv::Mat& right, double stamp);
+
+  /** Forgets the reference frame, the pose and the filter. */
+  void reset();
+
+  /** The camera model. */
+  const StereoCamera& camera() const { return camera_; }
+  /** The parameters. */
+  const OdometryParams& params() const { return params_; }
+  /** The accumulated pose. */
+  const Eigen::Isometry3d& pose() const { return pose_; }
+
+ private:
+  StereoCamera camera_;
+  OdometryParams params_;
+  ConstantAccelerationKF kf_;
+  StereoFrame reference_;
+  bool has_reference_ = false;
+  double reference_stamp_ = 0.0;
+  double last_stamp_ = 0.0;
+  int lost_in_row_ = 0;
+  Eigen::Isometry3d reference_pose_ = Eigen::Isometry3d::Identity();
+  Matrix6d reference_pose_covariance_ = Matrix6d::Zero();
+  Eigen::Isometry3d pose_ = Eigen::Isometry3d::Identity();
+  Matrix6d pose_covariance_ = Matrix6d::Zero();
+
+  void set_reference(const StereoFrame& frame, double stamp);
+  MotionEstimate measure(const StereoFrame& curr, double dt_reference, FrameResult& result) const;
+};
+
+/** The 6x6 adjoint of a pose, mapping (translation, rotation) perturbations. */
+Matrix6d adjoint(const Eigen::Isometry3d& T);
+
+}  // namespace odometry
+}  // namespace satloc

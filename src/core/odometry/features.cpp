@@ -1,0 +1,142 @@
+#include "satloc/odometry/features.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include <opencv2/core/hal/hal.hpp>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace satloc {
+namespace odometry {
+namespace {
+
+// Sampling offsets of the descriptor: a 4x4 lattice over an 11x11 window. Like libviso2,
+// the gradients (not the intensities) are sampled, so a brightness offset between the two
+// cameras does not change the descriptor.
+constexpr int kLattice[4] = {-5, -2, 2, 5};
+
+// Gradients scaled into 8 bits with 128 as zero, so that the descriptor distance is a plain
+// byte SAD (vectorized by OpenCV's hal::normL1_).
+cv::Mat sobel_8u(const cv::Mat& grey, int dx, int dy) {
+  cv::Mat g16, g8;
+  cv::Sobel(grey, g16, CV_16S, dx, dy, 3);
+  g16.convertTo(g8, CV_8U, 0.25, 128.0);
+  return g8;
+}
+
+Descriptor describe(const cv::Mat& du, const cv::Mat& dv, int u, int v) {
+  Descriptor d{};
+  int k = 0;
+  for (int oy : kLattice) {
+    const std::uint8_t* row_u = du.ptr<std::uint8_t>(v + oy);
+    const std::uint8_t* row_v = dv.ptr<std::uint8_t>(v + oy);
+    for (int ox : kLattice) {
+      d[k] = row_u[u + ox];
+      d[k + 16] = row_v[u + ox];
+      ++k;
+    }
+  }
+  return d;
+}
+
+}  // namespace
+
+int descriptor_distance(const Descriptor& a, const Descriptor& b) {
+  return cv::hal::normL1_(a.data(), b.data(), kDescriptorBytes);
+}
+
+FeatureSet::FeatureSet(std::vector<Feature> features, cv::Size image_size, int cell_px)
+    : features_(std::move(features)), image_size_(image_size), cell_px_(std::max(1, cell_px)) {
+  cols_ = (image_size_.width + cell_px_ - 1) / cell_px_;
+  rows_ = (image_size_.height + cell_px_ - 1) / cell_px_;
+  const int cells = cols_ * rows_;
+  cell_start_.assign(static_cast<std::size_t>(cells) + 1, 0);
+  std::vector<int> cell_of(features_.size());
+  for (std::size_t i = 0; i < features_.size(); ++i) {
+    const int cx = std::clamp(static_cast<int>(features_[i].u) / cell_px_, 0, cols_ - 1);
+    const int cy = std::clamp(static_cast<int>(features_[i].v) / cell_px_, 0, rows_ - 1);
+    cell_of[i] = cy * cols_ + cx;
+    ++cell_start_[static_cast<std::size_t>(cell_of[i]) + 1];
+  }
+  for (int c = 0; c < cells; ++c) cell_start_[c + 1] += cell_start_[c];
+  cell_items_.resize(features_.size());
+  std::vector<int> fill(cell_start_.begin(), cell_start_.end() - 1);
+  for (std::size_t i = 0; i < features_.size(); ++i) cell_items_[fill[cell_of[i]]++] = static_cast<int>(i);
+}
+
+int FeatureSet::best_match(const Descriptor& d, float u_min, float u_max, float v_min, float v_max,
+                           int max_distance) const {
+  if (features_.empty() || u_max < u_min || v_max < v_min) return -1;
+  const int cx0 = std::clamp(static_cast<int>(std::floor(u_min)) / cell_px_, 0, cols_ - 1);
+  const int cx1 = std::clamp(static_cast<int>(std::floor(u_max)) / cell_px_, 0, cols_ - 1);
+  const int cy0 = std::clamp(static_cast<int>(std::floor(v_min)) / cell_px_, 0, rows_ - 1);
+  const int cy1 = std::clamp(static_cast<int>(std::floor(v_max)) / cell_px_, 0, rows_ - 1);
+  if (u_max < 0 || v_max < 0 || u_min >= image_size_.width || v_min >= image_size_.height) return -1;
+  int best = -1;
+  int best_distance = max_distance + 1;
+  for (int cy = cy0; cy <= cy1; ++cy) {
+    for (int cx = cx0; cx <= cx1; ++cx) {
+      const int c = cy * cols_ + cx;
+      for (int k = cell_start_[c]; k < cell_start_[c + 1]; ++k) {
+        const Feature& f = features_[static_cast<std::size_t>(cell_items_[k])];
+        if (f.u < u_min || f.u > u_max || f.v < v_min || f.v > v_max) continue;
+        const int dist = descriptor_distance(d, f.descriptor);
+        if (dist < best_distance) {
+          best_distance = dist;
+          best = cell_items_[k];
+        }
+      }
+    }
+  }
+  return best;
+}
+
+FeatureSet detect_features(const cv::Mat& grey, const FeatureParams& params) {
+  if (grey.empty() || grey.type() != CV_8UC1) {
+    throw std::invalid_argument("detect_features: expected a non-empty 8-bit grey image (CV_8UC1)");
+  }
+  const int border = std::max(params.border_px, 7);  // the descriptor reaches 6 px out
+  if (grey.cols <= 2 * border || grey.rows <= 2 * border) {
+    throw std::invalid_argument("detect_features: image " + std::to_string(grey.cols) + "x" +
+                                std::to_string(grey.rows) + " is smaller than twice the border");
+  }
+  std::vector<cv::KeyPoint> corners;
+  cv::FAST(grey, corners, params.fast_threshold, true);
+
+  // Bucketing spreads the features uniformly: textured areas cannot take all of them.
+  const int bucket = std::max(1, params.bucket_size_px);
+  const int bcols = (grey.cols + bucket - 1) / bucket;
+  const int brows = (grey.rows + bucket - 1) / bucket;
+  std::vector<std::vector<int>> buckets(static_cast<std::size_t>(bcols * brows));
+  for (std::size_t i = 0; i < corners.size(); ++i) {
+    const cv::Point2f& p = corners[i].pt;
+    if (p.x < border || p.y < border || p.x >= grey.cols - border || p.y >= grey.rows - border) continue;
+    buckets[static_cast<std::size_t>(static_cast<int>(p.y) / bucket * bcols + static_cast<int>(p.x) / bucket)]
+        .push_back(static_cast<int>(i));
+  }
+  const cv::Mat du = sobel_8u(grey, 1, 0);
+  const cv::Mat dv = sobel_8u(grey, 0, 1);
+  std::vector<Feature> features;
+  features.reserve(buckets.size() * static_cast<std::size_t>(std::max(0, params.bucket_max_features)));
+  const auto stronger = [&](int a, int b) { return corners[a].response > corners[b].response; };
+  for (auto& members : buckets) {
+    const std::size_t keep = std::min(members.size(), static_cast<std::size_t>(std::max(0, params.bucket_max_features)));
+    std::partial_sort(members.begin(), members.begin() + static_cast<long>(keep), members.end(), stronger);
+    for (std::size_t k = 0; k < keep; ++k) {
+      const cv::KeyPoint& kp = corners[static_cast<std::size_t>(members[k])];
+      Feature f;
+      f.u = kp.pt.x;
+      f.v = kp.pt.y;
+      f.response = kp.response;
+      f.descriptor = describe(du, dv, static_cast<int>(kp.pt.x), static_cast<int>(kp.pt.y));
+      features.push_back(f);
+    }
+  }
+  return FeatureSet(std::move(features), grey.size());
+}
+
+}  // namespace odometry
+}  // namespace satloc

@@ -1,0 +1,132 @@
+#include "satloc/odometry/stereo_odometry.h"
+
+#include <chrono>
+#include <stdexcept>
+#include <string>
+
+namespace satloc {
+namespace odometry {
+
+Matrix6d adjoint(const Eigen::Isometry3d& T) {
+  const Eigen::Matrix3d R = T.linear();
+  const Eigen::Vector3d t = T.translation();
+  Eigen::Matrix3d tx;
+  tx << 0.0, -t.z(), t.y(), t.z(), 0.0, -t.x(), -t.y(), t.x(), 0.0;
+  Matrix6d A = Matrix6d::Zero();
+  A.topLeftCorner<3, 3>() = R;
+  A.topRightCorner<3, 3>() = tx * R;
+  A.bottomRightCorner<3, 3>() = R;
+  return A;
+}
+
+StereoOdometry::StereoOdometry(const StereoCamera& camera, const OdometryParams& params)
+    : camera_(camera), params_(params), kf_(params.kalman) {
+  if (!camera_.valid()) {
+    throw std::invalid_argument("StereoOdometry: camera needs fx, fy and baseline > 0 (got fx=" +
+                                std::to_string(camera.fx) + ", fy=" + std::to_string(camera.fy) +
+                                ", baseline=" + std::to_string(camera.baseline) + ")");
+  }
+}
+
+void StereoOdometry::reset() {
+  kf_.reset();
+  has_reference_ = false;
+  lost_in_row_ = 0;
+  reference_ = StereoFrame();
+  pose_ = reference_pose_ = Eigen::Isometry3d::Identity();
+  pose_covariance_ = reference_pose_covariance_ = Matrix6d::Zero();
+}
+
+void StereoOdometry::set_reference(const StereoFrame& frame, double stamp) {
+  reference_ = frame;
+  reference_stamp_ = stamp;
+  reference_pose_ = pose_;
+  reference_pose_covariance_ = pose_covariance_;
+  has_reference_ = true;
+}
+
+// Matches the reference against the current frame and fits the motion; with a wrong
+// prediction (a sudden manoeuvre) the narrow windows miss, so it retries with wide ones.
+MotionEstimate StereoOdometry::measure(const StereoFrame& curr, double dt_reference, FrameResult& result) const {
+  const bool predict = params_.use_prediction && kf_.initialized();
+  const Eigen::Isometry3d guess =
+      predict ? velocity_to_increment(kf_.velocity(), dt_reference) : Eigen::Isometry3d::Identity();
+  CircularMatches cm = circular_match(reference_, curr, camera_, params_.matching, predict ? &guess : nullptr);
+  MotionEstimate est = estimate_motion(cm.matches, camera_, params_.motion, guess);
+  if (!est.ok && predict) {
+    cm = circular_match(reference_, curr, camera_, params_.matching, nullptr);
+    est = estimate_motion(cm.matches, camera_, params_.motion, guess);
+  }
+  result.circles_closed = cm.circles_closed;
+  result.matches = static_cast<int>(cm.matches.size());
+  result.inliers = est.ok ? static_cast<int>(est.inliers.size()) : 0;
+  result.rms_px = est.rms_px;
+  return est;
+}
+
+FrameResult StereoOdometry::process(const cv::Mat& left, const cv::Mat& right, double stamp) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (left.type() != CV_8UC1 || right.type() != CV_8UC1) {
+    throw std::invalid_argument("StereoOdometry: images must be 8-bit grey (CV_8UC1)");
+  }
+  if (left.size() != right.size()) {
+    throw std::invalid_argument("StereoOdometry: left and right images differ in size");
+  }
+  if (has_reference_ && left.size() != reference_.left.size()) {
+    throw std::invalid_argument("StereoOdometry: image size changed; reset first");
+  }
+  if (has_reference_ && !(stamp > last_stamp_)) {
+    throw std::invalid_argument("StereoOdometry: stamp " + std::to_string(stamp) +
+                                " does not follow the previous one (" + std::to_string(last_stamp_) + ")");
+  }
+  FrameResult result;
+  StereoFrame curr{left.clone(), right.clone(), detect_features(left, params_.features),
+                   detect_features(right, params_.features)};
+  result.features_left = static_cast<int>(curr.left_features.size());
+  if (params_.check_rectification) {
+    result.row_disparity_px = median_row_disparity(curr.left_features, curr.right_features, params_.matching);
+  }
+  if (!has_reference_) {
+    set_reference(curr, stamp);
+    last_stamp_ = stamp;
+    result.first = true;
+    result.pose = pose_;
+  } else {
+    result.dt = stamp - last_stamp_;
+    kf_.predict(result.dt);
+    const double dt_reference = stamp - reference_stamp_;
+    const MotionEstimate est = measure(curr, dt_reference, result);
+    const Eigen::Isometry3d previous = pose_;
+    if (est.ok) {
+      kf_.update(increment_to_velocity(est.increment, dt_reference), est.covariance / (dt_reference * dt_reference));
+      const Eigen::Isometry3d step =
+          params_.use_filtered_motion ? velocity_to_increment(kf_.velocity(), dt_reference) : est.increment;
+      const Matrix6d A = adjoint(step.inverse());
+      pose_ = reference_pose_ * step;
+      pose_covariance_ = A * reference_pose_covariance_ * A.transpose() + est.covariance;
+      result.covariance = est.covariance;
+      lost_in_row_ = 0;
+      set_reference(curr, stamp);
+    } else {
+      // Lost: integrate the filter's prediction; its growing covariance says how unsure it is.
+      result.lost = true;
+      const Eigen::Isometry3d step = velocity_to_increment(kf_.velocity(), result.dt);
+      const Matrix6d A = adjoint(step.inverse());
+      result.covariance = kf_.velocity_covariance() * result.dt * result.dt;
+      pose_ = pose_ * step;
+      pose_covariance_ = A * pose_covariance_ * A.transpose() + result.covariance;
+      if (++lost_in_row_ > params_.max_frames_bridged) set_reference(curr, stamp);
+    }
+    result.increment = previous.inverse() * pose_;
+    last_stamp_ = stamp;
+  }
+  result.pose = pose_;
+  result.pose_covariance = pose_covariance_;
+  result.velocity = kf_.velocity();
+  result.velocity_covariance = kf_.velocity_covariance();
+  result.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return result;
+}
+
+}  // namespace odometry
+}  // namespace satloc
