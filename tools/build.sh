@@ -5,7 +5,18 @@ set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 ws=$repo/build/ws
 mkdir -p "$ws/src" "$repo/build/ros_home"
-[ -L "$ws/src/satloc" ] || ln -sfn "$repo" "$ws/src/satloc"
+# src/satloc is a folder of links to the repository's top-level entries, not one link to
+# the repository: that would make a loop (build/ws/src/satloc/build/...) that rosrun's
+# and rospack's crawlers walk into.
+pkg=$ws/src/satloc
+[ -L "$pkg" ] && rm "$pkg"
+mkdir -p "$pkg"
+find "$pkg" -maxdepth 1 -type l ! -exec test -e {} \; -delete
+for entry in "$repo"/* "$repo"/.ci; do
+  name=$(basename "$entry")
+  case "$name" in build|data|results|devel|install|logs) continue ;; esac
+  [ -e "$pkg/$name" ] || ln -s "$entry" "$pkg/$name"
+done
 
 cat > "$repo/build/env.sh" <<ENV
 # satloc environment, written by 'make build'. Source it: . build/env.sh

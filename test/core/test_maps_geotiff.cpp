@@ -128,3 +128,21 @@ TEST_F(VegasTile, ContentLandsWhereTheCoordinatesSay) {
   EXPECT_LT(err, 4.0) << "mean |grey difference| at the road vertices";
   EXPECT_GT(err_shifted, 2.0 * err) << "a 4 px misplacement must show";
 }
+
+// The Python tool (maps import-geotiff, run at build time into the fixtures) and the C++
+// loader resample the same tile onto the same grid, with the same content.
+TEST_F(VegasTile, PythonImportAgreesWithCppResampling) {
+  const std::string imported = std::string(SATLOC_FIXTURES) + "/vegas";
+  if (!fs::exists(imported + "/map.yaml")) GTEST_SKIP() << "fixture missing: " << imported;
+  const satloc::maps::MapBundle py = satloc::maps::loadMapBundle(imported);
+  EXPECT_EQ(py.grid.width, bundle_.grid.width);
+  EXPECT_EQ(py.grid.height, bundle_.grid.height);
+  EXPECT_NEAR((py.grid.origin - bundle_.grid.origin).norm(), 0.0, 1e-6);
+  EXPECT_NEAR(py.geo_origin.lat, bundle_.geo_origin.lat, 1e-9);
+  EXPECT_NEAR(py.geo_origin.lon, bundle_.geo_origin.lon, 1e-9);
+  ASSERT_EQ(py.satellite.size(), bundle_.satellite.size());
+  cv::Mat diff;
+  cv::absdiff(py.satellite, bundle_.satellite, diff);
+  EXPECT_LE(cv::mean(diff, bundle_.satellite_valid)[0], 1.0);
+  EXPECT_TRUE(py.hasRoad());
+}
