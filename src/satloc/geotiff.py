@@ -10,8 +10,10 @@ map grid. The recipe below is shared, step for step, with the C++ loader:
 2. 21 points along each edge of the source footprint (pixel edges 0..W, 0..H, not
    centres) go through the source geotransform and on to that SRS; their min/max,
    snapped outward to multiples of the resolution, are the output bounds;
-3. ``gdal.Warp`` to those bounds with square pixels of the resolution, bilinear
-   resampling and an output alpha band (unknown = outside the source or its alpha);
+3. ``gdal.Warp`` to those bounds and the size round((max - min) / resolution), i.e.
+   square pixels of the resolution, with bilinear resampling (nearest for a road mask
+   put onto an existing grid) and an output alpha band (unknown = outside the source
+   or under its alpha/nodata);
 4. ``origin = [xmin, ymin, 0]``; ``geo_origin`` defaults to the footprint's centre
    (the geotransform applied to (W/2, H/2)), at height 0.
 """
@@ -120,8 +122,9 @@ def warp_to_enu(ds, path, field, resolution, geo_origin, max_side=DEFAULT_MAX_SI
     if width < 1 or height < 1:
         raise BundleError("%s: %s footprint is empty at %g m/px" % (path, field, resolution))
     try:
+        # The size is given rather than the resolution so that no rounding can add a pixel.
         out = gdal.Warp("", ds, format="MEM", dstSRS=dst.ExportToWkt(), outputBounds=bounds,
-                        xRes=resolution, yRes=resolution, resampleAlg=resample, dstAlpha=True)
+                        width=width, height=height, resampleAlg=resample, dstAlpha=True)
     except RuntimeError as e:
         raise BundleError("%s: %s cannot be resampled onto the map grid (%s)" % (path, field, e))
     if out is None or (out.RasterXSize, out.RasterYSize) != (width, height):

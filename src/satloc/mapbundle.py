@@ -60,14 +60,18 @@ class MapBundle:
     def local_cartesian(self):
         return LocalCartesian(*self.geo_origin)
 
-    def geo_to_map(self, lat, lon, alt=None):
-        """WGS84 (deg) to map (x, y); ``alt`` defaults to the geo_origin's height."""
-        alt = self.geo_origin[2] if alt is None else alt
+    def geo_to_map(self, lat, lon, alt=0.0):
+        """WGS84 (deg) to map (x, y); the point is on the ellipsoid unless ``alt`` is given.
+
+        Height 0 matches the GeoTIFF resampling (PROJ's ortho maps ellipsoid points)
+        and the C++ GeoPoint's default. A height h moves (x, y) by about h * d / 6371 km
+        at distance d from the origin (1.6 cm for h = 100 m, d = 1 km).
+        """
         x, y, _ = self.local_cartesian().forward(lat, lon, alt)
         return x, y
 
-    def map_to_geo(self, x, y):
-        """Map (x, y) to WGS84 (lat, lon) of the point at the geo_origin's height.
+    def map_to_geo(self, x, y, alt=0.0):
+        """Map (x, y) to WGS84 (lat, lon) of the point at height ``alt`` (default: on the ellipsoid).
 
         Inverse of :meth:`geo_to_map`: the up coordinate z is solved so that the
         point lies at that height; it converges in a few steps because the local up
@@ -79,7 +83,7 @@ class MapBundle:
         z = np.zeros(np.broadcast(x, y).shape)
         for _ in range(4):
             lat, lon, h = lc.reverse(x, y, z)
-            z = z - (h - self.geo_origin[2])
+            z = z - (h - alt)
         return lat, lon
 
 
@@ -108,8 +112,10 @@ def is_georeferenced(ds):
 def raster_to_rgb(ds, path, field):
     """Decode a GDAL dataset into (HxWx3 uint8 RGB, HxW bool validity).
 
-    1 band = grey (replicated), 2 = grey + alpha, 3 = RGB, 4 = RGBA. 16-bit data is
-    scaled to 8 bit by /257 (rounded). Alpha 0 and GDAL nodata mark unknown pixels.
+    1 band = grey (replicated, or expanded through its palette), 2 = grey + alpha,
+    3 = RGB, 4 = RGBA. 16-bit data is scaled to 8 bit by /257 (rounded). The alpha
+    band is the one GDAL calls alpha, else the last of 2 or 4 bands; without alpha,
+    band 1's GDAL mask (nodata) gives the validity. Same rule as the C++ loader.
     """
     n = ds.RasterCount
     if n not in (1, 2, 3, 4):
@@ -119,15 +125,15 @@ def raster_to_rgb(ds, path, field):
         names = sorted(gdal.GetDataTypeName(t) for t in dtypes)
         raise BundleError("%s: %s image has sample type %s; expected 8 or 16 bit unsigned"
                           % (path, field, "/".join(names)))
-    colour_bands = 1 if n <= 2 else 3
+    alpha = [i for i in range(n) if ds.GetRasterBand(i + 1).GetColorInterpretation()
+             == gdal.GCI_AlphaBand]
+    alpha = alpha[-1] if alpha else (n - 1 if n in (2, 4) else None)
+    first = ds.GetRasterBand(1)
     try:
         data = ds.ReadAsArray()
-        masks = []
-        for i in range(colour_bands):
-            band = ds.GetRasterBand(i + 1)
-            # GDAL's mask covers nodata and a dataset alpha band; skip it when all valid.
-            if band.GetMaskFlags() != gdal.GMF_ALL_VALID:
-                masks.append(band.GetMaskBand().ReadAsArray() > 0)
+        mask = None
+        if alpha is None and first.GetMaskFlags() != gdal.GMF_ALL_VALID:
+            mask = first.GetMaskBand().ReadAsArray() > 0
     except RuntimeError as e:
         raise BundleError("%s: %s image is corrupt or truncated (%s)" % (path, field, e))
     if data is None:
@@ -135,13 +141,20 @@ def raster_to_rgb(ds, path, field):
     data = data.reshape((n,) + data.shape[-2:])
     if data.dtype == np.uint16:
         data = np.rint(data / 257.0).astype(np.uint8)
-    valid = np.ones(data.shape[1:], dtype=bool)
-    if n in (2, 4):
-        valid &= data[-1] > 0
-    for m in masks:
-        valid &= m
-    rgb = np.repeat(data[:1], 3, axis=0) if colour_bands == 1 else data[:3]
-    return np.ascontiguousarray(np.moveaxis(rgb, 0, -1)), valid
+    valid = data[alpha] > 0 if alpha is not None else (
+        mask if mask is not None else np.ones(data.shape[1:], dtype=bool))
+    colour = data[[i for i in range(n) if i != alpha]]
+    palette = first.GetColorTable()
+    if len(colour) == 1 and palette is not None:
+        lut = np.zeros((256, 3), np.uint8)
+        for i in range(min(256, palette.GetCount())):
+            lut[i] = palette.GetColorEntry(i)[:3]
+        rgb = lut[colour[0]]
+    elif len(colour) == 1:
+        rgb = np.repeat(colour[0][..., None], 3, axis=2)
+    else:
+        rgb = np.moveaxis(colour[:3], 0, -1)
+    return np.ascontiguousarray(rgb), valid
 
 
 # ---------------------------------------------------------------- map.yaml
@@ -172,7 +185,8 @@ def _validate(doc, yaml_path):
     for key in doc:
         if key not in KNOWN_KEYS:
             warnings.warn("%s: unknown key '%s' ignored" % (yaml_path, key))
-    for key in ("satellite", "resolution", "origin", "geo_origin"):
+    # origin and geo_origin may be left out when the satellite image is georeferenced.
+    for key in ("satellite", "resolution"):
         if key not in doc:
             raise bad(key, "is missing")
     if not isinstance(doc["satellite"], str) or not doc["satellite"]:
@@ -188,23 +202,27 @@ def _validate(doc, yaml_path):
         raise bad("resolution", "must be a number (metres per pixel), got %r" % (res,))
     if res <= 0:
         raise bad("resolution", "must be > 0, got %r" % (res,))
-    origin = doc["origin"]
-    if (not isinstance(origin, list) or len(origin) not in (2, 3)
-            or not all(_is_number(v) for v in origin)):
-        raise bad("origin", "must be a list [x0, y0, yaw] of numbers, got %r" % (origin,))
-    if len(origin) == 3 and origin[2] != 0:
-        raise bad("origin", "yaw must be 0 (rotated maps are not supported), got %r" % origin[2])
-    geo = doc["geo_origin"]
-    if not isinstance(geo, dict) or "lat" not in geo or "lon" not in geo:
-        raise bad("geo_origin", "must be a mapping {lat, lon, alt}, got %r" % (geo,))
-    for k in ("lat", "lon", "alt"):
-        if k in geo and not _is_number(geo[k]):
-            raise bad("geo_origin.%s" % k, "must be a number, got %r" % (geo[k],))
-    if abs(geo["lat"]) > 90 or abs(geo["lon"]) > 180:
-        raise bad("geo_origin", "lat/lon out of range: %r" % (geo,))
+    origin = doc.get("origin")
+    if origin is not None:
+        if (not isinstance(origin, list) or len(origin) not in (2, 3)
+                or not all(_is_number(v) for v in origin)):
+            raise bad("origin", "must be a list [x0, y0, yaw] of numbers, got %r" % (origin,))
+        if len(origin) == 3 and origin[2] != 0:
+            raise bad("origin", "yaw must be 0 (rotated maps are not supported), got %r"
+                      % origin[2])
+        origin = (float(origin[0]), float(origin[1]))
+    geo = doc.get("geo_origin")
+    if geo is not None:
+        if not isinstance(geo, dict) or "lat" not in geo or "lon" not in geo:
+            raise bad("geo_origin", "must be a mapping {lat, lon, alt}, got %r" % (geo,))
+        for k in ("lat", "lon", "alt"):
+            if k in geo and not _is_number(geo[k]):
+                raise bad("geo_origin.%s" % k, "must be a number, got %r" % (geo[k],))
+        if abs(geo["lat"]) > 90 or abs(geo["lon"]) > 180:
+            raise bad("geo_origin", "lat/lon out of range: %r" % (geo,))
+        geo = (float(geo["lat"]), float(geo["lon"]), float(geo.get("alt", 0.0)))
     return dict(satellite=doc["satellite"], road=road, road_negate=negate, resolution=float(res),
-                origin=(float(origin[0]), float(origin[1])),
-                geo_origin=(float(geo["lat"]), float(geo["lon"]), float(geo.get("alt", 0.0))))
+                origin=origin, geo_origin=geo)
 
 
 def _yaml_path(path):
@@ -221,27 +239,51 @@ def road_from_rgb(rgb, negate=False):
 
 
 # ---------------------------------------------------------------- loading
-def _read_layer(path, field, fields, max_side, grid=None):
-    """Read one image of the bundle; a georeferenced one is warped onto the ENU grid.
+def _load_satellite(path, fields, yaml_path, max_side):
+    """The satellite layer and its grid: (rgb, valid, origin, geo_origin).
 
-    ``grid`` = (origin, width, height) of the satellite layer, which a georeferenced
-    road must land on exactly; None for the satellite itself.
-    Returns (rgb, valid, origin or None).
+    A georeferenced image is resampled onto the ENU grid about ``geo_origin`` (default:
+    its footprint's centre), and that grid's corner replaces ``origin``.
     """
     from satloc import geotiff    # imported here: geotiff builds on this module's raster reader
-    ds = open_raster(path, field, max_side)
-    if not is_georeferenced(ds):
-        rgb, valid = raster_to_rgb(ds, path, field)
-        return rgb, valid, None
-    bounds = None
-    if grid is not None:
-        (x0, y0), w, h = grid
-        res = fields["resolution"]
-        bounds = (x0, y0, x0 + w * res, y0 + h * res)
-    warped = geotiff.warp_to_enu(ds, path, field, fields["resolution"], fields["geo_origin"],
-                                 max_side, bounds=bounds,
-                                 resample="bilinear" if grid is None else "near")
-    return warped.rgb, warped.valid, warped.origin
+    ds = open_raster(path, "satellite", max_side)
+    if is_georeferenced(ds):
+        geo_origin = fields["geo_origin"]
+        if geo_origin is None:
+            try:
+                geo_origin = geotiff.footprint_centre(ds) + (0.0,)
+            except RuntimeError as e:
+                raise BundleError("%s: satellite CRS cannot be converted to WGS84 (%s)" % (path, e))
+        warped = geotiff.warp_to_enu(ds, path, "satellite", fields["resolution"], geo_origin,
+                                     max_side)
+        origin = fields["origin"]
+        if origin is not None and math.hypot(warped.origin[0] - origin[0],
+                                             warped.origin[1] - origin[1]) > fields["resolution"]:
+            warnings.warn("%s: field 'origin' %r ignored: the georeference of %s puts the "
+                          "lower-left corner at %r" % (yaml_path, list(origin), path,
+                                                       list(warped.origin)))
+        return warped.rgb, warped.valid, warped.origin, warped.geo_origin
+    for key in ("origin", "geo_origin"):
+        if fields[key] is None:
+            raise BundleError("%s: field '%s' is missing (needed: %s has no georeference)"
+                              % (yaml_path, key, path))
+    rgb, valid = raster_to_rgb(ds, path, "satellite")
+    return rgb, valid, fields["origin"], fields["geo_origin"]
+
+
+def _load_road(path, bundle_grid, max_side):
+    """The road mask on the satellite's grid; a georeferenced image is resampled onto it."""
+    from satloc import geotiff
+    origin, width, height, resolution, geo_origin = bundle_grid
+    ds = open_raster(path, "road", max_side)
+    if is_georeferenced(ds):
+        bounds = (origin[0], origin[1], origin[0] + width * resolution,
+                  origin[1] + height * resolution)
+        rgb = geotiff.warp_to_enu(ds, path, "road", resolution, geo_origin, max_side,
+                                  bounds=bounds, resample="near").rgb
+    else:
+        rgb, _ = raster_to_rgb(ds, path, "road")
+    return rgb
 
 
 def load_bundle(path, max_side=DEFAULT_MAX_SIDE):
@@ -256,27 +298,21 @@ def load_bundle(path, max_side=DEFAULT_MAX_SIDE):
     fields = _validate(_parse_yaml(yaml_path), yaml_path)
     folder = os.path.dirname(os.path.abspath(yaml_path))
     sat_path = os.path.join(folder, fields["satellite"])
-    rgb, valid, warped_origin = _read_layer(sat_path, "satellite", fields, max_side)
-    origin = fields["origin"]
-    if warped_origin is not None:
-        if max(abs(a - b) for a, b in zip(warped_origin, origin)) > 0.01 * fields["resolution"]:
-            warnings.warn("%s: field 'origin' %r replaced by the georeferenced satellite's %r"
-                          % (yaml_path, origin, warped_origin))
-        origin = warped_origin
+    rgb, valid, origin, geo_origin = _load_satellite(sat_path, fields, yaml_path, max_side)
     height, width = valid.shape
     road = None
     if fields["road"] is not None:
         road_path = os.path.join(folder, fields["road"])
-        road_rgb, _, _ = _read_layer(road_path, "road", fields, max_side,
-                                     grid=(origin, width, height))
+        road_rgb = _load_road(road_path, (origin, width, height, fields["resolution"], geo_origin),
+                              max_side)
         if road_rgb.shape[:2] != (height, width):
             raise BundleError("%s: field 'road': %s is %dx%d px but satellite %s is %dx%d px"
                               % (yaml_path, road_path, road_rgb.shape[1], road_rgb.shape[0],
                                  sat_path, width, height))
         road = road_from_rgb(road_rgb, fields["road_negate"])
     return MapBundle(folder=folder, satellite=rgb, satellite_valid=valid, road=road,
-                     resolution=fields["resolution"], origin=origin,
-                     geo_origin=fields["geo_origin"], width=width, height=height)
+                     resolution=fields["resolution"], origin=origin, geo_origin=geo_origin,
+                     width=width, height=height)
 
 
 # ---------------------------------------------------------------- writing
@@ -319,13 +355,15 @@ def _format_yaml(doc):
     if doc.get("road"):
         lines.append("road: %s                # road pixels dark unless road_negate" % doc["road"])
         lines.append("road_negate: %s" % ("true" if doc.get("road_negate") else "false"))
-    x0, y0 = doc["origin"][:2]
-    lat, lon, alt = doc["geo_origin"]
-    lines += ["resolution: %s          # metres per pixel" % _num(doc["resolution"]),
-              "origin: [%s, %s, 0.0]   # map x, y (m) of the lower-left pixel's lower-left corner"
-              % (_num(x0), _num(y0)),
-              "geo_origin: {lat: %s, lon: %s, alt: %s}   # WGS84 point of map (0, 0)"
-              % (_num(lat), _num(lon), _num(alt))]
+    lines.append("resolution: %s          # metres per pixel" % _num(doc["resolution"]))
+    if doc.get("origin") is not None:      # left out: taken from a georeferenced satellite
+        x0, y0 = doc["origin"][:2]
+        lines.append("origin: [%s, %s, 0.0]   # map x, y (m) of the lower-left pixel's "
+                     "lower-left corner" % (_num(x0), _num(y0)))
+    if doc.get("geo_origin") is not None:
+        lat, lon, alt = doc["geo_origin"]
+        lines.append("geo_origin: {lat: %s, lon: %s, alt: %s}   # WGS84 point of map (0, 0)"
+                     % (_num(lat), _num(lon), _num(alt)))
     extra = {k: v for k, v in doc.items() if k not in KNOWN_KEYS}
     text = "\n".join(lines) + "\n"
     if extra:
@@ -367,7 +405,10 @@ def write_bundle(folder, satellite_rgb, resolution, origin, geo_origin, road=Non
         if layer is not None and np.shape(layer) != (height, width):
             raise BundleError("%s: %s is %s but satellite is %dx%d" % (folder, name,
                               np.shape(layer), height, width))
-    os.makedirs(folder, exist_ok=True)
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as e:
+        raise BundleError("%s: cannot create the bundle folder (%s)" % (folder, e.strerror))
     bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
     if satellite_valid is not None and not np.all(satellite_valid):
         alpha = np.where(satellite_valid, 255, 0).astype(np.uint8)

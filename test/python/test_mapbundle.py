@@ -79,11 +79,17 @@ def test_map_geo_round_trip(bundle_dir):
     x, y = np.array([0.0, 850.0, -1200.0]), np.array([0.0, -400.0, 2300.0])
     lat, lon = b.map_to_geo(x, y)
     assert lat[0] == pytest.approx(GEO[0], abs=1e-12) and lon[0] == pytest.approx(GEO[1], abs=1e-12)
-    # map_to_geo returns the point at the origin's height, so LocalCartesian agrees.
-    ex, ey, ez = LocalCartesian(*GEO).forward(lat, lon, GEO[2])
-    assert np.allclose(ex, x, atol=1e-4) and np.allclose(ey, y, atol=1e-4)
+    # map_to_geo returns the point on the ellipsoid (height 0), as the GeoTIFF warp assumes.
+    ex, ey, ez = LocalCartesian(*GEO).forward(lat, lon, 0.0)
+    assert np.allclose(ex, x, rtol=0, atol=1e-6) and np.allclose(ey, y, rtol=0, atol=1e-6)
+    assert ez[2] == pytest.approx(-GEO[2] - (1200 ** 2 + 2300 ** 2) / (2 * 6.37e6), abs=0.01)
     bx, by = b.geo_to_map(lat, lon)
-    assert np.allclose(bx, x, atol=1e-4) and np.allclose(by, y, atol=1e-4)
+    assert np.allclose(bx, x, rtol=0, atol=1e-6) and np.allclose(by, y, rtol=0, atol=1e-6)
+    # At another height the same (x, y) is a slightly different lat/lon, and back again.
+    lat2, lon2 = b.map_to_geo(x, y, alt=300.0)
+    assert np.abs(lat2 - lat).max() > 1e-8
+    bx, by = b.geo_to_map(lat2, lon2, alt=300.0)
+    assert np.allclose(bx, x, rtol=0, atol=1e-6) and np.allclose(by, y, rtol=0, atol=1e-6)
 
 
 def test_validity_mask_becomes_alpha(tmp_path):
@@ -170,8 +176,9 @@ def test_georeferenced_satellite_and_road_are_warped_onto_one_grid(tmp_path):
     write_gdal(tmp_path / "road.tif", [road], "GTiff", (gt, 4326))
     write_bundle(str(tmp_path), synthetic_rgb(), 0.5, (0.0, 0.0), GEO)
     set_yaml(tmp_path, satellite="sat.tif", road="road.tif")
-    with pytest.warns(UserWarning, match="origin"):
+    with pytest.warns(UserWarning, match="'origin' .* ignored"):
         b = load_bundle(str(tmp_path))
+    assert b.geo_origin == GEO
     lc = LocalCartesian(GEO[0], GEO[1])
     edge_lon = GEO[1] + np.linspace(-20e-5, 20e-5, 21)
     x_west, _, _ = lc.forward(GEO[0] + np.linspace(-15e-5, 15e-5, 21), GEO[1] - 20e-5)
@@ -188,6 +195,37 @@ def test_georeferenced_satellite_and_road_are_warped_onto_one_grid(tmp_path):
     assert np.array_equal(np.nonzero(b.road[b.height // 2])[0], expected)
     # The satellite's colour code survives: R = 10 * source column at the road column.
     assert set(b.satellite[b.height // 2, expected, 0]) <= set(range(195, 206))
+
+
+def test_georeferenced_satellite_needs_no_origin(tmp_path):
+    gt = (GEO[1] - 20e-5, 1e-5, 0.0, GEO[0] + 15e-5, 0.0, -1e-5)
+    rgb = synthetic_rgb(40, 30)
+    write_gdal(tmp_path / "sat.tif", [rgb[..., i] for i in range(3)], "GTiff", (gt, 4326))
+    (tmp_path / "map.yaml").write_text("satellite: sat.tif\nresolution: 0.5\n")
+    b = load_bundle(str(tmp_path))
+    # geo_origin defaults to the footprint's centre, as import-geotiff does.
+    assert b.geo_origin == pytest.approx((GEO[0], GEO[1], 0.0), abs=1e-12)
+    assert b.map_to_pixel(0.0, 0.0) == pytest.approx((b.width / 2 - 0.5, b.height / 2 - 0.5),
+                                                     abs=1.0)
+    road = np.zeros((b.height, b.width), bool)
+    road[3] = True
+    write_road(str(tmp_path), road)                # keeps origin/geo_origin out of map.yaml
+    assert "origin" not in (tmp_path / "map.yaml").read_text()
+    assert np.array_equal(load_bundle(str(tmp_path)).road, road)
+
+
+def test_paletted_road_png(bundle_dir):
+    # A road map saved with a palette: index 0 = white, index 1 = black (road).
+    index = np.zeros((3, 4), np.uint8)
+    index[1, 1:3] = 1
+    mem = gdal.GetDriverByName("MEM").Create("", 4, 3, 1, gdal.GDT_Byte)
+    mem.GetRasterBand(1).WriteArray(index)
+    table = gdal.ColorTable()
+    table.SetColorEntry(0, (255, 255, 255, 255))
+    table.SetColorEntry(1, (0, 0, 0, 255))
+    mem.GetRasterBand(1).SetColorTable(table)
+    gdal.GetDriverByName("PNG").CreateCopy(str(bundle_dir / "road.png"), mem)
+    assert np.array_equal(load_bundle(str(bundle_dir)).road, index == 1)
 
 
 # ---------------------------------------------------------------- errors
@@ -244,6 +282,8 @@ def test_bad_resolution(bundle_dir, value, fragment):
     ("satellite", "[a, b]", "'satellite' must be a file name"),
     ("satellite", None, "'satellite' is missing"),
     ("resolution", None, "'resolution' is missing"),
+    ("origin", None, "'origin' is missing (needed: "),
+    ("geo_origin", None, "'geo_origin' is missing (needed: "),
 ])
 def test_wrong_types(bundle_dir, key, value, fragment):
     set_yaml(bundle_dir, **{key: value})
