@@ -3,7 +3,6 @@ import json
 import math
 import os
 import subprocess
-import sys
 
 import cv2
 import numpy as np

@@ -114,6 +114,8 @@ def test_width_across_a_straight_segment(vegas_import, vegas_mask, lanes, lane_w
     length = np.linalg.norm(q - p)
     middle = (along > 0.1 * length) & (along < 0.9 * length)
     width_px = middle.sum() / (0.8 * length)
+    print("width of a %d-lane road at %.1f m/lane: %.2f px (expected %.1f)"
+          % (lanes, lane_width, width_px, lanes * lane_width / RES))
     assert length > 100
     assert width_px == pytest.approx(lanes * lane_width / RES, abs=1.0)
 
