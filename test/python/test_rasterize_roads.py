@@ -224,3 +224,58 @@ def test_cli_bad_bundle(tmp_path):
                          capture_output=True, text=True, timeout=60)
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert "map.yaml: field 'resolution' must be > 0" in run.stderr
+
+
+def test_pbf_gives_the_same_mask_as_xml(tmp_path):
+    need(SMALL_OSM)
+    import osmium
+    pbf = str(tmp_path / "small_area.osm.pbf")
+    writer = osmium.SimpleWriter(pbf)
+
+    class Copy(osmium.SimpleHandler):
+        def node(self, n):
+            writer.add_node(n)
+
+        def way(self, w):
+            writer.add_way(w)
+
+    Copy().apply_file(SMALL_OSM)
+    writer.close()
+    _, nodes = osm_ways(SMALL_OSM)
+    white_bundle(str(tmp_path / "b"), nodes, 0.5)
+    from_xml, _ = roads.rasterize_roads(SMALL_OSM, str(tmp_path / "b"), write=False)
+    from_pbf, _ = roads.rasterize_roads(pbf, str(tmp_path / "b"), write=False)
+    assert from_xml.sum() > 1000 and np.array_equal(from_xml, from_pbf)
+
+
+def test_geojson_multilinestring_with_osm_tags(tmp_path):
+    # Two parallel east-west lines 40 m apart about the origin, one 8 m wide by its width
+    # tag, one with 3 lanes (10.5 m); a footway in between is not drawn.
+    lat0, lon0 = 48.1357, 10.0695
+    lc = LocalCartesian(lat0, lon0)
+    def line(y):
+        lat, lon, _ = lc.reverse(np.array([-50.0, 50.0]), np.array([y, y]))
+        return np.column_stack([lon, lat]).tolist()
+    doc = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"highway": "primary", "width": "8 m", "lanes": "4"},
+         "geometry": {"type": "MultiLineString", "coordinates": [line(20.0), line(-20.0)]}},
+        {"type": "Feature", "properties": {"highway": "footway"},
+         "geometry": {"type": "LineString", "coordinates": line(0.0)}},
+        {"type": "Feature", "properties": {"highway": "residential", "lanes": 3},
+         "geometry": {"type": "LineString", "coordinates": line(40.0)}},
+        {"type": "Feature", "properties": {}, "geometry": {"type": "Point",
+                                                           "coordinates": [lon0, lat0]}}]}
+    path = tmp_path / "roads.geojson"
+    path.write_text(json.dumps(doc))
+    res = 0.5
+    write_bundle(str(tmp_path / "b"), np.full((200, 160, 3), 255, np.uint8), res, (-40.0, -50.0),
+                 (lat0, lon0, 0.0))
+    mask, summary = roads.rasterize_roads(str(path), str(tmp_path / "b"))
+    assert summary["lines"] == 3 and summary["skipped"] == 1
+    bundle = load_bundle(str(tmp_path / "b"))
+    column = mask[:, 80]                                   # x = 0.25 m
+    _, y = bundle.pixel_to_map(80, np.nonzero(column)[0])
+    widths = {c: np.sum(np.abs(y - c) < 8) * res for c in (20.0, -20.0, 40.0)}
+    assert widths[20.0] == pytest.approx(8.0, abs=res) and widths[-20.0] == pytest.approx(8.0, abs=res)
+    assert widths[40.0] == pytest.approx(10.5, abs=res)
+    assert not mask[bundle.map_to_pixel(0.0, 0.0)[1].round().astype(int), 80]   # the footway
