@@ -76,6 +76,17 @@ function(satloc_add_node name)
 endfunction()
 
 satloc_add_node(map_server)
+satloc_add_node(visual_odometry)
+satloc_add_node(stereo_depth)
+# Debian's pluginlib (PLUGINLIB_EXPORT_CLASS of the nodelet) gives its headers through its
+# CMake target only, not through catkin_INCLUDE_DIRS.
+target_link_libraries(satloc_stereo_depth PUBLIC pluginlib::pluginlib)
+# Stereo benchmark (SGBM against MR-SGBM, the stereo.json of DESIGN §9): a plain core program.
+add_executable(satloc_bench_stereo bench/stereo_bench.cpp)
+target_link_libraries(satloc_bench_stereo satloc_core)
+target_compile_options(satloc_bench_stereo PRIVATE ${SATLOC_WARNINGS})
+install(TARGETS satloc_bench_stereo RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 # Python bindings of the core, where a tool needs them (the simulator).
 include(${PROJECT_SOURCE_DIR}/cmake/sim.cmake OPTIONAL)

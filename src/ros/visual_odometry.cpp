@@ -1,0 +1,286 @@
+#include "satloc/ros/visual_odometry.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include <boost/bind/bind.hpp>
+#include <cv_bridge/cv_bridge.h>
+#include <nav_msgs/Odometry.h>
+#include <sensor_msgs/image_encodings.h>
+#include <tf2_eigen/tf2_eigen.h>
+
+namespace satloc {
+namespace {
+
+namespace enc = sensor_msgs::image_encodings;
+
+bool supported_encoding(const std::string& e) {
+  return e == enc::MONO8 || e == enc::BGR8 || e == enc::RGB8 || e == enc::BGRA8 || e == enc::RGBA8;
+}
+
+// Covariance of a right perturbation (body axes) expressed in the parent's axes, which is
+// how nav_msgs/Odometry reads the pose covariance.
+odometry::Matrix6d to_parent_axes(const odometry::Matrix6d& body, const Eigen::Matrix3d& R) {
+  odometry::Matrix6d A = odometry::Matrix6d::Zero();
+  A.topLeftCorner<3, 3>() = R;
+  A.bottomRightCorner<3, 3>() = R;
+  return A * body * A.transpose();
+}
+
+void copy_covariance(const odometry::Matrix6d& c, boost::array<double, 36>& out) {
+  for (int r = 0; r < 6; ++r)
+    for (int k = 0; k < 6; ++k) out[static_cast<std::size_t>(6 * r + k)] = c(r, k);
+}
+
+diagnostic_msgs::KeyValue kv(const std::string& key, const std::string& value) {
+  diagnostic_msgs::KeyValue k;
+  k.key = key;
+  k.value = value;
+  return k;
+}
+
+}  // namespace
+
+VisualOdometry::VisualOdometry(ros::NodeHandle nh, ros::NodeHandle pnh)
+    : nh_(nh), pnh_(pnh), tf_listener_(tf_buffer_) {
+  readParameters();
+  odom_pub_ = nh_.advertise<nav_msgs::Odometry>("vo/odometry", 10);
+  info_pub_ = nh_.advertise<diagnostic_msgs::DiagnosticArray>("vo/info", 10);
+  reset_srv_ = pnh_.advertiseService("reset", &VisualOdometry::reset, this);
+  left_sub_.subscribe(nh_, "stereo/left/image_rect", 2);
+  right_sub_.subscribe(nh_, "stereo/right/image_rect", 2);
+  left_info_sub_.subscribe(nh_, "stereo/left/camera_info", 2);
+  right_info_sub_.subscribe(nh_, "stereo/right/camera_info", 2);
+  // boost::bind (not a lambda): message_filters calls it with 9 arguments, of which a bind
+  // expression ignores the unused NullType ones.
+  const auto callback = boost::bind(&VisualOdometry::onPair, this, boost::placeholders::_1, boost::placeholders::_2,
+                                    boost::placeholders::_3, boost::placeholders::_4);
+  if (params_.approximate_sync) {
+    approx_sync_ = std::make_unique<message_filters::Synchronizer<ApproxPolicy>>(
+        ApproxPolicy(static_cast<uint32_t>(params_.queue_size)), left_sub_, right_sub_, left_info_sub_, right_info_sub_);
+    approx_sync_->registerCallback(callback);
+  } else {
+    exact_sync_ = std::make_unique<message_filters::Synchronizer<ExactPolicy>>(
+        ExactPolicy(static_cast<uint32_t>(params_.queue_size)), left_sub_, right_sub_, left_info_sub_, right_info_sub_);
+    exact_sync_->registerCallback(callback);
+  }
+  ROS_INFO("visual_odometry: waiting for %s and %s (%s sync)", left_sub_.getTopic().c_str(),
+           right_sub_.getTopic().c_str(), params_.approximate_sync ? "approximate" : "exact");
+}
+
+void VisualOdometry::readParameters() {
+  VisualOdometryParams& p = params_;
+  pnh_.param("odom_frame", p.odom_frame, p.odom_frame);
+  pnh_.param("base_frame", p.base_frame, p.base_frame);
+  pnh_.param("camera_frame", p.camera_frame, p.camera_frame);
+  pnh_.param("publish_tf", p.publish_tf, p.publish_tf);
+  pnh_.param("approximate_sync", p.approximate_sync, p.approximate_sync);
+  pnh_.param("queue_size", p.queue_size, p.queue_size);
+  pnh_.param("max_stamp_difference", p.max_stamp_difference, p.max_stamp_difference);
+  pnh_.param("max_time_jump", p.max_time_jump, p.max_time_jump);
+  pnh_.param("max_row_disparity", p.max_row_disparity, p.max_row_disparity);
+  pnh_.param("tf_timeout", p.tf_timeout, p.tf_timeout);
+  odometry::OdometryParams& c = p.core;
+  pnh_.param("fast_threshold", c.features.fast_threshold, c.features.fast_threshold);
+  pnh_.param("bucket_size_px", c.features.bucket_size_px, c.features.bucket_size_px);
+  pnh_.param("bucket_max_features", c.features.bucket_max_features, c.features.bucket_max_features);
+  pnh_.param("border_px", c.features.border_px, c.features.border_px);
+  pnh_.param("max_disparity_px", c.matching.max_disparity_px, c.matching.max_disparity_px);
+  pnh_.param("min_disparity_px", c.matching.min_disparity_px, c.matching.min_disparity_px);
+  pnh_.param("epipolar_tolerance_px", c.matching.epipolar_tolerance_px, c.matching.epipolar_tolerance_px);
+  pnh_.param("circle_tolerance_px", c.matching.circle_tolerance_px, c.matching.circle_tolerance_px);
+  pnh_.param("search_radius_px", c.matching.search_radius_px, c.matching.search_radius_px);
+  pnh_.param("predicted_search_radius_px", c.matching.predicted_search_radius_px,
+             c.matching.predicted_search_radius_px);
+  pnh_.param("max_descriptor_distance", c.matching.max_descriptor_distance, c.matching.max_descriptor_distance);
+  pnh_.param("match_bucket_size_px", c.matching.match_bucket_size_px, c.matching.match_bucket_size_px);
+  pnh_.param("match_bucket_max", c.matching.match_bucket_max, c.matching.match_bucket_max);
+  pnh_.param("refine_window_px", c.matching.refine_window_px, c.matching.refine_window_px);
+  pnh_.param("refine_max_shift_px", c.matching.refine_max_shift_px, c.matching.refine_max_shift_px);
+  pnh_.param("ransac_iterations", c.motion.ransac_iterations, c.motion.ransac_iterations);
+  pnh_.param("ransac_confidence", c.motion.ransac_confidence, c.motion.ransac_confidence);
+  pnh_.param("inlier_threshold_px", c.motion.inlier_threshold_px, c.motion.inlier_threshold_px);
+  pnh_.param("min_inliers", c.motion.min_inliers, c.motion.min_inliers);
+  pnh_.param("gauss_newton_iterations", c.motion.gauss_newton_iterations, c.motion.gauss_newton_iterations);
+  int seed = static_cast<int>(c.motion.seed);
+  pnh_.param("seed", seed, seed);
+  c.motion.seed = static_cast<std::uint32_t>(seed);
+  pnh_.param("kf_jerk_linear", c.kalman.jerk_linear, c.kalman.jerk_linear);
+  pnh_.param("kf_jerk_angular", c.kalman.jerk_angular, c.kalman.jerk_angular);
+  pnh_.param("use_filtered_motion", c.use_filtered_motion, c.use_filtered_motion);
+  pnh_.param("use_prediction", c.use_prediction, c.use_prediction);
+  pnh_.param("check_rectification", c.check_rectification, c.check_rectification);
+  pnh_.param("max_frames_bridged", c.max_frames_bridged, c.max_frames_bridged);
+  if (p.odom_frame.empty() || p.base_frame.empty()) throw std::runtime_error("~odom_frame and ~base_frame must not be empty");
+  if (p.queue_size < 1) throw std::runtime_error("~queue_size must be >= 1");
+  if (p.max_time_jump <= 0.0) throw std::runtime_error("~max_time_jump must be > 0 s");
+  if (c.features.bucket_max_features < 1 || c.features.bucket_size_px < 4)
+    throw std::runtime_error("~bucket_max_features must be >= 1 and ~bucket_size_px >= 4");
+  if (c.motion.min_inliers < 3) throw std::runtime_error("~min_inliers must be >= 3");
+}
+
+bool VisualOdometry::checkInput(const Image& left, const Image& right, const Info& left_info, const Info& right_info,
+                                odometry::StereoCamera& camera) const {
+  const double gap = std::abs((left.header.stamp - right.header.stamp).toSec());
+  if (gap > params_.max_stamp_difference) {
+    ROS_ERROR_THROTTLE(5.0, "visual_odometry: unsynced pair: %s and %s stamps differ by %.4f s (> ~max_stamp_difference %.4f s)",
+                       left_sub_.getTopic().c_str(), right_sub_.getTopic().c_str(), gap, params_.max_stamp_difference);
+    return false;
+  }
+  for (const Image* img : {&left, &right}) {
+    if (!supported_encoding(img->encoding)) {
+      ROS_ERROR_THROTTLE(5.0, "visual_odometry: %s has encoding '%s'; expected mono8, bgr8, rgb8, bgra8 or rgba8",
+                         (img == &left ? left_sub_ : right_sub_).getTopic().c_str(), img->encoding.c_str());
+      return false;
+    }
+  }
+  if (left.width != right.width || left.height != right.height || left.width != left_info.width ||
+      left.height != left_info.height) {
+    ROS_ERROR_THROTTLE(5.0, "visual_odometry: image sizes %ux%u (left), %ux%u (right) and %ux%u (%s) disagree",
+                       left.width, left.height, right.width, right.height, left_info.width, left_info.height,
+                       left_info_sub_.getTopic().c_str());
+    return false;
+  }
+  // Rectified projection matrices: P_right[3] = -fx * baseline (the stereo_image_proc convention).
+  camera.fx = right_info.P[0];
+  camera.fy = right_info.P[5];
+  camera.cx = right_info.P[2];
+  camera.cy = right_info.P[6];
+  camera.baseline = camera.fx > 0.0 ? -right_info.P[3] / camera.fx : 0.0;
+  if (!camera.valid()) {
+    ROS_ERROR_THROTTLE(5.0, "visual_odometry: %s has no valid rectified P (fx=%.3f fy=%.3f, P[3]=%.3f must be -fx*baseline < 0)",
+                       right_info_sub_.getTopic().c_str(), camera.fx, camera.fy, right_info.P[3]);
+    return false;
+  }
+  return true;
+}
+
+bool VisualOdometry::lookupExtrinsics(const std::string& camera_frame) {
+  if (have_extrinsics_) return true;
+  try {
+    const auto tf = tf_buffer_.lookupTransform(params_.base_frame, camera_frame, ros::Time(0),
+                                               ros::Duration(params_.tf_timeout));
+    base_from_camera_ = tf2::transformToEigen(tf.transform);
+    have_extrinsics_ = true;
+    return true;
+  } catch (const tf2::TransformException& e) {
+    ROS_ERROR_THROTTLE(5.0, "visual_odometry: no tf %s -> %s (the static camera extrinsics, e.g. from config/vehicle.yaml): %s",
+                       params_.base_frame.c_str(), camera_frame.c_str(), e.what());
+    return false;
+  }
+}
+
+void VisualOdometry::onPair(const sensor_msgs::ImageConstPtr& left, const sensor_msgs::ImageConstPtr& right,
+                            const sensor_msgs::CameraInfoConstPtr& left_info,
+                            const sensor_msgs::CameraInfoConstPtr& right_info) {
+  odometry::StereoCamera camera;
+  if (!checkInput(*left, *right, *left_info, *right_info, camera)) return;
+  const std::string camera_frame = params_.camera_frame.empty() ? left->header.frame_id : params_.camera_frame;
+  if (!lookupExtrinsics(camera_frame)) return;
+  const ros::Time stamp = left->header.stamp;
+  if (vo_ && !last_stamp_.isZero()) {
+    const double step = (stamp - last_stamp_).toSec();
+    if (step == 0.0) return;  // the same pair again
+    if (step < 0.0 || step > params_.max_time_jump) {
+      ROS_WARN("visual_odometry: time jumped by %.3f s (limit -0 / +%.3f s): resetting the odometry", step,
+               params_.max_time_jump);
+      vo_.reset();
+    }
+  }
+  if (vo_) {
+    const odometry::StereoCamera& c = vo_->camera();
+    if (c.fx != camera.fx || c.fy != camera.fy || c.cx != camera.cx || c.cy != camera.cy || c.baseline != camera.baseline) {
+      ROS_WARN("visual_odometry: the camera calibration changed: resetting the odometry");
+      vo_.reset();
+    }
+  }
+  if (!vo_) vo_ = std::make_unique<odometry::StereoOdometry>(camera, params_.core);
+  odometry::FrameResult result;
+  try {
+    const cv_bridge::CvImageConstPtr l = cv_bridge::toCvShare(left, enc::MONO8);
+    const cv_bridge::CvImageConstPtr r = cv_bridge::toCvShare(right, enc::MONO8);
+    result = vo_->process(l->image, r->image, stamp.toSec());
+  } catch (const std::exception& e) {
+    ROS_ERROR_THROTTLE(5.0, "visual_odometry: frame at %.3f rejected (%s): resetting", stamp.toSec(), e.what());
+    vo_.reset();
+    return;
+  }
+  last_stamp_ = stamp;
+  if (result.row_disparity_px > params_.max_row_disparity) {
+    ROS_WARN_THROTTLE(5.0, "visual_odometry: stereo matches are %.1f px apart in rows (> ~max_row_disparity %.1f px): "
+                      "is the pair rectified? Use the image_rect topics of stereo_image_proc",
+                      result.row_disparity_px, params_.max_row_disparity);
+  }
+  ++frames_;
+  if (result.lost) {
+    ++lost_frames_;
+    ROS_WARN_THROTTLE(2.0, "visual_odometry: lost at %.3f (%d matches, %d inliers): predicting from the Kalman filter",
+                      stamp.toSec(), result.matches, result.inliers);
+  }
+  publish(result, stamp, camera_frame);
+}
+
+void VisualOdometry::publish(const odometry::FrameResult& result, const ros::Time& stamp,
+                             const std::string& camera_frame) {
+  // odom is base_link at the first frame: odom_T_base = B * pose * B^-1, B = base_T_camera.
+  const Eigen::Isometry3d& B = base_from_camera_;
+  const Eigen::Isometry3d odom_T_base = B * result.pose * B.inverse();
+  const odometry::Matrix6d AdB = odometry::adjoint(B);
+
+  nav_msgs::Odometry odom;
+  odom.header.stamp = stamp;
+  odom.header.frame_id = params_.odom_frame;
+  odom.child_frame_id = params_.base_frame;
+  odom.pose.pose = tf2::toMsg(odom_T_base);
+  copy_covariance(to_parent_axes(AdB * result.pose_covariance * AdB.transpose(), odom_T_base.linear()),
+                  odom.pose.covariance);
+  const odometry::Vector6d twist = AdB * result.velocity;  // camera twist -> base_link twist
+  odom.twist.twist.linear.x = twist[0];
+  odom.twist.twist.linear.y = twist[1];
+  odom.twist.twist.linear.z = twist[2];
+  odom.twist.twist.angular.x = twist[3];
+  odom.twist.twist.angular.y = twist[4];
+  odom.twist.twist.angular.z = twist[5];
+  copy_covariance(AdB * result.velocity_covariance * AdB.transpose(), odom.twist.covariance);
+  odom_pub_.publish(odom);
+
+  if (params_.publish_tf) {
+    geometry_msgs::TransformStamped tf = tf2::eigenToTransform(odom_T_base);
+    tf.header.stamp = stamp;
+    tf.header.frame_id = params_.odom_frame;
+    tf.child_frame_id = params_.base_frame;
+    tf_broadcaster_.sendTransform(tf);
+  }
+
+  diagnostic_msgs::DiagnosticArray info;
+  info.header.stamp = stamp;
+  diagnostic_msgs::DiagnosticStatus status;
+  status.name = "visual_odometry";
+  status.hardware_id = camera_frame;
+  status.level = result.lost ? diagnostic_msgs::DiagnosticStatus::WARN : diagnostic_msgs::DiagnosticStatus::OK;
+  status.message = result.first ? "first frame" : (result.lost ? "lost" : "tracking");
+  status.values = {kv("matches", std::to_string(result.matches)),
+                   kv("inliers", std::to_string(result.inliers)),
+                   kv("ms", std::to_string(result.ms)),
+                   kv("lost", result.lost ? "true" : "false"),
+                   kv("features", std::to_string(result.features_left)),
+                   kv("circles_closed", std::to_string(result.circles_closed)),
+                   kv("rms_px", std::to_string(result.rms_px)),
+                   kv("row_disparity_px", std::to_string(result.row_disparity_px)),
+                   kv("frames", std::to_string(frames_)),
+                   kv("lost_frames", std::to_string(lost_frames_))};
+  info.status.push_back(status);
+  info_pub_.publish(info);
+}
+
+bool VisualOdometry::reset(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& response) {
+  vo_.reset();
+  last_stamp_ = ros::Time();
+  frames_ = lost_frames_ = 0;
+  response.success = true;
+  response.message = "visual_odometry reset: the next pair starts again at the odom origin";
+  ROS_INFO("visual_odometry: %s", response.message.c_str());
+  return true;
+}
+
+}  // namespace satloc
