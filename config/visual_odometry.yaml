@@ -1,0 +1,49 @@
+# visual_odometry: stereo visual odometry (StereoScan-like) on the rectified pair.
+# Every key is optional; the defaults below are the core's own (satloc::odometry structs).
+
+# --- frames and I/O -------------------------------------------------------------------
+odom_frame: odom              # parent frame of vo/odometry and of the tf (odom = base_link at the first frame)
+base_frame: base_link         # vehicle frame, child of the pose; the tf base_frame -> camera_frame must exist
+camera_frame: ""              # left optical frame; "" = the left image's header.frame_id
+publish_tf: true              # broadcast odom -> base_link (turn off when another node owns it)
+approximate_sync: false       # pair the 4 topics by ApproximateTime instead of ExactTime
+queue_size: 5                 # synchronizer queue length (messages)
+max_stamp_difference: 0.005   # s; a larger left/right stamp gap is an unsynced pair: error, frame skipped
+max_time_jump: 1.0            # s; a larger forward gap between frames, or any backward step, resets the odometry
+max_row_disparity: 1.5        # px; a larger median row offset of left/right matches warns "not rectified"
+tf_timeout: 1.0               # s; wait for the camera extrinsics at each attempt
+
+# --- features (bucketed FAST corners with a Sobel-patch descriptor) ---------------------
+fast_threshold: 10            # grey levels; FAST corner threshold
+bucket_size_px: 32            # px; side of a detection bucket
+bucket_max_features: 4        # strongest corners kept per bucket (spreads features over the image)
+border_px: 12                 # px; image border without features (descriptor and refinement windows)
+
+# --- circular matching: left(t-1) -> right(t-1) -> right(t) -> left(t) -> left(t-1) -----
+max_disparity_px: 128         # px; largest stereo disparity searched
+min_disparity_px: 0.1         # px; smallest accepted (refined) disparity, > 0
+epipolar_tolerance_px: 2.0    # px; largest row difference of a left/right match
+circle_tolerance_px: 1.5      # px; the circle must close this close to its start
+search_radius_px: 160.0       # px; temporal half-window without a prediction (first frame, after a miss)
+predicted_search_radius_px: 32.0  # px; temporal half-window around the Kalman-predicted position
+max_descriptor_distance: 1600 # SAD over the 32-byte descriptor (0..8160); larger = no match
+match_bucket_size_px: 48      # px; side of a match bucket on left(t-1)
+match_bucket_max: 3           # matches kept per bucket (the most similar circles)
+refine_window_px: 11          # px (odd); Lucas-Kanade window of the sub-pixel refinement
+refine_max_shift_px: 1.5      # px; a refinement moving a point farther drops the match
+
+# --- motion: RANSAC on 3-point sets, Gauss-Newton on the stereo reprojection error -----
+ransac_iterations: 200        # most minimal sets drawn per frame
+ransac_confidence: 0.999      # stop drawing once an all-inlier set is this likely drawn
+inlier_threshold_px: 2.0      # px; whitened reprojection error (4 coordinates) of an inlier
+min_inliers: 12               # fewer inliers = lost frame
+gauss_newton_iterations: 20   # most Gauss-Newton steps per fit
+seed: 42                      # RANSAC seed (runs are deterministic)
+
+# --- Kalman filter: constant acceleration over the 6-DOF velocity ------------------------
+kf_jerk_linear: 2.0           # (m/s^3)^2 s; spectral density of the linear jerk
+kf_jerk_angular: 0.5          # (rad/s^3)^2 s; spectral density of the angular jerk
+use_filtered_motion: false    # integrate the filtered velocity instead of the measured increment
+use_prediction: true          # centre the temporal search on the predicted motion
+check_rectification: true     # measure the median row offset of stereo matches each frame
+max_frames_bridged: 3         # lost frames in a row matched against the last good frame before it is replaced
