@@ -94,6 +94,10 @@ class MrSgbm {
   /// The rows [first, last) that compute() matches for an image of `height` rows.
   cv::Range roiRows(int height) const;
 
+  /// The largest disparity compute() returns (px): the full-resolution search range minus
+  /// one, num_disparities rounded up to 16, less 1. Coarse values beyond it are dropped.
+  int maxDisparity() const { return level_disparities_.front() - 1; }
+
   const StereoParams& params() const { return params_; }
 
  private:

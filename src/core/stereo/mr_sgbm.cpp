@@ -171,6 +171,8 @@ cv::Mat MrSgbm::compute(const cv::Mat& left, const cv::Mat& right, std::vector<c
     for (const auto& d : disp) per_level->push_back(d.clone());
   }
   for (size_t k = n - 1; k > 0; --k) fillHolesFromCoarser(disp[k - 1], disp[k], params_.fill_max_excess);
+  // A coarse level searches a range that, scaled up, may exceed the full-resolution one.
+  disp[0].setTo(kInvalidDisparity, disp[0] > static_cast<float>(maxDisparity()));
   cv::Mat out(grey_left.size(), CV_32FC1, cv::Scalar(kInvalidDisparity));
   disp[0].copyTo(out.rowRange(rows));
   return out;

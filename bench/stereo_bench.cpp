@@ -1,0 +1,285 @@
+// satloc_bench_stereo: SGBM against MR-SGBM on the real Middlebury and KITTI pairs and, when
+// given, on simulator frames with ground truth. Writes the `stereo` part of DESIGN §9 as JSON.
+//
+//   satloc_bench_stereo [--shared DIR] [--sim FRAMES_DIR] [--runs N] [--out stereo.json]
+//
+// FRAMES_DIR holds, per frame <id>: <id>.pfm (ground-truth disparity), <id>_left.png,
+// <id>_right.png (the rectified pair) and optionally <id>_label.png (road where the label
+// equals --road-label); bench/stereo_sim_frames.py extracts it from a simulated DATASET.
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include "satloc/stereo/disparity_scores.h"
+#include "satloc/stereo/ground_plane.h"
+#include "satloc/stereo/mr_sgbm.h"
+#include "satloc/stereo/point_cloud.h"
+
+namespace fs = std::filesystem;
+using namespace satloc::stereo;
+
+namespace {
+
+struct Options {
+  std::string shared, sim, out;
+  int runs = 5;
+  int road_label = 1;
+};
+
+// A JSON object with fixed keys; numbers printed with 3 decimals, a missing one as null.
+class Json {
+ public:
+  Json& num(const std::string& key, double v, bool valid = true) {
+    std::ostringstream s;
+    s.setf(std::ios::fixed);
+    s.precision(3);
+    if (valid) s << v; else s << "null";
+    return raw(key, s.str());
+  }
+  Json& str(const std::string& key, const std::string& v) { return raw(key, "\"" + v + "\""); }
+  Json& obj(const std::string& key, const Json& v) { return raw(key, v.text()); }
+  std::string text() const {
+    std::string t = "{";
+    for (size_t i = 0; i < items_.size(); ++i) t += (i ? ", " : "") + items_[i];
+    return t + "}";
+  }
+
+ private:
+  Json& raw(const std::string& key, const std::string& v) {
+    items_.push_back("\"" + key + "\": " + v);
+    return *this;
+  }
+  std::vector<std::string> items_;
+};
+
+[[noreturn]] void die(const std::string& msg) {
+  std::cerr << "satloc_bench_stereo: error: " << msg << "\n";
+  std::exit(2);
+}
+
+cv::Mat readImage(const fs::path& p, int flags) {
+  cv::Mat m = cv::imread(p.string(), flags);
+  if (m.empty()) die("cannot read " + p.string());
+  return m;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : v[v.size() / 2];
+}
+
+// Runs the matcher `runs` times on one pair; returns the last disparity and the median ms.
+cv::Mat timed(MrSgbm& m, const cv::Mat& l, const cv::Mat& r, int runs, double* ms) {
+  std::vector<double> t;
+  cv::Mat d;
+  for (int i = 0; i < runs; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    d = m.compute(l, r);
+    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  *ms = median(t);
+  return d;
+}
+
+StereoParams withLevels(StereoParams p, int levels) {
+  p.levels = levels;
+  return p;
+}
+
+Json scoresJson(const DisparityScores& s, double road_density, bool has_road, double ms) {
+  return Json()
+      .num("density_pct", s.density_pct)
+      .num("density_road_pct", road_density, has_road)
+      .num("bad3_pct", s.bad3_pct)
+      .num("mae_px", s.mae_px)
+      .num("ms_median", ms);
+}
+
+// Middlebury Aloe at full size: its ground truth is for the full-size pair (max 211 px).
+Json benchMiddlebury(const fs::path& dir, int runs) {
+  const cv::Mat l = readImage(dir / "aloeL.jpg", cv::IMREAD_GRAYSCALE);
+  const cv::Mat r = readImage(dir / "aloeR.jpg", cv::IMREAD_GRAYSCALE);
+  const cv::Mat gt = readImage(dir / "aloeGT.png", cv::IMREAD_GRAYSCALE);
+  StereoParams p;
+  p.num_disparities = 224;
+  p.roi_top_fraction = 0.0;
+  Json out;
+  for (int levels : {1, 4}) {
+    MrSgbm m(withLevels(p, levels));
+    double ms = 0;
+    const cv::Mat d = timed(m, l, r, runs, &ms);
+    const DisparityScores s = scoreDisparity(d, gt);
+    out.obj(levels == 1 ? "sgbm" : "mr_sgbm", scoresJson(s, 0, false, ms));
+    std::cerr << "middlebury_aloe " << (levels == 1 ? "sgbm   " : "mr_sgbm") << " density "
+              << s.density_pct << " % bad3 " << s.bad3_pct << " % mae " << s.mae_px << " px, "
+              << ms << " ms\n";
+  }
+  return out;
+}
+
+// KITTI 06 frame 12: no ground truth, so the plausibility of the ground plane 5-20 m ahead.
+Json benchKitti(const fs::path& dir, int runs) {
+  const cv::Mat l = readImage(dir / "kitti06-12.png", cv::IMREAD_GRAYSCALE);
+  const cv::Mat r = readImage(dir / "kitti06-12-R.png", cv::IMREAD_GRAYSCALE);
+  YAML::Node calib;
+  try {
+    calib = YAML::LoadFile((dir / "KITTI04-12.yaml").string());
+  } catch (const YAML::Exception& e) {
+    die("cannot read " + (dir / "KITTI04-12.yaml").string() + ": " + e.what());
+  }
+  StereoModel model;
+  try {
+    model.fx = calib["Camera.fx"].as<double>();
+    model.fy = calib["Camera.fy"].as<double>();
+    model.cx = calib["Camera.cx"].as<double>();
+    model.cy = calib["Camera.cy"].as<double>();
+    model.baseline = calib["Camera.bf"].as<double>() / model.fx;
+  } catch (const YAML::Exception& e) {
+    die("KITTI04-12.yaml lacks Camera.fx/fy/cx/cy/bf: " + std::string(e.what()));
+  }
+  StereoParams p;
+  p.num_disparities = 128;  // KITTI's 0.54 m baseline: the road 5 m ahead is at 76 px
+  MrSgbm m(p);
+  double ms = 0;
+  const cv::Mat d = timed(m, l, r, runs, &ms);
+  const cv::Range rows = m.roiRows(d.rows);
+  const double density = 100.0 * disparityDensity(d.rowRange(rows).clone());
+  const GroundPlane g = fitGroundPlane(reprojectToCloud(d, l, model).xyz);
+  std::cerr << "kitti06 mr_sgbm density " << density << " % (ROI rows " << rows.start << "-"
+            << rows.end << "), ground " << g.cameraHeight() << " m below, tilt " << g.tiltDeg()
+            << " deg, " << ms << " ms\n";
+  return Json()
+      .num("density_pct", density)
+      .num("ground_height_m", g.cameraHeight(), g.inliers > 0)
+      .num("ground_tilt_deg", g.tiltDeg(), g.inliers > 0)
+      .num("ms_median", ms);
+}
+
+// The 1024x768 timing of the issue: the Middlebury pair resized to 1024x768 (rows and columns
+// scale independently, which keeps the pair rectified), default parameters and ROI.
+Json benchTiming(const fs::path& dir, int runs) {
+  cv::Mat l = readImage(dir / "aloeL.jpg", cv::IMREAD_GRAYSCALE);
+  cv::Mat r = readImage(dir / "aloeR.jpg", cv::IMREAD_GRAYSCALE);
+  cv::resize(l, l, cv::Size(1024, 768), 0, 0, cv::INTER_AREA);
+  cv::resize(r, r, cv::Size(1024, 768), 0, 0, cv::INTER_AREA);
+  Json out;
+  out.str("source", "middlebury_aloe resized to 1024x768");
+  for (int levels : {1, 4}) {
+    MrSgbm m(withLevels(StereoParams(), levels));
+    double ms = 0;
+    timed(m, l, r, std::max(runs, 5), &ms);
+    out.num(levels == 1 ? "sgbm_ms_median" : "mr_sgbm_ms_median", ms);
+    std::cerr << "1024x768 default ROI " << (levels == 1 ? "sgbm   " : "mr_sgbm") << " " << ms << " ms\n";
+  }
+  return out;
+}
+
+// Simulator frames: the medians over the frames of each figure, default (BumbleBee2) params.
+Json benchSim(const fs::path& dir, int road_label) {
+  std::vector<fs::path> pfms;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().extension() == ".pfm") pfms.push_back(e.path());
+  std::sort(pfms.begin(), pfms.end());
+  if (pfms.empty()) die("no *.pfm ground-truth disparity in " + dir.string());
+  Json out;
+  for (int levels : {1, 4}) {
+    MrSgbm m(withLevels(StereoParams(), levels));
+    std::map<std::string, std::vector<double>> f;
+    bool has_road = false;
+    for (const auto& pfm : pfms) {
+      const std::string stem = (dir / pfm.stem()).string();
+      const cv::Mat gt = readImage(pfm, cv::IMREAD_UNCHANGED);
+      const cv::Mat l = readImage(stem + "_left.png", cv::IMREAD_GRAYSCALE);
+      const cv::Mat r = readImage(stem + "_right.png", cv::IMREAD_GRAYSCALE);
+      if (gt.type() != CV_32FC1 || gt.size() != l.size())
+        die(pfm.string() + " is not a 1-channel float PFM of the left image's size");
+      double ms = 0;
+      const cv::Mat d = timed(m, l, r, 1, &ms);
+      const DisparityScores s = scoreDisparity(d, gt);
+      f["density_pct"].push_back(s.density_pct);
+      f["bad3_pct"].push_back(s.bad3_pct);
+      f["mae_px"].push_back(s.mae_px);
+      f["ms_median"].push_back(ms);
+      if (fs::exists(stem + "_label.png")) {
+        const cv::Mat road = readImage(stem + "_label.png", cv::IMREAD_GRAYSCALE) == road_label;
+        const DisparityScores sr = scoreDisparity(d, gt, road);
+        if (sr.ground_truth_pixels > 0) {
+          f["density_road_pct"].push_back(sr.density_pct);
+          has_road = true;
+        }
+      }
+    }
+    DisparityScores s;
+    s.density_pct = median(f["density_pct"]);
+    s.bad3_pct = median(f["bad3_pct"]);
+    s.mae_px = median(f["mae_px"]);
+    const double road = median(f["density_road_pct"]);
+    out.obj(levels == 1 ? "sgbm" : "mr_sgbm", scoresJson(s, road, has_road, median(f["ms_median"])));
+    std::cerr << "sim (" << pfms.size() << " frames) " << (levels == 1 ? "sgbm   " : "mr_sgbm")
+              << " density " << s.density_pct << " % road " << road << " % bad3 " << s.bad3_pct
+              << " % mae " << s.mae_px << " px, " << median(f["ms_median"]) << " ms\n";
+  }
+  return out;
+}
+
+Options parse(int argc, char** argv) {
+  Options o;
+  const char* env = std::getenv("SATLOC_SHARED_DATA");
+  o.shared = env ? env : "../shared/data";
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) die("option " + a + " needs a value");
+      return argv[++i];
+    };
+    if (a == "--shared") o.shared = value();
+    else if (a == "--sim") o.sim = value();
+    else if (a == "--out") o.out = value();
+    else if (a == "--runs") o.runs = std::atoi(value().c_str());
+    else if (a == "--road-label") o.road_label = std::atoi(value().c_str());
+    else if (a == "-h" || a == "--help") {
+      std::cout << "usage: satloc_bench_stereo [--shared DIR] [--sim FRAMES_DIR] [--runs N]"
+                   " [--road-label V] [--out stereo.json]\n";
+      std::exit(0);
+    } else {
+      die("unknown option " + a);
+    }
+  }
+  if (o.runs < 1) die("--runs must be >= 1");
+  return o;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Options o = parse(argc, argv);
+  try {
+    Json result;
+    if (!o.sim.empty()) result.obj("sim", benchSim(o.sim, o.road_label));
+    result.obj("middlebury_aloe", benchMiddlebury(fs::path(o.shared) / "middlebury_aloe", o.runs));
+    result.obj("kitti06", benchKitti(fs::path(o.shared) / "kitti06_stereo", o.runs));
+    result.obj("timing_1024x768", benchTiming(fs::path(o.shared) / "middlebury_aloe", o.runs));
+    const std::string text = result.text() + "\n";
+    if (o.out.empty()) {
+      std::cout << text;
+    } else {
+      std::ofstream f(o.out);
+      if (!(f << text)) die("cannot write " + o.out);
+    }
+  } catch (const std::exception& e) {
+    die(e.what());
+  }
+  return 0;
+}

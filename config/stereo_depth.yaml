@@ -1,0 +1,59 @@
+# stereo_depth: MR-SGBM disparity and coloured point cloud of a rectified stereo pair.
+# Private parameters (~name), read once at start-up. The defaults here equal the core's
+# (satloc::stereo::StereoParams, CloudLimits); every key is optional.
+
+# --- Matching (OpenCV StereoSGBM at each pyramid level) ---
+# Pyramid levels: 4 is the paper's MR-SGBM (full, 1/2, 1/4, 1/8 resolution); 1 is plain
+# single-level SGBM, for comparison.
+levels: 4
+# Disparity search range at full resolution (px), rounded up to a multiple of 16. For the
+# BumbleBee2 (f 817 px, B 0.12 m) 64 px reaches down to 1.5 m; a coarser level k searches
+# num_disparities / 2^k (at least 16).
+num_disparities: 64
+# Matching block side (px, odd, 1..11).
+block_size: 5
+# SGM smoothness penalties for disparity changes of 1 px (p1) and more (p2), in cost units;
+# 0 = OpenCV's recommendation for grey images, 8 * block_size^2 and 32 * block_size^2.
+p1: 0
+p2: 0
+# Cost aggregation: 3way (SGBM_3WAY: fast, multi-threaded), sgbm (5 directions) or hh4.
+mode: 3way
+# Uniqueness: the best cost must beat the second best by this margin (%); 0 disables it.
+uniqueness_ratio: 10
+# Clip of the x-derivative prefilter (grey levels, 1..63).
+pre_filter_cap: 31
+# Left-right consistency: largest difference (px) between the left disparity and the right
+# one SGBM derives from the same costs; -1 disables the check.
+lr_max_diff: 1
+# Speckle filter: connected blobs smaller than this (px at full resolution, scaled by 1/4 per
+# level) are removed; 0 disables it.
+speckle_window: 100
+# Largest disparity step (px) between neighbours inside one blob.
+speckle_range: 2.0
+# Pad the images on the left by the search range, so that the left band of the image, which
+# SGBM never matches, gets disparities too (true/false).
+fill_left_border: true
+# Hole filling: a coarse level's disparity fills a hole only if it is at most this much (px,
+# of the finer level) above the smaller of the nearest valid disparities left and right of it
+# in its row, which rejects foreground disparities smeared into occlusions; -1 fills every hole.
+fill_max_excess: 1.0
+# Region of interest, as fractions of the image height: rows [top, bottom) are matched, the
+# rest has no disparity. 0.4 keeps everything from a little above the horizon of a level
+# camera (the horizon is at cy, about half the height) down: the road and what stands on it.
+roi_top_fraction: 0.4
+roi_bottom_fraction: 1.0
+
+# --- Point cloud (stereo/points2, in the left image's frame) ---
+# Depth limits of the published points (m): Z = fx * B / d. Far points have large errors
+# (a 0.25 px error at 40 m is about 4 m with the BumbleBee2).
+min_depth: 0.5
+max_depth: 40.0
+
+# --- Inputs ---
+# Pair the four inputs by nearest stamps instead of equal stamps (true/false).
+approximate_sync: false
+# Queue length of each input subscription and of the synchronizer (messages).
+queue_size: 5
+# Period (s) of the check that reports inputs that never arrive or never synchronize
+# (for example a missing camera_info).
+input_check_s: 5.0

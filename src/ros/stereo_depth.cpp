@@ -1,0 +1,247 @@
+#include "satloc/ros/stereo_depth.h"
+
+#include <cv_bridge/cv_bridge.h>
+#include <sensor_msgs/image_encodings.h>
+#include <sensor_msgs/point_cloud2_iterator.h>
+#include <stereo_msgs/DisparityImage.h>
+
+#include <boost/bind/bind.hpp>
+
+#include <cstring>
+#include <stdexcept>
+
+namespace satloc {
+namespace {
+
+namespace enc = sensor_msgs::image_encodings;
+
+bool supportedEncoding(const std::string& e) { return e == enc::MONO8 || e == enc::RGB8 || e == enc::BGR8; }
+
+std::array<double, 12> projection(const sensor_msgs::CameraInfo& info) {
+  std::array<double, 12> p;
+  std::copy(info.P.begin(), info.P.end(), p.begin());
+  return p;
+}
+
+// The image as the core takes it: mono8 as it is, colour as BGR (shared, not copied, if it
+// is already bgr8).
+cv::Mat toCore(const sensor_msgs::ImageConstPtr& msg) {
+  const std::string target = msg->encoding == enc::MONO8 ? enc::MONO8 : enc::BGR8;
+  return cv_bridge::toCvShare(msg, target)->image;
+}
+
+sensor_msgs::PointCloud2 toPointCloud2(const stereo::PointCloud& cloud, const std_msgs::Header& header) {
+  sensor_msgs::PointCloud2 msg;
+  msg.header = header;
+  sensor_msgs::PointCloud2Modifier modifier(msg);
+  modifier.setPointCloud2Fields(4, "x", 1, sensor_msgs::PointField::FLOAT32, "y", 1,
+                                sensor_msgs::PointField::FLOAT32, "z", 1,
+                                sensor_msgs::PointField::FLOAT32, "rgb", 1,
+                                sensor_msgs::PointField::FLOAT32);
+  modifier.resize(cloud.size());
+  msg.height = 1;
+  msg.width = static_cast<uint32_t>(cloud.size());
+  msg.is_dense = true;  // invalid and NaN points are dropped by the core
+  sensor_msgs::PointCloud2Iterator<float> x(msg, "x"), y(msg, "y"), z(msg, "z"), rgb(msg, "rgb");
+  for (size_t i = 0; i < cloud.size(); ++i, ++x, ++y, ++z, ++rgb) {
+    *x = cloud.xyz[i].x;
+    *y = cloud.xyz[i].y;
+    *z = cloud.xyz[i].z;
+    // PCL's convention: 0x00RRGGBB in the bytes of a float32 field named rgb.
+    const uint32_t packed = (uint32_t{cloud.rgb[i][0]} << 16) | (uint32_t{cloud.rgb[i][1]} << 8) |
+                            uint32_t{cloud.rgb[i][2]};
+    std::memcpy(&*rgb, &packed, sizeof(float));
+  }
+  return msg;
+}
+
+}  // namespace
+
+StereoDepth::StereoDepth(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
+  readParameters();
+  matcher_ = std::make_unique<stereo::MrSgbm>(params_.stereo);
+  const int q = params_.queue_size;
+  // The synchronizer calls boost::bind on its callback with 9 arguments, which a lambda
+  // cannot take; a bind expression drops the 5 unused ones.
+  namespace ph = boost::placeholders;
+  const auto callback = boost::bind(&StereoDepth::process, this, ph::_1, ph::_2, ph::_3, ph::_4);
+  if (params_.approximate_sync) {
+    approximate_sync_ = std::make_unique<message_filters::Synchronizer<ApproximatePolicy>>(
+        ApproximatePolicy(q), left_sub_, right_sub_, left_info_sub_, right_info_sub_);
+    approximate_sync_->registerCallback(
+        callback);
+  } else {
+    exact_sync_ = std::make_unique<message_filters::Synchronizer<ExactPolicy>>(
+        ExactPolicy(q), left_sub_, right_sub_, left_info_sub_, right_info_sub_);
+    exact_sync_->registerCallback(
+        callback);
+  }
+  // Arrival counters beside the synchronizer, so that a missing input can be named.
+  left_sub_.registerCallback([this](const sensor_msgs::ImageConstPtr&) { ++left_count_; });
+  right_sub_.registerCallback([this](const sensor_msgs::ImageConstPtr&) { ++right_count_; });
+  left_info_sub_.registerCallback([this](const sensor_msgs::CameraInfoConstPtr&) { ++left_info_count_; });
+  right_info_sub_.registerCallback([this](const sensor_msgs::CameraInfoConstPtr&) { ++right_info_count_; });
+
+  // Hold the lock while advertising: a subscriber may connect before the publishers are set.
+  std::lock_guard<std::mutex> lock(connect_mutex_);
+  const auto connect = [this](const ros::SingleSubscriberPublisher&) { connectCallback(); };
+  disparity_pub_ = nh_.advertise<stereo_msgs::DisparityImage>("stereo/disparity", 1, connect, connect);
+  points_pub_ = nh_.advertise<sensor_msgs::PointCloud2>("stereo/points2", 1, connect, connect);
+  arrival_timer_ = nh_.createWallTimer(ros::WallDuration(params_.input_check_s),
+                                       &StereoDepth::checkArrivals, this);
+  ROS_INFO("stereo_depth: %s, %d level(s), %d disparities, rows %.2f-%.2f of the image, %s sync; "
+           "waiting for subscribers on %s and %s",
+           params_.stereo.levels > 1 ? "MR-SGBM" : "SGBM", params_.stereo.levels,
+           params_.stereo.num_disparities, params_.stereo.roi_top_fraction,
+           params_.stereo.roi_bottom_fraction, params_.approximate_sync ? "approximate" : "exact",
+           disparity_pub_.getTopic().c_str(), points_pub_.getTopic().c_str());
+}
+
+void StereoDepth::readParameters() {
+  stereo::StereoParams& s = params_.stereo;
+  pnh_.param("levels", s.levels, s.levels);
+  pnh_.param("num_disparities", s.num_disparities, s.num_disparities);
+  pnh_.param("block_size", s.block_size, s.block_size);
+  pnh_.param("p1", s.p1, s.p1);
+  pnh_.param("p2", s.p2, s.p2);
+  std::string mode = "3way";
+  pnh_.param("mode", mode, mode);
+  s.mode = stereo::sgbmModeFromString(mode);
+  pnh_.param("uniqueness_ratio", s.uniqueness_ratio, s.uniqueness_ratio);
+  pnh_.param("pre_filter_cap", s.pre_filter_cap, s.pre_filter_cap);
+  pnh_.param("lr_max_diff", s.lr_max_diff, s.lr_max_diff);
+  pnh_.param("speckle_window", s.speckle_window, s.speckle_window);
+  pnh_.param("speckle_range", s.speckle_range, s.speckle_range);
+  pnh_.param("fill_left_border", s.fill_left_border, s.fill_left_border);
+  pnh_.param("fill_max_excess", s.fill_max_excess, s.fill_max_excess);
+  pnh_.param("roi_top_fraction", s.roi_top_fraction, s.roi_top_fraction);
+  pnh_.param("roi_bottom_fraction", s.roi_bottom_fraction, s.roi_bottom_fraction);
+  s.validate();
+  pnh_.param("min_depth", params_.cloud.min_depth, params_.cloud.min_depth);
+  pnh_.param("max_depth", params_.cloud.max_depth, params_.cloud.max_depth);
+  if (!(params_.cloud.min_depth >= 0.0 && params_.cloud.max_depth > params_.cloud.min_depth))
+    throw std::runtime_error("parameters ~min_depth and ~max_depth need 0 <= min_depth < max_depth (m)");
+  pnh_.param("approximate_sync", params_.approximate_sync, params_.approximate_sync);
+  pnh_.param("queue_size", params_.queue_size, params_.queue_size);
+  if (params_.queue_size < 1) throw std::runtime_error("parameter ~queue_size must be >= 1");
+  pnh_.param("input_check_s", params_.input_check_s, params_.input_check_s);
+  if (!(params_.input_check_s > 0.0)) throw std::runtime_error("parameter ~input_check_s must be > 0 (s)");
+}
+
+void StereoDepth::connectCallback() {
+  std::lock_guard<std::mutex> lock(connect_mutex_);
+  const bool wanted = disparity_pub_.getNumSubscribers() > 0 || points_pub_.getNumSubscribers() > 0;
+  if (wanted && !subscribed_) {
+    const int q = params_.queue_size;
+    left_sub_.subscribe(nh_, "stereo/left/image_rect", q);
+    right_sub_.subscribe(nh_, "stereo/right/image_rect", q);
+    left_info_sub_.subscribe(nh_, "stereo/left/camera_info", q);
+    right_info_sub_.subscribe(nh_, "stereo/right/camera_info", q);
+    subscribed_ = true;
+  } else if (!wanted && subscribed_) {
+    left_sub_.unsubscribe();
+    right_sub_.unsubscribe();
+    left_info_sub_.unsubscribe();
+    right_info_sub_.unsubscribe();
+    subscribed_ = false;
+  }
+}
+
+bool StereoDepth::checkInputs(const Image& left, const Image& right, const CameraInfo& left_info,
+                              const CameraInfo& right_info, stereo::StereoModel* model) const {
+  for (const Image* image : {&left, &right}) {
+    if (!supportedEncoding(image->encoding)) {
+      ROS_ERROR_THROTTLE(5.0, "stereo_depth: unsupported encoding '%s' on %s (accepted: mono8, rgb8, bgr8); "
+                         "skipping the pair", image->encoding.c_str(),
+                         (image == &left ? left_sub_ : right_sub_).getTopic().c_str());
+      return false;
+    }
+  }
+  if (left.width != right.width || left.height != right.height || left.encoding != right.encoding) {
+    ROS_ERROR_THROTTLE(5.0, "stereo_depth: left and right images differ (%s: %ux%u %s, %s: %ux%u %s); "
+                       "skipping the pair", left_sub_.getTopic().c_str(), left.width, left.height,
+                       left.encoding.c_str(), right_sub_.getTopic().c_str(), right.width,
+                       right.height, right.encoding.c_str());
+    return false;
+  }
+  if ((left_info.width != 0 && (left_info.width != left.width || left_info.height != left.height))) {
+    ROS_ERROR_THROTTLE(5.0, "stereo_depth: %s is for %ux%u images but %s is %ux%u; skipping the pair",
+                       left_info_sub_.getTopic().c_str(), left_info.width, left_info.height,
+                       left_sub_.getTopic().c_str(), left.width, left.height);
+    return false;
+  }
+  try {
+    *model = stereo::StereoModel::fromProjections(projection(left_info), projection(right_info));
+  } catch (const stereo::StereoError& e) {
+    ROS_ERROR_THROTTLE(5.0, "stereo_depth: %s (%s, %s); skipping the pair", e.what(),
+                       left_info_sub_.getTopic().c_str(), right_info_sub_.getTopic().c_str());
+    return false;
+  }
+  return true;
+}
+
+void StereoDepth::process(const sensor_msgs::ImageConstPtr& left, const sensor_msgs::ImageConstPtr& right,
+                          const sensor_msgs::CameraInfoConstPtr& left_info,
+                          const sensor_msgs::CameraInfoConstPtr& right_info) {
+  ++synced_count_;
+  const bool want_cloud = points_pub_.getNumSubscribers() > 0;
+  if (!want_cloud && disparity_pub_.getNumSubscribers() == 0) return;
+  stereo::StereoModel model;
+  if (!checkInputs(*left, *right, *left_info, *right_info, &model)) return;
+  try {
+    const cv::Mat left_image = toCore(left);
+    const cv::Mat right_image = toCore(right);
+    cv::Mat disparity;
+    {
+      std::lock_guard<std::mutex> lock(process_mutex_);
+      disparity = matcher_->compute(left_image, right_image);
+    }
+    if (disparity_pub_.getNumSubscribers() > 0) {
+      auto msg = boost::make_shared<stereo_msgs::DisparityImage>();
+      msg->header = left->header;
+      msg->image = *cv_bridge::CvImage(left->header, enc::TYPE_32FC1, disparity).toImageMsg();
+      msg->f = static_cast<float>(model.fx);
+      msg->T = static_cast<float>(model.baseline);
+      const cv::Range rows = matcher_->roiRows(disparity.rows);
+      msg->valid_window.x_offset = 0;
+      msg->valid_window.y_offset = static_cast<uint32_t>(rows.start);
+      msg->valid_window.width = static_cast<uint32_t>(disparity.cols);
+      msg->valid_window.height = static_cast<uint32_t>(rows.size());
+      msg->min_disparity = 0.0f;
+      msg->max_disparity = static_cast<float>(matcher_->maxDisparity());
+      msg->delta_d = 1.0f / 16.0f;  // SGBM's sub-pixel step
+      disparity_pub_.publish(msg);
+    }
+    if (want_cloud) {
+      const stereo::PointCloud cloud = stereo::reprojectToCloud(disparity, left_image, model, params_.cloud);
+      points_pub_.publish(toPointCloud2(cloud, left->header));
+    }
+  } catch (const std::exception& e) {  // cv_bridge, OpenCV or the core: skip the pair, keep running
+    ROS_ERROR_THROTTLE(5.0, "stereo_depth: cannot process the pair at %.3f s from %s: %s",
+                       left->header.stamp.toSec(), left_sub_.getTopic().c_str(), e.what());
+  }
+}
+
+void StereoDepth::checkArrivals(const ros::WallTimerEvent&) {
+  const int left = left_count_.exchange(0), right = right_count_.exchange(0);
+  const int left_info = left_info_count_.exchange(0), right_info = right_info_count_.exchange(0);
+  const int synced = synced_count_.exchange(0);
+  if (!subscribed_ || (left == 0 && right == 0)) return;
+  const double period = params_.input_check_s;
+  if (left_info == 0 || right_info == 0) {
+    const std::string missing = left_info == 0 && right_info == 0
+                                    ? left_info_sub_.getTopic() + " and " + right_info_sub_.getTopic()
+                                    : (left_info == 0 ? left_info_sub_ : right_info_sub_).getTopic();
+    ROS_ERROR("stereo_depth: images arrive but no camera_info on %s for %.0f s: cannot compute depth",
+              missing.c_str(), period);
+  } else if (left == 0 || right == 0) {
+    ROS_ERROR("stereo_depth: no image on %s for %.0f s", (left == 0 ? left_sub_ : right_sub_).getTopic().c_str(),
+              period);
+  } else if (synced == 0) {
+    ROS_WARN("stereo_depth: the inputs arrive (%d, %d images, %d, %d camera_infos in %.0f s) but never "
+             "synchronize: their stamps differ%s", left, right, left_info, right_info, period,
+             params_.approximate_sync ? "" : "; set ~approximate_sync: true if that is expected");
+  }
+}
+
+}  // namespace satloc
