@@ -1,0 +1,17 @@
+# satloc._sim: pybind11 binding of the simulator's renderer (core module satloc::sim),
+# used by scripts/simulate. Built into the devel space's Python package folder so that
+# it imports as satloc._sim next to the catkin-generated package shim.
+# catkin has already found Python3 (interpreter only), which makes pybind11 take the
+# FindPython3 path; that path needs the Development.Module component for python3_add_library.
+find_package(Python3 COMPONENTS Interpreter Development.Module)
+find_package(pybind11 CONFIG)
+if(pybind11_FOUND)
+  pybind11_add_module(_sim ${PROJECT_SOURCE_DIR}/src/python/sim_module.cpp)
+  target_link_libraries(_sim PRIVATE satloc_core)
+  target_compile_options(_sim PRIVATE ${SATLOC_WARNINGS})
+  set_target_properties(_sim PROPERTIES
+    LIBRARY_OUTPUT_DIRECTORY ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_PYTHON_DESTINATION})
+  install(TARGETS _sim LIBRARY DESTINATION ${CATKIN_PACKAGE_PYTHON_DESTINATION})
+else()
+  message(WARNING "satloc: pybind11 not found (Debian package pybind11-dev); the simulator is not built")
+endif()

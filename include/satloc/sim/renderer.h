@@ -1,0 +1,97 @@
+#pragma once
+/// @file
+/// Ray-cast rendering of a simulated world: perspective views for the stereo cameras
+/// (colour with sensor effects, exact depth, labels) and orthographic top views for the
+/// satellite image and the road mask.
+
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "satloc/sim/ground.h"
+#include "satloc/sim/primitives.h"
+#include "satloc/sim/road_network.h"
+
+namespace satloc::sim {
+
+/// Pinhole intrinsics of a rectified camera (pixels).
+struct CameraModel {
+  int width = 1024;
+  int height = 768;
+  double fx = 817.0, fy = 817.0, cx = 511.5, cy = 383.5;
+};
+
+/// Sensor effects applied after shading.
+struct SensorModel {
+  double gain = 1.0;          ///< exposure: multiplies the irradiance
+  double noise_sigma = 1.2;   ///< read noise, standard deviation in 8-bit digital numbers
+  double vignetting = 0.25;   ///< brightness loss at the image corners (0 = none)
+  uint32_t noise_seed = 0;    ///< varies the noise per frame and camera
+};
+
+/// Quality settings.
+struct RenderSettings {
+  int supersample = 1;       ///< samples per pixel side (1 = one sample with analytic pre-filtering)
+  double max_range = 800.0;  ///< rays beyond it see the sky
+  double haze_m = 1200.0;    ///< distance at which haze reaches 63 %
+};
+
+/// The static world: roads, terrain, scenery and the light.
+class Scene {
+ public:
+  Scene(RoadNetwork roads, Terrain terrain, std::vector<Primitive> statics, uint32_t seed,
+        double sun_azimuth_rad = 0.8, double sun_elevation_rad = 0.9);
+
+  const RoadNetwork& roads() const { return roads_; }
+  const Terrain& terrain() const { return terrain_; }
+  const std::vector<Primitive>& statics() const { return statics_; }
+  uint32_t seed() const { return seed_; }
+  const Eigen::Vector3d& sun() const { return sun_; }
+
+  /// Ground albedo and label at (x, y), see ground_albedo().
+  SurfaceSample ground(double x, double y, double footprint) const;
+
+  /// Indices of static primitives whose horizontal footprint may touch the square of
+  /// half side `r` around (x, y).
+  void statics_near(double x, double y, double r, std::vector<int>* out) const;
+
+ private:
+  RoadNetwork roads_;
+  Terrain terrain_;
+  std::vector<Primitive> statics_;
+  uint32_t seed_;
+  Eigen::Vector3d sun_;
+  double cell_ = 16.0;
+  Eigen::Vector2d min_{0, 0};
+  int nx_ = 0, ny_ = 0;
+  std::vector<std::vector<int>> grid_;
+};
+
+/// One rendered camera view.
+struct ViewImages {
+  cv::Mat rgb;    ///< CV_8UC3, RGB order
+  cv::Mat depth;  ///< CV_32F, depth along the optical axis (metres), 0 where no surface
+  cv::Mat label;  ///< CV_8U, satloc::sim::Label
+};
+
+/// Renders the view of a camera whose optical frame (z forward, x right, y down) has pose
+/// `map_T_optical` in the map frame. `dynamic` holds the moving objects of this instant.
+ViewImages render_view(const Scene& scene, const std::vector<Primitive>& dynamic, const CameraModel& camera,
+                       const Eigen::Isometry3d& map_T_optical, const SensorModel& sensor,
+                       const RenderSettings& settings);
+
+/// An orthographic top view.
+struct OrthoImages {
+  cv::Mat rgb;   ///< CV_32FC3, linear RGB (the caller applies the satellite capture effects)
+  cv::Mat road;  ///< CV_8U, 1 where the pixel centre is on asphalt (ignoring what covers it)
+  cv::Mat label; ///< CV_8U, satloc::sim::Label of the visible surface at the pixel centre
+};
+
+/// Renders `width` x `height` pixels of `resolution` metres whose lower-left corner is at
+/// map (x0, y0); row 0 is the north edge. `extra` adds objects (the cars of that capture).
+/// Each pixel averages supersample^2 samples (area averaging of a real sensor).
+OrthoImages render_ortho(const Scene& scene, const std::vector<Primitive>& extra, double x0, double y0, int width,
+                         int height, double resolution, int supersample);
+
+}  // namespace satloc::sim

@@ -1,0 +1,80 @@
+#pragma once
+/// @file
+/// The simulator's road network: centre-line polylines with a width and a marking style,
+/// and a fast nearest-road query (lateral offset and arc length) on a uniform grid.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+namespace satloc::sim {
+
+/// How the road side looks.
+enum class RoadSide : int {
+  kShoulder = 0,  ///< rural: gravel shoulder, then grass
+  kCurb = 1,      ///< village/urban: curb and sidewalk
+};
+
+/// One road between two junctions (or dead ends).
+struct Road {
+  std::vector<Eigen::Vector2d> points;  ///< centre line in map, metres (>= 2 points)
+  double width = 7.0;                   ///< asphalt width, metres
+  int lanes = 2;                        ///< lane count (both directions)
+  RoadSide side = RoadSide::kShoulder;
+  double sidewalk_m = 0.0;    ///< sidewalk width beyond the curb (kCurb only)
+  double shoulder_m = 1.0;    ///< gravel shoulder width (kShoulder only)
+  bool centre_line = true;    ///< painted centre line
+  bool centre_dashed = true;  ///< dashed (true) or solid centre line
+  bool edge_lines = false;    ///< solid edge lines
+  bool crosswalk_start = false;  ///< zebra crossing + stop line at the first point
+  bool crosswalk_end = false;    ///< zebra crossing + stop line at the last point
+  double clear_start = 0.0;      ///< metres from the first point where the crosswalk begins
+  double clear_end = 0.0;        ///< metres from the last point where the crosswalk begins
+  float paint_wear = 0.3f;       ///< 0 = fresh paint, 1 = almost gone
+  uint32_t seed = 0;
+};
+
+/// Result of a nearest-road query.
+struct RoadHit {
+  int road = -1;          ///< index of the nearest road, -1 if none within reach
+  double offset = 0.0;    ///< signed lateral offset from the centre line (left of travel positive)
+  double s = 0.0;         ///< arc length along the road of the closest point, metres
+  double distance = 1e9;  ///< |offset| (distance to the centre line)
+  int second_road = -1;   ///< nearest other road whose asphalt also covers the point, or -1
+};
+
+/// The roads of a world with a uniform-grid index of their segments.
+class RoadNetwork {
+ public:
+  /// @param roads centre lines; throws std::invalid_argument on a road with < 2 points
+  ///        or a non-positive width.
+  /// @param reach_m how far from the asphalt edge queries still report a road (for
+  ///        shoulders and sidewalks).
+  explicit RoadNetwork(std::vector<Road> roads, double reach_m = 8.0);
+
+  /// Nearest road centre line to (x, y), within width/2 + reach of it.
+  RoadHit nearest(double x, double y) const;
+
+  /// True when (x, y) lies on the asphalt of any road.
+  bool on_road(double x, double y) const;
+
+  const std::vector<Road>& roads() const { return roads_; }
+  /// Arc length of each road.
+  double length(int road) const { return cum_[road].back(); }
+
+ private:
+  struct Segment {
+    int road;
+    int index;  ///< segment from points[index] to points[index + 1]
+  };
+  std::vector<Road> roads_;
+  std::vector<std::vector<double>> cum_;  ///< cumulative arc length per road point
+  double cell_ = 10.0;
+  double reach_;
+  Eigen::Vector2d min_;
+  int nx_ = 0, ny_ = 0;
+  std::vector<std::vector<int>> grid_;  ///< segment ids per cell
+  std::vector<Segment> segments_;
+};
+
+}  // namespace satloc::sim

@@ -1,0 +1,214 @@
+#include "satloc/sim/ground.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "satloc/sim/noise.h"
+
+namespace satloc::sim {
+
+Terrain::Terrain(double amplitude_m, double wavelength_m, uint32_t seed) : amplitude_(amplitude_m) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> angle(0.0, 2.0 * M_PI);
+  std::uniform_real_distribution<double> scale(0.7, 1.4);
+  double total = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    const double a = angle(rng);
+    const double k = 2.0 * M_PI / (wavelength_m * scale(rng));
+    k_[i] = Eigen::Vector2d(std::cos(a), std::sin(a)) * k;
+    phase_[i] = angle(rng);
+    weight_[i] = 1.0 / (1.0 + i);
+    total += weight_[i];
+  }
+  for (double& w : weight_) w /= total;
+}
+
+double Terrain::height(double x, double y) const {
+  if (amplitude_ == 0.0) return 0.0;
+  double z = 0.0;
+  for (int i = 0; i < 3; ++i) z += weight_[i] * std::sin(k_[i].x() * x + k_[i].y() * y + phase_[i]);
+  return amplitude_ * z;
+}
+
+Eigen::Vector2d Terrain::gradient(double x, double y) const {
+  Eigen::Vector2d g(0.0, 0.0);
+  if (amplitude_ == 0.0) return g;
+  for (int i = 0; i < 3; ++i)
+    g += amplitude_ * weight_[i] * std::cos(k_[i].x() * x + k_[i].y() * y + phase_[i]) * k_[i];
+  return g;
+}
+
+double Terrain::height_gradient(double x, double y, Eigen::Vector2d* g) const {
+  g->setZero();
+  if (amplitude_ == 0.0) return 0.0;
+  double z = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    double s, c;
+    sincos(k_[i].x() * x + k_[i].y() * y + phase_[i], &s, &c);
+    z += weight_[i] * s;
+    *g += amplitude_ * weight_[i] * c * k_[i];
+  }
+  return amplitude_ * z;
+}
+
+namespace {
+
+using Vec3 = Eigen::Vector3f;
+
+Vec3 mix(const Vec3& a, const Vec3& b, float t) { return a + (b - a) * t; }
+
+/// Asphalt: tone patches, fine grain, light and dark grit, cracks, repair patches and
+/// tyre polish. Grit and cracks are what gives FAST/ORB corners on an unmarked road.
+Vec3 asphalt(const Road& road, const RoadHit& hit, double x, double y, double fp, uint32_t seed) {
+  const uint32_t s = seed ^ road.seed;
+  float tone = 0.085f * (1.0f + 0.5f * fbm(x, y, 6.0, 3, fp, s + 11u));
+  tone *= 1.0f + 0.8f * fbm(x, y, 0.16, 4, fp, s + 12u);
+  float bright = 0.f;
+  const float grit = speckles(x, y, 0.022, 0.55, fp, s + 13u, &bright);
+  tone *= 1.0f + grit * (1.6f * bright - 0.6f);
+  float bright2 = 0.f;
+  const float stones = speckles(x + 0.011, y - 0.007, 0.05, 0.25, fp, s + 14u, &bright2);
+  tone *= 1.0f + stones * (2.2f * bright2 - 0.9f);
+  // Repair patches: rectangles in road coordinates (darker, fresher asphalt).
+  const double ps = std::floor(hit.s / 7.0);
+  const float patch = hash_unit(static_cast<int32_t>(ps), road.lanes, s + 15u);
+  if (patch < 0.12f) {
+    const double u = hit.s - ps * 7.0;
+    const double lo = -0.5 * road.width + 3.0 * hash_unit(static_cast<int32_t>(ps), 1, s + 16u);
+    const float cover = band_coverage(u, 1.0, 4.5, fp) * band_coverage(hit.offset, lo, lo + 2.2, fp);
+    tone *= 1.0f - 0.35f * cover;
+  }
+  const float crack_zone = value_noise(x, y, 9.0, s + 17u);
+  if (crack_zone > 0.55f) tone *= 1.0f - 0.7f * cracks(x, y, 1.8, 0.012, fp, s + 18u);
+  // Tyre polish: slightly lighter bands where wheels run, 0.8 m either side of lane centres.
+  const double lane_w = road.width / std::max(1, road.lanes);
+  const double in_lane = std::fmod(hit.offset + 0.5 * road.width + 100.0 * lane_w, lane_w) - 0.5 * lane_w;
+  const float polish = band_coverage(std::abs(in_lane), 0.55, 1.05, fp);
+  tone *= 1.0f + 0.12f * polish;
+  return Vec3(tone, tone, tone * 1.04f);
+}
+
+/// Lane paint coverage in [0, 1]; sets `yellow` for a centre line of a two-way road.
+float paint(const Road& road, double length, const RoadHit& hit, double x, double y, double fp, uint32_t seed,
+            bool* yellow) {
+  const double half = 0.5 * road.width;
+  const double d = hit.offset;
+  float cover = 0.f;
+  *yellow = false;
+  if (road.edge_lines) {
+    cover = std::max(cover, band_coverage(d, half - 0.35, half - 0.23, fp));
+    cover = std::max(cover, band_coverage(d, -half + 0.23, -half + 0.35, fp));
+  }
+  const double lane_w = road.width / std::max(1, road.lanes);
+  for (int k = 1; k < road.lanes; ++k) {
+    const double pos = -half + k * lane_w;
+    const bool centre = (2 * k == road.lanes);
+    if (centre && !road.centre_line) continue;
+    const bool dashed = centre ? road.centre_dashed : true;
+    float c = band_coverage(d, pos - 0.06, pos + 0.06, fp);
+    if (dashed) c *= band_coverage(std::fmod(hit.s, 12.0), 0.0, 3.0, fp);
+    if (c > cover) {
+      cover = c;
+      *yellow = centre && road.lanes == 2 && road.side == RoadSide::kShoulder;
+    }
+  }
+  // Crosswalk (zebra bars along the road) and stop line before each junction end. The
+  // traffic arriving at the first point drives towards -s on the left half (offset > 0).
+  for (int end = 0; end < 2; ++end) {
+    const bool has = end == 0 ? road.crosswalk_start : road.crosswalk_end;
+    if (!has) continue;
+    const double from_end = (end == 0 ? hit.s : length - hit.s) - (end == 0 ? road.clear_start : road.clear_end);
+    if (from_end < -0.1 || from_end > 5.5 || std::abs(d) > half - 0.25) continue;
+    const float along = band_coverage(from_end, 0.0, 3.0, fp);
+    const float bars = band_coverage(std::fmod(d + half + 100.0, 1.0), 0.0, 0.5, fp);
+    cover = std::max(cover, along * bars);
+    const double arriving = end == 0 ? d : -d;
+    if (arriving > 0.0) cover = std::max(cover, band_coverage(from_end, 4.6, 5.0, fp));
+  }
+  // Worn paint: paint is missing where low-frequency noise falls under the wear level.
+  const float wear = value_noise(x, y, 0.35, seed + 31u) * 0.7f + value_noise(x, y, 0.07, seed + 32u) * 0.3f;
+  const float keep = std::clamp((wear - road.paint_wear * 0.8f) * 6.0f, 0.0f, 1.0f);
+  return cover * keep;
+}
+
+Vec3 grass(double x, double y, double fp, uint32_t seed) {
+  const float field = value_noise(x, y, 25.0, seed + 41u);
+  Vec3 c = mix(Vec3(0.045f, 0.085f, 0.025f), Vec3(0.09f, 0.11f, 0.04f), field);
+  const float dirt = std::clamp((value_noise(x, y, 7.0, seed + 42u) - 0.62f) * 5.0f, 0.f, 1.f);
+  c = mix(c, Vec3(0.14f, 0.10f, 0.065f), dirt);
+  c *= 1.0f + 0.9f * fbm(x, y, 0.5, 5, fp, seed + 43u);
+  float b = 0.f;
+  const float blades = speckles(x, y, 0.03, 0.7, fp, seed + 44u, &b);
+  c *= 1.0f + blades * (1.4f * b - 0.7f);
+  return c;
+}
+
+Vec3 gravel(double x, double y, double fp, uint32_t seed) {
+  Vec3 c(0.17f, 0.15f, 0.12f);
+  c *= 1.0f + 0.6f * fbm(x, y, 0.3, 4, fp, seed + 51u);
+  float b = 0.f;
+  const float stones = speckles(x, y, 0.045, 0.85, fp, seed + 52u, &b);
+  c *= 1.0f + stones * (1.8f * b - 0.8f);
+  return c;
+}
+
+Vec3 concrete(const RoadHit& hit, double across, double x, double y, double fp, uint32_t seed) {
+  Vec3 c(0.30f, 0.29f, 0.27f);
+  c *= 1.0f + 0.5f * fbm(x, y, 0.4, 5, fp, seed + 61u);
+  float b = 0.f;
+  c *= 1.0f + 0.5f * speckles(x, y, 0.02, 0.4, fp, seed + 62u, &b) * (b - 0.5f);
+  // Slab joints every 1.5 m along the road and along the middle of the walk.
+  const float joint = std::max(band_coverage(std::fmod(hit.s + 1000.0, 1.5), 0.0, 0.012, fp),
+                               band_coverage(across, 0.99, 1.0, fp));
+  return c * (1.0f - 0.6f * joint);
+}
+
+}  // namespace
+
+SurfaceSample ground_albedo(const RoadNetwork& roads, double x, double y, double footprint, uint32_t seed) {
+  SurfaceSample out;
+  const RoadHit hit = roads.nearest(x, y);
+  if (hit.road < 0) {
+    out.albedo = grass(x, y, footprint, seed);
+    return out;
+  }
+  const Road& road = roads.roads()[hit.road];
+  const double half = 0.5 * road.width;
+  const double beyond = hit.distance - half;  // metres beyond the asphalt edge
+  if (beyond < 0.0) {
+    out.label = kLabelRoad;
+    Vec3 c = asphalt(road, hit, x, y, footprint, seed);
+    if (hit.second_road < 0) {  // no paint where two roads overlap (junctions)
+      bool yellow = false;
+      const float p = paint(road, roads.length(hit.road), hit, x, y, footprint, seed, &yellow);
+      const Vec3 colour = yellow ? Vec3(0.62f, 0.45f, 0.08f) : Vec3(0.68f, 0.68f, 0.66f);
+      c = mix(c, colour, p);
+    }
+    out.albedo = c;
+    return out;
+  }
+  if (road.side == RoadSide::kCurb) {
+    if (beyond < 0.18) {
+      const float gutter = band_coverage(beyond, 0.0, 0.03, footprint);
+      out.albedo = concrete(hit, beyond, x, y, footprint, seed) * (1.15f - 0.7f * gutter);
+    } else if (beyond < 0.18 + road.sidewalk_m) {
+      out.albedo = concrete(hit, (beyond - 0.18) / std::max(0.1, road.sidewalk_m) * 2.0, x, y, footprint, seed);
+    } else {
+      out.albedo = grass(x, y, footprint, seed);
+    }
+    return out;
+  }
+  if (beyond < road.shoulder_m) {
+    // Ragged asphalt edge blending into the gravel.
+    const float ragged = value_noise(x, y, 0.25, seed + 71u);
+    const float t = std::clamp(static_cast<float>(beyond / 0.25) - ragged, 0.f, 1.f);
+    out.albedo = mix(asphalt(road, hit, x, y, footprint, seed) * 0.9f, gravel(x, y, footprint, seed), t);
+    return out;
+  }
+  const float t = std::clamp(static_cast<float>((beyond - road.shoulder_m) / 0.8), 0.f, 1.f);
+  out.albedo = mix(gravel(x, y, footprint, seed), grass(x, y, footprint, seed), t);
+  return out;
+}
+
+}  // namespace satloc::sim

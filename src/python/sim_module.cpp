@@ -1,0 +1,197 @@
+// satloc._sim: the simulator's C++ renderer (satloc::sim) for the Python front end.
+// The Python side builds the world (roads, scenery, traffic, route) and writes the
+// dataset; this module only ray-casts. Rendering releases the GIL.
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cstring>
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+#include "satloc/geo/local_frame.h"
+#include "satloc/sim/renderer.h"
+
+namespace py = pybind11;
+using namespace satloc::sim;
+
+namespace {
+
+using F64 = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+template <typename T>
+T get(const py::dict& d, const char* key, T fallback) {
+  return d.contains(key) ? d[key].cast<T>() : fallback;
+}
+
+Road road_from_dict(const py::dict& d, size_t index) {
+  Road road;
+  F64 pts = d["points"].cast<F64>();
+  if (pts.ndim() != 2 || pts.shape(1) != 2)
+    throw std::invalid_argument("road " + std::to_string(index) + ": points must be an N x 2 array");
+  for (py::ssize_t i = 0; i < pts.shape(0); ++i) road.points.emplace_back(pts.at(i, 0), pts.at(i, 1));
+  road.width = get<double>(d, "width", 7.0);
+  road.lanes = get<int>(d, "lanes", 2);
+  road.side = static_cast<RoadSide>(get<int>(d, "side", 0));
+  road.sidewalk_m = get<double>(d, "sidewalk_m", 0.0);
+  road.shoulder_m = get<double>(d, "shoulder_m", 1.0);
+  road.centre_line = get<bool>(d, "centre_line", true);
+  road.centre_dashed = get<bool>(d, "centre_dashed", true);
+  road.edge_lines = get<bool>(d, "edge_lines", false);
+  road.crosswalk_start = get<bool>(d, "crosswalk_start", false);
+  road.crosswalk_end = get<bool>(d, "crosswalk_end", false);
+  road.clear_start = get<double>(d, "clear_start", 0.0);
+  road.clear_end = get<double>(d, "clear_end", 0.0);
+  road.paint_wear = get<float>(d, "paint_wear", 0.3f);
+  road.seed = get<uint32_t>(d, "seed", static_cast<uint32_t>(index));
+  return road;
+}
+
+std::vector<Primitive> primitives_from(const F64& a, const char* what) {
+  if (a.size() == 0) return {};
+  if (a.ndim() != 2 || a.shape(1) != kPrimitiveColumns)
+    throw std::invalid_argument(std::string(what) + ": expected an N x " + std::to_string(kPrimitiveColumns) +
+                                " array");
+  return primitives_from_rows(a.data(), static_cast<int>(a.shape(0)));
+}
+
+py::array_t<uint8_t> to_numpy_u8(const cv::Mat& m) {
+  std::vector<py::ssize_t> shape{m.rows, m.cols};
+  if (m.channels() > 1) shape.push_back(m.channels());
+  py::array_t<uint8_t> a(shape);
+  std::memcpy(a.mutable_data(), m.data, m.total() * m.elemSize());
+  return a;
+}
+
+py::array_t<float> to_numpy_f32(const cv::Mat& m) {
+  std::vector<py::ssize_t> shape{m.rows, m.cols};
+  if (m.channels() > 1) shape.push_back(m.channels());
+  py::array_t<float> a(shape);
+  std::memcpy(a.mutable_data(), m.data, m.total() * m.elemSize());
+  return a;
+}
+
+std::unique_ptr<Scene> make_scene(const py::list& roads, double hill_amplitude, double hill_wavelength,
+                                  const F64& statics, uint32_t seed, double sun_azimuth, double sun_elevation) {
+  std::vector<Road> rs;
+  for (size_t i = 0; i < roads.size(); ++i) rs.push_back(road_from_dict(roads[i].cast<py::dict>(), i));
+  return std::make_unique<Scene>(RoadNetwork(std::move(rs)), Terrain(hill_amplitude, hill_wavelength, seed + 101u),
+                                 primitives_from(statics, "statics"), seed, sun_azimuth, sun_elevation);
+}
+
+py::tuple render(const Scene& scene, const F64& dynamic, const py::dict& camera, const F64& pose, double gain,
+                 double noise_sigma, double vignetting, uint32_t noise_seed, int supersample) {
+  CameraModel cam;
+  cam.width = camera["width"].cast<int>();
+  cam.height = camera["height"].cast<int>();
+  cam.fx = camera["fx"].cast<double>();
+  cam.fy = camera["fy"].cast<double>();
+  cam.cx = camera["cx"].cast<double>();
+  cam.cy = camera["cy"].cast<double>();
+  if (cam.width <= 0 || cam.height <= 0) throw std::invalid_argument("camera: width and height must be positive");
+  if (pose.ndim() != 2 || pose.shape(0) != 4 || pose.shape(1) != 4)
+    throw std::invalid_argument("pose: expected a 4 x 4 map_T_optical matrix");
+  Eigen::Matrix4d m;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = pose.at(r, c);
+  Eigen::Isometry3d T(m);
+  SensorModel sensor{gain, noise_sigma, vignetting, noise_seed};
+  RenderSettings settings;
+  settings.supersample = supersample;
+  const std::vector<Primitive> dyn = primitives_from(dynamic, "dynamic");
+  ViewImages v;
+  {
+    py::gil_scoped_release release;
+    v = render_view(scene, dyn, cam, T, sensor, settings);
+  }
+  return py::make_tuple(to_numpy_u8(v.rgb), to_numpy_f32(v.depth), to_numpy_u8(v.label));
+}
+
+py::tuple ortho(const Scene& scene, const F64& extra, double x0, double y0, int width, int height,
+                double resolution, int supersample) {
+  if (width <= 0 || height <= 0 || !(resolution > 0.0))
+    throw std::invalid_argument("render_ortho: size and resolution must be positive");
+  const std::vector<Primitive> ex = primitives_from(extra, "extra");
+  OrthoImages o;
+  {
+    py::gil_scoped_release release;
+    o = render_ortho(scene, ex, x0, y0, width, height, resolution, supersample);
+  }
+  return py::make_tuple(to_numpy_f32(o.rgb), to_numpy_u8(o.road), to_numpy_u8(o.label));
+}
+
+/// Nearest-road query for N points: (road index or -1, signed offset, arc length, distance).
+py::tuple road_query(const Scene& scene, const F64& xy) {
+  if (xy.ndim() != 2 || xy.shape(1) != 2) throw std::invalid_argument("road_query: expected an N x 2 array");
+  const py::ssize_t n = xy.shape(0);
+  py::array_t<int> road(n);
+  py::array_t<double> offset(n), s(n), dist(n);
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const RoadHit h = scene.roads().nearest(xy.at(i, 0), xy.at(i, 1));
+    road.mutable_at(i) = h.road;
+    offset.mutable_at(i) = h.offset;
+    s.mutable_at(i) = h.s;
+    dist.mutable_at(i) = h.road >= 0 ? h.distance : 1e9;
+  }
+  return py::make_tuple(road, offset, s, dist);
+}
+
+py::tuple terrain(const Scene& scene, const F64& xy) {
+  if (xy.ndim() != 2 || xy.shape(1) != 2) throw std::invalid_argument("terrain: expected an N x 2 array");
+  const py::ssize_t n = xy.shape(0);
+  py::array_t<double> z(n), gx(n), gy(n);
+  for (py::ssize_t i = 0; i < n; ++i) {
+    z.mutable_at(i) = scene.terrain().height(xy.at(i, 0), xy.at(i, 1));
+    const Eigen::Vector2d g = scene.terrain().gradient(xy.at(i, 0), xy.at(i, 1));
+    gx.mutable_at(i) = g.x();
+    gy.mutable_at(i) = g.y();
+  }
+  return py::make_tuple(z, gx, gy);
+}
+
+/// WGS84 <-> map (GeographicLib's LocalCartesian, the project's map frame).
+py::tuple geo_to_map(double lat0, double lon0, double alt0, const F64& lat, const F64& lon) {
+  satloc::geo::LocalFrame frame({lat0, lon0, alt0});
+  const py::ssize_t n = lat.size();
+  py::array_t<double> x(n), y(n);
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d p = frame.toMap({lat.data()[i], lon.data()[i], 0.0});
+    x.mutable_at(i) = p.x();
+    y.mutable_at(i) = p.y();
+  }
+  return py::make_tuple(x, y);
+}
+
+py::tuple map_to_geo(double lat0, double lon0, double alt0, const F64& x, const F64& y, const F64& z) {
+  satloc::geo::LocalFrame frame({lat0, lon0, alt0});
+  const py::ssize_t n = x.size();
+  py::array_t<double> lat(n), lon(n), alt(n);
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const satloc::geo::GeoPoint g = frame.toGeo({x.data()[i], y.data()[i], z.data()[i]});
+    lat.mutable_at(i) = g.lat;
+    lon.mutable_at(i) = g.lon;
+    alt.mutable_at(i) = g.alt;
+  }
+  return py::make_tuple(lat, lon, alt);
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_sim, m) {
+  m.doc() = "satloc simulator renderer (C++ core module satloc::sim)";
+  m.attr("PRIMITIVE_COLUMNS") = kPrimitiveColumns;
+  py::class_<Scene>(m, "Scene")
+      .def(py::init(&make_scene), py::arg("roads"), py::arg("hill_amplitude"), py::arg("hill_wavelength"),
+           py::arg("statics"), py::arg("seed"), py::arg("sun_azimuth") = 0.8, py::arg("sun_elevation") = 0.9)
+      .def("render", &render, py::arg("dynamic"), py::arg("camera"), py::arg("map_T_optical"),
+           py::arg("gain") = 1.0, py::arg("noise_sigma") = 1.2, py::arg("vignetting") = 0.25,
+           py::arg("noise_seed") = 0, py::arg("supersample") = 1)
+      .def("render_ortho", &ortho, py::arg("extra"), py::arg("x0"), py::arg("y0"), py::arg("width"),
+           py::arg("height"), py::arg("resolution"), py::arg("supersample") = 2)
+      .def("road_query", &road_query)
+      .def("terrain", &terrain);
+  m.def("geo_to_map", &geo_to_map);
+  m.def("map_to_geo", &map_to_geo);
+}

@@ -1,0 +1,153 @@
+"""Builds a simulated world from its description: network, route, poses, scenery, scene."""
+import math
+
+import numpy as np
+
+from satloc.geo import LocalCartesian
+from satloc.sim import native, network, route, scenery
+from satloc.sim.config import WorldError
+
+
+def to_map(geo_origin, lat, lon):
+    x, y, _ = LocalCartesian(geo_origin['lat'], geo_origin['lon']).forward(lat, lon, 0.0)
+    return np.asarray(x, float), np.asarray(y, float)
+
+
+def rot_z(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def rot_y(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
+
+
+def rot_x(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0, 0], [0, c, -s], [0, s, c]])
+
+
+# Optical frame (z forward, x right, y down) expressed in base_link (x forward, y left, z up).
+BASE_R_OPTICAL = np.array([[0, 0, 1.0], [-1.0, 0, 0], [0, -1.0, 0]])
+
+
+def mounts(camera):
+    """base_link -> left and right optical frames (4 x 4)."""
+    R = rot_y(math.radians(camera['pitch_deg'])) @ BASE_R_OPTICAL
+    left, right = np.eye(4), np.eye(4)
+    left[:3, :3] = right[:3, :3] = R
+    left[:3, 3] = [0.0, 0.0, camera['height_m']]
+    right[:3, 3] = left[:3, 3] + R @ np.array([camera['baseline_m'], 0.0, 0.0])
+    return left, right
+
+
+class World:
+    """Everything the renderer and the writers need, derived from the world dict."""
+
+    def __init__(self, world):
+        self.world = world
+        self.rng = np.random.default_rng(world['seed'])
+        self.native = native.load()
+        roads = world['roads']
+        self.geo_origin = dict(roads['geo_origin'])
+        if roads['source'] == 'procedural':
+            self.net = network.procedural_network(world, self.rng)
+        elif roads['source'] == 'osm':
+            self.net, self.geo_origin = network.osm_network(world, self.rng, to_map)
+        elif roads['source'] == 'geojson':
+            self.net, self.geo_origin = network.geojson_network(world, self.rng, to_map)
+        else:
+            self.net = network.trajectory_network(world, self.rng)
+        if not self.net.edges:
+            raise WorldError('%s: the road network is empty' % world['_source'])
+        terrain = world['terrain']
+        self.hills = (float(terrain['hill_amplitude_m']), float(terrain['hill_wavelength_m']))
+        self.road_scene = self.native.Scene(self.net.render_roads(), self.hills[0], self.hills[1],
+                                            np.zeros((0, 14)), int(world['seed']))
+        self._drive()
+        self._scenery()
+
+    def height(self, x, y):
+        z, _, _ = self.road_scene.terrain(np.c_[np.ravel(x), np.ravel(y)])
+        return z
+
+    def _drive(self):
+        w, rng = self.world, self.rng
+        urban = w['roads']['procedural']['style'] == 'urban' or w['roads']['source'] in ('osm', 'geojson')
+        length = float(w['route']['length_m'])
+        walk = route.choose_route(self.net, length, rng, urban)
+        centre, lane_w = route.route_path(self.net, walk)
+        n = min(len(centre), int(length / 0.5) + 1)
+        centre, lane_w = centre[:n], lane_w[:n]
+        s = np.arange(n) * 0.5
+        h, _ = route.heading_and_curvature(centre)
+        # Lateral wander: AR(1) noise smoothed over 20 m, so that it bends the path by
+        # a few centimetres over tens of metres as a driver does, not from step to step.
+        raw = route.smooth_noise(rng, n + 80, 1.0, 0.99)
+        wander = np.convolve(raw, np.ones(40) / 40.0, 'same')[40:40 + n]
+        wander *= w['vehicle']['lateral_wander_m'] / max(float(np.std(wander)), 1e-9)
+        off = lane_w / 2.0 + wander
+        ego = centre + np.c_[np.sin(h), -np.cos(h)] * off[:, None]   # right of the centre line
+        heading, _ = route.heading_and_curvature(ego)
+        _, curvature = route.heading_and_curvature(centre)
+        curvature = np.convolve(curvature, np.ones(11) / 11.0, 'same')
+        # Stops before some junctions along the walk.
+        stops, cum = [], 0.0
+        for k, rev in walk[:-1]:
+            cum += float(np.sum(np.hypot(*np.diff(self.net.edges[k]['points'], axis=0).T)))
+            node = self.net.edges[k]['u'] if rev else self.net.edges[k]['v']
+            if cum - 8.0 < s[-1] and self.net.degree(node) >= 3 and rng.random() < w['route']['stops']:
+                stops.append(cum - 8.0)
+        v = route.speed_profile(s, curvature, w['route']['speed_kph'], stops, rng)
+        stop_index = [int(np.argmin(np.abs(s - st))) for st in stops]
+        times, s_k = route.sample_times(s, v, float(w['route']['rate_hz']), float(rng.uniform(2, 5)), stop_index)
+        self.walk, self.centre, self.lane_w, self.path_s = walk, centre, lane_w, s
+        self.times, self.s_k = times, s_k
+        x = np.interp(s_k, s, ego[:, 0])
+        y = np.interp(s_k, s, ego[:, 1])
+        yaw = np.interp(s_k, s, heading)
+        z = self.height(x, y)
+        _, gx, gy = self.road_scene.terrain(np.c_[x, y])
+        fwd = gx * np.cos(yaw) + gy * np.sin(yaw)
+        left = -gx * np.sin(yaw) + gy * np.cos(yaw)
+        speed = np.gradient(s_k, times) if len(times) > 1 else np.zeros(1)
+        accel = np.gradient(speed, times) if len(times) > 1 else np.zeros(1)
+        veh = w['vehicle']
+        pitch = -np.arctan(fwd) - 0.008 * accel + np.radians(route.smooth_noise(rng, len(x), veh['pitch_noise_deg'], 0.8))
+        roll = np.arctan(left) + np.radians(route.smooth_noise(rng, len(x), veh['roll_noise_deg'], 0.8))
+        self.poses = []
+        for i in range(len(x)):
+            T = np.eye(4)
+            T[:3, :3] = rot_z(yaw[i]) @ rot_y(pitch[i]) @ rot_x(roll[i])
+            T[:3, 3] = [x[i], y[i], z[i]]
+            self.poses.append(T)
+        self.speed = speed
+        self.yaw_rate = np.gradient(np.unwrap(yaw), times) if len(times) > 1 else np.zeros(1)
+        if len(self.poses) < 2:
+            raise WorldError('%s: the route gives fewer than 2 frames' % w['_source'])
+
+    def _scenery(self):
+        w = self.world
+        xy = np.array([T[:2, 3] for T in self.poses])
+        margin = float(w['satellite']['margin_m'])
+        res = float(w['satellite']['resolution_m'])
+        lo = np.floor((xy.min(0) - margin) / res) * res
+        hi = np.ceil((xy.max(0) + margin) / res) * res
+        self.sat_origin = (float(lo[0]), float(lo[1]))
+        self.sat_size = (int(round((hi[0] - lo[0]) / res)), int(round((hi[1] - lo[1]) / res)))
+        area = (lo[0] - 100.0, lo[1] - 100.0, hi[0] + 100.0, hi[1] + 100.0)
+        rows, self.parked = scenery.place_statics(self.net, w, self.rng, self.road_scene, self.height, area)
+        self.statics = np.array(rows, float).reshape(-1, 14)
+        sun_az = float(self.rng.uniform(0, 2 * math.pi))
+        self.scene = self.native.Scene(self.net.render_roads(), self.hills[0], self.hills[1], self.statics,
+                                       int(w['seed']), sun_az, math.radians(50.0))
+        self.traffic = scenery.Traffic(self.centre, self.lane_w, self.s_k, self.times, w, self.rng)
+        self.mount_left, self.mount_right = mounts(w['camera'])
+
+    def camera_poses(self, k):
+        T = self.poses[k]
+        return T @ self.mount_left, T @ self.mount_right
+
+    def dynamic_rows(self, k):
+        return np.array(self.traffic.rows_at(k, self.height), float).reshape(-1, 14)

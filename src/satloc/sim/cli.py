@@ -1,0 +1,52 @@
+"""simulate: synthetic stereo drives with ground truth, satellite and road maps (DESIGN §5)."""
+import argparse
+import json
+import sys
+
+from satloc.sim.config import PRESETS, WorldError, load_world
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog='simulate', description=__doc__)
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument('--preset', choices=PRESETS, help='a built-in world')
+    src.add_argument('--world', help='a world YAML (DESIGN §10)')
+    p.add_argument('--out', required=True, help='dataset folder to write')
+    p.add_argument('--seed', type=int, help='overrides the world seed')
+    p.add_argument('--raw', action='store_true', help='write image_raw with distortion (not implemented yet)')
+    p.add_argument('--max-frames', type=int, help='stop after this many frames (quick looks)')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.add_argument('--json', action='store_true', help='print the summary as JSON')
+    return p.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    if args.raw:
+        print('simulate: error: --raw (distorted image_raw) is not implemented yet', file=sys.stderr)
+        return 2
+    try:
+        world = load_world(path=args.world, preset=args.preset, seed=args.seed)
+        from satloc.sim.simulate import simulate
+        summary = simulate(world, args.out, progress=not args.quiet, max_frames=args.max_frames)
+    except WorldError as e:
+        print('simulate: error: %s' % e, file=sys.stderr)
+        return 2
+    except ImportError as e:
+        print('simulate: error: %s' % e, file=sys.stderr)
+        return 2
+    except OSError as e:
+        print('simulate: error: %s: %s' % (getattr(e, 'filename', None) or args.out, e.strerror or e),
+              file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print('simulate: %s -> %s' % (args.preset or args.world, args.out))
+        print('  %d frames, %.0f m in %.1f s of drive; %d roads, %d scenery solids, %d moving cars'
+              % (summary['frames'], summary['distance_m'], summary['duration_s'], summary['roads'],
+                 summary['statics'], summary['moving_cars']))
+        print('  satellite %dx%d px (misregistered by %.2f m); rendering %.1f pairs/s; total %.1f s'
+              % (tuple(summary['satellite_px']) + (summary['misregistration_m'], summary['pairs_per_s'],
+                                                   summary['total_s'])))
+    return 0

@@ -1,0 +1,15 @@
+# ci_small: the integration tests' drive. About 300 m of a village road at 512x384
+# (the BumbleBee2 optics scaled by 1/2), 200 frames at 10 Hz, with traffic.
+seed: 7
+roads:
+  source: procedural
+  procedural: {style: village, extent_m: [800, 800]}
+route: {length_m: 300, speed_kph: {mean: 55, min: 40, max: 65}, rate_hz: 10, stops: 0.0}
+traffic: {moving_per_km: 25, parked_per_km: 15}
+scenery: {trees_per_km: 80, buildings_per_km: 25, poles_per_km: 25, bushes_per_km: 40}
+markings: {density: 0.6}
+terrain: {hill_amplitude_m: 1.5, hill_wavelength_m: 400}
+camera: {width: 512, height: 384, fx: 408.5, fy: 408.5, cx: 255.5, cy: 191.5,
+         baseline_m: 0.12, height_m: 1.7, pitch_deg: 0.0}
+satellite: {resolution_m: 0.25, blur_px: 1.0, misregistration_m: 0.5, jpeg_quality: 80,
+            appearance_shift: 0.3, margin_m: 40}

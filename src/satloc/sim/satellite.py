@@ -1,0 +1,76 @@
+"""The satellite image: another capture of the same world, and the road mask.
+
+The ortho render is area-averaged (supersampled), then made into a different capture than
+the ground the cameras see: other cars (the parked ones partly moved, other moving ones),
+a registration error, optical blur, a colour, brightness and contrast shift, and JPEG
+compression. The road mask is the true road geometry on the bundle's grid.
+"""
+import math
+
+import cv2
+import numpy as np
+
+from satloc.sim import scenery
+
+
+def capture_cars(world, rng):
+    """Cars present at the satellite capture: most parked cars (some moved or gone, some
+    new) and moving cars at random places on the roads."""
+    rows = []
+    for (x, y, yaw, colour) in world.parked:
+        if rng.random() < 0.6:
+            rows += scenery.car(x, y, float(world.height([x], [y])[0]), yaw, scenery.CAR_COLOURS[colour],
+                                int(rng.integers(1, 2**31)))
+    per_km = world.world['traffic']['moving_per_km'] + 0.3 * world.world['traffic']['parked_per_km']
+    for e in world.net.edges:
+        pts = e['points']
+        length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
+        for s in rng.uniform(0, length, rng.poisson(per_km * length / 1000.0)):
+            x, y, h = scenery._along(pts, np.array([s]))
+            side = 1.0 if rng.random() < 0.5 else -1.0
+            lane = e['width'] / max(1, e['lanes'])
+            px, py = x[0] - math.sin(h[0]) * side * lane / 2, y[0] + math.cos(h[0]) * side * lane / 2
+            rows += scenery.car(px, py, float(world.height([px], [py])[0]), h[0] + (math.pi if side > 0 else 0.0),
+                                scenery.CAR_COLOURS[int(rng.integers(len(scenery.CAR_COLOURS)))],
+                                int(rng.integers(1, 2**31)))
+    return np.array(rows, float).reshape(-1, 14)
+
+
+def render_satellite(world, rng, supersample=2):
+    """Returns (satellite RGB uint8, road mask bool, visible-surface labels, the applied
+    misregistration (dx, dy) in metres)."""
+    sat = world.world['satellite']
+    res = float(sat['resolution_m'])
+    (x0, y0), (w, h) = world.sat_origin, world.sat_size
+    angle = rng.uniform(0, 2 * math.pi)
+    mis = rng.uniform(0, float(sat['misregistration_m']))
+    dx, dy = mis * math.cos(angle), mis * math.sin(angle)
+    extra = capture_cars(world, rng)
+    # The content is rendered at the shifted place but labelled with the true origin:
+    # that is the misregistration of the image against its georeference.
+    rgb, _, label = world.scene.render_ortho(extra, x0 + dx, y0 + dy, w, h, res, supersample)
+    shift = float(sat['appearance_shift'])
+    gain = 1.0 + shift * rng.uniform(-0.35, 0.35, 3)          # white balance of another sensor
+    contrast = 1.0 + shift * rng.uniform(-0.5, 0.3)
+    brightness = 1.0 + shift * rng.uniform(-0.4, 0.4)
+    lin = np.clip(rgb * gain * brightness * 1.25, 0, None)
+    mean = lin.mean()
+    lin = np.clip(mean + (lin - mean) * contrast, 0, 1)
+    img = (255.0 * lin ** (1 / 2.2)).astype(np.float32)
+    if sat['blur_px'] > 0:
+        img = cv2.GaussianBlur(img, (0, 0), float(sat['blur_px']))
+    img = np.clip(img + rng.normal(0, 1.5, img.shape), 0, 255).astype(np.uint8)
+    ok, buf = cv2.imencode('.jpg', img[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, int(sat['jpeg_quality'])])
+    img = cv2.imdecode(buf, cv2.IMREAD_COLOR)[:, :, ::-1].copy()
+    road = road_mask(world, x0, y0, w, h, res)
+    return img, road, label, (dx, dy)
+
+
+def road_mask(world, x0, y0, w, h, res):
+    """True where the pixel centre is on asphalt (the map bundle's convention)."""
+    xs = x0 + (np.arange(w) + 0.5) * res
+    ys = y0 + (h - np.arange(h) - 0.5) * res
+    gx, gy = np.meshgrid(xs, ys)
+    road, _, _, dist = world.scene.road_query(np.c_[gx.ravel(), gy.ravel()])
+    widths = np.array([e['width'] for e in world.net.edges] + [0.0])
+    return (dist < 0.5 * widths[road]).reshape(h, w) & (road >= 0).reshape(h, w)

@@ -1,0 +1,111 @@
+"""Generates one dataset folder (DESIGN §4) from a world description."""
+import copy
+import math
+import os
+import time
+
+import numpy as np
+import yaml
+
+from satloc.geo import LocalCartesian
+from satloc.mapbundle import write_bundle
+from satloc.sim import output, satellite
+from satloc.sim.builder import World
+
+
+def _progress(total, enabled):
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+        return tqdm(total=total, unit='frame', desc='simulate', leave=False)
+    except ImportError:
+        return None
+
+
+def resolved_world(world, geo_origin):
+    """The world as written to world.yaml: every key, the seed, and the geo origin used."""
+    doc = copy.deepcopy({k: v for k, v in world.items() if not k.startswith('_')})
+    doc['roads']['geo_origin'] = {'lat': float(geo_origin['lat']), 'lon': float(geo_origin['lon'])}
+    return doc
+
+
+def render_pair(w, k):
+    """Left and right images, left depth and labels of frame k."""
+    sensor = w.world['sensor']
+    cam = w.world['camera']
+    left_T, right_T = w.camera_poses(k)
+    dyn = w.dynamic_rows(k)
+    gain = 1.35 * w.exposure[k]
+    ss = int(sensor['supersample'])
+    seed = int(w.world['seed']) * 100003 + 2 * k
+    left, depth, label = w.scene.render(dyn, cam, left_T, gain, sensor['noise_sigma'], sensor['vignetting'],
+                                        seed % 2**31, ss)
+    right, _, _ = w.scene.render(dyn, cam, right_T, gain * 1.01, sensor['noise_sigma'], sensor['vignetting'],
+                                 (seed + 1) % 2**31, ss)
+    return left, right, depth, label
+
+
+def simulate(world, out, progress=True, max_frames=None):
+    """Writes the dataset; returns a summary dict (frames, distance, timings)."""
+    t0 = time.time()
+    os.makedirs(out, exist_ok=True)
+    w = World(world)
+    rng = np.random.default_rng(int(world['seed']) + 7)
+    n = len(w.poses) if max_frames is None else min(len(w.poses), max_frames)
+    from satloc.sim import route
+    w.exposure = 1.0 + world['sensor']['exposure_variation'] * route.smooth_noise(rng, n, 1.0, 0.97)
+    t_world = time.time() - t0
+
+    sat, road, _, mis = satellite.render_satellite(w, rng)
+    geo = (w.geo_origin['lat'], w.geo_origin['lon'], 0.0)
+    res = float(world['satellite']['resolution_m'])
+    write_bundle(os.path.join(out, 'map'), sat, res, (w.sat_origin[0], w.sat_origin[1], 0.0), geo, road=road,
+                 extra_yaml={'simulated': True})
+    t_sat = time.time() - t0 - t_world
+
+    cam = world['camera']
+    bag = output.BagWriter(os.path.join(out, 'drive.bag'), cam, w.mount_left, w.mount_right)
+    gps = world['gps']
+    local = LocalCartesian(geo[0], geo[1], 0.0)
+    outage_until = -1.0
+    bar = _progress(n, progress)
+    render_s = 0.0
+    tum = []
+    try:
+        for k in range(n):
+            t = float(w.times[k])
+            r0 = time.time()
+            left, right, depth, label = render_pair(w, k)
+            render_s += time.time() - r0
+            bag.write_frame(t, left, right)
+            T = w.poses[k]
+            bag.write_odometry(t, T, (float(w.speed[k]), 0.0, 0.0), (0.0, 0.0, float(w.yaw_rate[k])))
+            tum.append(output.tum_line(t, T))
+            if k % int(world['gt_disparity_every']) == 0:
+                output.write_gt_disparity(os.path.join(out, 'gt_disparity'), k, depth, label, cam['fx'],
+                                          cam['baseline_m'])
+            if gps['enabled'] and (k % max(1, int(round(world['route']['rate_hz'] / gps['rate_hz']))) == 0):
+                if t > outage_until and rng.random() < gps['outage_fraction'] * 0.05:
+                    outage_until = t + rng.uniform(5, 30)
+                if t > outage_until:
+                    e = rng.normal(0, gps['sigma_m'], 2)
+                    lat, lon, alt = local.reverse(T[0, 3] + e[0], T[1, 3] + e[1], T[2, 3])
+                    bag.write_fix(t, float(lat), float(lon), float(alt), float(gps['sigma_m']))
+            if bar is not None:
+                bar.update(1)
+    finally:
+        bag.close()
+        if bar is not None:
+            bar.close()
+    with open(os.path.join(out, 'ground_truth.tum'), 'w') as f:
+        f.writelines(tum)
+    with open(os.path.join(out, 'world.yaml'), 'w') as f:
+        f.write('# Fully resolved world of this dataset (simulate --world world.yaml regenerates it).\n')
+        yaml.safe_dump(resolved_world(world, w.geo_origin), f, sort_keys=False)
+    xy = np.array([T[:2, 3] for T in w.poses[:n]])
+    return {'frames': n, 'distance_m': float(np.sum(np.hypot(*np.diff(xy, axis=0).T))),
+            'duration_s': float(w.times[n - 1]), 'world_s': t_world, 'satellite_s': t_sat,
+            'render_s': render_s, 'pairs_per_s': n / max(render_s, 1e-9), 'total_s': time.time() - t0,
+            'satellite_px': list(sat.shape[1::-1]), 'misregistration_m': float(math.hypot(*mis)),
+            'statics': int(len(w.statics)), 'moving_cars': len(w.traffic.cars), 'roads': len(w.net.edges)}

@@ -1,0 +1,260 @@
+// Known-answer tests of the simulator's renderer (satloc::sim).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "satloc/sim/noise.h"
+#include "satloc/sim/renderer.h"
+
+using namespace satloc::sim;
+
+namespace {
+
+constexpr double kF = 204.25;  // BumbleBee2 focal length scaled to 256 x 192
+constexpr double kB = 0.12;
+constexpr double kH = 1.7;
+
+CameraModel small_camera() {
+  CameraModel c;
+  c.width = 256;
+  c.height = 192;
+  c.fx = c.fy = kF;
+  c.cx = 127.5;
+  c.cy = 95.5;
+  return c;
+}
+
+Road straight_road() {
+  Road r;
+  for (int i = 0; i <= 60; ++i) r.points.emplace_back(-100.0 + 10.0 * i, 0.0);
+  r.width = 7.0;
+  r.edge_lines = true;
+  r.seed = 5;
+  return r;
+}
+
+/// A camera looking east along the road, `forward` metres down it, `lateral` to the left.
+Eigen::Isometry3d camera_pose(double forward, double lateral, double yaw = 0.0, double right = 0.0) {
+  Eigen::Matrix3d base_R_optical;
+  base_R_optical << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix() * base_R_optical;
+  T.translation() = Eigen::Vector3d(forward, lateral, kH) + T.linear() * Eigen::Vector3d(right, 0, 0);
+  return T;
+}
+
+Primitive box(double x, double y, double hz, double yaw) {
+  Primitive p;
+  p.centre = Eigen::Vector3d(x, y, hz);
+  p.set_yaw(yaw);
+  p.half = Eigen::Vector3d(2.0, 1.0, hz);
+  p.material = Material::kFacade;
+  p.colour = Eigen::Vector3f(0.5f, 0.4f, 0.3f);
+  return p;
+}
+
+Scene flat_scene(std::vector<Primitive> statics = {}) {
+  return Scene(RoadNetwork({straight_road()}), Terrain(), std::move(statics), 3);
+}
+
+SensorModel quiet_sensor() {
+  SensorModel s;
+  s.noise_sigma = 0.0;
+  s.vignetting = 0.0;
+  return s;
+}
+
+}  // namespace
+
+TEST(SimRoadNetwork, NearestGivesOffsetAndArcLength) {
+  Road r;
+  r.points = {{0, 0}, {10, 0}, {10, 10}};
+  r.width = 6.0;
+  RoadNetwork net({r});
+  RoadHit h = net.nearest(5.0, 2.0);
+  ASSERT_EQ(h.road, 0);
+  EXPECT_NEAR(h.offset, 2.0, 1e-12);  // left of travel is positive
+  EXPECT_NEAR(h.s, 5.0, 1e-12);
+  h = net.nearest(12.0, 6.0);  // right of the second segment (travelling north)
+  EXPECT_NEAR(h.offset, -2.0, 1e-12);
+  EXPECT_NEAR(h.s, 16.0, 1e-12);
+  EXPECT_TRUE(net.on_road(5.0, 2.9));
+  EXPECT_FALSE(net.on_road(5.0, 3.1));
+  EXPECT_EQ(net.nearest(100.0, 100.0).road, -1);
+  EXPECT_THROW(RoadNetwork({Road{}}), std::invalid_argument);
+}
+
+TEST(SimPrimitives, RayHitsBoxCylinderEllipsoidAtKnownDistance) {
+  Primitive p = box(10.0, 0.0, 1.0, M_PI / 2);  // turned: 1 m half extent along x now
+  double t;
+  Eigen::Vector3d n;
+  ASSERT_TRUE(intersect(p, {0, 0, 1}, {1, 0, 0}, 0.0, 1e9, &t, &n));
+  EXPECT_NEAR(t, 9.0, 1e-9);
+  EXPECT_NEAR(n.x(), -1.0, 1e-9);
+  p.shape = Shape::kCylinder;
+  p.half = Eigen::Vector3d(0.5, 0.5, 1.0);
+  ASSERT_TRUE(intersect(p, {0, 0, 1}, {2, 0, 0}, 0.0, 1e9, &t, &n));
+  EXPECT_NEAR(t, 4.75, 1e-9);  // direction of length 2: 9.5 m away
+  p.shape = Shape::kEllipsoid;
+  p.half = Eigen::Vector3d(3.0, 1.0, 1.0);
+  ASSERT_TRUE(intersect(p, {10, 0, 10}, {0, 0, -1}, 0.0, 1e9, &t, &n));
+  EXPECT_NEAR(t, 8.0, 1e-9);  // the top of the ellipsoid is at z = 1 + 1
+  EXPECT_FALSE(intersect(p, {10, 5, 10}, {0, 0, -1}, 0.0, 1e9, &t, &n));
+}
+
+TEST(SimRender, FlatGroundDisparityIsFBOverZ) {
+  const Scene scene = flat_scene();
+  const CameraModel cam = small_camera();
+  const ViewImages v = render_view(scene, {}, cam, camera_pose(0, -1.75), quiet_sensor(), RenderSettings());
+  int checked = 0;
+  for (int r = static_cast<int>(cam.cy) + 3; r < cam.height; ++r) {
+    // Ground plane at height h below a level camera: Z = f h / (v - cy), disparity = B (v - cy) / h.
+    const double z = kF * kH / (r - cam.cy);
+    for (int c = 0; c < cam.width; ++c) {
+      const float depth = v.depth.at<float>(r, c);
+      ASSERT_NEAR(depth, z, 1e-4 * z) << "row " << r << " col " << c;
+      EXPECT_NEAR(kF * kB / depth, kB * (r - cam.cy) / kH, 1e-5);
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 20000);
+  // Above the horizon there is no surface: depth 0 and the sky label.
+  EXPECT_EQ(v.depth.at<float>(10, 100), 0.0f);
+  EXPECT_EQ(v.label.at<uint8_t>(10, 100), kLabelSky);
+  // The camera is 1.75 m right of the centre line of a 7 m road: at the bottom row
+  // (3.6 m ahead, 2.25 m either side) the left corner is road and the right one is not.
+  EXPECT_EQ(v.label.at<uint8_t>(cam.height - 1, 0), kLabelRoad);
+  EXPECT_EQ(v.label.at<uint8_t>(cam.height - 1, cam.width - 1), kLabelOther);
+}
+
+/// Mean absolute difference on the road between the left image and the right image
+/// sampled at u - (disparity + bias).
+double warp_error(const ViewImages& left, const ViewImages& right, double bias) {
+  cv::Mat gl, gr;
+  cv::cvtColor(left.rgb, gl, cv::COLOR_RGB2GRAY);
+  cv::cvtColor(right.rgb, gr, cv::COLOR_RGB2GRAY);
+  cv::Mat mapx(gl.size(), CV_32F), mapy(gl.size(), CV_32F);
+  for (int r = 0; r < gl.rows; ++r)
+    for (int c = 0; c < gl.cols; ++c) {
+      const float d = left.depth.at<float>(r, c);
+      mapx.at<float>(r, c) = d > 0 ? static_cast<float>(c - kF * kB / d - bias) : -1.f;
+      mapy.at<float>(r, c) = static_cast<float>(r);
+    }
+  cv::Mat warped;
+  cv::remap(gr, warped, mapx, mapy, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+  double sum = 0;
+  int n = 0;
+  for (int r = 0; r < gl.rows; ++r)
+    for (int c = 0; c < gl.cols; ++c)
+      if (left.label.at<uint8_t>(r, c) == kLabelRoad && mapx.at<float>(r, c) > 1) {
+        sum += std::abs(gl.at<uint8_t>(r, c) - warped.at<uint8_t>(r, c));
+        ++n;
+      }
+  return n > 1000 ? sum / n : 1e9;
+}
+
+TEST(SimRender, RightImageWarpsOntoLeftWithGroundTruthDisparity) {
+  std::vector<Primitive> statics = {box(30.0, 6.0, 3.0, 0.3)};
+  const Scene scene = flat_scene(statics);
+  const CameraModel cam = small_camera();
+  SensorModel sensor;  // with sensor noise, as the dataset has it
+  const ViewImages left = render_view(scene, {}, cam, camera_pose(0, -1.75), sensor, RenderSettings());
+  sensor.noise_seed = 1;
+  const ViewImages right = render_view(scene, {}, cam, camera_pose(0, -1.75, 0.0, kB), sensor, RenderSettings());
+  const double err = warp_error(left, right, 0.0);
+  std::printf("[ sim      ] road warp error %.2f DN (1 px off: %.2f DN)\n", err, warp_error(left, right, 1.0));
+  EXPECT_LT(err, 2.5);
+  // The bound is meaningful: a disparity wrong by one pixel is clearly worse.
+  EXPECT_GT(warp_error(left, right, 1.0), 1.5 * err);
+}
+
+TEST(SimRender, ConsecutiveFramesAgreeWithTheMotion) {
+  std::vector<Primitive> statics = {box(25.0, 6.0, 3.0, 0.3), box(40.0, -7.0, 4.0, -0.2)};
+  const Scene scene = flat_scene(statics);
+  const CameraModel cam = small_camera();
+  const Eigen::Isometry3d A = camera_pose(0, -1.75), B = camera_pose(1.5, -1.6, 0.03);
+  const ViewImages a = render_view(scene, {}, cam, A, quiet_sensor(), RenderSettings());
+  const ViewImages b = render_view(scene, {}, cam, B, quiet_sensor(), RenderSettings());
+  const Eigen::Isometry3d b_T_a = B.inverse() * A;
+  int agree = 0, total = 0;
+  double photometric = 0;
+  for (int r = 0; r < cam.height; r += 2)
+    for (int c = 0; c < cam.width; c += 2) {
+      const float z = a.depth.at<float>(r, c);
+      if (z <= 0 || z > 40) continue;
+      const Eigen::Vector3d p = b_T_a * Eigen::Vector3d((c - cam.cx) / cam.fx * z, (r - cam.cy) / cam.fy * z, z);
+      const int u = static_cast<int>(std::lround(cam.fx * p.x() / p.z() + cam.cx));
+      const int v = static_cast<int>(std::lround(cam.fy * p.y() / p.z() + cam.cy));
+      if (p.z() <= 0 || u < 0 || v < 0 || u >= cam.width || v >= cam.height) continue;
+      ++total;
+      const float zb = b.depth.at<float>(v, u);
+      // Compared as stereo disparity: rounding to the nearest pixel changes the ground's
+      // disparity by at most B / (2 h) = 0.035 px, whatever the depth.
+      if (zb > 0 && std::abs(kF * kB / zb - kF * kB / p.z()) < 0.1) ++agree;
+      cv::Vec3b ca = a.rgb.at<cv::Vec3b>(r, c), cb = b.rgb.at<cv::Vec3b>(v, u);
+      photometric += std::abs(ca[1] - cb[1]);
+    }
+  ASSERT_GT(total, 2500);
+  std::printf("[ sim      ] reprojected depth agrees at %.1f %% of pixels, green error %.1f DN\n",
+              100.0 * agree / total, photometric / total);
+  EXPECT_GT(static_cast<double>(agree) / total, 0.98);
+  EXPECT_LT(photometric / total, 12.0);
+}
+
+TEST(SimRender, SameSceneAndSeedGiveIdenticalImages) {
+  std::vector<Primitive> statics = {box(25.0, 6.0, 3.0, 0.3)};
+  const Scene scene = flat_scene(statics);
+  SensorModel s;
+  s.noise_seed = 42;
+  const ViewImages a = render_view(scene, {}, small_camera(), camera_pose(0, -1.75), s, RenderSettings());
+  const ViewImages b = render_view(scene, {}, small_camera(), camera_pose(0, -1.75), s, RenderSettings());
+  EXPECT_EQ(cv::norm(a.rgb, b.rgb, cv::NORM_INF), 0.0);
+  s.noise_seed = 43;
+  const ViewImages c = render_view(scene, {}, small_camera(), camera_pose(0, -1.75), s, RenderSettings());
+  EXPECT_GT(cv::norm(a.rgb, c.rgb, cv::NORM_L1), 0.0);
+}
+
+TEST(SimOrtho, RoadMaskMatchesTheRenderedRoadAndObjectsCoverIt) {
+  Primitive car = box(20.0, 0.0, 0.7, 0.0);
+  car.label = kLabelMoving;
+  const Scene scene = flat_scene();
+  // 80 m x 40 m at 0.25 m/px, lower-left corner at (0, -20): the road runs along row 80.
+  const OrthoImages o = render_ortho(scene, {car}, 0.0, -20.0, 320, 160, 0.25, 2);
+  int road = 0, both = 0, moving = 0;
+  for (int r = 0; r < o.road.rows; ++r)
+    for (int c = 0; c < o.road.cols; ++c) {
+      const bool is_road = o.road.at<uint8_t>(r, c) != 0;
+      const double y = -20.0 + (160 - r - 0.5) * 0.25;
+      EXPECT_EQ(is_road, std::abs(y) < 3.5) << "row " << r;
+      road += is_road;
+      if (o.label.at<uint8_t>(r, c) == kLabelRoad) both += is_road;
+      moving += o.label.at<uint8_t>(r, c) == kLabelMoving;
+    }
+  // The car (4 m x 2 m = 16 x 8 px) hides that much road and nothing else does.
+  EXPECT_EQ(moving, 128);
+  EXPECT_EQ(both, road - moving);
+  // Asphalt is dark and grass is green in the rendered image.
+  const cv::Scalar asphalt = cv::mean(o.rgb(cv::Rect(0, 72, 320, 16)));
+  const cv::Scalar grass = cv::mean(o.rgb(cv::Rect(0, 0, 320, 40)));
+  EXPECT_LT(asphalt[0] + asphalt[1] + asphalt[2], 0.5);
+  EXPECT_GT(grass[1], 1.2 * grass[0]);
+  EXPECT_GT(grass[1], 1.2 * grass[2]);
+}
+
+TEST(SimNoise, FootprintRemovesDetailAndKeepsTheMean) {
+  double fine = 0, coarse = 0, mean = 0;
+  const int n = 4000;
+  for (int i = 0; i < n; ++i) {
+    const double x = 0.013 * i, y = 0.007 * i;
+    const float f = fbm(x, y, 0.2, 4, 0.001, 9), c = fbm(x, y, 0.2, 4, 1.0, 9);
+    fine += f * f;
+    coarse += c * c;
+    mean += f;
+  }
+  EXPECT_GT(fine / n, 1e-3);   // detail is there when the pixel is small
+  EXPECT_EQ(coarse, 0.0);      // and filtered away when it is larger than every octave
+  EXPECT_LT(std::abs(mean / n), 0.05);
+  EXPECT_FLOAT_EQ(band_coverage(0.0, -0.5, 0.5, 2.0), 0.5f);
+  EXPECT_FLOAT_EQ(band_coverage(0.0, -0.5, 0.5, 0.5), 1.0f);
+}
