@@ -56,7 +56,7 @@ CircularMatches circular_match(const StereoFrame& prev, const StereoFrame& curr,
                                const MatchParams& params, const Eigen::Isometry3d* prediction);
 
 /**
- * @brief Median absolute row difference of left -> right matches searched in a tall
+ * @brief Absolute value of the median (signed) row difference of left -> right matches in a tall
  *        window: about 0 for a rectified pair, large for an unrectified one.
  * @return the median (px), or -1 when fewer than 10 matches were found.
  */

@@ -6,6 +6,9 @@
 #include <string>
 
 #include <opencv2/core/hal/hal.hpp>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -45,7 +48,18 @@ Descriptor describe(const cv::Mat& du, const cv::Mat& dv, int u, int v) {
 }  // namespace
 
 int descriptor_distance(const Descriptor& a, const Descriptor& b) {
+#if defined(__SSE2__)
+  // Inlined PSADBW: the matcher compares each feature with dozens of candidates, and a
+  // library call per 32-byte comparison cost more than the comparison itself.
+  const __m128i a0 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a.data()));
+  const __m128i a1 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a.data() + 16));
+  const __m128i b0 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b.data()));
+  const __m128i b1 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b.data() + 16));
+  const __m128i s = _mm_add_epi64(_mm_sad_epu8(a0, b0), _mm_sad_epu8(a1, b1));
+  return _mm_cvtsi128_si32(s) + _mm_extract_epi16(s, 4);
+#else
   return cv::hal::normL1_(a.data(), b.data(), kDescriptorBytes);
+#endif
 }
 
 FeatureSet::FeatureSet(std::vector<Feature> features, cv::Size image_size, int cell_px)

@@ -117,7 +117,7 @@ std::vector<Circle> bucket_circles(std::vector<Circle> circles, const StereoFram
 
 // Sub-pixel positions by Lucas-Kanade from the left(t-1) patch into each other image,
 // started at the matched corner; a large shift means the corners were not the same point.
-void refine(const cv::Mat& reference, const std::vector<cv::Point2f>& ref_pts, const cv::Mat& target,
+void refine(const std::vector<cv::Mat>& reference, const std::vector<cv::Point2f>& ref_pts, const cv::Mat& target,
             std::vector<cv::Point2f>& pts, std::vector<unsigned char>& ok, const MatchParams& p) {
   if (ref_pts.empty()) return;
   std::vector<cv::Point2f> start = pts;
@@ -161,9 +161,13 @@ CircularMatches circular_match(const StereoFrame& prev, const StereoFrame& curr,
     l1[i] = {e.u, e.v};
   }
   std::vector<unsigned char> ok(n, 1);
-  refine(prev.left, l0, prev.right, r0, ok, params);
-  refine(prev.left, l0, curr.right, r1, ok, params);
-  refine(prev.left, l0, curr.left, l1, ok, params);
+  // The reference image's gradients are computed once for the three refinements.
+  const int w = std::max(5, params.refine_window_px | 1);
+  std::vector<cv::Mat> reference;
+  cv::buildOpticalFlowPyramid(prev.left, reference, cv::Size(w, w), 0, true);
+  refine(reference, l0, prev.right, r0, ok, params);
+  refine(reference, l0, curr.right, r1, ok, params);
+  refine(reference, l0, curr.left, l1, ok, params);
 
   out.matches.reserve(n);
   for (std::size_t i = 0; i < n; ++i) {
@@ -191,11 +195,13 @@ double median_row_disparity(const FeatureSet& left, const FeatureSet& right, con
     const Feature& f = L[i];
     const int j = right.best_match(f.descriptor, f.u - static_cast<float>(p.max_disparity_px), f.u, f.v - h, f.v + h,
                                    p.max_descriptor_distance);
-    if (j >= 0) rows.push_back(std::abs(right.features()[static_cast<std::size_t>(j)].v - f.v));
+    if (j >= 0) rows.push_back(right.features()[static_cast<std::size_t>(j)].v - f.v);
   }
   if (rows.size() < 10) return -1.0;
+  // The signed median: false matches in repetitive texture scatter both ways and cancel,
+  // while a vertical misalignment shifts all true matches the same way.
   std::nth_element(rows.begin(), rows.begin() + static_cast<long>(rows.size() / 2), rows.end());
-  return rows[rows.size() / 2];
+  return std::abs(rows[rows.size() / 2]);
 }
 
 }  // namespace odometry
