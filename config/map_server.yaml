@@ -1,5 +1,5 @@
 # map_server: serves a map bundle (DESIGN §4) as latched layers in the map frame.
-# Private parameters (~name).
+# Private parameters (~name). Distances are in metres, intensities in grey levels 0-255.
 
 # Required. The map bundle folder, or its map.yaml. Relative image paths in map.yaml are
 # resolved against the YAML's own folder, as in ROS map_server.
@@ -12,3 +12,36 @@ frame_id: map
 # (guards against decompression bombs). A georeferenced image is also refused if its
 # resampled grid would exceed it.
 max_image_side: 20000
+
+# The layers are built once and cached on disk, in a file named by a hash of the bundle's
+# files (path, size, modification time) and of every parameter below. Default folder:
+# $ROS_HOME/satloc/map_cache (~/.ros/satloc/map_cache).
+use_cache: true
+# cache_dir: /path/to/cache
+
+# Layers with a side over this many pixels also go out downsampled (area average, by a
+# whole factor) on map/preview/<layer>, for rviz. 0 turns the previews off.
+preview_max_side: 2048
+
+# On-road visual features (map/satellite_features): the paper thresholds the road region's
+# intensities. The top view builder applies the same operator to its views.
+features:
+  # global: intensity > global_threshold (the paper). tophat: intensity more than
+  # tophat_threshold above the local background, which copes with shadows and the
+  # satellite's colour shifts.
+  mode: tophat
+  global_threshold: 190.0     # grey level, for mode global
+  tophat_radius_m: 0.6        # m; bright features wider than about twice this are background
+  tophat_threshold: 30.0      # grey levels above the local background
+  dark_features: false        # also keep features darker than their surroundings (tar patches)
+  region_margin_m: 1.5        # m; features count on the road mask dilated by this
+  min_area_m2: 0.02           # m^2; smaller connected features are dropped as noise
+
+# map/satellite_features_distance (I_MDT): the distance to the nearest feature, clipped at
+# distance_max_m and published as 100 * d / distance_max_m.
+distance_max_m: 10.0
+
+# map/road_likelihood (I_RD): 100 * max(exp(-d / road_lambda_m), road_floor), d the
+# distance to the road mask. The floor keeps off-road particles alive but penalized.
+road_lambda_m: 3.0
+road_floor: 0.001

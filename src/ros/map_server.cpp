@@ -4,6 +4,7 @@
 #include <nav_msgs/OccupancyGrid.h>
 #include <sensor_msgs/Image.h>
 
+#include <cstdlib>
 #include <stdexcept>
 
 #include "satloc/maps/map_error.h"
@@ -12,29 +13,42 @@
 namespace satloc {
 namespace {
 
-nav_msgs::OccupancyGrid toGrid(const cv::Mat& layer, const geo::GridGeometry& grid,
-                               const std_msgs::Header& header) {
-  nav_msgs::OccupancyGrid msg;
-  msg.header = header;
-  msg.info.map_load_time = header.stamp;
-  msg.info.resolution = static_cast<float>(grid.resolution);
-  msg.info.width = static_cast<uint32_t>(grid.width);
-  msg.info.height = static_cast<uint32_t>(grid.height);
-  msg.info.origin.position.x = grid.origin.x();
-  msg.info.origin.position.y = grid.origin.y();
-  msg.info.origin.orientation.w = 1.0;
-  msg.data = maps::toOccupancyData(layer);
+const char* const kLayers[] = {"satellite", "satellite_features", "satellite_features_distance",
+                               "road", "road_likelihood"};
+
+nav_msgs::OccupancyGridPtr toGrid(const cv::Mat& layer, const geo::GridGeometry& grid,
+                                  double resolution, const std_msgs::Header& header) {
+  nav_msgs::OccupancyGridPtr msg(new nav_msgs::OccupancyGrid);
+  msg->header = header;
+  msg->info.map_load_time = header.stamp;
+  msg->info.resolution = static_cast<float>(resolution);
+  msg->info.width = static_cast<uint32_t>(layer.cols);
+  msg->info.height = static_cast<uint32_t>(layer.rows);
+  msg->info.origin.position.x = grid.origin.x();
+  msg->info.origin.position.y = grid.origin.y();
+  msg->info.origin.orientation.w = 1.0;
+  msg->data = maps::toOccupancyData(layer);
   return msg;
+}
+
+std::string defaultCacheDir() {
+  const char* ros_home = std::getenv("ROS_HOME");
+  const char* home = std::getenv("HOME");
+  const std::string base = ros_home ? ros_home : (home ? std::string(home) + "/.ros" : "");
+  return base.empty() ? "" : base + "/satloc/map_cache";
 }
 
 }  // namespace
 
 MapServer::MapServer(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
   readParameters();
-  satellite_pub_ = nh_.advertise<nav_msgs::OccupancyGrid>("map/satellite", 1, true);
-  road_pub_ = nh_.advertise<nav_msgs::OccupancyGrid>("map/road", 1, true);
+  for (const char* name : kLayers) {
+    layer_pubs_[name] = nh_.advertise<nav_msgs::OccupancyGrid>(std::string("map/") + name, 1, true);
+  }
   image_pub_ = nh_.advertise<sensor_msgs::Image>("map/satellite_image", 1, true);
-  publish(maps::loadMapBundle(params_.map, params_.load));
+  bool from_cache = false;
+  publish(maps::loadServedMap(params_.map, params_.load, params_.layers, params_.cache_dir, &from_cache),
+          from_cache);
   reload_srv_ = pnh_.advertiseService("reload", &MapServer::reload, this);
 }
 
@@ -44,28 +58,72 @@ void MapServer::readParameters() {
   }
   pnh_.param("frame_id", params_.frame_id, params_.frame_id);
   pnh_.param("max_image_side", params_.load.max_image_side, params_.load.max_image_side);
-  if (params_.load.max_image_side <= 0) {
-    throw std::runtime_error("parameter ~max_image_side must be > 0 (pixels)");
-  }
+  if (params_.load.max_image_side <= 0) throw std::runtime_error("parameter ~max_image_side must be > 0 (pixels)");
+  bool use_cache = true;
+  pnh_.param("use_cache", use_cache, use_cache);
+  pnh_.param("cache_dir", params_.cache_dir, defaultCacheDir());
+  if (!use_cache) params_.cache_dir.clear();
+  pnh_.param("preview_max_side", params_.preview_max_side, params_.preview_max_side);
+  readLayerParameters();
 }
 
-void MapServer::publish(const maps::MapBundle& bundle) {
-  for (const auto& warning : bundle.warnings) ROS_WARN("map_server: %s", warning.c_str());
+void MapServer::readLayerParameters() {
+  maps::LayerParams& p = params_.layers;
+  maps::FeatureParams& f = p.features;
+  std::string mode = f.mode == maps::FeatureParams::Mode::kGlobal ? "global" : "tophat";
+  pnh_.param("features/mode", mode, mode);
+  if (mode != "global" && mode != "tophat") {
+    throw std::runtime_error("parameter ~features/mode must be 'global' or 'tophat', not '" + mode + "'");
+  }
+  f.mode = mode == "global" ? maps::FeatureParams::Mode::kGlobal : maps::FeatureParams::Mode::kTopHat;
+  pnh_.param("features/global_threshold", f.global_threshold, f.global_threshold);
+  pnh_.param("features/tophat_radius_m", f.tophat_radius_m, f.tophat_radius_m);
+  pnh_.param("features/tophat_threshold", f.tophat_threshold, f.tophat_threshold);
+  pnh_.param("features/dark_features", f.dark_features, f.dark_features);
+  pnh_.param("features/region_margin_m", f.region_margin_m, f.region_margin_m);
+  pnh_.param("features/min_area_m2", f.min_area_m2, f.min_area_m2);
+  pnh_.param("road_lambda_m", p.road_lambda_m, p.road_lambda_m);
+  pnh_.param("road_floor", p.road_floor, p.road_floor);
+  pnh_.param("distance_max_m", p.distance_max_m, p.distance_max_m);
+  if (p.road_lambda_m <= 0.0) throw std::runtime_error("parameter ~road_lambda_m must be > 0 (metres)");
+  if (p.road_floor <= 0.0 || p.road_floor > 1.0) throw std::runtime_error("parameter ~road_floor must be in (0, 1]");
+  if (p.distance_max_m <= 0.0) throw std::runtime_error("parameter ~distance_max_m must be > 0 (metres)");
+  if (f.tophat_radius_m <= 0.0) throw std::runtime_error("parameter ~features/tophat_radius_m must be > 0 (metres)");
+}
+
+void MapServer::publishLayer(const std::string& name, const cv::Mat& layer, const maps::ServedMap& map,
+                             const std_msgs::Header& header) {
+  layer_pubs_.at(name).publish(toGrid(layer, map.grid, map.grid.resolution, header));
+  if (params_.preview_max_side <= 0) return;
+  int factor = 1;
+  const cv::Mat small = maps::previewLayer(layer, params_.preview_max_side, &factor);
+  if (factor <= 1) return;
+  auto pub = layer_pubs_.find("preview/" + name);
+  if (pub == layer_pubs_.end()) {
+    pub = layer_pubs_.emplace("preview/" + name,
+                              nh_.advertise<nav_msgs::OccupancyGrid>("map/preview/" + name, 1, true)).first;
+  }
+  pub->second.publish(toGrid(small, map.grid, map.grid.resolution * factor, header));
+}
+
+void MapServer::publish(const maps::ServedMap& map, bool from_cache) {
+  for (const auto& warning : map.warnings) ROS_WARN("map_server: %s", warning.c_str());
   std_msgs::Header header;
   header.frame_id = params_.frame_id;
   header.stamp = ros::Time::now();
-  satellite_pub_.publish(toGrid(maps::satelliteIntensityLayer(bundle), bundle.grid, header));
-  if (bundle.hasRoad()) road_pub_.publish(toGrid(maps::roadLayer(bundle), bundle.grid, header));
-  image_pub_.publish(cv_bridge::CvImage(header, "bgr8", bundle.satellite).toImageMsg());
-  ROS_INFO("map_server: %s: %dx%d px at %.3f m/px, origin [%.2f, %.2f], geo_origin %.7f %.7f%s",
-           bundle.yaml_path.c_str(), bundle.grid.width, bundle.grid.height, bundle.grid.resolution,
-           bundle.grid.origin.x(), bundle.grid.origin.y(), bundle.geo_origin.lat,
-           bundle.geo_origin.lon, bundle.hasRoad() ? "" : " (no road map)");
+  for (const auto& [name, layer] : map.layers) publishLayer(name, layer, map, header);
+  image_pub_.publish(cv_bridge::CvImage(header, "bgr8", map.satellite_image).toImageMsg());
+  ROS_INFO("map_server: %s: %dx%d px at %.3f m/px, origin [%.2f, %.2f], geo_origin %.7f %.7f%s%s",
+           params_.map.c_str(), map.grid.width, map.grid.height, map.grid.resolution,
+           map.grid.origin.x(), map.grid.origin.y(), map.geo_origin.lat, map.geo_origin.lon,
+           map.layers.count("road") ? "" : " (no road map)", from_cache ? " (layers from the cache)" : "");
 }
 
 bool MapServer::reload(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& response) {
   try {
-    publish(maps::loadMapBundle(params_.map, params_.load));
+    bool from_cache = false;
+    publish(maps::loadServedMap(params_.map, params_.load, params_.layers, params_.cache_dir, &from_cache),
+            from_cache);
     response.success = true;
     response.message = "reloaded " + params_.map;
   } catch (const maps::MapError& e) {

@@ -32,6 +32,8 @@ class MapServerLayers(unittest.TestCase):
         cls.sat_msg = rospy.wait_for_message('map/satellite', OccupancyGrid, timeout=60)
         cls.road_msg = rospy.wait_for_message('map/road', OccupancyGrid, timeout=10)
         cls.image_msg = rospy.wait_for_message('map/satellite_image', Image, timeout=10)
+        cls.layers = {name: rospy.wait_for_message('map/' + name, OccupancyGrid, timeout=10)
+                      for name in ('satellite_features', 'satellite_features_distance', 'road_likelihood')}
 
     def check_metadata(self, msg):
         h, w = self.satellite.shape[:2]
@@ -63,6 +65,36 @@ class MapServerLayers(unittest.TestCase):
         is_road = self.road < 128
         self.assertGreater(is_road.sum(), 1000)
         np.testing.assert_array_equal(layer == 100, is_road)
+
+    def test_feature_layers(self):
+        for msg in self.layers.values():
+            self.check_metadata(msg)
+        features = grid_image(self.layers['satellite_features'])
+        self.assertTrue(set(np.unique(features)) <= {-1, 0, 100})
+        on = features == 100
+        self.assertGreater(on.sum(), 500)  # Vegas has lane lines and crosswalks
+        # Features lie on the road, within the region margin (1.5 m = 6 px) of the mask.
+        road = (self.road < 128).astype(np.uint8)
+        dist_px = cv2.distanceTransform(1 - road, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        self.assertLessEqual(dist_px[on].max(), 6.0 + 1.0)
+        # The distance layer is 0 on the features and grows away from them.
+        distance = grid_image(self.layers['satellite_features_distance'])
+        self.assertTrue(np.all(distance[on] == 0))
+        truth = cv2.distanceTransform((~on).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        expected = np.round(np.minimum(truth * self.meta['resolution'], 10.0) * 10.0)
+        known = distance >= 0
+        self.assertLessEqual(np.abs(distance[known] - expected[known]).max(), 1.0)
+        likelihood = grid_image(self.layers['road_likelihood'])
+        self.assertTrue(np.all(likelihood[self.road < 128] == 100))
+        self.assertTrue(np.all(likelihood[dist_px > 40] < 5))  # 10 m off the road
+
+    def test_previews(self):
+        msg = rospy.wait_for_message('map/preview/satellite', OccupancyGrid, timeout=10)
+        self.assertAlmostEqual(msg.info.resolution, 2 * self.meta['resolution'], places=6)
+        h, w = self.satellite.shape[:2]
+        self.assertEqual((msg.info.width, msg.info.height), (w // 2, h // 2))
+        self.assertAlmostEqual(msg.info.origin.position.x, self.meta['origin'][0], places=6)
+        self.assertAlmostEqual(msg.info.origin.position.y, self.meta['origin'][1], places=6)
 
     def test_satellite_image(self):
         msg = self.image_msg

@@ -30,6 +30,10 @@ struct MapBundle {
   bool hasRoad() const { return !road.empty(); }
 };
 
+/// The files a bundle reads: its map.yaml, then the satellite and (if any) road images.
+/// @throws MapError for a missing or malformed map.yaml.
+std::vector<std::string> bundleFiles(const std::string& path);
+
 /// Loads `path` (a bundle folder or its map.yaml) and validates it.
 /// A GeoTIFF satellite with a georeference is resampled onto the ENU grid at `resolution`
 /// (then `origin` may be left out); any other image needs `origin` and `geo_origin`.

@@ -1,14 +1,18 @@
 #pragma once
 /// @file
-/// The map_server node: loads a map bundle and publishes its layers as latched
-/// OccupancyGrids in the `map` frame (DESIGN §3).
+/// The map_server node: loads a map bundle, builds the paper's layers once (or reads them
+/// from a disk cache) and publishes them as latched OccupancyGrids in the `map` frame
+/// (DESIGN §3).
 
 #include <ros/ros.h>
 #include <std_srvs/Trigger.h>
 
+#include <map>
 #include <string>
 
+#include "satloc/maps/layers.h"
 #include "satloc/maps/map_bundle.h"
+#include "satloc/maps/served_map.h"
 
 namespace satloc {
 
@@ -16,26 +20,35 @@ namespace satloc {
 struct MapServerParams {
   std::string map;                 ///< bundle folder or map.yaml (required)
   std::string frame_id = "map";    ///< frame of the published layers
+  std::string cache_dir;           ///< where built layers are cached ("" = no cache)
+  int preview_max_side = 2048;     ///< layers larger than this also get a map/preview/ copy (0 = never)
   maps::MapBundleOptions load;     ///< size limits
+  maps::LayerParams layers;        ///< thresholding, distance and road likelihood
 };
 
-/// Serves `map/satellite`, `map/road` and `map/satellite_image`, latched, and the
-/// `~reload` service (std_srvs/Trigger), which re-reads the bundle and keeps the old
-/// layers if the new bundle is bad.
+/// Serves `map/satellite`, `map/satellite_features`, `map/satellite_features_distance`,
+/// `map/road`, `map/road_likelihood` and `map/satellite_image`, latched; downsampled
+/// copies of large layers under `map/preview/`; and the `~reload` service
+/// (std_srvs/Trigger), which re-reads the bundle and keeps the old layers if the new
+/// bundle is bad.
 class MapServer {
  public:
   /// Reads the parameters, loads the bundle and publishes it.
-  /// @throws std::runtime_error on a missing parameter or a bad bundle.
+  /// @throws std::runtime_error on a missing or bad parameter, maps::MapError on a bad bundle.
   MapServer(ros::NodeHandle nh, ros::NodeHandle pnh);
 
  private:
   void readParameters();
-  void publish(const maps::MapBundle& bundle);
+  void readLayerParameters();
+  void publish(const maps::ServedMap& map, bool from_cache);
+  void publishLayer(const std::string& name, const cv::Mat& layer, const maps::ServedMap& map,
+                    const std_msgs::Header& header);
   bool reload(std_srvs::Trigger::Request& request, std_srvs::Trigger::Response& response);
 
   ros::NodeHandle nh_, pnh_;
   MapServerParams params_;
-  ros::Publisher satellite_pub_, road_pub_, image_pub_;
+  std::map<std::string, ros::Publisher> layer_pubs_;
+  ros::Publisher image_pub_;
   ros::ServiceServer reload_srv_;
 };
 

@@ -160,14 +160,28 @@ void loadRoad(const BundleFields& f, const std::string& yaml, int max_side, MapB
   b->road_valid = raster.valid;
 }
 
-}  // namespace
-
-MapBundle loadMapBundle(const std::string& path, const MapBundleOptions& options) {
+std::string yamlPath(const std::string& path) {
   const fs::path p(path);
   const std::string yaml = fs::is_directory(p) ? (p / "map.yaml").string() : p.string();
   if (!fs::is_regular_file(yaml)) {
     throw MapError(yaml + ": no such file (expected a map bundle folder or its map.yaml)");
   }
+  return yaml;
+}
+
+}  // namespace
+
+std::vector<std::string> bundleFiles(const std::string& path) {
+  const std::string yaml = yamlPath(path);
+  std::vector<std::string> warnings;
+  const BundleFields fields = parseFields(yaml, &warnings);
+  std::vector<std::string> files = {yaml, resolve(yaml, fields.satellite)};
+  if (!fields.road.empty()) files.push_back(resolve(yaml, fields.road));
+  return files;
+}
+
+MapBundle loadMapBundle(const std::string& path, const MapBundleOptions& options) {
+  const std::string yaml = yamlPath(path);
   MapBundle bundle;
   bundle.yaml_path = yaml;
   const BundleFields fields = parseFields(yaml, &bundle.warnings);

@@ -14,9 +14,22 @@ cv::Mat satelliteIntensityLayer(const MapBundle& bundle) {
 
 cv::Mat roadLayer(const MapBundle& bundle) {
   if (!bundle.hasRoad()) return {};
-  cv::Mat layer(bundle.road.size(), CV_8SC1, cv::Scalar(0));
-  layer.setTo(100, bundle.road);
-  layer.setTo(-1, bundle.road_valid == 0);
+  return maskLayer(bundle.road, bundle.road_valid);
+}
+
+cv::Mat maskLayer(const cv::Mat& mask, const cv::Mat& valid) {
+  cv::Mat layer(mask.size(), CV_8SC1, cv::Scalar(0));
+  layer.setTo(100, mask != 0);
+  if (!valid.empty()) layer.setTo(-1, valid == 0);
+  return layer;
+}
+
+cv::Mat scaledLayer(const cv::Mat& values, double full_scale, const cv::Mat& valid) {
+  CV_Assert(values.type() == CV_32FC1 && full_scale > 0.0);
+  cv::Mat clipped, layer;
+  cv::min(cv::max(values, 0.0), full_scale, clipped);
+  clipped.convertTo(layer, CV_8SC1, 100.0 / full_scale);
+  if (!valid.empty()) layer.setTo(-1, valid == 0);
   return layer;
 }
 
