@@ -1,0 +1,286 @@
+"""Tests of the simulate tool: the ci_small dataset end to end, determinism, an OSM world,
+texture richness for stereo and VO, and clear errors on bad worlds."""
+import hashlib
+import os
+import subprocess
+import sys
+import time
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SHARED = os.environ.get('SATLOC_SHARED_DATA', os.path.join(REPO, '..', 'shared', 'data'))
+sys.path.insert(0, os.path.join(REPO, 'src'))
+
+from satloc.sim import native  # noqa: E402
+
+try:
+    native.load()
+    HAVE_SIM = True
+except ImportError as e:  # the C++ module is built by `make build`
+    HAVE_SIM, WHY = False, str(e)
+needs_sim = pytest.mark.skipif(not HAVE_SIM, reason='satloc._sim is not built' if HAVE_SIM else 'x')
+if not HAVE_SIM:
+    needs_sim = pytest.mark.skipif(True, reason=WHY)
+
+
+def run_simulate(*args, timeout=300):
+    env = dict(os.environ, PYTHONPATH=os.path.join(REPO, 'src') + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    return subprocess.run(['/usr/bin/python3', os.path.join(REPO, 'scripts', 'simulate'), '--quiet', *args],
+                          capture_output=True, text=True, env=env, timeout=timeout)
+
+
+def write_world(folder, doc, name='world.yaml'):
+    path = os.path.join(folder, name)
+    with open(path, 'w') as f:
+        yaml.safe_dump(doc, f)
+    return path
+
+
+TINY = {'seed': 3, 'roads': {'procedural': {'style': 'village', 'extent_m': [400, 400]}},
+        'route': {'length_m': 40, 'speed_kph': {'mean': 40, 'min': 30, 'max': 50}},
+        'camera': {'width': 256, 'height': 192, 'fx': 204.25, 'fy': 204.25, 'cx': 127.5, 'cy': 95.5,
+                   'baseline_m': 0.12, 'height_m': 1.7, 'pitch_deg': 0.0},
+        'satellite': {'margin_m': 20}, 'traffic': {'moving_per_km': 40, 'parked_per_km': 20}}
+
+
+@pytest.fixture(scope='module')
+def ci_small(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp('ci_small'))
+    t0 = time.time()
+    r = run_simulate('--preset', 'ci_small', '--out', out, '--json')
+    assert r.returncode == 0, r.stderr
+    import json
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    summary['wall_s'] = time.time() - t0
+    return out, summary
+
+
+# ----------------------------------------------------------------------------- ci_small
+
+@needs_sim
+def test_ci_small_dataset_is_complete_and_consistent(ci_small):
+    import rosbag
+    out, summary = ci_small
+    print('ci_small: %d frames, %.0f m, generated in %.1f s (%.1f pairs/s)'
+          % (summary['frames'], summary['distance_m'], summary['wall_s'], summary['pairs_per_s']))
+    assert 180 <= summary['frames'] <= 240
+    assert 280 <= summary['distance_m'] <= 310
+    # Under 30 s on an idle 2-core machine; the bound leaves room for a loaded CI host.
+    assert summary['wall_s'] < 90
+    world = yaml.safe_load(open(os.path.join(out, 'world.yaml')))
+    assert world['seed'] == 7 and world['camera']['width'] == 512
+    bag = rosbag.Bag(os.path.join(out, 'drive.bag'))
+    info = bag.get_type_and_topic_info().topics
+    n = summary['frames']
+    for topic in ('stereo/left/image_rect', 'stereo/right/image_rect', 'stereo/left/camera_info',
+                  'stereo/right/camera_info', 'ground_truth/odom'):
+        assert info[topic].message_count == n, topic
+    assert info['/tf_static'].message_count == 1
+    right = next(m for _, m, _ in bag.read_messages(topics=['stereo/right/camera_info']))
+    assert right.P[3] == pytest.approx(-408.5 * 0.12)
+    left = next(m for _, m, _ in bag.read_messages(topics=['stereo/left/image_rect']))
+    assert (left.width, left.height, left.encoding) == (512, 384, 'rgb8')
+    assert left.header.stamp.to_sec() == pytest.approx(1.6e9)
+    tf = next(m for _, m, _ in bag.read_messages(topics=['/tf_static']))
+    mount = {t.child_frame_id: t.transform.translation for t in tf.transforms}
+    assert mount['stereo_left_optical'].z == pytest.approx(1.7)
+    assert mount['stereo_right_optical'].y == pytest.approx(-0.12)
+    odom = [m for _, m, _ in bag.read_messages(topics=['ground_truth/odom'])]
+    bag.close()
+    tum = np.loadtxt(os.path.join(out, 'ground_truth.tum'))
+    assert tum.shape == (n, 8)
+    assert np.allclose(tum[:, 1], [m.pose.pose.position.x for m in odom])
+    assert np.allclose(np.diff(tum[:, 0]), 0.1, atol=1e-5)
+    # The recorded speed matches the motion between poses.
+    step = np.hypot(*np.diff(tum[:, 1:3], axis=0).T) / 0.1
+    assert np.median(np.abs(step - [m.twist.twist.linear.x for m in odom[1:]])) < 0.3
+
+
+@needs_sim
+def test_ci_small_gt_disparity_and_map_bundle(ci_small):
+    from satloc.mapbundle import load_bundle
+    from satloc.sim.pfm import read_pfm
+    out, summary = ci_small
+    files = sorted(f for f in os.listdir(os.path.join(out, 'gt_disparity')) if f.endswith('.pfm'))
+    assert files[:3] == ['000000.pfm', '000010.pfm', '000020.pfm']
+    assert len(files) == (summary['frames'] + 9) // 10
+    disp = read_pfm(os.path.join(out, 'gt_disparity', files[0]))
+    label = cv2.imread(os.path.join(out, 'gt_disparity', files[0].replace('.pfm', '_label.png')), -1)
+    assert disp.shape == label.shape == (384, 512)
+    assert set(np.unique(label)) <= {0, 1, 2, 3}
+    assert np.all(disp[label == 3] == 0) and np.all(disp[label == 1] > 0)
+    # Road at the bottom of the image is 3.6 m ahead: about B (v - cy) / h = 13.4 px.
+    road_bottom = disp[-1][label[-1] == 1]
+    assert np.median(road_bottom) == pytest.approx(0.12 * (383 - 191.5) / 1.7, rel=0.1)
+    bundle = load_bundle(os.path.join(out, 'map'))
+    assert bundle.resolution == 0.25 and bundle.road is not None
+    # Every ground-truth pose lies on the road mask (the car drives in its lane).
+    tum = np.loadtxt(os.path.join(out, 'ground_truth.tum'))
+    u, v = bundle.map_to_pixel(tum[:, 1], tum[:, 2])
+    on = bundle.road[np.round(v).astype(int), np.round(u).astype(int)]
+    assert on.mean() > 0.99
+    # The satellite's asphalt is grey where the roadside is green (grass).
+    sat = bundle.satellite.astype(float)
+    green = sat[:, :, 1] - 0.5 * (sat[:, :, 0] + sat[:, :, 2])
+    assert abs(green[bundle.road].mean()) < 6
+    assert green[~bundle.road].mean() > green[bundle.road].mean() + 6
+    assert 0.02 < bundle.road.mean() < 0.5
+
+
+# ----------------------------------------------------------------------------- determinism
+
+def _digest(folder):
+    import rosbag
+    h = hashlib.sha256()
+    with rosbag.Bag(os.path.join(folder, 'drive.bag')) as bag:
+        for _, m, _ in bag.read_messages(topics=['stereo/left/image_rect', 'stereo/right/image_rect']):
+            h.update(bytes(m.data))
+    h.update(open(os.path.join(folder, 'map', 'satellite.png'), 'rb').read())
+    h.update(open(os.path.join(folder, 'ground_truth.tum'), 'rb').read())
+    return h.hexdigest()
+
+
+@needs_sim
+def test_same_world_and_seed_give_identical_output(tmp_path):
+    world = write_world(str(tmp_path), TINY)
+    digests = []
+    for name, seed in (('a', '3'), ('b', '3'), ('c', '4')):
+        r = run_simulate('--world', world, '--out', str(tmp_path / name), '--seed', seed, '--max-frames', '8')
+        assert r.returncode == 0, r.stderr
+        digests.append(_digest(str(tmp_path / name)))
+    assert digests[0] == digests[1]
+    assert digests[0] != digests[2]
+
+
+# ----------------------------------------------------------------------------- OSM
+
+@needs_sim
+def test_osm_world_drives_on_its_roads(tmp_path):
+    osm = os.path.join(SHARED, 'osm', 'small_area.osm')
+    if not os.path.isfile(osm):
+        pytest.skip('shared data missing: %s' % osm)
+    import osmium
+    from satloc.geo import LocalCartesian
+    doc = dict(TINY, roads={'source': 'osm', 'file': osm}, route={'length_m': 120})
+    r = run_simulate('--world', write_world(str(tmp_path), doc), '--out', str(tmp_path / 'd'), '--max-frames', '3')
+    assert r.returncode == 0, r.stderr
+    world = yaml.safe_load(open(tmp_path / 'd' / 'world.yaml'))
+    origin = world['roads']['geo_origin']
+    local = LocalCartesian(origin['lat'], origin['lon'])
+    # The OSM ways, read independently of the simulator.
+    ways = []
+
+    class H(osmium.SimpleHandler):
+        def way(self, w):
+            if w.tags.get('highway') in ('residential', 'service', 'unclassified', 'tertiary', 'secondary',
+                                         'primary', 'living_street', 'road', 'trunk', 'motorway'):
+                ll = np.array([(n.location.lat, n.location.lon) for n in w.nodes])
+                x, y, _ = local.forward(ll[:, 0], ll[:, 1])
+                if len(ll) >= 2:
+                    ways.append(np.c_[x, y])
+    H().apply_file(osm, locations=True)
+    tum = np.loadtxt(tmp_path / 'd' / 'ground_truth.tum')
+    assert len(tum) >= 3
+
+    def dist(p, line):
+        a, b = line[:-1], line[1:]
+        ab = b - a
+        t = np.clip(np.sum((p - a) * ab, 1) / np.maximum(np.sum(ab * ab, 1), 1e-12), 0, 1)
+        return np.min(np.hypot(*(a + t[:, None] * ab - p).T))
+    # The whole route (not just the rendered frames): every pose within a lane of a way.
+    from satloc.sim.builder import World
+    from satloc.sim.config import load_world
+    w = World(load_world(path=str(tmp_path / 'world.yaml')))
+    poses = np.array([T[:2, 3] for T in w.poses])
+    d = np.array([min(dist(p, line) for line in ways) for p in poses])
+    assert len(poses) > 50 and np.max(d) < 3.5, np.max(d)
+    assert w.poses[0][:2, 3] == pytest.approx(tum[0, 1:3])
+
+
+# ----------------------------------------------------------------------------- texture
+
+@needs_sim
+@pytest.mark.parametrize('preset', ['paper_2km', 'ci_small'])
+def test_images_are_rich_enough_for_stereo_and_vo(preset):
+    """One 1024x768 BumbleBee2 frame: SGBM road density >= 80 %, >= 500 ORB features."""
+    from satloc.sim.builder import World
+    from satloc.sim.config import CAMERA_PRESETS, load_world
+    from satloc.sim.simulate import render_pair
+    world = load_world(preset=preset)
+    world['camera'] = dict(CAMERA_PRESETS['bumblebee2'])
+    w = World(world)
+    w.exposure = np.ones(len(w.poses))
+    left, right, depth, label = render_pair(w, 60)
+    gl, gr = (cv2.cvtColor(i, cv2.COLOR_RGB2GRAY) for i in (left, right))
+    sgbm = cv2.StereoSGBM_create(0, 64, 5, 8 * 25, 32 * 25, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+    disp = sgbm.compute(gl, gr).astype(np.float32) / 16.0
+    road = (label == 1) & (depth > 0)
+    density = np.mean(disp[road] > 0)
+    gt = 817.0 * 0.12 / depth[road & (disp > 0)]
+    bad = np.mean(np.abs(disp[road & (disp > 0)] - gt) > 1.0)
+    orb = len(cv2.ORB_create(nfeatures=5000).detect(gl, None))
+    print('%s: SGBM road density %.1f %% (%.1f %% off by > 1 px), ORB %d' % (preset, 100 * density, 100 * bad, orb))
+    assert density >= 0.80
+    assert bad < 0.05
+    assert orb >= 500
+
+
+# ----------------------------------------------------------------------------- errors
+
+def _expect_error(tmp_path, doc, *words, raw=None):
+    path = str(tmp_path / 'bad.yaml')
+    with open(path, 'w') as f:
+        f.write(raw if raw is not None else yaml.safe_dump(doc))
+    r = run_simulate('--world', path, '--out', str(tmp_path / 'out'))
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert 'Traceback' not in r.stderr
+    assert r.stderr.startswith('simulate: error: ')
+    for word in words:
+        assert word in r.stderr, r.stderr
+    return r.stderr
+
+
+def test_unknown_key_is_named(tmp_path):
+    _expect_error(tmp_path, {'route': {'lenght_m': 100}}, 'bad.yaml', 'route.lenght_m', 'unknown key')
+
+
+def test_wrong_type_is_named(tmp_path):
+    _expect_error(tmp_path, {'traffic': {'moving_per_km': 'many'}}, 'traffic.moving_per_km', 'number')
+    _expect_error(tmp_path, None, 'bad.yaml', raw='route: [1, 2\n')
+
+
+def test_missing_road_file_is_named(tmp_path):
+    _expect_error(tmp_path, {'roads': {'source': 'osm', 'file': 'nothere.osm'}}, 'roads.file', 'nothere.osm')
+
+
+@needs_sim
+def test_osm_without_drivable_road_is_an_error(tmp_path):
+    osm = tmp_path / 'paths.osm'
+    osm.write_text('<?xml version="1.0"?>\n<osm version="0.6">\n'
+                   '<node id="1" lat="48.1" lon="10.0"/><node id="2" lat="48.101" lon="10.0"/>\n'
+                   '<way id="5"><nd ref="1"/><nd ref="2"/><tag k="highway" v="footway"/></way>\n</osm>\n')
+    _expect_error(tmp_path, {'roads': {'source': 'osm', 'file': 'paths.osm'}}, 'paths.osm', 'no drivable road')
+
+
+@needs_sim
+def test_route_longer_than_the_network_is_an_error(tmp_path):
+    osm = os.path.join(SHARED, 'osm', 'small_area.osm')
+    if not os.path.isfile(osm):
+        pytest.skip('shared data missing: %s' % osm)
+    _expect_error(tmp_path, {'roads': {'source': 'osm', 'file': osm}, 'route': {'length_m': 50000}},
+                  'route.length_m', 'longer than the road network')
+
+
+def test_pfm_round_trip_is_exact_and_bottom_to_top(tmp_path):
+    from satloc.sim.pfm import read_pfm, write_pfm
+    img = np.arange(12, dtype=np.float32).reshape(3, 4) * 0.5
+    write_pfm(str(tmp_path / 'a.pfm'), img)
+    raw = open(tmp_path / 'a.pfm', 'rb').read()
+    assert raw.startswith(b'Pf\n4 3\n-1.0\n')
+    # The first stored row is the bottom one (PFM spec), little-endian.
+    assert np.frombuffer(raw[len(b'Pf\n4 3\n-1.0\n'):][:16], '<f4').tolist() == img[2].tolist()
+    assert np.array_equal(read_pfm(str(tmp_path / 'a.pfm')), img)
