@@ -8,6 +8,7 @@
 // equals --road-label); bench/stereo_sim_frames.py extracts it from a simulated DATASET.
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -80,16 +81,24 @@ double median(std::vector<double> v) {
   return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
-// Runs the matcher `runs` times on one pair; returns the last disparity and the median ms.
-cv::Mat timed(MrSgbm& m, const cv::Mat& l, const cv::Mat& r, int runs, double* ms) {
-  std::vector<double> t;
+// Runs the matcher `runs` times on one pair, after one untimed warm-up run (buffers, thread
+// pool) if runs > 1; returns the last disparity and the median ms.
+// The process CPU time (all threads) of each run goes to *cpu_ms if given: on a machine
+// that others load, it shows the work itself, which the wall time then only bounds.
+cv::Mat timed(MrSgbm& m, const cv::Mat& l, const cv::Mat& r, int runs, double* ms,
+              double* cpu_ms = nullptr) {
+  std::vector<double> t, cpu;
   cv::Mat d;
+  if (runs > 1) m.compute(l, r);
   for (int i = 0; i < runs; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
+    const std::clock_t c0 = std::clock();
     d = m.compute(l, r);
+    cpu.push_back(1000.0 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC);
     t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   *ms = median(t);
+  if (cpu_ms) *cpu_ms = median(cpu);
   return d;
 }
 
@@ -176,12 +185,19 @@ Json benchTiming(const fs::path& dir, int runs) {
   cv::resize(r, r, cv::Size(1024, 768), 0, 0, cv::INTER_AREA);
   Json out;
   out.str("source", "middlebury_aloe resized to 1024x768");
-  for (int levels : {1, 4}) {
-    MrSgbm m(withLevels(StereoParams(), levels));
-    double ms = 0;
-    timed(m, l, r, std::max(runs, 5), &ms);
-    out.num(levels == 1 ? "sgbm_ms_median" : "mr_sgbm_ms_median", ms);
-    std::cerr << "1024x768 default ROI " << (levels == 1 ? "sgbm   " : "mr_sgbm") << " " << ms << " ms\n";
+  for (double top : {StereoParams().roi_top_fraction, 0.0}) {
+    for (int levels : {1, 4}) {
+      StereoParams p = withLevels(StereoParams(), levels);
+      p.roi_top_fraction = top;
+      MrSgbm m(p);
+      double ms = 0, cpu_ms = 0;
+      timed(m, l, r, std::max(runs, 5), &ms, &cpu_ms);
+      const std::string name = std::string(levels == 1 ? "sgbm" : "mr_sgbm") +
+                               (top > 0.0 ? "" : "_full_frame");
+      out.num(name + "_ms_median", ms).num(name + "_cpu_ms_median", cpu_ms);
+      std::cerr << "1024x768 " << (top > 0.0 ? "default ROI " : "full frame  ")
+                << (levels == 1 ? "sgbm    " : "mr_sgbm ") << ms << " ms (CPU " << cpu_ms << " ms)\n";
+    }
   }
   return out;
 }

@@ -226,7 +226,11 @@ void StereoDepth::checkArrivals(const ros::WallTimerEvent&) {
   const int left = left_count_.exchange(0), right = right_count_.exchange(0);
   const int left_info = left_info_count_.exchange(0), right_info = right_info_count_.exchange(0);
   const int synced = synced_count_.exchange(0);
-  if (!subscribed_ || (left == 0 && right == 0)) return;
+  {
+    std::lock_guard<std::mutex> lock(connect_mutex_);
+    if (!subscribed_) return;
+  }
+  if (left == 0 && right == 0) return;
   const double period = params_.input_check_s;
   if (left_info == 0 || right_info == 0) {
     const std::string missing = left_info == 0 && right_info == 0

@@ -7,6 +7,8 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include "satloc/stereo/disparity_scores.h"
+#include "satloc/stereo/ground_plane.h"
 #include "satloc/stereo/mr_sgbm.h"
 #include "satloc/stereo/point_cloud.h"
 
@@ -45,6 +47,41 @@ Pair renderPlane(cv::Size size, double a, double b, double c, uint64_t seed) {
   cv::resize(warped, warped, size, 0, 0, cv::INTER_AREA);
   noise.convertTo(p.left, CV_8U);
   warped.convertTo(p.right, CV_8U);
+  return p;
+}
+
+// Seeded noise blurred by about 1 px at 4x the size `size` (see renderPlane).
+cv::Mat noise4x(cv::Size size, uint64_t seed) {
+  cv::RNG rng(seed);
+  cv::Mat noise(size * 4, CV_32F);
+  rng.fill(noise, cv::RNG::UNIFORM, 0.0, 255.0);
+  cv::GaussianBlur(noise, noise, cv::Size(0, 0), 4.0);
+  cv::normalize(noise, noise, 0, 255, cv::NORM_MINMAX);
+  return noise;
+}
+
+// A fronto-parallel background at disparity d_back and, in front of it, a textured square
+// `square` (left-image pixels) at d_front. The background strip of width d_front - d_back
+// left of the square is seen by the left camera only: an occlusion.
+Pair renderOcclusion(cv::Size size, double d_back, double d_front, cv::Rect square) {
+  const cv::Mat back = noise4x(size, 21), front = noise4x(size, 22);
+  const int s = 4;
+  cv::Mat left4 = back.clone(), right4(back.size(), CV_32F);
+  const cv::Rect sq4(square.x * s, square.y * s, square.width * s, square.height * s);
+  front(sq4).copyTo(left4(sq4));
+  for (int y = 0; y < right4.rows; ++y) {
+    for (int x = 0; x < right4.cols; ++x) {
+      // The right pixel x sees the left position x + d (fine pixels): the square if it covers it.
+      const int xf = x + static_cast<int>(d_front * s), xb = x + static_cast<int>(d_back * s);
+      const bool on_square = sq4.contains({xf, y});
+      right4.at<float>(y, x) = on_square ? front.at<float>(y, xf) : back.at<float>(y, std::min(xb, back.cols - 1));
+    }
+  }
+  Pair p;
+  cv::resize(left4, left4, size, 0, 0, cv::INTER_AREA);
+  cv::resize(right4, right4, size, 0, 0, cv::INTER_AREA);
+  left4.convertTo(p.left, CV_8U);
+  right4.convertTo(p.right, CV_8U);
   return p;
 }
 
@@ -162,6 +199,36 @@ TEST(FillHoles, RejectsAForegroundValueInAnOcclusion) {
   EXPECT_FLOAT_EQ(again.at<float>(0, 3), 10.0f);
 }
 
+TEST(MrSgbm, FillsHolesButNotOcclusionsWithForeground) {
+  // Background at 8 px, a square at 24 px: a 16 px wide occlusion left of the square.
+  const cv::Rect square(140, 70, 80, 100);
+  const Pair pair = renderOcclusion({320, 240}, 8.0, 24.0, square);
+  MrSgbm sgbm(fullFrame(1)), mr_sgbm(fullFrame(4));
+  const cv::Mat d1 = sgbm.compute(pair.left, pair.right);
+  const cv::Mat d4 = mr_sgbm.compute(pair.left, pair.right);
+  cv::Mat truth(d1.size(), CV_32F, cv::Scalar(8.0f));
+  truth(square).setTo(24.0f);
+  cv::Mat inside = cv::Mat::zeros(d1.size(), CV_8UC1);
+  inside(cv::Rect(40, 8, 272, 224)).setTo(1);  // where the background's match is in the image
+  const cv::Rect occlusion(square.x - 16, square.y, 16, square.height);
+  inside(occlusion).setTo(0);
+  const DisparityScores s1 = scoreDisparity(d1, truth, inside, 1.0);
+  const DisparityScores s4 = scoreDisparity(d4, truth, inside, 1.0);
+  EXPECT_GE(s4.density_pct, s1.density_pct);
+  EXPECT_GT(s4.density_pct, 97.0);
+  EXPECT_LT(s4.bad3_pct, 1.0);  // here: errors above 1 px
+  // In the occlusion the coarse levels may add background values (8 px) only: the square's
+  // 24 px appear there no more often than in plain SGBM's own result. Without the check the
+  // coarse levels, which fatten the square, smear it into the occlusion.
+  StereoParams unchecked = fullFrame(4);
+  unchecked.fill_max_excess = -1.0;
+  const cv::Mat dn = MrSgbm(unchecked).compute(pair.left, pair.right);
+  const int foreground_sgbm = cv::countNonZero(d1(occlusion) > 10.0f);
+  EXPECT_EQ(cv::countNonZero(d4(occlusion) > 10.0f), foreground_sgbm);
+  EXPECT_GT(cv::countNonZero(dn(occlusion) > 10.0f), 10 * std::max(foreground_sgbm, 10));
+  EXPECT_GT(cv::countNonZero(d4(occlusion) >= 0.0f), 2 * cv::countNonZero(d1(occlusion) >= 0.0f));
+}
+
 TEST(MrSgbm, RejectsBadInputAndParameters) {
   MrSgbm matcher(fullFrame(4));
   const cv::Mat grey(120, 160, CV_8UC1, cv::Scalar(0));
@@ -221,4 +288,46 @@ TEST(PointCloud, RejectsAMissingProjectionOrBaseline) {
   EXPECT_THROW(StereoModel::fromProjections(zero, p), StereoError);
   EXPECT_THROW(StereoModel::fromProjections(p, p), StereoError);  // P[3] = 0: no baseline
   EXPECT_THROW(StereoModel::fromProjections(p, zero), StereoError);
+}
+
+TEST(DisparityScores, CountsDensityBadPixelsAndErrorOverTheGroundTruth) {
+  // Ground truth on 8 of 10 pixels; the disparity misses 2 of them, is 4 px off on 1 and
+  // 1 px off on another; a pixel without ground truth is never counted.
+  cv::Mat gt = (cv::Mat_<float>(1, 10) << 10, 10, 10, 10, 10, 10, 10, 10, 0, NAN);
+  cv::Mat d = (cv::Mat_<float>(1, 10) << 10, 10, 10, 10, 14, 11, -1, -1, 50, 50);
+  const DisparityScores s = scoreDisparity(d, gt);
+  EXPECT_EQ(s.ground_truth_pixels, 8u);
+  EXPECT_DOUBLE_EQ(s.density_pct, 75.0);
+  EXPECT_NEAR(s.bad3_pct, 100.0 / 6.0, 1e-9);
+  EXPECT_NEAR(s.mae_px, 5.0 / 6.0, 1e-9);
+  cv::Mat region = cv::Mat::zeros(1, 10, CV_8UC1);
+  region.colRange(4, 8).setTo(1);  // the 14, 11 and the two holes
+  const DisparityScores r = scoreDisparity(d, gt, region);
+  EXPECT_DOUBLE_EQ(r.density_pct, 50.0);
+  EXPECT_DOUBLE_EQ(r.bad3_pct, 50.0);
+  EXPECT_DOUBLE_EQ(disparityDensity(d), 0.8);
+}
+
+TEST(GroundPlane, RansacFindsAKnownTiltedPlaneAmongOutliers) {
+  // A road 1.5 m below the camera, pitched by 2 deg (its normal tilted in the y-z plane),
+  // with 2 cm noise, plus a wall of points and scattered outliers.
+  const double tilt = 2.0 * M_PI / 180.0;
+  const Eigen::Vector3d up(0.0, -std::cos(tilt), std::sin(tilt));  // unit normal, pointing up
+  cv::RNG rng(3);
+  std::vector<cv::Point3f> pts;
+  for (int i = 0; i < 4000; ++i) {
+    const double x = rng.uniform(-4.0, 4.0), z = rng.uniform(5.0, 20.0);
+    // Solve up . p + 1.5 = 0 for y, then add noise.
+    const double y = (1.5 + up.x() * x + up.z() * z) / std::cos(tilt) + rng.gaussian(0.02);
+    pts.emplace_back(x, y, z);
+  }
+  for (int i = 0; i < 1500; ++i) pts.emplace_back(3.0, rng.uniform(-2.0, 1.4), rng.uniform(5.0, 20.0));
+  for (int i = 0; i < 1000; ++i)
+    pts.emplace_back(rng.uniform(-5.0, 5.0), rng.uniform(0.0, 3.0), rng.uniform(5.0, 20.0));
+  const GroundPlane g = fitGroundPlane(pts);
+  EXPECT_NEAR(g.cameraHeight(), 1.5, 0.01);
+  EXPECT_NEAR(g.tiltDeg(), 2.0, 0.1);
+  EXPECT_NEAR(g.normal.dot(up), 1.0, 1e-4);
+  EXPECT_GT(g.inliers, 3500u);
+  EXPECT_EQ(fitGroundPlane({}).inliers, 0u);
 }
