@@ -284,3 +284,43 @@ def test_pfm_round_trip_is_exact_and_bottom_to_top(tmp_path):
     # The first stored row is the bottom one (PFM spec), little-endian.
     assert np.frombuffer(raw[len(b'Pf\n4 3\n-1.0\n'):][:16], '<f4').tolist() == img[2].tolist()
     assert np.array_equal(read_pfm(str(tmp_path / 'a.pfm')), img)
+
+
+# ----------------------------------------------------------------------------- other sources
+
+@needs_sim
+def test_geojson_world_drives_on_the_spacenet_roads(tmp_path):
+    gj = os.path.join(SHARED, 'spacenet_vegas_img0', 'AOI_2_Vegas_img0.geojson')
+    if not os.path.isfile(gj):
+        pytest.skip('shared data missing: %s' % gj)
+    from satloc.mapbundle import load_bundle
+    doc = dict(TINY, roads={'source': 'geojson', 'file': gj}, route={'length_m': 100})
+    r = run_simulate('--world', write_world(str(tmp_path), doc), '--out', str(tmp_path / 'd'), '--max-frames', '3')
+    assert r.returncode == 0, r.stderr
+    world = yaml.safe_load(open(tmp_path / 'd' / 'world.yaml'))
+    # The geo origin is the centre of the GeoJSON's bounds (lon -115.1706..-115.1671).
+    assert -115.1706 < world['roads']['geo_origin']['lon'] < -115.1671
+    bundle = load_bundle(str(tmp_path / 'd' / 'map'))
+    lat, lon = bundle.map_to_geo(*bundle.pixel_to_map(0, 0))[:2]
+    assert 36.23 < lat < 36.25 and -115.18 < lon < -115.16
+
+
+@needs_sim
+def test_trajectory_world_builds_its_road_under_the_kitti_drive(tmp_path):
+    poses = os.path.join(SHARED, 'kitti00_poses', 'KITTI_00_gt.txt')
+    if not os.path.isfile(poses):
+        pytest.skip('shared data missing: %s' % poses)
+    # A relative path resolves against the world file's folder.
+    os.symlink(poses, str(tmp_path / 'kitti.txt'))
+    doc = dict(TINY, roads={'source': 'trajectory', 'file': 'kitti.txt'}, route={'length_m': 200})
+    r = run_simulate('--world', write_world(str(tmp_path), doc), '--out', str(tmp_path / 'd'), '--max-frames', '3')
+    assert r.returncode == 0, r.stderr
+    from satloc.sim.builder import World
+    from satloc.sim.config import load_world
+    w = World(load_world(path=str(tmp_path / 'world.yaml')))
+    kitti = np.loadtxt(poses)[:, [3, 11]]
+    xy = np.array([T[:2, 3] for T in w.poses])
+    # The car drives where the KITTI car drove (its lane is built on the recorded path).
+    d = np.array([np.min(np.hypot(*(kitti - p).T)) for p in xy])
+    assert np.max(d) < 1.5, np.max(d)
+    assert np.hypot(*(xy[-1] - xy[0])) > 100

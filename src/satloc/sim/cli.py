@@ -8,16 +8,24 @@ from satloc.sim.config import PRESETS, WorldError, load_world
 
 def parse_args(argv):
     p = argparse.ArgumentParser(prog='simulate', description=__doc__)
-    src = p.add_mutually_exclusive_group(required=True)
+    src = p.add_mutually_exclusive_group()
     src.add_argument('--preset', choices=PRESETS, help='a built-in world')
     src.add_argument('--world', help='a world YAML (DESIGN §10)')
-    p.add_argument('--out', required=True, help='dataset folder to write')
+    p.add_argument('--out', help='dataset folder to write (with --bench: the sim.json to write)')
+    p.add_argument('--bench', action='store_true', help='measure the speed (pairs/s at 1024x768 and the '
+                   'paper_2km generation time) and write the JSON to --out')
+    p.add_argument('--bench-quick', action='store_true', help='with --bench: skip the paper_2km generation')
     p.add_argument('--seed', type=int, help='overrides the world seed')
     p.add_argument('--raw', action='store_true', help='write image_raw with distortion (not implemented yet)')
     p.add_argument('--max-frames', type=int, help='stop after this many frames (quick looks)')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.add_argument('--json', action='store_true', help='print the summary as JSON')
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.out is None:
+        p.error('--out is required')
+    if not args.bench and not (args.preset or args.world):
+        p.error('one of --preset or --world is required')
+    return args
 
 
 def main(argv=None):
@@ -25,6 +33,15 @@ def main(argv=None):
     if args.raw:
         print('simulate: error: --raw (distorted image_raw) is not implemented yet', file=sys.stderr)
         return 2
+    if args.bench:
+        from satloc.sim.bench import run_bench
+        try:
+            result = run_bench(args.out, quick=args.bench_quick)
+        except (WorldError, ImportError, OSError) as e:
+            print('simulate: error: %s' % e, file=sys.stderr)
+            return 2
+        print('simulate bench: %s' % json.dumps(result))
+        return 0
     try:
         world = load_world(path=args.world, preset=args.preset, seed=args.seed)
         from satloc.sim.simulate import simulate
