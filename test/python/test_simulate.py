@@ -324,3 +324,36 @@ def test_trajectory_world_builds_its_road_under_the_kitti_drive(tmp_path):
     d = np.array([np.min(np.hypot(*(kitti - p).T)) for p in xy])
     assert np.max(d) < 1.5, np.max(d)
     assert np.hypot(*(xy[-1] - xy[0])) > 100
+
+
+@needs_sim
+def test_raw_images_rectify_back_onto_the_rectified_render(tmp_path):
+    import rosbag
+    world = write_world(str(tmp_path), TINY)
+    for name, extra in (('rect', ()), ('raw', ('--raw',))):
+        r = run_simulate('--world', world, '--out', str(tmp_path / name), '--max-frames', '1', *extra)
+        assert r.returncode == 0, r.stderr
+
+    def first(folder, topic):
+        with rosbag.Bag(str(tmp_path / folder / 'drive.bag')) as bag:
+            return next(m for _, m, _ in bag.read_messages(topics=[topic]))
+    rect_msg = first('rect', 'stereo/left/image_rect')
+    raw_msg, info = first('raw', 'stereo/left/image_raw'), first('raw', 'stereo/left/camera_info')
+    rect = np.frombuffer(rect_msg.data, np.uint8).reshape(192, 256, 3).astype(float)
+    raw = np.frombuffer(raw_msg.data, np.uint8).reshape(192, 256, 3)
+    assert info.D[0] < 0 and len(info.D) == 5
+    K, P = np.array(info.K).reshape(3, 3), np.array(info.P).reshape(3, 4)[:, :3]
+    # What stereo_image_proc does: undistort and rectify with the camera_info.
+    mx, my = cv2.initUndistortRectifyMap(K, np.array(info.D), np.array(info.R).reshape(3, 3), P, (256, 192),
+                                         cv2.CV_32FC1)
+    back = cv2.remap(raw, mx, my, cv2.INTER_LINEAR).astype(float)
+    inner = (slice(20, 172), slice(20, 236))
+    err = np.mean(np.abs(back[inner] - rect[inner]))
+    unrectified = np.mean(np.abs(raw.astype(float)[inner] - rect[inner]))
+    print('raw -> rectified: %.2f DN (raw as is: %.2f DN)' % (err, unrectified))
+    assert err < 4.5
+    assert unrectified > 1.5 * err
+    # The ground truth of the raw dataset is that of the rectified geometry.
+    from satloc.sim.pfm import read_pfm
+    assert np.allclose(read_pfm(str(tmp_path / 'raw' / 'gt_disparity' / '000000.pfm')),
+                       read_pfm(str(tmp_path / 'rect' / 'gt_disparity' / '000000.pfm')), atol=1e-3)

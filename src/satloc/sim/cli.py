@@ -16,7 +16,8 @@ def parse_args(argv):
                    'paper_2km generation time) and write the JSON to --out')
     p.add_argument('--bench-quick', action='store_true', help='with --bench: skip the paper_2km generation')
     p.add_argument('--seed', type=int, help='overrides the world seed')
-    p.add_argument('--raw', action='store_true', help='write image_raw with distortion (not implemented yet)')
+    p.add_argument('--raw', action='store_true', help='write stereo/*/image_raw with radial-tangential '
+                   'distortion (sensor.raw_distortion) and the matching calibration, instead of image_rect')
     p.add_argument('--max-frames', type=int, help='stop after this many frames (quick looks)')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.add_argument('--json', action='store_true', help='print the summary as JSON')
@@ -30,9 +31,6 @@ def parse_args(argv):
 
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    if args.raw:
-        print('simulate: error: --raw (distorted image_raw) is not implemented yet', file=sys.stderr)
-        return 2
     if args.bench:
         from satloc.sim.bench import run_bench
         try:
@@ -45,7 +43,7 @@ def main(argv=None):
     try:
         world = load_world(path=args.world, preset=args.preset, seed=args.seed)
         from satloc.sim.simulate import simulate
-        summary = simulate(world, args.out, progress=not args.quiet, max_frames=args.max_frames)
+        summary = simulate(world, args.out, progress=not args.quiet, max_frames=args.max_frames, raw=args.raw)
     except WorldError as e:
         print('simulate: error: %s' % e, file=sys.stderr)
         return 2

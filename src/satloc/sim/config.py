@@ -30,12 +30,14 @@ DEFAULTS = {
               'stops': 0.2},               # stops: share of junctions where the car stops
     'traffic': {'moving_per_km': 8, 'parked_per_km': 15},
     'scenery': {'trees_per_km': 80, 'buildings_per_km': 10, 'poles_per_km': 20,
-                'bushes_per_km': 40, 'guard_rails': True},
+                'bushes_per_km': 40},
     'markings': {'density': 0.3},
     'terrain': {'hill_amplitude_m': 4, 'hill_wavelength_m': 500},
     'camera': {'preset': 'bumblebee2'},
     'sensor': {'noise_sigma': 1.2, 'vignetting': 0.25, 'exposure_variation': 0.08,
-               'supersample': 1},
+               'supersample': 1,
+               # plumb_bob k1 k2 p1 p2 k3 of image_raw with --raw (a 3.8 mm lens' barrel)
+               'raw_distortion': [-0.28, 0.11, 0.0004, -0.0003, -0.02]},
     'vehicle': {'lateral_wander_m': 0.15, 'pitch_noise_deg': 0.3, 'roll_noise_deg': 0.2},
     'satellite': {'resolution_m': 0.25, 'blur_px': 1.0, 'misregistration_m': 0.5, 'jpeg_quality': 80,
                   'appearance_shift': 0.3, 'margin_m': 60, 'patches': False},

@@ -30,10 +30,14 @@ class BagWriter:
     """The drive's bag, written without a ROS master (rosbag with lz4 chunks)."""
 
     def __init__(self, path, camera, base_T_left, base_T_right, frames=('base_link', 'stereo_left_optical',
-                                                                          'stereo_right_optical')):
+                                                                          'stereo_right_optical'),
+                 distortion=None):
         import rosbag
         self.bag = rosbag.Bag(path, 'w', compression='lz4')
         self.camera = camera
+        # With a distortion (--raw), images go to image_raw with the distorted calibration.
+        self.distortion = list(distortion) if distortion is not None else None
+        self.kind = 'image_raw' if distortion is not None else 'image_rect'
         self.base, self.left, self.right = frames
         self._tf_static(base_T_left, base_T_right)
 
@@ -65,7 +69,7 @@ class BagWriter:
         m.header.stamp, m.header.frame_id = self._time(t), frame
         m.width, m.height = c['width'], c['height']
         m.distortion_model = 'plumb_bob'
-        m.D = [0.0] * 5
+        m.D = self.distortion if self.distortion is not None else [0.0] * 5
         m.K = [c['fx'], 0.0, c['cx'], 0.0, c['fy'], c['cy'], 0.0, 0.0, 1.0]
         m.R = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
         m.P = [c['fx'], 0.0, c['cx'], tx, 0.0, c['fy'], c['cy'], 0.0, 0.0, 0.0, 1.0, 0.0]
@@ -82,8 +86,8 @@ class BagWriter:
 
     def write_frame(self, t, left, right):
         stamp = self._time(t)
-        self.bag.write('stereo/left/image_rect', self._image(t, self.left, left), stamp)
-        self.bag.write('stereo/right/image_rect', self._image(t, self.right, right), stamp)
+        self.bag.write('stereo/left/' + self.kind, self._image(t, self.left, left), stamp)
+        self.bag.write('stereo/right/' + self.kind, self._image(t, self.right, right), stamp)
         self.bag.write('stereo/left/camera_info', self._camera_info(t, self.left, 0.0), stamp)
         self.bag.write('stereo/right/camera_info',
                        self._camera_info(t, self.right, -self.camera['fx'] * self.camera['baseline_m']), stamp)
@@ -126,3 +130,32 @@ def write_gt_disparity(folder, index, depth, label, fx, baseline):
     disparity = np.where(depth > 0, fx * baseline / np.maximum(depth, 1e-6), 0.0).astype(np.float32)
     write_pfm(os.path.join(folder, '%06d.pfm' % index), disparity)
     cv2.imwrite(os.path.join(folder, '%06d_label.png' % index), label)
+
+
+class Distorter:
+    """Makes image_raw from a render with margins: for each raw pixel, the rectified
+    position that OpenCV's undistortion (what stereo_image_proc applies) maps it to.
+
+    The render is `margin` wider on each side than the rectified image, so that the
+    distorted image's corners, which see more than the rectified view, have content.
+    """
+
+    def __init__(self, camera, distortion, margin=0.15):
+        w, h = camera['width'], camera['height']
+        self.mx, self.my = int(round(margin * w)), int(round(margin * h))
+        self.big = dict(camera, width=w + 2 * self.mx, height=h + 2 * self.my,
+                        cx=camera['cx'] + self.mx, cy=camera['cy'] + self.my)
+        K = np.array([[camera['fx'], 0, camera['cx']], [0, camera['fy'], camera['cy']], [0, 0, 1.0]])
+        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+        pts = np.stack([u.ravel(), v.ravel()], 1).reshape(-1, 1, 2)
+        rect = cv2.undistortPoints(pts, K, np.asarray(distortion, float), R=np.eye(3), P=K).reshape(h, w, 2)
+        self.map_x = (rect[:, :, 0] + self.mx).astype(np.float32)
+        self.map_y = (rect[:, :, 1] + self.my).astype(np.float32)
+
+    def crop(self, image):
+        """The rectified image (the centre of the render)."""
+        h, w = image.shape[0] - 2 * self.my, image.shape[1] - 2 * self.mx
+        return image[self.my:self.my + h, self.mx:self.mx + w]
+
+    def distort(self, rgb):
+        return cv2.remap(rgb, self.map_x, self.map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)

@@ -30,10 +30,11 @@ def resolved_world(world, geo_origin):
     return doc
 
 
-def render_pair(w, k):
-    """Left and right images, left depth and labels of frame k."""
+def render_pair(w, k, cam=None):
+    """Left and right images, left depth and labels of frame k (with `cam`, another
+    camera model, e.g. the wider render of --raw)."""
     sensor = w.world['sensor']
-    cam = w.world['camera']
+    cam = cam or w.world['camera']
     left_T, right_T = w.camera_poses(k)
     dyn = w.dynamic_rows(k)
     gain = 1.35 * w.exposure[k]
@@ -46,7 +47,7 @@ def render_pair(w, k):
     return left, right, depth, label
 
 
-def simulate(world, out, progress=True, max_frames=None):
+def simulate(world, out, progress=True, max_frames=None, raw=False):
     """Writes the dataset; returns a summary dict (frames, distance, timings)."""
     t0 = time.time()
     os.makedirs(out, exist_ok=True)
@@ -65,7 +66,9 @@ def simulate(world, out, progress=True, max_frames=None):
     t_sat = time.time() - t0 - t_world
 
     cam = world['camera']
-    bag = output.BagWriter(os.path.join(out, 'drive.bag'), cam, w.mount_left, w.mount_right)
+    distorter = output.Distorter(cam, world['sensor']['raw_distortion']) if raw else None
+    bag = output.BagWriter(os.path.join(out, 'drive.bag'), cam, w.mount_left, w.mount_right,
+                           distortion=world['sensor']['raw_distortion'] if raw else None)
     gps = world['gps']
     local = LocalCartesian(geo[0], geo[1], 0.0)
     outage_until = -1.0
@@ -76,7 +79,12 @@ def simulate(world, out, progress=True, max_frames=None):
         for k in range(n):
             t = float(w.times[k])
             r0 = time.time()
-            left, right, depth, label = render_pair(w, k)
+            if distorter is None:
+                left, right, depth, label = render_pair(w, k)
+            else:
+                left, right, depth, label = render_pair(w, k, distorter.big)
+                depth, label = distorter.crop(depth), distorter.crop(label)
+                left, right = distorter.distort(left), distorter.distort(right)
             render_s += time.time() - r0
             bag.write_frame(t, left, right)
             T = w.poses[k]
