@@ -25,19 +25,37 @@ Terrain::Terrain(double amplitude_m, double wavelength_m, uint32_t seed) : ampli
 }
 
 double Terrain::height(double x, double y) const {
-  if (amplitude_ == 0.0) return 0.0;
-  double z = 0.0;
-  for (int i = 0; i < 3; ++i) z += weight_[i] * std::sin(k_[i].x() * x + k_[i].y() * y + phase_[i]);
-  return amplitude_ * z;
+  Eigen::Vector2d g;
+  return height_gradient(x, y, &g);
 }
 
 Eigen::Vector2d Terrain::gradient(double x, double y) const {
-  Eigen::Vector2d g(0.0, 0.0);
-  if (amplitude_ == 0.0) return g;
-  for (int i = 0; i < 3; ++i)
-    g += amplitude_ * weight_[i] * std::cos(k_[i].x() * x + k_[i].y() * y + phase_[i]) * k_[i];
+  Eigen::Vector2d g;
+  height_gradient(x, y, &g);
   return g;
 }
+
+namespace {
+
+/// sin and cos together by quadrant reduction and Taylor polynomials on [-pi/4, pi/4]
+/// (error below 1e-9): the terrain is evaluated several times per pixel, and libm's
+/// sincos was a quarter of the render time on hilly worlds.
+inline void fast_sincos(double x, double* s, double* c) {
+  const double k = std::nearbyint(x * (2.0 / M_PI));
+  const double r = (x - k * 1.57079632673412561417) - k * 6.07710050650619224932e-11;
+  const double r2 = r * r;
+  const double sr = r * (1.0 + r2 * (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 -
+                                                                                        r2 / 39916800.0)))));
+  const double cr = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 - r2 / 3628800.0))));
+  switch (static_cast<int64_t>(k) & 3) {
+    case 0: *s = sr; *c = cr; break;
+    case 1: *s = cr; *c = -sr; break;
+    case 2: *s = -sr; *c = -cr; break;
+    default: *s = -cr; *c = sr; break;
+  }
+}
+
+}  // namespace
 
 double Terrain::height_gradient(double x, double y, Eigen::Vector2d* g) const {
   g->setZero();
@@ -45,7 +63,7 @@ double Terrain::height_gradient(double x, double y, Eigen::Vector2d* g) const {
   double z = 0.0;
   for (int i = 0; i < 3; ++i) {
     double s, c;
-    sincos(k_[i].x() * x + k_[i].y() * y + phase_[i], &s, &c);
+    fast_sincos(k_[i].x() * x + k_[i].y() * y + phase_[i], &s, &c);
     z += weight_[i] * s;
     *g += amplitude_ * weight_[i] * c * k_[i];
   }
@@ -62,7 +80,7 @@ Vec3 mix(const Vec3& a, const Vec3& b, float t) { return a + (b - a) * t; }
 /// tyre polish. Grit and cracks are what gives FAST/ORB corners on an unmarked road.
 Vec3 asphalt(const Road& road, const RoadHit& hit, double x, double y, double fp, uint32_t seed) {
   const uint32_t s = seed ^ road.seed;
-  float tone = 0.085f * (1.0f + 0.5f * fbm(x, y, 6.0, 3, fp, s + 11u));
+  float tone = 0.085f * (1.0f + 0.5f * fbm(x, y, 6.0, 2, fp, s + 11u));
   tone *= 1.0f + 0.8f * fbm(x, y, 0.16, 4, fp, s + 12u);
   float bright = 0.f;
   const float grit = speckles(x, y, 0.022, 0.55, fp, s + 13u, &bright);
@@ -126,6 +144,7 @@ float paint(const Road& road, double length, const RoadHit& hit, double x, doubl
     const double arriving = end == 0 ? d : -d;
     if (arriving > 0.0) cover = std::max(cover, band_coverage(from_end, 4.6, 5.0, fp));
   }
+  if (cover <= 0.0f) return 0.0f;  // most road pixels: skip the wear noise
   // Worn paint: paint is missing where low-frequency noise falls under the wear level.
   const float wear = value_noise(x, y, 0.35, seed + 31u) * 0.7f + value_noise(x, y, 0.07, seed + 32u) * 0.3f;
   const float keep = std::clamp((wear - road.paint_wear * 0.8f) * 6.0f, 0.0f, 1.0f);

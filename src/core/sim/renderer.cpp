@@ -85,28 +85,31 @@ Vector3f sky_colour(const Vector3d& dir_unit, uint32_t seed) {
 
 /// Ray against the terrain: the exact plane for flat worlds, Newton's method on hills
 /// (the hills are smooth and gentle, so it converges in a few steps from the plane hit).
-bool ground_hit(const Terrain& terrain, const Vector3d& o, const Vector3d& d, double t_max, double* t) {
+/// Also returns the terrain gradient at the hit, for the surface normal.
+bool ground_hit(const Terrain& terrain, const Vector3d& o, const Vector3d& d, double t_max, double* t,
+                Eigen::Vector2d* g) {
   if (terrain.flat()) {
+    g->setZero();
     if (d.z() >= -1e-12) return false;
     *t = -o.z() / d.z();
     return *t > 0.0 && *t < t_max;
   }
   if (d.z() >= -1e-9) return false;  // an upward ray passes over gentle hills
-  double tt = (terrain.height(o.x(), o.y()) - o.z()) / d.z();
-  Eigen::Vector2d g;
+  Eigen::Vector2d g0;
+  double tt = (terrain.height_gradient(o.x(), o.y(), &g0) - o.z()) / d.z();
   for (int it = 0; it < 12; ++it) {
     const Vector3d p = o + tt * d;
-    const double f = p.z() - terrain.height_gradient(p.x(), p.y(), &g);
-    if (std::abs(f) < 1e-4) break;
-    const double df = d.z() - g.dot(d.head<2>());
+    const double f = p.z() - terrain.height_gradient(p.x(), p.y(), g);
+    if (std::abs(f) < 1e-4) {
+      *t = tt;
+      return tt < t_max;
+    }
+    const double df = d.z() - g->dot(d.head<2>());
     if (df > -1e-9) return false;
     tt -= f / df;
-    if (tt <= 0.0) return false;
+    if (tt <= 0.0 || tt > 4.0 * t_max) return false;
   }
-  const Vector3d p = o + tt * d;
-  if (std::abs(p.z() - terrain.height(p.x(), p.y())) > 1e-2) return false;
-  *t = tt;
-  return tt < t_max;
+  return false;
 }
 
 struct Culled {
@@ -125,7 +128,8 @@ Hit trace(const Scene& scene, const std::vector<Culled>& objects, int u, const V
           double pixel_angle, const RenderSettings& settings, bool colour) {
   Hit hit;
   double tg = 0.0;
-  const bool on_ground = ground_hit(scene.terrain(), o, d, settings.max_range, &tg);
+  Eigen::Vector2d g;
+  const bool on_ground = ground_hit(scene.terrain(), o, d, settings.max_range, &tg, &g);
   double best = on_ground ? tg : settings.max_range;
   const Primitive* obj = nullptr;
   Vector3d obj_n;
@@ -155,7 +159,6 @@ Hit trace(const Scene& scene, const std::vector<Culled>& objects, int u, const V
     const double cosine = std::max(0.05, std::abs(n.dot(d)) / d.norm());
     albedo = primitive_albedo(*obj, x, n, dist * pixel_angle / std::sqrt(cosine));
   } else {
-    const Eigen::Vector2d g = scene.terrain().gradient(x.x(), x.y());
     n = Vector3d(-g.x(), -g.y(), 1.0).normalized();
     const double cosine = std::max(0.02, std::abs(n.dot(d)) / d.norm());
     // Geometric mean of the across and along (foreshortened) footprints.
@@ -183,29 +186,40 @@ std::vector<Culled> cull(const Scene& scene, const std::vector<Primitive>& dynam
   std::vector<Culled> out;
   for (const Primitive* p : all) {
     const double r = horizontal_radius(*p);
-    double zmin = 1e18, zmax = -1e18, umin = 1e18, umax = -1e18, vmin = 1e18, vmax = -1e18;
+    // Project the box's corners in front of the near plane, and where its edges cross
+    // that plane: for a box straddling the camera this is the exact image extent of
+    // its visible part (the full image would make every pixel test it).
+    constexpr double kNear = 0.05;
+    Vector3d q[8];
+    double zmax = -1e18, umin = 1e18, umax = -1e18, vmin = 1e18, vmax = -1e18;
     for (int k = 0; k < 8; ++k) {
       const Vector3d corner = p->centre + Vector3d((k & 1) ? r : -r, (k & 2) ? r : -r, (k & 4) ? p->half.z() : -p->half.z());
-      const Vector3d q = optical_T_map * corner;
-      zmin = std::min(zmin, q.z());
-      zmax = std::max(zmax, q.z());
-      if (q.z() > 0.05) {
-        const double u = cam.fx * q.x() / q.z() + cam.cx, v = cam.fy * q.y() / q.z() + cam.cy;
-        umin = std::min(umin, u);
-        umax = std::max(umax, u);
-        vmin = std::min(vmin, v);
-        vmax = std::max(vmax, v);
+      q[k] = optical_T_map * corner;
+      zmax = std::max(zmax, q[k].z());
+    }
+    if (zmax < kNear) continue;
+    auto extend = [&](const Vector3d& a) {
+      const double u = cam.fx * a.x() / a.z() + cam.cx, v = cam.fy * a.y() / a.z() + cam.cy;
+      umin = std::min(umin, u);
+      umax = std::max(umax, u);
+      vmin = std::min(vmin, v);
+      vmax = std::max(vmax, v);
+    };
+    for (int k = 0; k < 8; ++k) {
+      if (q[k].z() >= kNear) extend(q[k]);
+      for (int bit = 1; bit < 8; bit <<= 1) {  // the three edges from corner k to higher corners
+        const int j = k | bit;
+        if (j == k) continue;
+        const double za = q[k].z(), zb = q[j].z();
+        if ((za < kNear) != (zb < kNear)) extend(q[k] + (q[j] - q[k]) * ((kNear - za) / (zb - za)));
       }
     }
-    if (zmax < 0.05) continue;
-    Culled c{p, 0, cam.width - 1, 0, cam.height - 1};
-    if (zmin >= 0.05) {  // fully in front: use the projected box
-      c.u0 = std::max(0, static_cast<int>(std::floor(umin)) - 1);
-      c.u1 = std::min(cam.width - 1, static_cast<int>(std::ceil(umax)) + 1);
-      c.v0 = std::max(0, static_cast<int>(std::floor(vmin)) - 1);
-      c.v1 = std::min(cam.height - 1, static_cast<int>(std::ceil(vmax)) + 1);
-      if (c.u0 > c.u1 || c.v0 > c.v1) continue;
-    }
+    Culled c{p, 0, 0, 0, 0};
+    c.u0 = std::max(0, static_cast<int>(std::floor(umin)) - 1);
+    c.u1 = std::min(cam.width - 1, static_cast<int>(std::ceil(umax)) + 1);
+    c.v0 = std::max(0, static_cast<int>(std::floor(vmin)) - 1);
+    c.v1 = std::min(cam.height - 1, static_cast<int>(std::ceil(vmax)) + 1);
+    if (c.u0 > c.u1 || c.v0 > c.v1) continue;
     out.push_back(c);
   }
   return out;
@@ -220,11 +234,12 @@ struct GammaTable {
   float operator()(float x) const { return v[static_cast<size_t>(std::clamp(x, 0.0f, 1.0f) * 4096.0f)]; }
 };
 
-/// Approximately Gaussian read noise from a per-pixel hash (sum of four uniforms).
+/// Approximately Gaussian read noise from one hash per pixel and channel: the sum of its
+/// four bytes (Irwin-Hall), scaled to unit variance.
 float pixel_noise(int u, int v, int channel, uint32_t seed) {
-  float s = 0.f;
-  for (int k = 0; k < 4; ++k) s += hash_unit(u * 4 + k, v * 3 + channel, seed);
-  return (s - 2.0f) * 1.7320508f;  // unit variance
+  const uint32_t h = hash_lattice(u * 3 + channel, v, seed);
+  const float s = static_cast<float>((h & 0xFF) + ((h >> 8) & 0xFF) + ((h >> 16) & 0xFF) + (h >> 24));
+  return (s - 510.0f) * (1.0f / 147.2f);  // mean 4 * 127.5, sd sqrt(4 * (256^2 - 1) / 12)
 }
 
 }  // namespace

@@ -4,7 +4,7 @@ seed: 7
 roads:
   source: procedural
   procedural: {style: village, extent_m: [800, 800]}
-route: {length_m: 300, speed_kph: {mean: 55, min: 40, max: 65}, rate_hz: 10, stops: 0.0}
+route: {length_m: 300, speed_kph: {mean: 60, min: 45, max: 70}, rate_hz: 10, stops: 0.0}
 traffic: {moving_per_km: 25, parked_per_km: 15}
 scenery: {trees_per_km: 80, buildings_per_km: 25, poles_per_km: 25, bushes_per_km: 40}
 markings: {density: 0.6}
