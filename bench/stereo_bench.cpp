@@ -102,8 +102,19 @@ cv::Mat timed(MrSgbm& m, const cv::Mat& l, const cv::Mat& r, int runs, double* m
   return d;
 }
 
-StereoParams withLevels(StereoParams p, int levels) {
-  p.levels = levels;
+// The matchers compared. "sgbm" is single-level OpenCV SGBM as usually run (its left band of
+// num_disparities columns stays empty); "sgbm_padded" adds MR-SGBM's left-border padding, so
+// that "mr_sgbm" against it shows what the pyramid alone adds.
+struct Variant {
+  const char* name;
+  int levels;
+  bool fill_left_border;
+};
+const Variant kVariants[] = {{"sgbm", 1, false}, {"sgbm_padded", 1, true}, {"mr_sgbm", 4, true}};
+
+StereoParams variantParams(StereoParams p, const Variant& v) {
+  p.levels = v.levels;
+  p.fill_left_border = v.fill_left_border;
   return p;
 }
 
@@ -125,13 +136,13 @@ Json benchMiddlebury(const fs::path& dir, int runs) {
   p.num_disparities = 224;
   p.roi_top_fraction = 0.0;
   Json out;
-  for (int levels : {1, 4}) {
-    MrSgbm m(withLevels(p, levels));
+  for (const Variant& v : kVariants) {
+    MrSgbm m(variantParams(p, v));
     double ms = 0;
     const cv::Mat d = timed(m, l, r, runs, &ms);
     const DisparityScores s = scoreDisparity(d, gt);
-    out.obj(levels == 1 ? "sgbm" : "mr_sgbm", scoresJson(s, 0, false, ms));
-    std::cerr << "middlebury_aloe " << (levels == 1 ? "sgbm   " : "mr_sgbm") << " density "
+    out.obj(v.name, scoresJson(s, 0, false, ms));
+    std::cerr << "middlebury_aloe " << v.name << " density "
               << s.density_pct << " % bad3 " << s.bad3_pct << " % mae " << s.mae_px << " px, "
               << ms << " ms\n";
   }
@@ -186,17 +197,16 @@ Json benchTiming(const fs::path& dir, int runs) {
   Json out;
   out.str("source", "middlebury_aloe resized to 1024x768");
   for (double top : {StereoParams().roi_top_fraction, 0.0}) {
-    for (int levels : {1, 4}) {
-      StereoParams p = withLevels(StereoParams(), levels);
+    for (const Variant& v : kVariants) {
+      StereoParams p = variantParams(StereoParams(), v);
       p.roi_top_fraction = top;
       MrSgbm m(p);
       double ms = 0, cpu_ms = 0;
       timed(m, l, r, std::max(runs, 5), &ms, &cpu_ms);
-      const std::string name = std::string(levels == 1 ? "sgbm" : "mr_sgbm") +
-                               (top > 0.0 ? "" : "_full_frame");
+      const std::string name = std::string(v.name) + (top > 0.0 ? "" : "_full_frame");
       out.num(name + "_ms_median", ms).num(name + "_cpu_ms_median", cpu_ms);
       std::cerr << "1024x768 " << (top > 0.0 ? "default ROI " : "full frame  ")
-                << (levels == 1 ? "sgbm    " : "mr_sgbm ") << ms << " ms (CPU " << cpu_ms << " ms)\n";
+                << v.name << " " << ms << " ms (CPU " << cpu_ms << " ms)\n";
     }
   }
   return out;
@@ -210,8 +220,8 @@ Json benchSim(const fs::path& dir, int road_label) {
   std::sort(pfms.begin(), pfms.end());
   if (pfms.empty()) die("no *.pfm ground-truth disparity in " + dir.string());
   Json out;
-  for (int levels : {1, 4}) {
-    MrSgbm m(withLevels(StereoParams(), levels));
+  for (const Variant& v : kVariants) {
+    MrSgbm m(variantParams(StereoParams(), v));
     std::map<std::string, std::vector<double>> f;
     bool has_road = false;
     for (const auto& pfm : pfms) {
@@ -242,8 +252,8 @@ Json benchSim(const fs::path& dir, int road_label) {
     s.bad3_pct = median(f["bad3_pct"]);
     s.mae_px = median(f["mae_px"]);
     const double road = median(f["density_road_pct"]);
-    out.obj(levels == 1 ? "sgbm" : "mr_sgbm", scoresJson(s, road, has_road, median(f["ms_median"])));
-    std::cerr << "sim (" << pfms.size() << " frames) " << (levels == 1 ? "sgbm   " : "mr_sgbm")
+    out.obj(v.name, scoresJson(s, road, has_road, median(f["ms_median"])));
+    std::cerr << "sim (" << pfms.size() << " frames) " << v.name
               << " density " << s.density_pct << " % road " << road << " % bad3 " << s.bad3_pct
               << " % mae " << s.mae_px << " px, " << median(f["ms_median"]) << " ms\n";
   }
