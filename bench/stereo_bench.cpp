@@ -1,8 +1,9 @@
 // satloc_bench_stereo: SGBM against MR-SGBM on the real Middlebury and KITTI pairs and, when
 // given, on simulator frames with ground truth. Writes the `stereo` part of DESIGN §9 as JSON.
 //
-//   satloc_bench_stereo [--shared DIR] [--sim FRAMES_DIR] [--runs N] [--out stereo.json]
+//   satloc_bench_stereo [--shared DIR] [--sim FRAMES_DIR]... [--runs N] [--out stereo.json]
 //
+// --sim may repeat (the demo and paper_2km frames, say): the figures pool all frames.
 // FRAMES_DIR holds, per frame <id>: <id>.pfm (ground-truth disparity), <id>_left.png,
 // <id>_right.png (the rectified pair) and optionally <id>_label.png (road where the label
 // equals --road-label); bench/stereo_sim_frames.py extracts it from a simulated DATASET.
@@ -34,7 +35,8 @@ using namespace satloc::stereo;
 namespace {
 
 struct Options {
-  std::string shared, sim, out;
+  std::string shared, out;
+  std::vector<std::string> sim;
   int runs = 5;
   int road_label = 1;
 };
@@ -213,19 +215,24 @@ Json benchTiming(const fs::path& dir, int runs) {
 }
 
 // Simulator frames: the medians over the frames of each figure, default (BumbleBee2) params.
-Json benchSim(const fs::path& dir, int road_label) {
+Json benchSim(const std::vector<std::string>& dirs, int road_label) {
   std::vector<fs::path> pfms;
-  for (const auto& e : fs::directory_iterator(dir))
-    if (e.path().extension() == ".pfm") pfms.push_back(e.path());
-  std::sort(pfms.begin(), pfms.end());
-  if (pfms.empty()) die("no *.pfm ground-truth disparity in " + dir.string());
+  for (const auto& dir : dirs) {
+    std::vector<fs::path> found;
+    if (!fs::is_directory(dir)) die("--sim " + dir + " is not a folder");
+    for (const auto& e : fs::directory_iterator(dir))
+      if (e.path().extension() == ".pfm") found.push_back(e.path());
+    if (found.empty()) die("no *.pfm ground-truth disparity in " + dir);
+    std::sort(found.begin(), found.end());
+    pfms.insert(pfms.end(), found.begin(), found.end());
+  }
   Json out;
   for (const Variant& v : kVariants) {
     MrSgbm m(variantParams(StereoParams(), v));
     std::map<std::string, std::vector<double>> f;
     bool has_road = false;
     for (const auto& pfm : pfms) {
-      const std::string stem = (dir / pfm.stem()).string();
+      const std::string stem = (pfm.parent_path() / pfm.stem()).string();
       const cv::Mat gt = readImage(pfm, cv::IMREAD_UNCHANGED);
       const cv::Mat l = readImage(stem + "_left.png", cv::IMREAD_GRAYSCALE);
       const cv::Mat r = readImage(stem + "_right.png", cv::IMREAD_GRAYSCALE);
@@ -271,12 +278,12 @@ Options parse(int argc, char** argv) {
       return argv[++i];
     };
     if (a == "--shared") o.shared = value();
-    else if (a == "--sim") o.sim = value();
+    else if (a == "--sim") o.sim.push_back(value());
     else if (a == "--out") o.out = value();
     else if (a == "--runs") o.runs = std::atoi(value().c_str());
     else if (a == "--road-label") o.road_label = std::atoi(value().c_str());
     else if (a == "-h" || a == "--help") {
-      std::cout << "usage: satloc_bench_stereo [--shared DIR] [--sim FRAMES_DIR] [--runs N]"
+      std::cout << "usage: satloc_bench_stereo [--shared DIR] [--sim FRAMES_DIR]... [--runs N]"
                    " [--road-label V] [--out stereo.json]\n";
       std::exit(0);
     } else {

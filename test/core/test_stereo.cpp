@@ -218,14 +218,18 @@ TEST(MrSgbm, FillsHolesButNotOcclusionsWithForeground) {
   EXPECT_GT(s4.density_pct, 97.0);
   EXPECT_LT(s4.bad3_pct, 1.0);  // here: errors above 1 px
   // In the occlusion the coarse levels may add background values (8 px) only: the square's
-  // 24 px appear there no more often than in plain SGBM's own result. Without the check the
-  // coarse levels, which fatten the square, smear it into the occlusion.
+  // 24 px appear there no more often than in MR-SGBM's own full-resolution level. Without the
+  // check the coarse levels, which fatten the square, smear it into the occlusion.
+  std::vector<cv::Mat> levels;
+  mr_sgbm.compute(pair.left, pair.right, &levels);
+  const cv::Mat level0 = levels[0];  // the whole image: the ROI is the full frame here
   StereoParams unchecked = fullFrame(4);
   unchecked.fill_max_excess = -1.0;
   const cv::Mat dn = MrSgbm(unchecked).compute(pair.left, pair.right);
-  const int foreground_sgbm = cv::countNonZero(d1(occlusion) > 10.0f);
-  EXPECT_EQ(cv::countNonZero(d4(occlusion) > 10.0f), foreground_sgbm);
-  EXPECT_GT(cv::countNonZero(dn(occlusion) > 10.0f), 10 * std::max(foreground_sgbm, 10));
+  const int foreground_level0 = cv::countNonZero(level0(occlusion) > 10.0f);
+  EXPECT_EQ(cv::countNonZero(d4(occlusion) > 10.0f), foreground_level0);
+  EXPECT_GT(cv::countNonZero(dn(occlusion) > 10.0f), 10 * std::max(foreground_level0, 10));
+  EXPECT_GT(cv::countNonZero(d4(occlusion) >= 0.0f), 2 * cv::countNonZero(level0(occlusion) >= 0.0f));
   EXPECT_GT(cv::countNonZero(d4(occlusion) >= 0.0f), 2 * cv::countNonZero(d1(occlusion) >= 0.0f));
 }
 

@@ -115,9 +115,20 @@ std::vector<MrSgbm::Task> MrSgbm::planTasks(const std::vector<cv::Mat>& pyr_left
   const int overlap = 2 * params_.block_size + 16;
   const int rows0 = pyr_left[0].rows;
   const int stripes = rows0 >= 4 * overlap * stripes_ ? stripes_ : 1;
+  // The coarse levels run after the last stripe on the same thread, so that stripe is made
+  // shorter by their work (SGBM's work grows with pixels x disparities) to even the threads.
+  auto work = [&](size_t k) {
+    return static_cast<double>(pyr_left[k].total()) * level_disparities_[k];
+  };
+  double coarse = 0.0;
+  for (size_t k = 1; k < pyr_left.size(); ++k) coarse += work(k);
+  const double per_thread = (work(0) + coarse) / stripes;
+  const double last = stripes > 1 ? std::max(0.5 / stripes, (per_thread - coarse) / work(0)) : 1.0;
   std::vector<Task> tasks;
   for (int s = 0; s < stripes; ++s) {
-    const int a = rows0 * s / stripes, b = rows0 * (s + 1) / stripes;
+    const double share = (1.0 - last) / std::max(1, stripes - 1);
+    const int a = s == 0 ? 0 : static_cast<int>(std::lround(rows0 * share * s));
+    const int b = s == stripes - 1 ? rows0 : static_cast<int>(std::lround(rows0 * share * (s + 1)));
     tasks.push_back({0, s, {a, b}, {std::max(0, a - overlap), std::min(rows0, b + overlap)}});
   }
   for (size_t k = 1; k < pyr_left.size(); ++k) {
