@@ -1,6 +1,7 @@
 // Motion fit on synthetic stereo points with a known 6-DOF motion.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <set>
@@ -169,4 +170,21 @@ TEST(OdometryMotion, TriangulateAndProjectAreInverse) {
   EXPECT_NEAR(p[0] - p[2], c.fx * c.baseline / X.z(), 1e-9);  // disparity = f B / Z
   const Eigen::Vector3d Y = satloc::odometry::triangulate(c, {p[0], p[1]}, {p[2], p[3]});
   EXPECT_LT((X - Y).norm(), 1e-9);
+}
+
+TEST(OdometryMotion, WrongMatchEndingBehindTheCameraIsIgnored) {
+  // A false stereo match 1.2 m away, driven past by the 1.3 m step: it must neither fail
+  // the fit nor count as an inlier (ci_small frame 119 was lost this way).
+  const StereoCamera c = rig();
+  Synthetic s = make_matches(c, true_increment(), 60, 0.2, 0.0, 1.0, 9);
+  StereoMatch bad;
+  bad.left_prev = {420.0, 520.0};
+  bad.right_prev = {420.0 - c.fx * c.baseline / 1.2, 520.0};
+  bad.left_curr = {300.0, 600.0};
+  bad.right_curr = {250.0, 600.0};
+  s.matches.push_back(bad);
+  const auto est = estimate_motion(s.matches, c, MotionParams());
+  ASSERT_TRUE(est.ok);
+  EXPECT_EQ(std::count(est.inliers.begin(), est.inliers.end(), 60), 0);
+  EXPECT_LT((est.increment.translation() - true_increment().translation()).norm(), 0.02);
 }

@@ -213,6 +213,21 @@ class VisualOdometryTest(unittest.TestCase):
             self.assertIsNotNone(odom)
         self.assertAlmostEqual(odom.pose.pose.position.x, 0.0, places=9)
 
+    def test_4_unrectified_pair_warns(self):
+        t0 = self.stamp0 + rospy.Duration(300.0)
+        for k in range(3):
+            R, t = camera_pose(k)
+            left = render(self.tex, R, t)
+            right = render(self.tex, R, t + R @ np.array([BASELINE, 0, 0]))
+            right = np.roll(right, 6, axis=0)  # 6 rows of vertical misalignment
+            stamp = t0 + rospy.Duration(0.1 * k)
+            self.publish(k, stamp, left=left, right=right)
+            self.assertIsNotNone(self.wait_odometry(stamp), 'the node stopped on an unrectified pair')
+        with self.lock:
+            warned = [l.msg for l in self.logs if 'rectified' in l.msg and l.level == Log.WARN]
+        self.assertTrue(warned, 'no warning about an unrectified pair on /rosout')
+        self.assertIn('6.0 px', warned[0])
+
 
 if __name__ == '__main__':
     rostest.rosrun('satloc', 'visual_odometry_synthetic', VisualOdometryTest)

@@ -10,6 +10,8 @@ namespace satloc {
 namespace odometry {
 namespace {
 
+constexpr double kMinDepth = 0.3;  // m; nearer than this at t, a point is not trusted
+
 // The fit works on the point transform X_t = R X_{t-1} + t (the inverse of the camera
 // increment), as libviso2 does, so each residual depends on one transformed point only.
 struct PointTransform {
@@ -57,17 +59,21 @@ Eigen::Matrix<double, 4, 3> projection_jacobian(const StereoCamera& c, const Eig
   return dproj;
 }
 
-// Accumulates J^T J, J^T r and the squared residuals over the given points.
+// Accumulates J^T J, J^T r and the squared residuals over the given points (those in
+// front of the camera); false when fewer than 3 points contribute.
 // The 6 parameters are (dt, dw) of the left perturbation T <- (exp(dw), dt) * T.
 bool normal_equations(const Problem& p, const std::vector<int>& idx, const PointTransform& T,
                       Matrix6d& JtJ, Vector6d& Jtr, double& ssr) {
   JtJ.setZero();
   Jtr.setZero();
   ssr = 0.0;
+  int used = 0;
   const StereoCamera& c = p.camera;
   for (int i : idx) {
     const Eigen::Vector3d P = T.R * p.points[static_cast<std::size_t>(i)] + T.t;
-    if (P.z() < 1e-3) return false;  // behind the camera: this hypothesis is wrong
+    // A point (nearly) behind the camera after the motion is a wrong match or a wrong
+    // hypothesis; its linearized whitening would make it look harmless, so it is left out.
+    if (P.z() < kMinDepth) continue;
     const Eigen::Matrix<double, 4, 3> dproj = projection_jacobian(c, P);
     const Eigen::Matrix4d W = whitening(dproj * T.R, p.point_cov[static_cast<std::size_t>(i)]);
     Eigen::Matrix<double, 3, 6> dP;
@@ -78,8 +84,9 @@ bool normal_equations(const Problem& p, const std::vector<int>& idx, const Point
     JtJ.noalias() += J.transpose() * J;
     Jtr.noalias() += J.transpose() * r;
     ssr += r.squaredNorm();
+    ++used;
   }
-  return true;
+  return used >= 3;
 }
 
 // Gauss-Newton on the points idx; returns false on a degenerate or diverging fit.
@@ -112,7 +119,7 @@ std::vector<int> inliers_of(const Problem& p, const PointTransform& T, double th
   const double thr2 = threshold * threshold;
   for (std::size_t i = 0; i < p.points.size(); ++i) {
     const Eigen::Vector3d P = T.R * p.points[i] + T.t;
-    if (P.z() < 1e-3) continue;
+    if (P.z() < kMinDepth) continue;
     const Eigen::Matrix4d W = whitening(projection_jacobian(p.camera, P) * T.R, p.point_cov[i]);
     if ((W * (p.observations[i] - project(p.camera, P))).squaredNorm() < thr2) inliers.push_back(static_cast<int>(i));
   }
