@@ -122,6 +122,19 @@ py::tuple ortho(const Scene& scene, const F64& extra, double x0, double y0, int 
   return py::make_tuple(to_numpy_f32(o.rgb), to_numpy_u8(o.road), to_numpy_u8(o.label));
 }
 
+void set_albedo_map(Scene& scene, const py::array_t<float, py::array::c_style | py::array::forcecast>& rgb,
+                    const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& valid, double x0,
+                    double y0, double resolution) {
+  if (rgb.ndim() != 3 || rgb.shape(2) != 3 || valid.ndim() != 2 || valid.shape(0) != rgb.shape(0) ||
+      valid.shape(1) != rgb.shape(1))
+    throw std::invalid_argument("set_albedo_map: expected an H x W x 3 float image and an H x W mask");
+  if (!(resolution > 0.0)) throw std::invalid_argument("set_albedo_map: resolution must be positive");
+  const int h = static_cast<int>(rgb.shape(0)), w = static_cast<int>(rgb.shape(1));
+  cv::Mat m(h, w, CV_32FC3, const_cast<float*>(rgb.data()));
+  cv::Mat v(h, w, CV_8U, const_cast<uint8_t*>(valid.data()));
+  scene.set_albedo_map(m, v, x0, y0, resolution);
+}
+
 /// Nearest-road query for N points: (road index or -1, signed offset, arc length, distance).
 py::tuple road_query(const Scene& scene, const F64& xy) {
   if (xy.ndim() != 2 || xy.shape(1) != 2) throw std::invalid_argument("road_query: expected an N x 2 array");
@@ -190,6 +203,8 @@ PYBIND11_MODULE(_sim, m) {
            py::arg("noise_seed") = 0, py::arg("supersample") = 1)
       .def("render_ortho", &ortho, py::arg("extra"), py::arg("x0"), py::arg("y0"), py::arg("width"),
            py::arg("height"), py::arg("resolution"), py::arg("supersample") = 2)
+      .def("set_albedo_map", &set_albedo_map, py::arg("linear_rgb"), py::arg("valid"), py::arg("x0"),
+           py::arg("y0"), py::arg("resolution"))
       .def("road_query", &road_query)
       .def("terrain", &terrain);
   m.def("geo_to_map", &geo_to_map);

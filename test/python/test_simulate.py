@@ -357,3 +357,40 @@ def test_raw_images_rectify_back_onto_the_rectified_render(tmp_path):
     from satloc.sim.pfm import read_pfm
     assert np.allclose(read_pfm(str(tmp_path / 'raw' / 'gt_disparity' / '000000.pfm')),
                        read_pfm(str(tmp_path / 'rect' / 'gt_disparity' / '000000.pfm')), atol=1e-3)
+
+
+@needs_sim
+def test_orthophoto_world_drapes_the_real_vegas_tile(tmp_path):
+    base = os.path.join(SHARED, 'spacenet_vegas_img0')
+    tif, gj = (os.path.join(base, f) for f in ('RGB-PanSharpen_AOI_2_Vegas_img0.tif', 'AOI_2_Vegas_img0.geojson'))
+    if not (os.path.isfile(tif) and os.path.isfile(gj)):
+        pytest.skip('shared data missing: %s' % base)
+    from satloc.geotiff import import_geotiff
+    from satloc.mapbundle import load_bundle
+    doc = dict(TINY, roads={'source': 'geojson', 'file': gj}, orthophoto=tif, route={'length_m': 60},
+               satellite={'misregistration_m': 0.0, 'margin_m': 30}, terrain={'hill_amplitude_m': 0},
+               scenery={'trees_per_km': 0, 'buildings_per_km': 0, 'poles_per_km': 0, 'bushes_per_km': 0},
+               traffic={'moving_per_km': 0, 'parked_per_km': 0})
+    r = run_simulate('--world', write_world(str(tmp_path), doc), '--out', str(tmp_path / 'd'), '--max-frames', '2')
+    assert r.returncode == 0, r.stderr
+    bundle = load_bundle(str(tmp_path / 'd' / 'map'))
+    world = yaml.safe_load(open(tmp_path / 'd' / 'world.yaml'))
+    geo = (world['roads']['geo_origin']['lat'], world['roads']['geo_origin']['lon'], 0.0)
+    photo = import_geotiff(tif, bundle.resolution, geo_origin=geo)
+    # The same map pixel in both: offsets of the two grids in whole pixels.
+    dc = int(round((bundle.origin[0] - photo.origin[0]) / bundle.resolution))
+    top = int(round((photo.origin[1] + photo.rgb.shape[0] * bundle.resolution
+                     - (bundle.origin[1] + bundle.height * bundle.resolution)) / bundle.resolution))
+    a = bundle.satellite.mean(axis=2)
+    b = np.full(a.shape, np.nan)
+    rows = np.arange(bundle.height) + top
+    cols = np.arange(bundle.width) + dc
+    ok_r = (rows >= 0) & (rows < photo.rgb.shape[0])
+    ok_c = (cols >= 0) & (cols < photo.rgb.shape[1])
+    b[np.ix_(ok_r, ok_c)] = photo.rgb[np.ix_(rows[ok_r], cols[ok_c])].mean(axis=2)
+    m = np.isfinite(b)
+    assert m.mean() > 0.3
+    corr = np.corrcoef(a[m], b[m])[0, 1]
+    shifted = np.corrcoef(np.roll(a, 12, axis=1)[m], b[m])[0, 1]
+    print('satellite vs orthophoto: correlation %.2f (3 m off: %.2f)' % (corr, shifted))
+    assert corr > 0.8 and shifted < corr - 0.2

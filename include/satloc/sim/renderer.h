@@ -49,8 +49,14 @@ class Scene {
   uint32_t seed() const { return seed_; }
   const Eigen::Vector3d& sun() const { return sun_; }
 
-  /// Ground albedo and label at (x, y), see ground_albedo().
+  /// Ground albedo and label at (x, y), see ground_albedo(); inside an albedo map, the
+  /// map's colour with procedural fine detail.
   SurfaceSample ground(double x, double y, double footprint) const;
+
+  /// Drapes an orthophoto as the ground albedo: `linear_rgb` CV_32FC3 (linear RGB, row 0
+  /// north), `valid` CV_8U (0 = no data: the procedural ground shows), lower-left corner
+  /// at map (x0, y0), `resolution` metres per pixel.
+  void set_albedo_map(const cv::Mat& linear_rgb, const cv::Mat& valid, double x0, double y0, double resolution);
 
   /// Indices of static primitives whose horizontal footprint may touch the square of
   /// half side `r` around (x, y).
@@ -66,6 +72,8 @@ class Scene {
   Eigen::Vector2d min_{0, 0};
   int nx_ = 0, ny_ = 0;
   std::vector<std::vector<int>> grid_;
+  cv::Mat albedo_map_, albedo_valid_;
+  double map_x0_ = 0, map_y0_ = 0, map_res_ = 1;
 };
 
 /// One rendered camera view.

@@ -40,8 +40,39 @@ Scene::Scene(RoadNetwork roads, Terrain terrain, std::vector<Primitive> statics,
   }
 }
 
+void Scene::set_albedo_map(const cv::Mat& linear_rgb, const cv::Mat& valid, double x0, double y0,
+                           double resolution) {
+  CV_Assert(linear_rgb.type() == CV_32FC3 && valid.type() == CV_8U && valid.size() == linear_rgb.size());
+  albedo_map_ = linear_rgb.clone();
+  albedo_valid_ = valid.clone();
+  map_x0_ = x0;
+  map_y0_ = y0;
+  map_res_ = resolution;
+}
+
 SurfaceSample Scene::ground(double x, double y, double footprint) const {
-  return ground_albedo(roads_, x, y, footprint, seed_);
+  SurfaceSample s = ground_albedo(roads_, x, y, footprint, seed_);
+  if (albedo_map_.empty()) return s;
+  // Bilinear lookup at continuous pixel coordinates (pixel centres at integer + 0.5).
+  const double u = (x - map_x0_) / map_res_ - 0.5;
+  const double v = (albedo_map_.rows - (y - map_y0_) / map_res_) - 0.5;
+  const int c0 = static_cast<int>(std::floor(u)), r0 = static_cast<int>(std::floor(v));
+  if (c0 < 0 || r0 < 0 || c0 + 1 >= albedo_map_.cols || r0 + 1 >= albedo_map_.rows) return s;
+  if (!albedo_valid_.at<uint8_t>(r0, c0) || !albedo_valid_.at<uint8_t>(r0 + 1, c0 + 1)) return s;
+  const float fu = static_cast<float>(u - c0), fv = static_cast<float>(v - r0);
+  auto px = [&](int r, int c) {
+    const cv::Vec3f& p = albedo_map_.at<cv::Vec3f>(r, c);
+    return Vector3f(p[0], p[1], p[2]);
+  };
+  const Vector3f base = (px(r0, c0) * (1 - fu) + px(r0, c0 + 1) * fu) * (1 - fv) +
+                        (px(r0 + 1, c0) * (1 - fu) + px(r0 + 1, c0 + 1) * fu) * fv;
+  // The photo has no detail below its pixel: add grain, grit and stones finer than it,
+  // so that stereo and feature detectors have the texture a real road has up close.
+  float bright = 0.f;
+  const float grit = speckles(x, y, 0.025, 0.5, footprint, seed_ + 201u, &bright);
+  const float grain = 0.6f * fbm(x, y, map_res_, 4, footprint, seed_ + 202u);
+  s.albedo = base * (1.0f + grain) * (1.0f + grit * (1.4f * bright - 0.6f));
+  return s;
 }
 
 void Scene::statics_near(double x, double y, double r, std::vector<int>* out) const {

@@ -142,8 +142,33 @@ class World:
         sun_az = float(self.rng.uniform(0, 2 * math.pi))
         self.scene = self.native.Scene(self.net.render_roads(), self.hills[0], self.hills[1], self.statics,
                                        int(w['seed']), sun_az, math.radians(50.0))
+        if w['orthophoto']:
+            self._drape(w['orthophoto'])
         self.traffic = scenery.Traffic(self.centre, self.lane_w, self.s_k, self.times, w, self.rng)
         self.mount_left, self.mount_right = mounts(w['camera'])
+
+    def _drape(self, path):
+        """The orthophoto, warped onto this world's map grid, as the ground albedo."""
+        from satloc.geotiff import import_geotiff
+        from satloc.mapbundle import BundleError
+        geo = (self.geo_origin['lat'], self.geo_origin['lon'], 0.0)
+        try:
+            ortho = import_geotiff(path, float(self.world['orthophoto_resolution_m']), geo_origin=geo)
+        except BundleError as e:
+            raise WorldError('orthophoto: %s' % e)
+        # Many orthophotos (16-bit or 11-bit sensors) are dark once in 8 bits: scale each
+        # band so that its median is a mid grey (about 0.35 in sRGB), as a viewer's
+        # auto-levels does, and keep its 1st percentile black.
+        rgb = ortho.rgb.astype(np.float32)
+        valid = ortho.valid if np.any(ortho.valid) else np.ones(rgb.shape[:2], bool)
+        for c in range(3):
+            lo, mid = np.percentile(rgb[:, :, c][valid], [1, 50])
+            rgb[:, :, c] = np.clip((rgb[:, :, c] - lo) * (0.35 / max(mid - lo, 1.0)), 0, 1)
+        # The photo already holds the sunlight: divide by the renderer's flat-ground
+        # irradiance (sky 0.42 + sun 0.78 sin 50 deg) to get back an albedo.
+        linear = rgb ** 2.2 / (0.42 + 0.78 * math.sin(math.radians(50.0)))
+        self.scene.set_albedo_map(linear, ortho.valid.astype(np.uint8), float(ortho.origin[0]),
+                                  float(ortho.origin[1]), float(ortho.resolution))
 
     def camera_poses(self, k):
         T = self.poses[k]

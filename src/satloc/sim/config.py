@@ -26,6 +26,7 @@ DEFAULTS = {
         'lane_width_m': 3.5,               # lanes of roads whose source gives no width
     },
     'orthophoto': None,
+    'orthophoto_resolution_m': 0.15,       # grid the orthophoto is resampled to for draping
     'route': {'length_m': 2000, 'speed_kph': {'mean': 48, 'min': 25, 'max': 65}, 'rate_hz': 10,
               'stops': 0.2},               # stops: share of junctions where the car stops
     'traffic': {'moving_per_km': 8, 'parked_per_km': 15},
