@@ -173,15 +173,19 @@ TEST(OdometryMotion, TriangulateAndProjectAreInverse) {
 }
 
 TEST(OdometryMotion, WrongMatchEndingBehindTheCameraIsIgnored) {
-  // A false stereo match 1.2 m away, driven past by the 1.3 m step: it must neither fail
-  // the fit nor count as an inlier (ci_small frame 119 was lost this way).
+  // A point 1.3 m away, driven past by the 1.3 m step: it must neither fail the fit nor
+  // count as an inlier (ci_small frame 119 was lost this way).
   const StereoCamera c = rig();
   Synthetic s = make_matches(c, true_increment(), 60, 0.2, 0.0, 1.0, 9);
+  // At t it sits 1.5 mm in front of the camera: a linearized whitening would call any
+  // observation of it an inlier.
+  const Eigen::Vector3d X0 = true_increment() * Eigen::Vector3d(0.3, 0.2, 0.0015);
+  const Eigen::Vector4d p0 = project(c, X0);
   StereoMatch bad;
-  bad.left_prev = {420.0, 520.0};
-  bad.right_prev = {420.0 - c.fx * c.baseline / 1.2, 520.0};
-  bad.left_curr = {300.0, 600.0};
-  bad.right_curr = {250.0, 600.0};
+  bad.left_prev = {p0[0], p0[1]};
+  bad.right_prev = {p0[2], p0[3]};
+  bad.left_curr = {600.0, 500.0};
+  bad.right_curr = {560.0, 500.0};
   s.matches.push_back(bad);
   const auto est = estimate_motion(s.matches, c, MotionParams());
   ASSERT_TRUE(est.ok);
