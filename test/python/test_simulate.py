@@ -394,3 +394,25 @@ def test_orthophoto_world_drapes_the_real_vegas_tile(tmp_path):
     shifted = np.corrcoef(np.roll(a, 12, axis=1)[m], b[m])[0, 1]
     print('satellite vs orthophoto: correlation %.2f (3 m off: %.2f)' % (corr, shifted))
     assert corr > 0.8 and shifted < corr - 0.2
+
+
+@needs_sim
+def test_satellite_patches_overlap_with_small_unknown_offsets(tmp_path):
+    doc = dict(TINY, satellite={'patches': True, 'margin_m': 90})
+    r = run_simulate('--world', write_world(str(tmp_path), doc), '--out', str(tmp_path / 'd'), '--max-frames', '1')
+    assert r.returncode == 0, r.stderr
+    folder = tmp_path / 'd' / 'satellite_patches'
+    index = yaml.safe_load(open(folder / 'index.yaml'))
+    truth = {p['file']: p for p in yaml.safe_load(open(folder / 'truth.yaml'))['patches']}
+    sat = cv2.imread(str(tmp_path / 'd' / 'map' / 'satellite.png'))
+    from satloc.mapbundle import load_bundle
+    bundle = load_bundle(str(tmp_path / 'd' / 'map'))
+    assert len(index['patches']) >= 4
+    for p in index['patches']:
+        img = cv2.imread(str(folder / p['file']))
+        t = truth[p['file']]
+        assert img.shape == (640, 640, 3)
+        assert np.array_equal(img, sat[t['row']:t['row'] + 640, t['col']:t['col'] + 640])
+        # The nominal centre is within the jitter (6 px) of the true centre.
+        u, v = bundle.map_to_pixel(*bundle.geo_to_map(p['centre']['lat'], p['centre']['lon']))
+        assert abs(u - (t['col'] + 320 - 0.5)) <= 6.6 and abs(v - (t['row'] + 320 - 0.5)) <= 6.6

@@ -74,3 +74,45 @@ def road_mask(world, x0, y0, w, h, res):
     road, _, _, dist = world.scene.road_query(np.c_[gx.ravel(), gy.ravel()])
     widths = np.array([e['width'] for e in world.net.edges] + [0.0])
     return (dist < 0.5 * widths[road]).reshape(h, w) & (road >= 0).reshape(h, w)
+
+
+def write_patches(folder, image, origin, resolution, geo_origin, rng, size=640, overlap=128, jitter_px=6):
+    """The satellite image as overlapping `size` x `size` patches, as a Static Maps
+    download gives them: index.yaml lists each patch's nominal centre (lat, lon), but the
+    patches were cut `jitter_px` pixels or less away from it (the unknown offsets the
+    stitching tool has to find). truth.yaml keeps the true top-left pixels for tests.
+    """
+    import os
+
+    import yaml
+
+    from satloc.geo import LocalCartesian
+    h, w = image.shape[:2]
+    if h < size or w < size:
+        return 0
+    os.makedirs(folder, exist_ok=True)
+    step = size - overlap
+
+    def starts(n):
+        s = list(range(0, n - size + 1, step))
+        return s if s[-1] == n - size else s + [n - size]
+    local = LocalCartesian(geo_origin[0], geo_origin[1], 0.0)
+    index, truth = [], []
+    for i, r0 in enumerate(starts(h)):
+        for j, c0 in enumerate(starts(w)):
+            dr, dc = (int(v) for v in rng.integers(-jitter_px, jitter_px + 1, 2))
+            r, c = min(max(r0 + dr, 0), h - size), min(max(c0 + dc, 0), w - size)
+            name = 'patch_%03d_%03d.png' % (i, j)
+            cv2.imwrite(os.path.join(folder, name), image[r:r + size, c:c + size, ::-1])
+            x = origin[0] + (c0 + size / 2.0) * resolution   # nominal: without the offset
+            y = origin[1] + (h - r0 - size / 2.0) * resolution
+            lat, lon, _ = local.reverse(x, y, 0.0)
+            index.append({'file': name, 'centre': {'lat': float(lat), 'lon': float(lon)}})
+            truth.append({'file': name, 'row': int(r), 'col': int(c)})
+    with open(os.path.join(folder, 'index.yaml'), 'w') as f:
+        yaml.safe_dump({'resolution': float(resolution), 'size_px': size,
+                        'geo_origin': {'lat': float(geo_origin[0]), 'lon': float(geo_origin[1])},
+                        'patches': index}, f, sort_keys=False)
+    with open(os.path.join(folder, 'truth.yaml'), 'w') as f:
+        yaml.safe_dump({'image': 'map/satellite.png', 'patches': truth}, f, sort_keys=False)
+    return len(index)

@@ -63,6 +63,8 @@ def simulate(world, out, progress=True, max_frames=None, raw=False):
     res = float(world['satellite']['resolution_m'])
     write_bundle(os.path.join(out, 'map'), sat, res, (w.sat_origin[0], w.sat_origin[1], 0.0), geo, road=road,
                  extra_yaml={'simulated': True})
+    if world['satellite']['patches']:
+        satellite.write_patches(os.path.join(out, 'satellite_patches'), sat, w.sat_origin, res, geo, rng)
     t_sat = time.time() - t0 - t_world
 
     cam = world['camera']
