@@ -156,7 +156,7 @@ Vec3 grass(double x, double y, double fp, uint32_t seed) {
   Vec3 c = mix(Vec3(0.045f, 0.085f, 0.025f), Vec3(0.09f, 0.11f, 0.04f), field);
   const float dirt = std::clamp((value_noise(x, y, 7.0, seed + 42u) - 0.62f) * 5.0f, 0.f, 1.f);
   c = mix(c, Vec3(0.14f, 0.10f, 0.065f), dirt);
-  c *= 1.0f + 0.9f * fbm(x, y, 0.5, 5, fp, seed + 43u);
+  c *= 1.0f + 0.9f * fbm(x, y, 0.5, 4, fp, seed + 43u);
   float b = 0.f;
   const float blades = speckles(x, y, 0.03, 0.7, fp, seed + 44u, &b);
   c *= 1.0f + blades * (1.4f * b - 0.7f);

@@ -118,7 +118,7 @@ Vector3f sky_colour(const Vector3d& dir_unit, uint32_t seed) {
 /// (the hills are smooth and gentle, so it converges in a few steps from the plane hit).
 /// Also returns the terrain gradient at the hit, for the surface normal.
 bool ground_hit(const Terrain& terrain, const Vector3d& o, const Vector3d& d, double t_max, double* t,
-                Eigen::Vector2d* g) {
+                Eigen::Vector2d* g, double t_guess) {
   if (terrain.flat()) {
     g->setZero();
     if (d.z() >= -1e-12) return false;
@@ -126,8 +126,12 @@ bool ground_hit(const Terrain& terrain, const Vector3d& o, const Vector3d& d, do
     return *t > 0.0 && *t < t_max;
   }
   if (d.z() >= -1e-9) return false;  // an upward ray passes over gentle hills
-  Eigen::Vector2d g0;
-  double tt = (terrain.height_gradient(o.x(), o.y(), &g0) - o.z()) / d.z();
+  // Start from the neighbouring pixel's hit when there is one (1-2 steps instead of 3-5).
+  double tt = t_guess;
+  if (!(tt > 0.0)) {
+    Eigen::Vector2d g0;
+    tt = (terrain.height_gradient(o.x(), o.y(), &g0) - o.z()) / d.z();
+  }
   for (int it = 0; it < 12; ++it) {
     const Vector3d p = o + tt * d;
     const double f = p.z() - terrain.height_gradient(p.x(), p.y(), g);
@@ -156,11 +160,12 @@ struct Hit {
 
 /// One ray through the scene. `pixel_angle` (radians per pixel) sets the texture filter.
 Hit trace(const Scene& scene, const std::vector<Culled>& objects, int u, const Vector3d& o, const Vector3d& d,
-          double pixel_angle, const RenderSettings& settings, bool colour) {
+          double pixel_angle, const RenderSettings& settings, bool colour, double* t_ground) {
   Hit hit;
   double tg = 0.0;
   Eigen::Vector2d g;
-  const bool on_ground = ground_hit(scene.terrain(), o, d, settings.max_range, &tg, &g);
+  const bool on_ground = ground_hit(scene.terrain(), o, d, settings.max_range, &tg, &g, *t_ground);
+  *t_ground = on_ground ? tg : -1.0;
   double best = on_ground ? tg : settings.max_range;
   const Primitive* obj = nullptr;
   Vector3d obj_n;
@@ -300,20 +305,21 @@ ViewImages render_view(const Scene& scene, const std::vector<Primitive>& dynamic
         auto* rgb = out.rgb.ptr<uint8_t>(v);
         auto* depth = out.depth.ptr<float>(v);
         auto* label = out.label.ptr<uint8_t>(v);
+        double t_ground = -1.0, t_sample = -1.0;
         for (int u = 0; u < cam.width; ++u) {
           const Vector3d centre = R * Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
           Vector3f c(0, 0, 0);
           Hit h;
           if (ss == 1) {
-            h = trace(scene, per_band[b], u, o, centre, pixel_angle, settings, true);
+            h = trace(scene, per_band[b], u, o, centre, pixel_angle, settings, true, &t_ground);
             c = h.colour;
           } else {
-            h = trace(scene, per_band[b], u, o, centre, pixel_angle, settings, false);
+            h = trace(scene, per_band[b], u, o, centre, pixel_angle, settings, false, &t_ground);
             for (int j = 0; j < ss; ++j)
               for (int i = 0; i < ss; ++i) {
                 const double du = (i + 0.5) / ss - 0.5, dv = (j + 0.5) / ss - 0.5;
                 const Vector3d d = R * Vector3d((u + du - cam.cx) / cam.fx, (v + dv - cam.cy) / cam.fy, 1.0);
-                c += trace(scene, per_band[b], u, o, d, pixel_angle, settings, true).colour;
+                c += trace(scene, per_band[b], u, o, d, pixel_angle, settings, true, &t_sample).colour;
               }
             c /= static_cast<float>(ss * ss);
           }
