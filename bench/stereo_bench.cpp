@@ -3,7 +3,7 @@
 //
 //   satloc_bench_stereo [--shared DIR] [--sim FRAMES_DIR]... [--runs N] [--out stereo.json]
 //
-// --sim may repeat (the demo and paper_2km frames, say): the figures pool all frames.
+// --timing-only measures only the 1024x768 frame. --sim may repeat (the demo and paper_2km frames, say): the figures pool all frames.
 // FRAMES_DIR holds, per frame <id>: <id>.pfm (ground-truth disparity), <id>_left.png,
 // <id>_right.png (the rectified pair) and optionally <id>_label.png (road where the label
 // equals --road-label); bench/stereo_sim_frames.py extracts it from a simulated DATASET.
@@ -39,6 +39,7 @@ struct Options {
   std::vector<std::string> sim;
   int runs = 5;
   int road_label = 1;
+  bool timing_only = false;
 };
 
 // A JSON object with fixed keys; numbers printed with 3 decimals, a missing one as null.
@@ -282,9 +283,10 @@ Options parse(int argc, char** argv) {
     else if (a == "--out") o.out = value();
     else if (a == "--runs") o.runs = std::atoi(value().c_str());
     else if (a == "--road-label") o.road_label = std::atoi(value().c_str());
+    else if (a == "--timing-only") o.timing_only = true;
     else if (a == "-h" || a == "--help") {
       std::cout << "usage: satloc_bench_stereo [--shared DIR] [--sim FRAMES_DIR]... [--runs N]"
-                   " [--road-label V] [--out stereo.json]\n";
+                   " [--road-label V] [--timing-only] [--out stereo.json]\n";
       std::exit(0);
     } else {
       die("unknown option " + a);
@@ -300,9 +302,11 @@ int main(int argc, char** argv) {
   const Options o = parse(argc, argv);
   try {
     Json result;
-    if (!o.sim.empty()) result.obj("sim", benchSim(o.sim, o.road_label));
-    result.obj("middlebury_aloe", benchMiddlebury(fs::path(o.shared) / "middlebury_aloe", o.runs));
-    result.obj("kitti06", benchKitti(fs::path(o.shared) / "kitti06_stereo", o.runs));
+    if (!o.timing_only) {
+      if (!o.sim.empty()) result.obj("sim", benchSim(o.sim, o.road_label));
+      result.obj("middlebury_aloe", benchMiddlebury(fs::path(o.shared) / "middlebury_aloe", o.runs));
+      result.obj("kitti06", benchKitti(fs::path(o.shared) / "kitti06_stereo", o.runs));
+    }
     result.obj("timing_1024x768", benchTiming(fs::path(o.shared) / "middlebury_aloe", o.runs));
     const std::string text = result.text() + "\n";
     if (o.out.empty()) {

@@ -74,8 +74,13 @@ struct StereoParams {
   void validate() const;
 };
 
-/// MR-SGBM disparity of a rectified pair. Holds one cv::StereoSGBM per level, so one
-/// instance must not run compute() from two threads at once.
+/// MR-SGBM disparity of a rectified pair. The pair is matched in grey (colour is converted),
+/// so the automatic P1/P2 are those of one channel. The pyramid levels, and row stripes of
+/// the full-resolution level (one per OpenCV thread), are the independent tasks of one
+/// cv::parallel_for_; the stripe split depends on cv::getNumThreads() at construction, so
+/// results can differ slightly, near stripe borders, between machines with different core
+/// counts. Holds one cv::StereoSGBM per task, so one instance must not run compute() from two
+/// threads at once.
 class MrSgbm {
  public:
   /// Throws StereoError on bad parameters.
@@ -94,8 +99,8 @@ class MrSgbm {
   /// The rows [first, last) that compute() matches for an image of `height` rows.
   cv::Range roiRows(int height) const;
 
-  /// The largest disparity compute() returns (px): the full-resolution search range minus
-  /// one, num_disparities rounded up to 16, less 1. Coarse values beyond it are dropped.
+  /// The largest disparity compute() returns (px): num_disparities rounded up to a multiple
+  /// of 16, minus 1. Scaled coarse values beyond it are dropped.
   int maxDisparity() const { return level_disparities_.front() - 1; }
 
   const StereoParams& params() const { return params_; }
