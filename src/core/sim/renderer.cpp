@@ -135,7 +135,7 @@ bool ground_hit(const Terrain& terrain, const Vector3d& o, const Vector3d& d, do
   for (int it = 0; it < 12; ++it) {
     const Vector3d p = o + tt * d;
     const double f = p.z() - terrain.height_gradient(p.x(), p.y(), g);
-    if (std::abs(f) < 1e-4) {
+    if (std::abs(f) < 1e-6) {
       *t = tt;
       return tt < t_max;
     }
