@@ -121,12 +121,22 @@ class StereoDepthOutputs(unittest.TestCase):
 
     @classmethod
     def play(cls, bag_path):
-        """Publishes the bag's messages in order, one stamp after the other (a lockstep play)."""
+        """Publishes the bag's messages in order, one stamp after the other (a lockstep play).
+        With ~trailing_frame, the first (16UC1) set follows once more with a later stamp: an
+        approximate synchronizer emits a set only when newer messages arrive, and this one
+        gives no output of its own."""
+        first = []
         with rosbag.Bag(bag_path) as bag:
             for topic, msg, _ in bag.read_messages():
+                if len(first) < len(TOPICS):
+                    first.append((topic, msg))
                 cls.pubs[topic].publish(msg)
                 if topic.endswith('right/camera_info'):
                     time.sleep(0.4)
+        if rospy.get_param('~trailing_frame', False):
+            for topic, msg in first:
+                msg.header.stamp += rospy.Duration(10.0)
+                cls.pubs[topic].publish(msg)
 
     @classmethod
     def play_without_camera_info(cls, bag_path, duration):
