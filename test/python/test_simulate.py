@@ -419,3 +419,42 @@ def test_satellite_patches_overlap_with_small_unknown_offsets(tmp_path):
         # The nominal centre is within the jitter (6 px) of the true centre.
         u, v = bundle.map_to_pixel(*bundle.geo_to_map(p['centre']['lat'], p['centre']['lon']))
         assert abs(u - (t['col'] + 320 - 0.5)) <= 6.6 and abs(v - (t['row'] + 320 - 0.5)) <= 6.6
+
+
+@needs_sim
+def test_gps_fixes_scatter_around_the_ground_truth(tmp_path):
+    import rosbag
+    from satloc.geo import LocalCartesian
+    doc = dict(TINY, gps={'enabled': True, 'rate_hz': 1, 'sigma_m': 3.0, 'outage_fraction': 0.0})
+    r = run_simulate('--world', write_world(str(tmp_path), doc), '--out', str(tmp_path / 'd'), '--max-frames', '25')
+    assert r.returncode == 0, r.stderr
+    world = yaml.safe_load(open(tmp_path / 'd' / 'world.yaml'))
+    local = LocalCartesian(world['roads']['geo_origin']['lat'], world['roads']['geo_origin']['lon'])
+    tum = np.loadtxt(tmp_path / 'd' / 'ground_truth.tum')
+    with rosbag.Bag(str(tmp_path / 'd' / 'drive.bag')) as bag:
+        fixes = [m for _, m, _ in bag.read_messages(topics=['gps/fix'])]
+    assert len(fixes) == 3   # frames 0, 10 and 20 at 1 Hz
+    for m in fixes:
+        k = int(np.argmin(np.abs(tum[:, 0] - m.header.stamp.to_sec())))
+        x, y, _ = local.forward(m.latitude, m.longitude, m.altitude)
+        assert np.hypot(x - tum[k, 1], y - tum[k, 2]) < 4 * 3.0 * 1.5
+        assert m.position_covariance[0] == pytest.approx(9.0)
+    labels = yaml.safe_load(open(tmp_path / 'd' / 'gt_disparity' / 'labels.yaml'))
+    assert labels['labels'][1] == 'road'
+
+
+def test_reference_world_documents_every_key():
+    from satloc.sim.config import DEFAULTS, PRESET_DIR, load_world
+
+    def keys(d, prefix=''):
+        for k, v in d.items():
+            yield prefix + k
+            if isinstance(v, dict) and k != 'camera':
+                yield from keys(v, prefix + k + '.')
+    path = os.path.join(PRESET_DIR, 'reference_world.yaml')
+    doc = yaml.safe_load(open(path))
+    assert set(keys(doc)) == set(keys(DEFAULTS))
+    world = load_world(path=path)
+    assert world['camera']['fx'] == 817.0 and world['route']['length_m'] == 2000
+    for preset in ('ci_small', 'demo', 'paper_2km', 'urban'):
+        assert load_world(preset=preset)['seed'] > 0

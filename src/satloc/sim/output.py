@@ -125,7 +125,13 @@ def tum_line(t, T):
 def write_gt_disparity(folder, index, depth, label, fx, baseline):
     """NNNNNN.pfm (disparity of the left image, px; 0 where there is no surface) and
     NNNNNN_label.png (values of LABELS) for frame `index`."""
-    os.makedirs(folder, exist_ok=True)
+    if not os.path.isdir(folder):
+        os.makedirs(folder)
+        import yaml
+        with open(os.path.join(folder, 'labels.yaml'), 'w') as f:
+            yaml.safe_dump({'disparity': 'NNNNNN.pfm: left-image disparity in px (fx * B / Z), 0 = no surface; '
+                                         'NNNNNN is the frame index in the bag',
+                            'labels': {int(k): v for k, v in LABELS.items()}}, f, sort_keys=False)
     from satloc.sim.pfm import write_pfm
     disparity = np.where(depth > 0, fx * baseline / np.maximum(depth, 1e-6), 0.0).astype(np.float32)
     write_pfm(os.path.join(folder, '%06d.pfm' % index), disparity)

@@ -1,0 +1,47 @@
+# Reference world for `simulate --world`: every key with its default, unit and meaning.
+# DESIGN §10 fixes the keys marked (§10); the others are satloc additions. Relative file
+# paths resolve against this file's folder. Unknown keys and wrong types are errors.
+seed: 1                          # (§10) drives every random choice (network, scenery, traffic, noise)
+roads:
+  source: procedural             # (§10) procedural | osm | geojson | trajectory
+  file: null                     # (§10) .osm/.osm.pbf/.osm.bz2, .geojson, or KITTI 3x4 / TUM poses
+  procedural: {style: rural, extent_m: [1500, 1500]}   # (§10) rural|village|urban|mixed; area (m)
+  geo_origin: {lat: 40.52, lon: -74.46}   # (§10) WGS84 of the map origin (procedural, trajectory)
+  lane_width_m: 3.5              # lane width (m) where the source gives no width
+orthophoto: null                 # (§10) GeoTIFF (any GDAL raster) draped as the ground albedo
+orthophoto_resolution_m: 0.15    # grid (m/px) the orthophoto is resampled to for draping
+route:
+  length_m: 2000                 # (§10) route length along the network (m); error if it does not fit
+  speed_kph: {mean: 48, min: 25, max: 65}   # (§10) speed profile (km/h), slower in bends
+  rate_hz: 10                    # (§10) camera frame rate (Hz)
+  stops: 0.2                     # share of junctions (degree >= 3) where the car stops 2-5 s
+traffic: {moving_per_km: 8, parked_per_km: 15}   # (§10) cars per km of route / of road
+scenery:                         # (§10) solids per km of road, both sides
+  trees_per_km: 80
+  buildings_per_km: 10
+  poles_per_km: 20               # lamp posts and signs
+  bushes_per_km: 40
+markings: {density: 0.3}         # (§10) 0 = bare rural road, 1 = fully marked urban street
+terrain: {hill_amplitude_m: 4, hill_wavelength_m: 500}   # (§10) smooth hills (m); 0 = flat
+camera: {preset: bumblebee2}     # (§10) or {width, height, fx, fy, cx, cy (px), baseline_m,
+                                 #   height_m (above ground), pitch_deg (down positive)}
+sensor:
+  noise_sigma: 1.2               # read noise (8-bit DN)
+  vignetting: 0.25               # brightness loss at the corners (fraction)
+  exposure_variation: 0.08       # slow exposure changes (relative standard deviation)
+  supersample: 1                 # samples per pixel side (1 = analytic texture pre-filter only)
+  raw_distortion: [-0.28, 0.11, 0.0004, -0.0003, -0.02]   # plumb_bob k1 k2 p1 p2 k3 for --raw
+vehicle:
+  lateral_wander_m: 0.15         # standard deviation of the lane-keeping wander (m)
+  pitch_noise_deg: 0.3           # suspension pitch noise (deg), plus terrain and braking
+  roll_noise_deg: 0.2            # suspension roll noise (deg), plus terrain
+satellite:
+  resolution_m: 0.25             # (§10) m/px of satellite.png and road.png
+  blur_px: 1.0                   # (§10) Gaussian blur sigma (px)
+  misregistration_m: 0.5         # (§10) largest shift of the image against its georeference (m)
+  jpeg_quality: 80               # (§10) JPEG compression of the capture (1-100)
+  appearance_shift: 0.3          # (§10) colour, brightness and contrast change (0 = none)
+  margin_m: 60                   # map extent beyond the route's bounding box (m)
+  patches: false                 # also write satellite_patches/ (640x640, unknown offsets)
+gps: {enabled: false, rate_hz: 1, sigma_m: 5, outage_fraction: 0.0}   # (§10) gps/fix noise (m)
+gt_disparity_every: 10           # ground-truth disparity of every Nth frame
