@@ -458,3 +458,23 @@ def test_reference_world_documents_every_key():
     assert world['camera']['fx'] == 817.0 and world['route']['length_m'] == 2000
     for preset in ('ci_small', 'demo', 'paper_2km', 'urban'):
         assert load_world(preset=preset)['seed'] > 0
+
+
+@needs_sim
+def test_bz2_osm_network_is_read_with_its_lane_widths():
+    osm = os.path.join(SHARED, 'osm', 'West-Oakland.osm.bz2')
+    if not os.path.isfile(osm):
+        pytest.skip('shared data missing: %s' % osm)
+    from satloc.sim import network
+    from satloc.sim.builder import to_map
+    from satloc.sim.config import DEFAULTS
+    import copy
+    world = copy.deepcopy(DEFAULTS)
+    world['roads'].update(source='osm', file=osm)
+    net, origin = network.osm_network(world, np.random.default_rng(1), to_map)
+    assert len(net.edges) >= 31            # 31 highway ways, split at junctions
+    assert 37.7 < origin['lat'] < 37.9 and -122.4 < origin['lon'] < -122.2
+    widths = {round(e['width'], 1) for e in net.edges}
+    assert min(widths) >= 2.5 and max(widths) <= 30
+    # Junctions: some nodes join three or more edges.
+    assert max(net.degree(n) for n in range(len(net.nodes))) >= 3
