@@ -31,7 +31,7 @@ DEFAULTS = {
               'stops': 0.2},               # stops: share of junctions where the car stops
     'traffic': {'moving_per_km': 8, 'parked_per_km': 15},
     'scenery': {'trees_per_km': 80, 'buildings_per_km': 10, 'poles_per_km': 20,
-                'bushes_per_km': 40},
+                'bushes_per_km': 40, 'guard_rails': True},
     'markings': {'density': 0.3},
     'terrain': {'hill_amplitude_m': 4, 'hill_wavelength_m': 500},
     'camera': {'preset': 'bumblebee2'},

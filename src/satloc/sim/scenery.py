@@ -68,6 +68,27 @@ def pole(x, y, z, yaw, rng, seed, sign):
     return rows
 
 
+def guard_rail(points, s0, s1, offset, height, seed):
+    """A W-beam rail on posts every 4 m, `offset` metres left (negative: right) of the
+    centre line between arc lengths s0 and s1."""
+    rows = []
+    s = np.arange(s0, s1, 4.0)
+    if len(s) < 2:
+        return rows
+    x, y, h = _along(points, s)
+    px, py = x - np.sin(h) * offset, y + np.cos(h) * offset
+    z = height(px, py)
+    for i in range(len(s)):
+        rows.append(_row(BOX, (px[i], py[i], z[i] + 0.35), h[i], (0.06, 0.06, 0.35), (0.35, 0.35, 0.36), METAL, seed))
+        if i + 1 < len(s):
+            mx, my = 0.5 * (px[i] + px[i + 1]), 0.5 * (py[i] + py[i + 1])
+            yaw = math.atan2(py[i + 1] - py[i], px[i + 1] - px[i])
+            length = math.hypot(px[i + 1] - px[i], py[i + 1] - py[i])
+            rows.append(_row(BOX, (mx, my, 0.5 * (z[i] + z[i + 1]) + 0.62), yaw, (length / 2 + 0.05, 0.04, 0.16),
+                             (0.6, 0.61, 0.62), METAL, seed))
+    return rows
+
+
 def _along(points, s):
     cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
     s = np.clip(s, 0.0, cum[-1])
@@ -132,6 +153,29 @@ def place_statics(net, world, rng, scene_roads, height, area):
                     colour = int(rng.integers(len(CAR_COLOURS)))
                     parked.append((px[i], py[i], yaw, colour))
                     rows += car(px[i], py[i], z[i], yaw, CAR_COLOURS[colour], seed)
+        # Guard rails on the outside of rural bends (radius under 250 m).
+        if e['side'] == 0 and sc.get('guard_rails', True):
+            d = np.gradient(pts, axis=0)
+            heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+            ds = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
+            curv = np.convolve(np.gradient(heading) / ds, np.ones(9) / 9.0, 'same')
+            cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+            bend = np.abs(curv) > 1 / 250.0
+            i = 0
+            while i < len(bend):
+                if not bend[i]:
+                    i += 1
+                    continue
+                j = i
+                while j < len(bend) and bend[j]:
+                    j += 1
+                side = -1.0 if curv[i] > 0 else 1.0   # the outside of a left bend is the right
+                mid = 0.5 * (cum[i] + cum[j - 1])
+                cx, cy, _ = _along(pts, np.array([mid]))
+                if area[0] < cx[0] < area[2] and area[1] < cy[0] < area[3] and rng.random() < 0.6:
+                    rows += guard_rail(pts, cum[i], cum[j - 1], side * (half + e['shoulder_m'] + 0.3), height,
+                                       int(rng.integers(1, 2**31)))
+                i = j
     return rows, parked
 
 

@@ -21,6 +21,7 @@ scenery:                         # (§10) solids per km of road, both sides
   buildings_per_km: 10
   poles_per_km: 20               # lamp posts and signs
   bushes_per_km: 40
+  guard_rails: true              # rails on the outside of rural bends (radius < 250 m)
 markings: {density: 0.3}         # (§10) 0 = bare rural road, 1 = fully marked urban street
 terrain: {hill_amplitude_m: 4, hill_wavelength_m: 500}   # (§10) smooth hills (m); 0 = flat
 camera: {preset: bumblebee2}     # (§10) or {width, height, fx, fy, cx, cy (px), baseline_m,
