@@ -8,6 +8,7 @@ import http.server
 import importlib.machinery
 import importlib.util
 import os
+import re
 import subprocess
 import threading
 import time
@@ -117,6 +118,16 @@ class Handler(http.server.BaseHTTPRequestHandler):
             return self.send(200, b"<html><body>Quota exceeded</body></html>")
         if mode == "e404" or (mode == "hole" and (x, y) == srv.hole):
             return self.send(404, b"tile not found", "text/plain")
+        if mode == "bomb":
+            return self.send(200, srv.bomb)
+        if mode == "big":
+            return self.send(200, png(srv.world.crop("sat", x * 256, y * 256, 512, 512)))
+        if mode == "redirect":
+            self.send_response(302)
+            self.send_header("Location", "http://tiles.invalid/%d/%d/%d.png" % (z, x, y))
+            self.send_header("Content-Length", "0")
+            self.end_headers()
+            return None
         if mode == "e403":
             return self.send(403, b"forbidden", "text/plain")
         layer = "road" if mode == "road" else "sat"
@@ -155,6 +166,7 @@ def server():
     srv.lock = threading.Lock()
     srv.counts, srv.seen_urls, srv.fail_tiles = {}, [], set()
     srv.hole, srv.google_fail = None, False
+    srv.bomb = png(np.zeros((9000, 9000), np.uint8))     # 81 Mpx that compress to ~80 kB
     thread = threading.Thread(target=srv.serve_forever, daemon=True)
     thread.start()
     srv.base = "http://127.0.0.1:%d" % srv.server_address[1]
@@ -215,7 +227,9 @@ def cache_is_clean(cache):
     """Every cached file is a complete image; no partial download is left behind."""
     files = [os.path.join(d, f) for d, _, fs in os.walk(cache) for f in fs]
     for f in files:
-        assert not os.path.basename(f).startswith(".part"), f
+        name = os.path.relpath(f, cache)
+        assert re.fullmatch(r"[0-9a-f]{2}/[0-9a-f]{64}\.img", name), name   # hash names only
+        assert name[:2] == name[3:5]
         fclient.decode_image(f, "cache")
     return len(files)
 
@@ -297,6 +311,9 @@ def test_interrupted_run_resumes_without_refetching(srv, tmp_path, capsys):
     ("htmlpng", "not a complete image"),
     ("trunc", "not a complete image"),
     ("e403", "HTTP 403"),
+    ("bomb", "over the limit of 4096 px"),
+    ("big", "is 512x512 px, expected 256x256"),
+    ("redirect", "plain http to a remote host is refused"),
 ])
 def test_bad_answers_end_in_a_clear_error(srv, tmp_path, capsys, mode, message):
     assert fetch(srv, tmp_path, mode) == 2
@@ -358,6 +375,18 @@ def test_plain_http_to_a_remote_host_is_refused(tmp_path, capsys):
     assert MAPS_CLI.main(argv) == 2
     err = capsys.readouterr().err
     assert "plain http to a remote host is refused" in err and KEY not in err, err
+
+
+def test_rate_limit(srv, tmp_path):
+    client = fclient.ImageClient(str(tmp_path / "c"), rate=20.0, retries=0)
+    t = time.monotonic()
+    for k in range(6):
+        client.get_image(srv.base + "/ok/19/%d/%d.png" % (int(srv.world.x0 // 256) + k,
+                                                       int(srv.world.y0 // 256) + 1), (256, 256))
+    elapsed = time.monotonic() - t
+    print("6 requests at 20/s took %.3f s" % elapsed)
+    assert elapsed >= 5 / 20.0 - 0.01
+    assert client.stats["requests"] == 6
 
 
 def test_cache_key_ignores_the_key():

@@ -76,16 +76,27 @@ def default_cache_dir():
                                                           "satloc", "tiles")
 
 
+class WrongImage(ValueError):
+    """A decodable header with the wrong size or over the size limit (retrying cannot help)."""
+
+
 def decode_image(path, what, expect_size=None):
-    """Decode an image file with GDAL (size checked from the header): HxWx3 RGB and validity."""
+    """Decode an image file with GDAL: HxWx3 RGB and validity.
+
+    The size is checked from the header before any pixel is decoded (a decompression
+    bomb is refused there); a body that does not decode raises ValueError.
+    """
     try:
-        rgb, valid = raster_to_rgb(open_raster(path, what, max_side=MAX_IMAGE_SIDE), path, what)
+        ds = open_raster(path, what, max_side=MAX_IMAGE_SIDE)
+    except BundleError as e:
+        raise (WrongImage if "over the limit" in str(e) else ValueError)(str(e))
+    size = (ds.RasterXSize, ds.RasterYSize)
+    if expect_size is not None and size != tuple(expect_size):
+        raise WrongImage("image is %dx%d px, expected %dx%d" % (size + tuple(expect_size)))
+    try:
+        return raster_to_rgb(ds, path, what)
     except BundleError as e:
         raise ValueError(str(e))
-    if expect_size is not None and (rgb.shape[1], rgb.shape[0]) != tuple(expect_size):
-        raise ValueError("image is %dx%d px, expected %dx%d" % (rgb.shape[1], rgb.shape[0],
-                                                                 expect_size[0], expect_size[1]))
-    return rgb, valid
 
 
 class ImageClient:
@@ -103,6 +114,20 @@ class ImageClient:
         self.secrets = tuple(s for s in secrets if s)
         self.user_agent = user_agent
         self.ssl_context = ssl.create_default_context()
+        client = self
+
+        class CheckedRedirect(urllib.request.HTTPRedirectHandler):
+            """Follows a redirect only to a URL the scheme rules allow (no https -> http)."""
+
+            def redirect_request(self, req, fp, code, msg, headers, newurl):
+                try:
+                    client._check_scheme(newurl)
+                except FetchError as e:
+                    raise FetchError("%s: redirected to %s" % (redact(req.full_url), e))
+                return super().redirect_request(req, fp, code, msg, headers, newurl)
+
+        self._opener = urllib.request.build_opener(
+            urllib.request.HTTPSHandler(context=self.ssl_context), CheckedRedirect)
         self.stats = {"requests": 0, "cached": 0, "retries": 0}
         self._last_request = 0.0
         self._warned_http = False
@@ -173,7 +198,7 @@ class ImageClient:
         req = urllib.request.Request(url, headers={"User-Agent": self.user_agent,
                                                    "Accept": "image/*"})
         try:
-            return urllib.request.urlopen(req, timeout=self.timeout_s, context=self.ssl_context)
+            return self._opener.open(req, timeout=self.timeout_s)
         except urllib.error.HTTPError as e:
             e.close()
             if e.code == 404:
@@ -229,6 +254,8 @@ class ImageClient:
                 f.write(body)
             try:
                 image = decode_image(tmp, "downloaded tile", expect_size)
+            except WrongImage as e:
+                raise FetchError("%s: %s" % (redact(url), str(e).replace(tmp + ": ", "")))
             except ValueError as e:
                 # A truncated or damaged image is worth one more try; it is never cached.
                 raise _Retryable("not a complete image (%s)" % str(e).replace(tmp + ": ", ""))
