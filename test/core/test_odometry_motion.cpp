@@ -100,7 +100,9 @@ TEST(OdometryMotion, NoiseAndThirtyPercentOutliers) {
   const StereoCamera c = rig();
   const Synthetic s = make_matches(c, true_increment(), 400, 0.5, 0.3, 1.0, 2);
   ASSERT_GT(s.outliers.size(), 90u);
-  const auto est = estimate_motion(s.matches, c, MotionParams());
+  MotionParams params;
+  params.inlier_threshold_px = 2.0;  // 4 sigma of this test's 0.5 px noise
+  const auto est = estimate_motion(s.matches, c, params);
   ASSERT_TRUE(est.ok);
   EXPECT_LT((est.increment.translation() - true_increment().translation()).norm(), 0.01);
   EXPECT_LT(rotation_error_deg(est.increment, true_increment()), 0.05);
