@@ -323,7 +323,7 @@ def _parse_centre(entry, k, lc, index_path):
 
 
 def rescale_patch(rgb, road, res, resolution):
-    """Resize a patch (and its road map) of ``res`` m/px to ``resolution`` if they differ > 0.1 %."""
+    """Resize a patch (and its road map) of ``res`` m/px to ``resolution`` (if > 0.1 % off)."""
     if abs(res / resolution - 1.0) <= 1e-3:
         return rgb, road
     h, w = rgb.shape[:2]

@@ -110,7 +110,7 @@ class Handler(http.server.BaseHTTPRequestHandler):
             return self.send(500, b"internal error", "text/plain")
         if mode == "flaky500" and n == 1:
             return self.send(503, b"try later", "text/plain")
-        if mode == "slow" and n == 1:
+        if mode == "slow" and n == 1 and (x + y) % 4 == 0:    # a few slow tiles suffice
             time.sleep(1.5)
         if mode == "html":
             return self.send(200, b"<html><body>Quota exceeded</body></html>", "text/html")
@@ -150,6 +150,9 @@ class Handler(http.server.BaseHTTPRequestHandler):
         layer = "road" if q["maptype"][0] == "roadmap" else "sat"
         if layer == "road":
             assert "feature:all|element:all|visibility:off" in q["style"]
+            assert "feature:road|element:geometry|visibility:on|color:0x000000" in q["style"]
+        else:
+            assert q["format"] == ["png32"]
         img = self.server.world.crop(layer, cx - 320, cy - 320, 640, 640).copy()
         img[-20:] = 255                       # the logo and copyright strip
         return self.send(200, png(img))
@@ -387,6 +390,14 @@ def test_rate_limit(srv, tmp_path):
     print("6 requests at 20/s took %.3f s" % elapsed)
     assert elapsed >= 5 / 20.0 - 0.01
     assert client.stats["requests"] == 6
+
+
+def test_centre_and_size_give_the_box():
+    from satloc.fetch.area import area_from_centre, enu_bounds
+    area = area_from_centre(36.2388, -115.1688, 400.0, 300.0)
+    assert area.centre == pytest.approx((36.2388, -115.1688), abs=1e-7)
+    x0, y0, x1, y1 = enu_bounds(area, area.centre + (0.0,), 0.25)
+    assert (x1 - x0, y1 - y0) == (pytest.approx(400.0, abs=0.6), pytest.approx(300.0, abs=0.6))
 
 
 def test_cache_key_ignores_the_key():

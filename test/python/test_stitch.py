@@ -107,11 +107,15 @@ def test_cli_with_lat_lon_centres_and_road(vegas, tmp_path):
     agree = ((grey < 40) == b.road)[inner].mean()
     print("road vs satellite agreement %.3f" % agree)
     assert agree > 0.97
-    # The mosaic sits where the approximate centres put it: within the offsets' mean.
+    # The map frame here is the tile's pixel grid (x = u * res, y = -v * res). With only
+    # relative offsets measured, the weak prior fixes the mean placement at the mean of
+    # the approximate corners, so the mosaic's pixel (0, 0) is predictable to a pixel.
+    approx = stitch._approx_top_left(patches, RES)
+    placed = truth + (approx - truth).mean(axis=0)
     x0, y0 = b.pixel_to_map(0, 0)
-    u0, v0 = x0 / RES, -y0 / RES
-    first = np.array([u0, v0]) + (truth[0] - truth.min(axis=0))
-    assert np.allclose(first, truth[0], atol=12.0)
+    corner = np.array([x0 / RES, -y0 / RES])
+    print("mosaic corner %s, predicted %s" % (corner, placed.min(axis=0)))
+    assert np.all(np.abs(corner - placed.min(axis=0)) <= 1.0)
 
 
 def test_disconnected_patch_is_placed_by_its_prior(vegas):

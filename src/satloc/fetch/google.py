@@ -58,12 +58,14 @@ def patch_centres(area, zoom, overlap, crop):
 def request_url(base, lat, lon, zoom, scale, road, key):
     """The Static Maps request; the key goes last (it is stripped from the cache key)."""
     params = [("center", "%.7f,%.7f" % (lat, lon)), ("zoom", str(zoom)),
-              ("size", "%dx%d" % (SIDE, SIDE)), ("scale", str(scale)), ("format", "png")]
+              ("size", "%dx%d" % (SIDE, SIDE)), ("scale", str(scale))]
     if road:
-        params.append(("maptype", "roadmap"))
+        # png (8-bit palette) is exact for two colours; the road mask is thresholded anyway.
+        params += [("format", "png"), ("maptype", "roadmap")]
         params += [("style", s) for s in ROAD_STYLE]
     else:
-        params.append(("maptype", "satellite"))
+        # png32: no palette quantization of the photo (plain png is png8).
+        params += [("format", "png32"), ("maptype", "satellite")]
     params.append(("key", key))
     sep = "&" if "?" in base else "?"
     return base + sep + urllib.parse.urlencode(params, safe=",:")
