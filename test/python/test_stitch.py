@@ -54,15 +54,27 @@ def write_patch_dir(folder, patches, with_road, lat_lon):
         f.write("\n".join(lines) + "\n")
 
 
-def test_recovers_known_offsets_within_bounds(vegas):
+def degrade(patches, rng):
+    """Per-patch gain/offset, sensor noise and JPEG at quality 75, as real patches differ."""
+    for p in patches:
+        im = p.rgb.astype(float) * rng.uniform(0.8, 1.2) + rng.uniform(-15, 15)
+        im = np.clip(im + rng.normal(0.0, 3.0, im.shape), 0, 255).astype(np.uint8)
+        ok, buf = cv2.imencode(".jpg", im, [cv2.IMWRITE_JPEG_QUALITY, 75])
+        p.rgb = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+
+
+@pytest.mark.parametrize("degraded", [False, True])
+def test_recovers_known_offsets_within_bounds(vegas, degraded):
     """3x3 grid, 400 px patches, 25 % overlap, unknown offsets up to +/-15 px (seeded)."""
     rng = np.random.default_rng(4)
     patches, truth = stitch.cut_grid_patches(vegas, 3, 3, 400, 0.25, 15.0, rng, RES)
+    if degraded:
+        degrade(patches, rng)
     approx_err = stitch.offset_errors(stitch._approx_top_left(patches, RES), truth)
     result = stitch.stitch_patches(patches, RES)
     err = stitch.offset_errors(result.positions, truth)
-    print("stitch: approx median %.2f px -> median %.3f px, max %.3f px, %d/%d pairs"
-          % (np.median(approx_err), np.median(err), err.max(),
+    print("stitch%s: approx median %.2f px -> median %.3f px, max %.3f px, %d/%d pairs"
+          % (" (degraded)" if degraded else "", np.median(approx_err), np.median(err), err.max(),
              sum(p.accepted for p in result.pairs), len(result.pairs)))
     assert np.median(approx_err) > 5.0           # the offsets really had to be found
     assert np.median(err) <= 0.5
