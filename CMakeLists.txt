@@ -55,6 +55,16 @@ target_compile_options(satloc_core PRIVATE ${SATLOC_WARNINGS})
 # ---------------------------------------------------------------------------
 # ROS layer: one class per node in src/ros/<node>.cpp (a library, so that a nodelet can
 # wrap it), and a tiny main() in src/ros/<node>_node.cpp.
+# Pieces shared by the nodes' ROS layers (parameter readers, message conversions).
+file(GLOB SATLOC_ROS_COMMON_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/ros/common/*.cpp)
+add_library(satloc_ros ${SATLOC_ROS_COMMON_SOURCES})
+target_include_directories(satloc_ros SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
+target_link_libraries(satloc_ros PUBLIC satloc_core ${catkin_LIBRARIES})
+target_compile_options(satloc_ros PRIVATE ${SATLOC_WARNINGS})
+install(TARGETS satloc_ros
+  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+
 # A node that also runs as a nodelet adds src/ros/<node>_nodelet.cpp to its library and
 # lists it in nodelet_plugins.xml.
 function(satloc_add_node name)
@@ -64,7 +74,7 @@ function(satloc_add_node name)
   endif()
   add_library(satloc_${name} ${sources})
   target_include_directories(satloc_${name} SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
-  target_link_libraries(satloc_${name} PUBLIC satloc_core ${catkin_LIBRARIES})
+  target_link_libraries(satloc_${name} PUBLIC satloc_ros satloc_core ${catkin_LIBRARIES})
   target_compile_options(satloc_${name} PRIVATE ${SATLOC_WARNINGS})
   add_executable(${name} src/ros/${name}_node.cpp)
   target_link_libraries(${name} satloc_${name})

@@ -11,12 +11,18 @@ endif()
 set(SATLOC_SHARED_DATA ${_satloc_shared_default} CACHE PATH "Folder of the shared real test data")
 set(SATLOC_FIXTURES ${CMAKE_BINARY_DIR}/satloc_fixtures)
 
+# The devel space comes first on PYTHONPATH: it holds the compiled simulator (satloc._sim)
+# next to catkin's package shim, which also finds the sources.
 add_custom_target(satloc_test_fixtures
-  COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${_satloc_real_source}/src
+  COMMAND ${CMAKE_COMMAND} -E env
+          PYTHONPATH=${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_PYTHON_DESTINATION}:${_satloc_real_source}/src
           /usr/bin/python3 ${_satloc_real_source}/test/make_fixtures.py
           --shared ${SATLOC_SHARED_DATA} --out ${SATLOC_FIXTURES}
   COMMENT "satloc: test fixtures from ${SATLOC_SHARED_DATA}"
   VERBATIM)
 if(TARGET tests)
   add_dependencies(tests satloc_test_fixtures)
+endif()
+if(TARGET _sim)
+  add_dependencies(satloc_test_fixtures _sim)
 endif()

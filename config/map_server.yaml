@@ -23,19 +23,9 @@ use_cache: true
 # whole factor) on map/preview/<layer>, for rviz. 0 turns the previews off.
 preview_max_side: 2048
 
-# On-road visual features (map/satellite_features): the paper thresholds the road region's
-# intensities. The top view builder applies the same operator to its views.
-features:
-  # global: intensity > global_threshold (the paper). tophat: intensity more than
-  # tophat_threshold above the local background, which copes with shadows and the
-  # satellite's colour shifts.
-  mode: tophat
-  global_threshold: 190.0     # grey level, for mode global
-  tophat_radius_m: 0.6        # m; bright features wider than about twice this are background
-  tophat_threshold: 30.0      # grey levels above the local background
-  dark_features: false        # also keep features darker than their surroundings (tar patches)
-  region_margin_m: 1.5        # m; features count on the road mask dilated by this
-  min_area_m2: 0.02           # m^2; smaller connected features are dropped as noise
+# On-road visual features (map/satellite_features): config/features.yaml, loaded into
+# ~features/ by the launch file, because the top view builder must threshold its views
+# with the very same parameters.
 
 # map/satellite_features_distance (I_MDT): the distance to the nearest feature, clipped at
 # distance_max_m and published as 100 * d / distance_max_m.

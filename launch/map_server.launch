@@ -5,6 +5,7 @@
   <arg name="respawn" default="false"/>
   <node pkg="satloc" type="map_server" name="map_server" output="screen" respawn="$(arg respawn)">
     <rosparam command="load" file="$(find satloc)/config/map_server.yaml"/>
+    <rosparam command="load" file="$(find satloc)/config/features.yaml" ns="features"/>
     <param name="map" value="$(arg map)"/>
   </node>
 </launch>

@@ -6,12 +6,16 @@
 OUT/vegas/ is the SpaceNet Vegas tile imported at 0.25 m/px (maps import-geotiff) with
 its GeoJSON road centre-lines rasterized into road.png (maps rasterize-roads). The same
 library functions as the CLI are called, so building the fixtures tests the tools too.
+OUT/ci_small/ is the simulator's ci_small drive (simulate --preset ci_small), made once
+here so that the rostests that play it do not race to make it; it needs the compiled
+simulator (satloc._sim), so it is skipped, with a message, where that is not built.
 A fixture is remade only when an input (data or tool source) is newer than it. If the
 shared data is missing, it says so and exits 0; the tests that need it then skip.
 """
 import argparse
 import glob
 import os
+import subprocess
 import sys
 
 HERE = os.path.dirname(os.path.realpath(__file__))
@@ -55,6 +59,26 @@ def make_vegas(shared, out):
           % (folder, summary["width"], summary["height"], VEGAS_RESOLUTION, summary["road_pct"]))
 
 
+def make_ci_small(out):
+    """The ci_small drive, through the simulate tool itself (so this also tests the tool)."""
+    try:
+        from satloc import _sim  # noqa: F401  (the compiled renderer, in the devel space)
+    except ImportError as e:
+        print("make_fixtures: skipping ci_small: the simulator is not built (%s)" % e)
+        return
+    folder = os.path.join(out, "ci_small")
+    sim_sources = (glob.glob(os.path.join(HERE, "..", "src", "satloc", "sim", "**", "*"), recursive=True)
+                   + [_sim.__file__, __file__])
+    outputs = [os.path.join(folder, n) for n in ("drive.bag", "ground_truth.tum", "map/map.yaml")]
+    if up_to_date(outputs, [p for p in sim_sources if os.path.isfile(p)]):
+        print("make_fixtures: ci_small up to date in %s" % folder)
+        return
+    tool = os.path.join(HERE, "..", "scripts", "simulate")
+    subprocess.run([sys.executable, tool, "--preset", "ci_small", "--out", folder, "--quiet"],
+                   check=True)
+    print("make_fixtures: ci_small -> %s" % folder)
+
+
 def main():
     parser = argparse.ArgumentParser(prog="make_fixtures", description=__doc__.split("\n")[0])
     parser.add_argument("--shared", required=True, help="folder of the shared real data")
@@ -66,7 +90,8 @@ def main():
     os.makedirs(args.out, exist_ok=True)
     try:
         make_vegas(args.shared, args.out)
-    except (BundleError, roads.RoadsError, OSError) as e:
+        make_ci_small(args.out)
+    except (BundleError, roads.RoadsError, OSError, subprocess.CalledProcessError) as e:
         print("make_fixtures: error: %s" % e, file=sys.stderr)
         return 1
     return 0

@@ -9,6 +9,7 @@
 
 #include "satloc/maps/map_error.h"
 #include "satloc/maps/occupancy.h"
+#include "satloc/ros/feature_params.h"
 
 namespace satloc {
 namespace {
@@ -69,26 +70,13 @@ void MapServer::readParameters() {
 
 void MapServer::readLayerParameters() {
   maps::LayerParams& p = params_.layers;
-  maps::FeatureParams& f = p.features;
-  std::string mode = f.mode == maps::FeatureParams::Mode::kGlobal ? "global" : "tophat";
-  pnh_.param("features/mode", mode, mode);
-  if (mode != "global" && mode != "tophat") {
-    throw std::runtime_error("parameter ~features/mode must be 'global' or 'tophat', not '" + mode + "'");
-  }
-  f.mode = mode == "global" ? maps::FeatureParams::Mode::kGlobal : maps::FeatureParams::Mode::kTopHat;
-  pnh_.param("features/global_threshold", f.global_threshold, f.global_threshold);
-  pnh_.param("features/tophat_radius_m", f.tophat_radius_m, f.tophat_radius_m);
-  pnh_.param("features/tophat_threshold", f.tophat_threshold, f.tophat_threshold);
-  pnh_.param("features/dark_features", f.dark_features, f.dark_features);
-  pnh_.param("features/region_margin_m", f.region_margin_m, f.region_margin_m);
-  pnh_.param("features/min_area_m2", f.min_area_m2, f.min_area_m2);
+  readFeatureParams(pnh_, &p.features);
   pnh_.param("road_lambda_m", p.road_lambda_m, p.road_lambda_m);
   pnh_.param("road_floor", p.road_floor, p.road_floor);
   pnh_.param("distance_max_m", p.distance_max_m, p.distance_max_m);
   if (p.road_lambda_m <= 0.0) throw std::runtime_error("parameter ~road_lambda_m must be > 0 (metres)");
   if (p.road_floor <= 0.0 || p.road_floor > 1.0) throw std::runtime_error("parameter ~road_floor must be in (0, 1]");
   if (p.distance_max_m <= 0.0) throw std::runtime_error("parameter ~distance_max_m must be > 0 (metres)");
-  if (f.tophat_radius_m <= 0.0) throw std::runtime_error("parameter ~features/tophat_radius_m must be > 0 (metres)");
 }
 
 void MapServer::publishLayer(const std::string& name, const cv::Mat& layer, const maps::ServedMap& map,
