@@ -135,6 +135,8 @@ class Handler(http.server.BaseHTTPRequestHandler):
         body = png(srv.world.crop(layer, x * 256 * f, y * 256 * f, 256, 256, f))
         if mode == "trunc" or (mode == "truncfirst" and n == 1):
             body = body[:len(body) // 2]
+        if mode == "short":                   # the connection drops mid-body
+            return self.send(200, body[:len(body) // 2], length=len(body))
         return self.send(200, body)
 
     def static_map(self, q):
@@ -314,6 +316,7 @@ def test_interrupted_run_resumes_without_refetching(srv, tmp_path, capsys):
     ("htmlpng", "not a complete image"),
     ("trunc", "not a complete image"),
     ("e403", "HTTP 403"),
+    ("short", "truncated body"),
     ("bomb", "over the limit of 4096 px"),
     ("big", "is 512x512 px, expected 256x256"),
     ("redirect", "plain http to a remote host is refused"),
@@ -325,7 +328,7 @@ def test_bad_answers_end_in_a_clear_error(srv, tmp_path, capsys, mode, message):
     assert srv.base in err                            # names the URL
     assert not (tmp_path / "bundle" / "map.yaml").exists()
     cache_is_clean(str(tmp_path / "cache"))
-    retried = mode in ("always500", "htmlpng", "trunc")
+    retried = mode in ("always500", "htmlpng", "trunc", "short")
     assert max(srv.counts.values()) == (3 if retried else 1), srv.counts
 
 

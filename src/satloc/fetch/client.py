@@ -10,6 +10,7 @@ decoded there with GDAL under a size limit, and renamed into the cache only when
 is a complete image of the expected size; nothing else is ever cached.
 """
 import hashlib
+import http.client
 import os
 import socket
 import ssl
@@ -219,7 +220,7 @@ class ImageClient:
             raise _Retryable("cannot connect (%s)" % reason)
         except (socket.timeout, TimeoutError):
             raise _Retryable("timed out after %g s" % self.timeout_s)
-        except (ConnectionError, OSError) as e:
+        except (ConnectionError, OSError, http.client.HTTPException) as e:
             raise _Retryable("connection error (%s)" % e.__class__.__name__)
 
     def _read_body(self, resp, url):
@@ -232,7 +233,8 @@ class ImageClient:
             body = resp.read(MAX_BODY_BYTES + 1)
         except (socket.timeout, TimeoutError):
             raise _Retryable("timed out reading the body after %g s" % self.timeout_s)
-        except (ConnectionError, OSError, ValueError) as e:
+        except (ConnectionError, OSError, ValueError, http.client.HTTPException) as e:
+            # IncompleteRead (a body cut short) lands here too.
             raise _Retryable("connection lost while reading (%s)" % e.__class__.__name__)
         if len(body) > MAX_BODY_BYTES:
             raise FetchError("%s: body over %d bytes, refused" % (redact(url), MAX_BODY_BYTES))
