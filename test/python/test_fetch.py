@@ -374,6 +374,39 @@ def test_bad_boxes(tmp_path, capsys, args, message):
     assert err.startswith("maps: error: ") and message in err, err
 
 
+def test_https_certificates_are_checked(server, tmp_path, capsys):
+    """A self-signed certificate on 127.0.0.1 is refused: the default SSL context is used."""
+    import shutil
+    import ssl
+    openssl = shutil.which("openssl")
+    if openssl is None:
+        pytest.skip("openssl not installed: cannot make a test certificate")
+    key, cert = str(tmp_path / "k.pem"), str(tmp_path / "c.pem")
+    subprocess.run([openssl, "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", key,
+                    "-out", cert, "-days", "1", "-subj", "/CN=127.0.0.1"], check=True,
+                   capture_output=True, timeout=60)
+    tls = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    for attr in ("world", "lock", "counts", "seen_urls", "fail_tiles", "hole", "google_fail",
+                 "bomb"):
+        setattr(tls, attr, getattr(server, attr))
+    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+    ctx.load_cert_chain(cert, key)
+    tls.socket = ctx.wrap_socket(tls.socket, server_side=True)
+    threading.Thread(target=tls.serve_forever, daemon=True).start()
+    try:
+        argv = ["fetch"] + bbox_args(server.world) + [
+            "--zoom", str(ZOOM), "--source", "xyz", "--url",
+            "https://127.0.0.1:%d/ok/{z}/{x}/{y}.png" % tls.server_address[1],
+            "--out", str(tmp_path / "b"), "--cache", str(tmp_path / "c"), "--quiet"]
+        assert MAPS_CLI.main(argv) == 2
+    finally:
+        tls.shutdown()
+        tls.server_close()
+    err = capsys.readouterr().err
+    assert "TLS failure" in err and "CERTIFICATE_VERIFY_FAILED" in err, err
+    assert not (tmp_path / "b" / "map.yaml").exists()
+
+
 def test_plain_http_to_a_remote_host_is_refused(tmp_path, capsys):
     argv = ["fetch", "--bbox", "36.2", "-115.2", "36.201", "-115.199", "--zoom", "17",
             "--source", "xyz", "--url", "http://tiles.invalid/{z}/{x}/{y}.png?key=%s" % KEY,
