@@ -19,12 +19,10 @@ from satloc.sim import native  # noqa: E402
 
 try:
     native.load()
-    HAVE_SIM = True
+    WHY_NO_SIM = None
 except ImportError as e:  # the C++ module is built by `make build`
-    HAVE_SIM, WHY = False, str(e)
-needs_sim = pytest.mark.skipif(not HAVE_SIM, reason='satloc._sim is not built' if HAVE_SIM else 'x')
-if not HAVE_SIM:
-    needs_sim = pytest.mark.skipif(True, reason=WHY)
+    WHY_NO_SIM = str(e)
+needs_sim = pytest.mark.skipif(WHY_NO_SIM is not None, reason=str(WHY_NO_SIM))
 
 
 def run_simulate(*args, timeout=300):
