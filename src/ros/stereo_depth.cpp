@@ -157,8 +157,9 @@ bool StereoDepth::checkInputs(const Image& left, const Image& right, const Camer
       return false;
     }
   }
-  if (left.width != right.width || left.height != right.height || left.encoding != right.encoding) {
-    ROS_ERROR_THROTTLE(5.0, "stereo_depth: left and right images differ (%s: %ux%u %s, %s: %ux%u %s); "
+  // Mixed encodings are fine (both are matched in grey); mixed sizes are not.
+  if (left.width != right.width || left.height != right.height) {
+    ROS_ERROR_THROTTLE(5.0, "stereo_depth: left and right images differ in size (%s: %ux%u %s, %s: %ux%u %s); "
                        "skipping the pair", left_sub_.getTopic().c_str(), left.width, left.height,
                        left.encoding.c_str(), right_sub_.getTopic().c_str(), right.width,
                        right.height, right.encoding.c_str());

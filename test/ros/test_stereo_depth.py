@@ -235,7 +235,7 @@ class StereoDepthOutputs(unittest.TestCase):
         errors = self.error_logs()
         self.assertTrue(any("unsupported encoding '16UC1'" in e and 'stereo/left/image_rect' in e
                             for e in errors), errors)
-        self.assertTrue(any('left and right images differ' in e for e in errors), errors)
+        self.assertTrue(any('left and right images differ in size' in e for e in errors), errors)
         self.assertTrue(any('camera_info has no projection' in e for e in errors), errors)
 
     def test_missing_camera_info_is_reported(self):
