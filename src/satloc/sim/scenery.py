@@ -133,7 +133,9 @@ def place_statics(net, world, rng, scene_roads, height, area):
                 continue
             px, py, h, side = px[inside], py[inside], h[inside], side[inside]
             _, _, _, dists = scene_roads.road_query(np.c_[px, py])
-            clear = {'tree': 4.5, 'bush': 2.0, 'building': 11.0, 'pole': 0.3, 'parked': -10.0}[kind]
+            # Trunks keep 2 m off any asphalt, so that some canopies reach over the road edge
+            # (in the satellite image they hide it, as real trees do).
+            clear = {'tree': 2.0, 'bush': 2.0, 'building': 11.0, 'pole': 0.3, 'parked': -10.0}[kind]
             z = height(px, py)
             for i in range(len(px)):
                 # Keep clear of every road's asphalt (the nearest one may be another road).

@@ -61,8 +61,7 @@ def simulate(world, out, progress=True, max_frames=None, raw=False):
     sat, road, _, mis = satellite.render_satellite(w, rng)
     geo = (w.geo_origin['lat'], w.geo_origin['lon'], 0.0)
     res = float(world['satellite']['resolution_m'])
-    write_bundle(os.path.join(out, 'map'), sat, res, (w.sat_origin[0], w.sat_origin[1], 0.0), geo, road=road,
-                 extra_yaml={'simulated': True})
+    write_bundle(os.path.join(out, 'map'), sat, res, (w.sat_origin[0], w.sat_origin[1], 0.0), geo, road=road)
     if world['satellite']['patches']:
         satellite.write_patches(os.path.join(out, 'satellite_patches'), sat, w.sat_origin, res, geo, rng)
     t_sat = time.time() - t0 - t_world
