@@ -17,6 +17,7 @@ import urllib.parse
 import cv2
 import numpy as np
 import pytest
+import yaml
 
 from satloc.fetch import client as fclient
 from satloc.fetch import mercator
@@ -149,6 +150,14 @@ class Handler(http.server.BaseHTTPRequestHandler):
         scale = int(q.get("scale", ["1"])[0])
         assert zoom == ZOOM and scale == 1 and q["size"][0] == "640x640"
         cx, cy = mercator.latlon_to_world(lat, lon, zoom)
+        if self.server.google_jitter:
+            # The server misplaces its patches by offsets of zero mean (in the order first
+            # asked; a road patch shares its satellite patch's): the stitch must undo them.
+            with self.server.lock:
+                order = self.server.jitter_order
+                k = order.setdefault(q["center"][0], len(order))
+            dx, dy = ((3.0, -2.0), (-3.0, 2.0), (2.0, 3.0), (-2.0, -3.0))[k % 4]
+            cx, cy = cx + dx, cy + dy
         layer = "road" if q["maptype"][0] == "roadmap" else "sat"
         if layer == "road":
             assert "feature:all|element:all|visibility:off" in q["style"]
@@ -171,6 +180,7 @@ def server():
     srv.lock = threading.Lock()
     srv.counts, srv.seen_urls, srv.fail_tiles = {}, [], set()
     srv.hole, srv.google_fail = None, False
+    srv.google_jitter, srv.jitter_order = False, {}
     srv.bomb = png(np.zeros((9000, 9000), np.uint8))     # 81 Mpx that compress to ~80 kB
     thread = threading.Thread(target=srv.serve_forever, daemon=True)
     thread.start()
@@ -186,6 +196,7 @@ def srv(server):
     server.seen_urls.clear()
     server.fail_tiles.clear()
     server.hole, server.google_fail = None, False
+    server.google_jitter, server.jitter_order = False, {}
     return server
 
 
@@ -387,7 +398,7 @@ def test_https_certificates_are_checked(server, tmp_path, capsys):
                    capture_output=True, timeout=60)
     tls = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
     for attr in ("world", "lock", "counts", "seen_urls", "fail_tiles", "hole", "google_fail",
-                 "bomb"):
+                 "bomb", "google_jitter", "jitter_order"):
         setattr(tls, attr, getattr(server, attr))
     ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
     ctx.load_cert_chain(cert, key)
@@ -479,6 +490,20 @@ def test_google_patches_are_stitched_and_the_key_never_leaks(srv, tmp_path):
                        timeout=120)
     assert r.returncode == 2 and "server error HTTP 500" in r.stderr, r.stderr
     assert KEY not in r.stdout + r.stderr and "key=REDACTED" in r.stderr
+
+
+def test_google_misplaced_patches_are_aligned_by_the_stitch(srv, tmp_path, monkeypatch):
+    monkeypatch.setenv("SATLOC_MAPS_KEY", KEY)
+    srv.google_jitter = True
+    assert MAPS_CLI.main(google_argv(srv, tmp_path, extra=["--quiet"])) == 0
+    assert len(srv.jitter_order) == 4
+    with open(tmp_path / "g" / "fetch.yaml") as f:
+        info = yaml.safe_load(f)
+    print("google with misplaced patches: %s" % info)
+    assert info["pairs_aligned"] == info["pairs"] == 6
+    assert 3.0 < info["largest_correction_px"] < 4.2       # the 3.6 px offsets were found
+    b = load_bundle(str(tmp_path / "g"))
+    check_matches_world(srv, b, max_shift_px=0.3, max_mean_diff=3.0)
 
 
 def test_google_needs_a_key(srv, tmp_path, capsys, monkeypatch):

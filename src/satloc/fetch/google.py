@@ -143,6 +143,6 @@ def fetch_google(area, zoom, scale, key, client, bar, resolution=None, base=DEFA
             "patches": len(grid), "grid": [nx, ny], "tiles": total,
             "pairs_aligned": int(sum(p.accepted for p in result.pairs)),
             "pairs": len(result.pairs),
-            "largest_correction_px": float(np.abs(result.positions - result.approx).max())}
+            "largest_correction_px": float(np.linalg.norm(result.positions - result.approx, axis=1).max())}
     return FetchResult(rgb=sat.rgb, valid=sat.valid, road=road, origin=sat.origin,
                        geo_origin=geo_origin, resolution=resolution, info=info)
