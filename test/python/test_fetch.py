@@ -447,6 +447,21 @@ def test_centre_and_size_give_the_box():
     assert (x1 - x0, y1 - y0) == (pytest.approx(400.0, abs=0.6), pytest.approx(300.0, abs=0.6))
 
 
+def test_url_templates():
+    from satloc.fetch.xyz import check_template, format_template
+    assert format_template("https://{s}.t/{z}/{x}/{y}.png", 5, 3, 4, "abc") == \
+        "https://b.t/5/3/4.png"
+    assert format_template("https://t/{z}/{x}/{y}?k={key}", 1, 0, 1, key="K") == \
+        "https://t/1/0/1?k=K"
+    # Plain replacement: nothing else in the template is evaluated.
+    assert format_template("https://t/{0.__class__}/{z}/{x}/{y}", 1, 0, 0) == \
+        "https://t/{0.__class__}/1/0/0"
+    with pytest.raises(fclient.FetchError, match="no key"):
+        format_template("https://t/{z}/{x}/{y}?k={key}", 1, 0, 0)
+    with pytest.raises(fclient.FetchError, match="missing {y}"):
+        check_template("https://t/{z}/{x}.png")
+
+
 def test_cache_key_ignores_the_key():
     a = fclient.cache_key("https://h/staticmap?center=1,2&key=AAA")
     b = fclient.cache_key("https://h/staticmap?center=1,2&key=BBB")
