@@ -48,6 +48,8 @@
   <exec_depend>python3-gdal</exec_depend>
   <exec_depend>rosbag</exec_depend>
 
+  <test_depend>rosgraph_msgs</test_depend>
+  <test_depend>tf2_msgs</test_depend>
   <test_depend>rostest</test_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>gtest</test_depend>

@@ -8,9 +8,10 @@ its GeoJSON road centre-lines rasterized into road.png (maps rasterize-roads). T
 library functions as the CLI are called, so building the fixtures tests the tools too.
 OUT/ci_small/ is the simulator's ci_small drive (simulate --preset ci_small), made once
 here so that the rostests that play it do not race to make it; it needs the compiled
-simulator (satloc._sim), so it is skipped, with a message, where that is not built.
+simulator (satloc._sim); without it, making the fixtures fails with a message.
 A fixture is remade only when an input (data or tool source) is newer than it. If the
-shared data is missing, it says so and exits 0; the tests that need it then skip.
+shared data is missing, the Vegas bundle is skipped with a message (`make test` then
+stops on the missing data itself).
 """
 import argparse
 import glob
@@ -61,11 +62,11 @@ def make_vegas(shared, out):
 
 def make_ci_small(out):
     """The ci_small drive, through the simulate tool itself (so this also tests the tool)."""
+    from satloc.sim import native
     try:
-        from satloc import _sim  # noqa: F401  (the compiled renderer, in the devel space)
+        _sim = native.load()  # the compiled renderer, in the devel space
     except ImportError as e:
-        print("make_fixtures: skipping ci_small: the simulator is not built (%s)" % e)
-        return
+        raise OSError("ci_small needs the simulator, which is not built (%s)" % e)
     folder = os.path.join(out, "ci_small")
     sim_sources = (glob.glob(os.path.join(HERE, "..", "src", "satloc", "sim", "**", "*"), recursive=True)
                    + [_sim.__file__, __file__])
@@ -84,12 +85,13 @@ def main():
     parser.add_argument("--shared", required=True, help="folder of the shared real data")
     parser.add_argument("--out", required=True, help="fixtures folder to fill")
     args = parser.parse_args()
-    if not os.path.isdir(args.shared):
-        print("make_fixtures: skipping: shared data folder %s missing" % args.shared)
-        return 0
     os.makedirs(args.out, exist_ok=True)
     try:
-        make_vegas(args.shared, args.out)
+        if os.path.isdir(args.shared):
+            make_vegas(args.shared, args.out)
+        else:
+            print("make_fixtures: skipping the Vegas bundle: shared data folder %s missing"
+                  % args.shared)
         make_ci_small(args.out)
     except (BundleError, roads.RoadsError, OSError, subprocess.CalledProcessError) as e:
         print("make_fixtures: error: %s" % e, file=sys.stderr)

@@ -14,6 +14,18 @@ jobs=${JOBS:-$(nproc)}
 log=$repo/build/test.log
 : >"$log"
 
+# The real public data (../shared/data, or SATLOC_SHARED_DATA) is part of the test
+# suite: without it, the tests that read it would only skip, so stop here instead.
+shared=${SATLOC_SHARED_DATA:-$repo/../shared/data}
+if [ ! -d "$shared" ] && [ -z "${SATLOC_ALLOW_MISSING_DATA:-}" ]; then
+  echo "satloc test: the shared test data folder $shared is missing; set SATLOC_SHARED_DATA" \
+       "(or SATLOC_ALLOW_MISSING_DATA=1 to run without the tests that read it)" >&2
+  exit 1
+fi
+export SATLOC_STRICT_TESTS=1  # a test that would skip for want of a built part fails
+# Every tier (and the rostests' launch files) reads the data from here.
+[ -d "$shared" ] && export SATLOC_SHARED_DATA=$(cd "$shared" && pwd)
+
 rm -rf "$results"
 echo "satloc test: building the tests and fixtures"
 if ! catkin_make -C "$ws" -j"$jobs" tests >>"$log" 2>&1; then

@@ -16,6 +16,7 @@ debian_packages=(
   libnav-msgs-dev libgeometry-msgs-dev libstereo-msgs-dev libvisualization-msgs-dev
   libstd-srvs-dev python3-std-srvs librosbag-dev
   python3-sensor-msgs python3-nav-msgs python3-geometry-msgs python3-stereo-msgs
+  python3-std-msgs python3-diagnostic-msgs python3-rosgraph-msgs python3-tf2-msgs
   python3-numpy python3-yaml python3-matplotlib python3-tqdm python3-opencv python3-pytest
   python3-venv rviz libgl1-mesa-dri xvfb xauth imagemagick
   libgdal-dev python3-gdal libgeographiclib-dev libyaml-cpp-dev libosmium2-dev python3-pyosmium

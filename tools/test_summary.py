@@ -24,6 +24,17 @@ def count_cases(path, failures_only=False):
         return 0, 1, 0, ['%s: unreadable result file (%s)' % (os.path.basename(path), err)]
     passed = failed = skipped = 0
     names = []
+    # An error outside every test case (an import error, a crash in setUpClass) is
+    # recorded on the suite only: it counts as one failure.
+    suites = [root] if root.tag == 'testsuite' else list(root.iter('testsuite'))
+    for suite in suites:
+        case_errors = sum(1 for c in suite.iter('testcase')
+                          if c.find('failure') is not None or c.find('error') is not None)
+        declared = int(suite.get('errors', 0) or 0) + int(suite.get('failures', 0) or 0)
+        if declared > case_errors:
+            failed += declared - case_errors
+            names.append('%s: %d error(s) outside any test case'
+                         % (suite.get('name', '?'), declared - case_errors))
     for case in root.iter('testcase'):
         name = '%s.%s' % (case.get('classname', ''), case.get('name', ''))
         if case.find('failure') is not None or case.find('error') is not None:
@@ -62,6 +73,9 @@ def main():
                  for p in sorted(glob.glob(os.path.join(args.results, pattern)))]
         for path, failures_only in paths:
             passed, failed, skipped, names = count_cases(path, failures_only)
+            if not failures_only and passed + failed + skipped == 0:
+                # A test node that ran and reported nothing (an empty suite) hides a bug.
+                failed, names = 1, ['no test case in the file']
             counts = [counts[0] + passed, counts[1] + failed, counts[2] + skipped]
             problems += ['%s: %s' % (os.path.basename(path), n) for n in names]
         if sum(counts) == 0:

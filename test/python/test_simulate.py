@@ -22,7 +22,10 @@ try:
     WHY_NO_SIM = None
 except ImportError as e:  # the C++ module is built by `make build`
     WHY_NO_SIM = str(e)
-needs_sim = pytest.mark.skipif(WHY_NO_SIM is not None, reason=str(WHY_NO_SIM))
+# Under `make test` (SATLOC_STRICT_TESTS=1) the renderer is always built: its absence then
+# fails the tests that need it instead of skipping them.
+needs_sim = pytest.mark.skipif(WHY_NO_SIM is not None and not os.environ.get('SATLOC_STRICT_TESTS'),
+                               reason=str(WHY_NO_SIM))
 
 
 def run_simulate(*args, timeout=300):
