@@ -479,3 +479,19 @@ def test_bz2_osm_network_is_read_with_its_lane_widths():
     assert min(widths) >= 2.5 and max(widths) <= 30
     # Junctions: some nodes join three or more edges.
     assert max(net.degree(n) for n in range(len(net.nodes))) >= 3
+
+
+@needs_sim
+@pytest.mark.parametrize('preset', ['ci_small', 'urban'])
+def test_no_car_stands_or_drives_where_the_ego_car_is(preset):
+    from satloc.sim.builder import World
+    from satloc.sim.config import load_world
+    w = World(load_world(preset=preset))
+    ego = np.array([T[:2, 3] for T in w.poses])
+    parked = np.array([(x, y) for x, y, _, _ in w.parked]).reshape(-1, 2)
+    if len(parked):
+        gap = min(np.min(np.hypot(*(ego - p).T)) for p in parked)
+        assert gap > 1.9, gap   # two half widths (0.9 m) plus a margin
+    closest = min(np.min(np.hypot(*(w.dynamic_rows(k)[:, 1:3] - ego[k]).T))
+                  for k in range(0, len(ego), 3) if len(w.dynamic_rows(k)))
+    assert closest > 2.0, closest

@@ -14,9 +14,18 @@
 namespace satloc {
 namespace odometry {
 
+/** The corner detector. */
+enum class Detector {
+  kFast,      ///< FAST-9 corners (fast, but blind to smooth low-contrast grain).
+  kMinEigen,  ///< Local maxima of the smaller structure-tensor eigenvalue (Shi-Tomasi).
+};
+
 /** Parameters of feature detection and bucketing. */
 struct FeatureParams {
+  Detector detector = Detector::kMinEigen;  ///< Which corner detector.
   int fast_threshold = 10;        ///< FAST intensity threshold (grey levels).
+  double min_eigen_threshold = 2e-5;  ///< Smallest accepted min-eigenvalue response (OpenCV's normalized units).
+  int eigen_block_px = 5;         ///< Structure-tensor window of the min-eigen detector (px).
   int bucket_size_px = 32;        ///< Side of a square detection bucket (px).
   int bucket_max_features = 4;    ///< Strongest corners kept per bucket.
   int border_px = 12;             ///< Image border where no feature is detected (px).
@@ -78,7 +87,8 @@ class FeatureSet {
 int descriptor_distance(const Descriptor& a, const Descriptor& b);
 
 /**
- * @brief Detects bucketed FAST corners on an 8-bit grey image and describes them.
+ * @brief Detects bucketed corners (FAST or min-eigenvalue) on an 8-bit grey image and
+ *        describes them.
  * @throws std::invalid_argument if the image is not CV_8UC1 or is smaller than the border.
  */
 FeatureSet detect_features(const cv::Mat& grey, const FeatureParams& params);

@@ -45,6 +45,25 @@ Descriptor describe(const cv::Mat& du, const cv::Mat& dv, int u, int v) {
   return d;
 }
 
+// Shi-Tomasi corners: 3x3 local maxima of the smaller eigenvalue of the structure tensor.
+// Unlike FAST, which needs a contiguous arc of clearly brighter or darker pixels, it
+// responds to the smooth, low-contrast grain of asphalt; the bucketing keeps the best.
+std::vector<cv::KeyPoint> min_eigen_corners(const cv::Mat& grey, const FeatureParams& params, int border) {
+  cv::Mat eig, dilated;
+  cv::cornerMinEigenVal(grey, eig, std::max(3, params.eigen_block_px), 3);
+  cv::dilate(eig, dilated, cv::Mat());
+  std::vector<cv::KeyPoint> corners;
+  const float threshold = static_cast<float>(params.min_eigen_threshold);
+  for (int v = border; v < grey.rows - border; ++v) {
+    const float* e = eig.ptr<float>(v);
+    const float* d = dilated.ptr<float>(v);
+    for (int u = border; u < grey.cols - border; ++u) {
+      if (e[u] > threshold && e[u] >= d[u]) corners.emplace_back(static_cast<float>(u), static_cast<float>(v), 7.f, -1.f, e[u]);
+    }
+  }
+  return corners;
+}
+
 }  // namespace
 
 int descriptor_distance(const Descriptor& a, const Descriptor& b) {
@@ -118,7 +137,11 @@ FeatureSet detect_features(const cv::Mat& grey, const FeatureParams& params) {
                                 std::to_string(grey.rows) + " is smaller than twice the border");
   }
   std::vector<cv::KeyPoint> corners;
-  cv::FAST(grey, corners, params.fast_threshold, true);
+  if (params.detector == Detector::kFast) {
+    cv::FAST(grey, corners, params.fast_threshold, true);
+  } else {
+    corners = min_eigen_corners(grey, params, border);
+  }
 
   // Bucketing spreads the features uniformly: textured areas cannot take all of them.
   const int bucket = std::max(1, params.bucket_size_px);

@@ -86,7 +86,8 @@ class World:
         # a few centimetres over tens of metres as a driver does, not from step to step.
         raw = route.smooth_noise(rng, n + 80, 1.0, 0.99)
         wander = np.convolve(raw, np.ones(40) / 40.0, 'same')[40:40 + n]
-        wander *= w['vehicle']['lateral_wander_m'] / max(float(np.std(wander)), 1e-9)
+        sigma = w['vehicle']['lateral_wander_m']
+        wander = np.clip(wander * sigma / max(float(np.std(wander)), 1e-9), -2 * sigma, 2 * sigma)
         off = lane_w / 2.0 + wander
         ego = centre + np.c_[np.sin(h), -np.cos(h)] * off[:, None]   # right of the centre line
         heading, _ = route.heading_and_curvature(ego)

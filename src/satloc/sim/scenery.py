@@ -106,7 +106,7 @@ def place_statics(net, world, rng, scene_roads, height, area):
     sc = world['scenery']
     tr = world['traffic']
     rows, parked = [], []
-    for e in net.edges:
+    for edge_index, e in enumerate(net.edges):
         pts = e['points']
         length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
         half = e['width'] / 2
@@ -122,7 +122,9 @@ def place_statics(net, world, rng, scene_roads, height, area):
             side = np.where(rng.random(n) < 0.5, 1.0, -1.0)
             x, y, h = _along(pts, s)
             if kind == 'parked':
-                off = (half - 1.1) if e['side'] == 1 else half + 0.9
+                # Rural: on the shoulder. Streets: half on the curb, as in narrow village
+                # streets, so that parked cars never stand in the lane the ego car drives.
+                off = half + (0.6 if e['side'] == 1 else 0.9)
                 dist = np.full(n, off)
             else:
                 dist = edge_out + rng.uniform(lo, hi, n)
@@ -131,8 +133,8 @@ def place_statics(net, world, rng, scene_roads, height, area):
             inside = (px > area[0]) & (px < area[2]) & (py > area[1]) & (py < area[3])
             if not np.any(inside):
                 continue
-            px, py, h, side = px[inside], py[inside], h[inside], side[inside]
-            _, _, _, dists = scene_roads.road_query(np.c_[px, py])
+            px, py, h, side, s = px[inside], py[inside], h[inside], side[inside], s[inside]
+            nearest, _, _, dists = scene_roads.road_query(np.c_[px, py])
             # Trunks keep 2 m off any asphalt, so that some canopies reach over the road edge
             # (in the satellite image they hide it, as real trees do).
             clear = {'tree': 2.0, 'bush': 2.0, 'building': 11.0, 'pole': 0.3, 'parked': -10.0}[kind]
@@ -140,6 +142,10 @@ def place_statics(net, world, rng, scene_roads, height, area):
             for i in range(len(px)):
                 # Keep clear of every road's asphalt (the nearest one may be another road).
                 if kind != 'parked' and dists[i] - half < clear * (0.5 if kind == 'building' else 1.0):
+                    continue
+                # Parked cars only along their own road, away from junctions (where a
+                # turning car cuts the corner).
+                if kind == 'parked' and (nearest[i] != edge_index or not 10.0 < s[i] < length - 10.0):
                     continue
                 seed = int(rng.integers(1, 2**31))
                 if kind == 'tree':
@@ -187,6 +193,7 @@ class Traffic:
     def __init__(self, path, lane_w, ego_s, times, world, rng):
         self.path, self.lane_w = path, lane_w
         length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
+        self.length = length
         n = rng.poisson(world['traffic']['moving_per_km'] * length / 1000.0)
         self.cars = []
         vmean = world['route']['speed_kph']['mean'] / 3.6
@@ -209,7 +216,7 @@ class Traffic:
                 s = c['s0'] - c['v'] * t
             else:   # never closer than 12 m ahead of the ego car
                 s = max(c['s0'] + c['v'] * t, ego + 12.0 + (c['s0'] % 20.0))
-            if abs(s - ego) > 200.0 or s < 0.0:
+            if abs(s - ego) > 200.0 or s < 0.0 or s > self.length:   # off the path: gone
                 continue
             x, y, h = _along(self.path, np.array([s]))
             lane = float(np.interp(s, np.arange(len(self.lane_w)) * 0.5, self.lane_w))
