@@ -21,9 +21,9 @@ demo: build
 	@echo "  . build/env.sh && roslaunch satloc map_server.launch map:=<bundle folder>"
 	@exit 2
 
+# The benchmarks of DESIGN §9 (results/bench/*.json); BENCH="stereo vo" runs only those.
 bench: build
-	@echo "make bench: the benchmarks come with the module issues; none is wired up yet."
-	@exit 2
+	@tools/bench.sh $(BENCH)
 
 dataset: build
 	@echo "make dataset: the simulator is not there yet."

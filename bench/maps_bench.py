@@ -1,14 +1,16 @@
 #!/usr/bin/python3
-"""Map benchmarks (DESIGN §9, maps.json). For now the stitch figures:
+"""Map benchmarks (DESIGN §9, maps.json): the stitch figures.
 
-  bench/maps_bench.py OUT.json [--runs N] [--grid N] [--patch PX]
+  bench/maps_bench.py OUT.json [--runs N] [--grid N] [--patch PX] [--sim-patches DIR]...
 
 Patches are cut from the real SpaceNet Vegas tile (logo strip excluded) in an N x N
 grid with 25 % overlap and random sub-pixel offsets of up to +/-15 px from their
 nominal centres (seeds 0..runs-1), then stitched; the error of a patch is its
 placement error with the mosaic's common shift removed. ``median_err_px`` and
 ``max_err_px`` are over all patches of all runs; ``tiles`` is the patches per mosaic.
-Other maps.json keys already in OUT.json are kept.
+With --sim-patches (a simulator dataset's satellite_patches/, whose truth.yaml holds the
+true top-left pixels), the same errors for each such set go to ``stitch_sim``.
+Other maps.json keys already in OUT.json are kept (bench/maps_load.py writes the load ones).
 """
 import argparse
 import json
@@ -50,6 +52,24 @@ def stitch_figures(runs, grid, patch):
             float(np.median(seconds)))
 
 
+def sim_stitch_figures(folders):
+    """Stitch errors over simulator patch sets (index.yaml + truth.yaml beside the patches)."""
+    import yaml
+    errors, tiles = [], []
+    for folder in folders:
+        patches, resolution, _ = stitch.load_patches(folder)
+        with open(os.path.join(folder, "truth.yaml")) as f:
+            truth = {t["file"]: (t["col"], t["row"]) for t in yaml.safe_load(f)["patches"]}
+        result = stitch.stitch_patches(patches, resolution)
+        true = np.array([truth[p.name] for p in patches], dtype=float)
+        errors.append(stitch.offset_errors(result.positions, true))
+        tiles.append(len(patches))
+    errors = np.concatenate(errors)
+    return {"median_err_px": round(float(np.median(errors)), 4),
+            "max_err_px": round(float(errors.max()), 4), "tiles": int(np.median(tiles)),
+            "sets": len(folders)}
+
+
 def write_json(path, doc):
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
@@ -66,6 +86,8 @@ def main(argv=None):
     p.add_argument("--runs", type=int, default=5)
     p.add_argument("--grid", type=int, default=4)
     p.add_argument("--patch", type=int, default=320)
+    p.add_argument("--sim-patches", action="append", default=[], metavar="DIR",
+                   help="a simulator satellite_patches folder (repeatable)")
     args = p.parse_args(argv)
     if not os.path.isfile(TIF):
         print("maps_bench: error: the shared Vegas tile is missing: %s" % TIF, file=sys.stderr)
@@ -79,8 +101,11 @@ def main(argv=None):
             doc = {}
     try:
         doc["stitch"], sec = stitch_figures(args.runs, args.grid, args.patch)
+        if args.sim_patches:
+            doc["stitch_sim"] = sim_stitch_figures(args.sim_patches)
+            print("stitch_sim: %s" % doc["stitch_sim"])
         write_json(args.out, doc)
-    except (BundleError, ValueError, OSError) as e:
+    except (BundleError, ValueError, OSError, KeyError) as e:
         print("maps_bench: error: %s" % e, file=sys.stderr)
         return 2
     s = doc["stitch"]

@@ -62,6 +62,9 @@ class StitchParams:
     prior_weight: float = 1e-3       # weight of the approximate centres vs one pair offset
     feather_px: float = 32.0         # width of the feathered border
     max_residual_px: float = 3.0     # pairs off by more after the solve are dropped
+    correlation_fallback: bool = True    # area correlation where SIFT finds too little
+    min_correlation: float = 0.8     # smallest accepted normalized cross-correlation peak
+    min_texture_grey: float = 1.5    # a template flatter than this (grey std) is not matched
 
 
 @dataclasses.dataclass
@@ -176,6 +179,45 @@ def pair_offset(i, j, feats, approx, sizes, params, matcher):
     return PairOffset(i, j, t, n, nontrans, True)
 
 
+def _parabola_peak(left, centre, right):
+    """Sub-pixel offset of a sampled maximum from its two neighbours."""
+    denom = left - 2.0 * centre + right
+    return 0.0 if denom >= 0 else float(np.clip(0.5 * (left - right) / denom, -0.5, 0.5))
+
+
+def correlation_offset(i, j, greys, approx, sizes, params):
+    """Area-correlation fallback for a pair that SIFT could not tie (smooth grass, fields):
+    the overlap of patch i, shrunk by the search radius, is searched for in patch j by
+    normalized cross-correlation (OpenCV's matchTemplate; the search radius is at most a
+    quarter of the overlap's width), refined to sub-pixel by a
+    parabola through the peak. Returns an accepted PairOffset or None."""
+    box_i, _, extent = _overlap_boxes(approx[i], approx[j], sizes[i], sizes[j], 0.0)
+    # The search radius leaves at least half of the overlap's width to the template.
+    m = int(math.ceil(min(params.search_px, float(np.min(extent)) / 4.0)))
+    x0, y0 = int(math.ceil(box_i[0])) + m, int(math.ceil(box_i[1])) + m
+    x1, y1 = int(math.floor(box_i[2])) - m, int(math.floor(box_i[3])) - m
+    if x1 - x0 < params.min_overlap_px or y1 - y0 < params.min_overlap_px:
+        return None
+    tmpl = greys[i][y0:y1, x0:x1]
+    if float(tmpl.std()) < params.min_texture_grey:
+        return None
+    expected = approx[j] - approx[i]
+    jx0, jy0 = int(round(x0 - expected[0])) - m, int(round(y0 - expected[1])) - m
+    h, w = greys[j].shape
+    if jx0 < 0 or jy0 < 0 or jx0 + (x1 - x0) + 2 * m > w or jy0 + (y1 - y0) + 2 * m > h:
+        return None
+    region = greys[j][jy0:jy0 + (y1 - y0) + 2 * m, jx0:jx0 + (x1 - x0) + 2 * m]
+    score = cv2.matchTemplate(region, tmpl, cv2.TM_CCOEFF_NORMED)
+    _, peak, _, (px, py) = cv2.minMaxLoc(score)
+    if peak < params.min_correlation or not (0 < px < score.shape[1] - 1 and 0 < py < score.shape[0] - 1):
+        return None
+    dx = _parabola_peak(score[py, px - 1], peak, score[py, px + 1])
+    dy = _parabola_peak(score[py - 1, px], peak, score[py + 1, px])
+    offset = np.array([x0 - (jx0 + px + dx), y0 - (jy0 + py + dy)])
+    # Weighted as a SIFT pair with the fewest accepted inliers: a fallback, not a peer.
+    return PairOffset(i, j, offset, params.min_inliers, 0.0, True, "area correlation %.2f" % peak)
+
+
 # ---------------------------------------------------------------- global solve
 def solve_positions(approx, pairs, prior_weight):
     """Least squares over all accepted pair offsets plus a weak prior at ``approx``.
@@ -204,11 +246,14 @@ def refine_positions(patches, resolution, params):
     approx = _approx_top_left(patches, resolution)
     sizes = np.array([(p.rgb.shape[1], p.rgb.shape[0]) for p in patches], dtype=float)
     feats = _sift(patches)
+    greys = [cv2.cvtColor(p.rgb, cv2.COLOR_RGB2GRAY) for p in patches]
     matcher = cv2.BFMatcher(cv2.NORM_L2)
     pairs = []
     for i in range(len(patches)):
         for j in range(i + 1, len(patches)):
             p = pair_offset(i, j, feats, approx, sizes, params, matcher)
+            if p is not None and not p.accepted and params.correlation_fallback:
+                p = correlation_offset(i, j, greys, approx, sizes, params) or p
             if p is not None:
                 pairs.append(p)
     accepted = [p for p in pairs if p.accepted]

@@ -165,3 +165,32 @@ def test_bad_index_gives_clear_error(tmp_path, index, message):
     assert r.stderr.startswith("maps: error: ") and message in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "out" / "map.yaml").exists()
+
+
+def smooth_field(shape, rng, sigma_px=8.0):
+    """Blurred noise: grass and fields as a 0.25 m/px satellite shows them (little for SIFT)."""
+    grey = cv2.GaussianBlur(rng.normal(0.0, 1.0, shape), (0, 0), sigma_px)
+    grey = 110 + 14 * grey / grey.std()
+    return np.repeat(np.clip(grey, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+
+
+def test_area_correlation_ties_patches_that_sift_cannot():
+    rng = np.random.default_rng(11)
+    field = smooth_field((520, 900), rng)
+    patches, truth = stitch.cut_grid_patches(field, 1, 2, 400, 0.25, 10.0, rng, RES)
+    without = stitch.stitch_patches(patches, RES, stitch.StitchParams(correlation_fallback=False))
+    assert not any(p.accepted for p in without.pairs)       # SIFT alone cannot tie them
+    result = stitch.stitch_patches(patches, RES)
+    assert [p.reason.split(" ")[:2] for p in result.pairs if p.accepted] == [["area", "correlation"]]
+    assert stitch.offset_errors(result.positions, truth).max() < 0.25
+    assert stitch.offset_errors(without.positions, truth).max() > 1.0
+
+
+def test_flat_overlap_is_not_correlated():
+    """A featureless overlap (one grey) has no correlation peak: the prior places the patch."""
+    flat = np.full((520, 900, 3), 120, np.uint8)
+    rng = np.random.default_rng(12)
+    patches, _ = stitch.cut_grid_patches(flat, 1, 2, 400, 0.25, 10.0, rng, RES)
+    result = stitch.stitch_patches(patches, RES)
+    assert not any(p.accepted for p in result.pairs)
+    assert np.allclose(result.positions, result.approx, atol=1e-6)
