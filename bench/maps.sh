@@ -11,8 +11,8 @@ if [ ! -f "$world/satellite_patches/truth.yaml" ]; then
   cat > data/bench/maps_world.yaml <<'YAML'
 # A village world whose satellite image is cut into overlapping 640x640 patches.
 seed: 3
-roads: {source: procedural, procedural: {style: village, extent_m: [700, 700]}}
-route: {length_m: 300}
+roads: {source: procedural, procedural: {style: village, extent_m: [1500, 1500]}}
+route: {length_m: 1000}
 satellite: {patches: true}
 YAML
   rosrun satloc simulate --world data/bench/maps_world.yaml --out "$world" --max-frames 2 --quiet
