@@ -1,0 +1,260 @@
+#include "satloc/ros/topview_builder.h"
+
+#include <cv_bridge/cv_bridge.h>
+#include <sensor_msgs/point_cloud2_iterator.h>
+#include <tf2_eigen/tf2_eigen.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <stdexcept>
+
+#include "satloc/maps/occupancy.h"
+#include "satloc/ros/feature_params.h"
+
+namespace satloc {
+namespace {
+
+bool hasField(const sensor_msgs::PointCloud2& msg, const std::string& name) {
+  for (const auto& f : msg.fields)
+    if (f.name == name) return f.datatype == sensor_msgs::PointField::FLOAT32;
+  return false;
+}
+
+/// The cloud's points and colours (white without an rgb field); throws on a cloud without
+/// float32 x, y, z.
+stereo::PointCloud fromPointCloud2(const sensor_msgs::PointCloud2& msg) {
+  if (!hasField(msg, "x") || !hasField(msg, "y") || !hasField(msg, "z")) {
+    throw std::runtime_error("has no float32 x, y and z fields");
+  }
+  if (msg.point_step == 0 || msg.data.size() < size_t{msg.row_step} * msg.height ||
+      size_t{msg.point_step} * msg.width > msg.row_step) {
+    throw std::runtime_error("has inconsistent sizes (data, row_step, point_step, width, height)");
+  }
+  stereo::PointCloud cloud;
+  const size_t n = size_t{msg.width} * msg.height;
+  cloud.xyz.reserve(n);
+  cloud.rgb.reserve(n);
+  sensor_msgs::PointCloud2ConstIterator<float> x(msg, "x"), y(msg, "y"), z(msg, "z");
+  const bool colour = hasField(msg, "rgb");
+  std::unique_ptr<sensor_msgs::PointCloud2ConstIterator<float>> rgb;
+  if (colour) rgb = std::make_unique<sensor_msgs::PointCloud2ConstIterator<float>>(msg, "rgb");
+  for (size_t i = 0; i < n; ++i, ++x, ++y, ++z) {
+    cloud.xyz.emplace_back(*x, *y, *z);
+    if (colour) {
+      uint32_t packed;  // PCL's convention: 0x00RRGGBB in the bytes of a float32
+      std::memcpy(&packed, &**rgb, sizeof(packed));
+      cloud.rgb.emplace_back((packed >> 16) & 0xff, (packed >> 8) & 0xff, packed & 0xff);
+      ++*rgb;
+    } else {
+      cloud.rgb.emplace_back(255, 255, 255);
+    }
+  }
+  return cloud;
+}
+
+nav_msgs::OccupancyGridPtr toGrid(const cv::Mat& layer, const geo::GridGeometry& grid,
+                                  const std_msgs::Header& header) {
+  nav_msgs::OccupancyGridPtr msg(new nav_msgs::OccupancyGrid);
+  msg->header = header;
+  msg->info.map_load_time = header.stamp;
+  msg->info.resolution = static_cast<float>(grid.resolution);
+  msg->info.width = static_cast<uint32_t>(layer.cols);
+  msg->info.height = static_cast<uint32_t>(layer.rows);
+  msg->info.origin.position.x = grid.origin.x();
+  msg->info.origin.position.y = grid.origin.y();
+  msg->info.origin.orientation.w = 1.0;
+  msg->data = maps::toOccupancyData(layer);
+  return msg;
+}
+
+}  // namespace
+
+TopviewBuilder::TopviewBuilder(ros::NodeHandle nh, ros::NodeHandle pnh)
+    : nh_(nh), pnh_(pnh), tf_listener_(tf_buffer_) {
+  readParameters();
+  accumulator_ = std::make_unique<topview::TopViewAccumulator>(params_.topview);
+  grid_pub_ = nh_.advertise<nav_msgs::OccupancyGrid>("topview/grid", 2);
+  features_pub_ = nh_.advertise<nav_msgs::OccupancyGrid>("topview/features", 2);
+  image_pub_ = nh_.advertise<sensor_msgs::Image>("topview/image", 2);
+  cloud_sub_ = nh_.subscribe("stereo/points2", 2, &TopviewBuilder::onCloud, this);
+  map_sub_ = nh_.subscribe("map/satellite", 1, &TopviewBuilder::onMap, this);
+  const auto grid = topview::topViewGrid(params_.topview);
+  ROS_INFO("topview_builder: %dx%d cells of %.3f m, %d frame(s), waiting for %s", grid.width, grid.height,
+           grid.resolution, params_.accumulate ? params_.topview.frames : 1, cloud_sub_.getTopic().c_str());
+}
+
+void TopviewBuilder::readParameters() {
+  TopviewBuilderParams& p = params_;
+  topview::TopViewParams& t = p.topview;
+  if (!pnh_.getParam("resolution", t.resolution)) {
+    throw std::runtime_error("parameter " + pnh_.resolveName("resolution") +
+                             " (m per cell, the map bundle's resolution) is required");
+  }
+  pnh_.param("forward_m", t.forward_m, t.forward_m);
+  pnh_.param("behind_m", t.behind_m, t.behind_m);
+  pnh_.param("lateral_m", t.lateral_m, t.lateral_m);
+  pnh_.param("max_range_m", t.max_range_m, t.max_range_m);
+  pnh_.param("max_width_m", t.max_width_m, t.max_width_m);
+  pnh_.param("above_camera_margin_m", t.above_camera_margin_m, t.above_camera_margin_m);
+  pnh_.param("lowest_z", t.lowest_z, t.lowest_z);
+  pnh_.param("frames", t.frames, t.frames);
+  pnh_.param("decay", t.decay, t.decay);
+  pnh_.param("min_points", t.min_points, t.min_points);
+  pnh_.param("base_frame", p.base_frame, p.base_frame);
+  pnh_.param("odom_frame", p.odom_frame, p.odom_frame);
+  pnh_.param("accumulate", p.accumulate, p.accumulate);
+  pnh_.param("tf_timeout", p.tf_timeout, p.tf_timeout);
+  pnh_.param("max_time_jump", p.max_time_jump, p.max_time_jump);
+  pnh_.param("max_pose_jump_m", p.max_pose_jump_m, p.max_pose_jump_m);
+  if (p.base_frame.empty() || p.odom_frame.empty()) {
+    throw std::runtime_error("parameters " + pnh_.resolveName("base_frame") + " and " +
+                             pnh_.resolveName("odom_frame") + " must not be empty");
+  }
+  if (!(p.tf_timeout >= 0.0)) throw std::runtime_error("parameter " + pnh_.resolveName("tf_timeout") + " must be >= 0 s");
+  if (!(p.max_time_jump > 0.0)) {
+    throw std::runtime_error("parameter " + pnh_.resolveName("max_time_jump") + " must be > 0 s");
+  }
+  if (!(p.max_pose_jump_m > 0.0)) {
+    throw std::runtime_error("parameter " + pnh_.resolveName("max_pose_jump_m") + " must be > 0 m");
+  }
+  try {
+    topview::validate(t);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(std::string(e.what()) + " (in " + pnh_.getNamespace() + ")");
+  }
+  readFeatureParams(pnh_, &p.features);
+}
+
+void TopviewBuilder::onMap(const nav_msgs::OccupancyGridConstPtr& msg) {
+  if (std::abs(msg->info.resolution - params_.topview.resolution) > 1e-4) {
+    ROS_ERROR("topview_builder: %s has %.4f m per cell but ~resolution is %.4f m: the top views will "
+              "not match the satellite map; set ~resolution to the bundle's resolution",
+              map_sub_.getTopic().c_str(), msg->info.resolution, params_.topview.resolution);
+  }
+}
+
+std::optional<Eigen::Isometry3d> TopviewBuilder::lookup(const std::string& target, const std::string& source,
+                                                        const ros::Time& stamp, std::string* error) {
+  try {
+    const auto tf = tf_buffer_.lookupTransform(target, source, stamp, ros::Duration(params_.tf_timeout));
+    return tf2::transformToEigen(tf);
+  } catch (const tf2::TransformException& e) {
+    char prefix[64];
+    std::snprintf(prefix, sizeof(prefix), " at %.3f: ", stamp.toSec());
+    *error = "no tf " + target + " <- " + source + prefix + e.what();
+    return std::nullopt;
+  }
+}
+
+void TopviewBuilder::onCloud(const sensor_msgs::PointCloud2ConstPtr& msg) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const std::string topic = cloud_sub_.getTopic();
+  if (msg->header.frame_id.empty()) {
+    ROS_ERROR_THROTTLE(5.0, "topview_builder: %s has an empty frame_id; cloud skipped", topic.c_str());
+    return;
+  }
+  stereo::PointCloud cloud;
+  try {
+    cloud = fromPointCloud2(*msg);
+  } catch (const std::exception& e) {
+    ROS_ERROR_THROTTLE(5.0, "topview_builder: %s %s; cloud skipped", topic.c_str(), e.what());
+    return;
+  }
+  std::string error;
+  const auto base_T_optical = lookup(params_.base_frame, msg->header.frame_id, msg->header.stamp, &error);
+  if (!base_T_optical) {
+    ROS_ERROR_THROTTLE(5.0, "topview_builder: %s (the camera extrinsics, e.g. from config/vehicle.yaml); "
+                       "cloud skipped", error.c_str());
+    return;
+  }
+  topview::DropCounts counts;
+  topview::FrameCells cells = topview::frameCells(cloud, *base_T_optical, params_.topview, &counts);
+  reportDrops(counts, cloud.size(), msg->is_dense, topic);
+  const ros::Time stamp = msg->header.stamp;
+  checkTimeJump(stamp, topic);
+  topview::TopView view;
+  if (!params_.accumulate) {
+    view = singleFrameView(cells);
+  } else if (const auto odom_T_base = lookup(params_.odom_frame, params_.base_frame, stamp, &error)) {
+    checkPoseJump(*odom_T_base);
+    accumulator_->add(std::move(cells), *odom_T_base);
+    view = accumulator_->view();
+  } else {
+    // Without a pose this frame cannot join the others: it is published alone, and the
+    // accumulated frames wait for the next pose.
+    ROS_WARN_THROTTLE(5.0, "topview_builder: %s (the odometry, from visual_odometry); this frame is published "
+                      "alone, without the older ones", error.c_str());
+    view = singleFrameView(cells);
+  }
+  if (!anySubscriber()) return;
+  topview::computeFeatures(&view, params_.features);
+  std_msgs::Header header = msg->header;
+  header.frame_id = params_.base_frame;
+  publish(view, header);
+}
+
+void TopviewBuilder::reportDrops(const topview::DropCounts& counts, size_t points, bool dense,
+                                 const std::string& topic) const {
+  if (points == 0) {
+    ROS_WARN_THROTTLE(5.0, "topview_builder: %s is an empty cloud; the view holds only older frames",
+                      topic.c_str());
+  } else if (counts.invalid == points) {
+    ROS_ERROR_THROTTLE(5.0, "topview_builder: every point of %s (%zu) is NaN or infinite; nothing to project",
+                       topic.c_str(), points);
+  } else if (counts.kept == 0) {
+    ROS_WARN_THROTTLE(5.0, "topview_builder: no usable point in %s (%zu NaN, %zu above the camera, %zu out of "
+                      "range, of %zu)", topic.c_str(), counts.invalid, counts.above_camera, counts.out_of_range,
+                      points);
+  } else if (dense && counts.invalid > 0) {
+    // An organized (non-dense) cloud marks missing depth with NaN; a dense one must not.
+    ROS_WARN_THROTTLE(5.0, "topview_builder: %s claims is_dense but %zu of its %zu points are NaN or infinite "
+                      "(dropped)", topic.c_str(), counts.invalid, points);
+  }
+}
+
+void TopviewBuilder::checkTimeJump(const ros::Time& stamp, const std::string& topic) {
+  if (!last_stamp_.isZero() && (stamp < last_stamp_ || (stamp - last_stamp_).toSec() > params_.max_time_jump)) {
+    ROS_WARN_THROTTLE(5.0, "topview_builder: time jumped by %+.3f s on %s (~max_time_jump %.3f s); "
+                      "accumulation restarted", (stamp - last_stamp_).toSec(), topic.c_str(), params_.max_time_jump);
+    accumulator_->clear();
+  }
+  last_stamp_ = stamp;
+}
+
+void TopviewBuilder::checkPoseJump(const Eigen::Isometry3d& odom_T_base) {
+  if (last_pose_) {
+    const double step = (last_pose_->translation() - odom_T_base.translation()).norm();
+    if (step > params_.max_pose_jump_m) {
+      ROS_WARN_THROTTLE(5.0, "topview_builder: %s -> %s moved %.2f m between two clouds (~max_pose_jump_m %.2f m): "
+                        "odometry reset? accumulation restarted", params_.odom_frame.c_str(),
+                        params_.base_frame.c_str(), step, params_.max_pose_jump_m);
+      accumulator_->clear();
+    }
+  }
+  last_pose_ = odom_T_base;
+}
+
+topview::TopView TopviewBuilder::singleFrameView(const topview::FrameCells& cells) const {
+  return topview::rasterize({&cells}, {Eigen::Isometry3d::Identity()}, {1.0}, params_.topview);
+}
+
+bool TopviewBuilder::anySubscriber() const {
+  return grid_pub_.getNumSubscribers() + features_pub_.getNumSubscribers() + image_pub_.getNumSubscribers() > 0;
+}
+
+void TopviewBuilder::publish(const topview::TopView& view, const std_msgs::Header& header) {
+  if (grid_pub_.getNumSubscribers() > 0) {
+    cv::Mat grey;
+    view.grey.convertTo(grey, CV_32FC1);
+    grid_pub_.publish(toGrid(maps::scaledLayer(grey, 255.0, view.known), view.grid, header));
+  }
+  if (features_pub_.getNumSubscribers() > 0) {
+    features_pub_.publish(toGrid(maps::maskLayer(view.features, view.known), view.grid, header));
+  }
+  if (image_pub_.getNumSubscribers() > 0) {
+    image_pub_.publish(cv_bridge::CvImage(header, "bgr8", view.bgr).toImageMsg());
+  }
+}
+
+}  // namespace satloc
