@@ -98,6 +98,11 @@ add_executable(satloc_bench_stereo bench/stereo_bench.cpp)
 target_link_libraries(satloc_bench_stereo satloc_core)
 target_compile_options(satloc_bench_stereo PRIVATE ${SATLOC_WARNINGS})
 install(TARGETS satloc_bench_stereo RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+# Top-view benchmark (point cloud against homography, the topview.json of DESIGN §9).
+add_executable(satloc_bench_topview bench/topview_bench.cpp)
+target_link_libraries(satloc_bench_topview satloc_core)
+target_compile_options(satloc_bench_topview PRIVATE ${SATLOC_WARNINGS})
+install(TARGETS satloc_bench_topview RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 # Python bindings of the core, where a tool needs them (the simulator).

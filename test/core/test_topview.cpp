@@ -275,3 +275,35 @@ TEST(HomographyTopView, MapsCellsToTheirGroundPixels) {
 }
 
 }  // namespace
+
+TEST(TopView, LargeCloudsSummedInStripesGiveTheExactCellMeans) {
+  // 100 points in each of 40 x 20 cells (a lattice of 2.5 cm over x 2..12 m, y -2.5..2.5 m):
+  // 80 000 points, summed in two stripes (20 000 points or more make a stripe) (each thread its own sums, merged in order). Each
+  // cell's centroid is its centre and its colour is the mean of its points' two colours.
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(2);
+  const TopViewParams p = smallParams();
+  auto colour = [](double x, double y) {
+    const int cell = static_cast<int>(std::floor(x * 4)) * 7 + static_cast<int>(std::floor(y * 4 + 40));
+    const bool odd = static_cast<int>(std::floor(x * 40)) % 2 == 1;  // alternate lattice columns
+    return cv::Vec3b(cell % 200, 50 + (odd ? 20 : 0), 100);
+  };
+  const PointCloud cloud = groundCloud(Eigen::Isometry3d::Identity(), 2, 12, -2.5, 2.5, 0.025, colour);
+  ASSERT_EQ(cloud.size(), 80000u);
+  DropCounts counts;
+  const FrameCells cells = satloc::topview::frameCells(cloud, baseTOptical(), p, &counts);
+  cv::setNumThreads(threads);
+  EXPECT_EQ(counts.kept, 80000u);
+  ASSERT_EQ(cells.xyz.size(), 800u);
+  for (size_t i = 0; i < cells.xyz.size(); ++i) {
+    const Eigen::Vector3f& c = cells.xyz[i];
+    const double cx = (std::floor(c.x() * 4) + 0.5) / 4, cy = (std::floor(c.y() * 4) + 0.5) / 4;
+    EXPECT_NEAR(c.x(), cx, 1e-4);
+    EXPECT_NEAR(c.y(), cy, 1e-4);
+    EXPECT_NEAR(c.z(), 0.0, 1e-4);
+    const cv::Vec3b rgb = colour(cx, cy);
+    EXPECT_NEAR(cells.bgr[i][2], rgb[0], 1e-3);  // stored B, G, R
+    EXPECT_NEAR(cells.bgr[i][1], 60.0, 1e-3);    // half the columns 50, half 70
+    EXPECT_NEAR(cells.bgr[i][0], 100.0, 1e-3);
+  }
+}

@@ -1,7 +1,9 @@
 #include "satloc/topview/top_view.h"
 
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -65,61 +67,116 @@ double TopView::coverageAhead(double ahead_m, double half_width_m) const {
   return total > 0 ? static_cast<double>(seen) / total : 0.0;
 }
 
-FrameCells frameCells(const stereo::PointCloud& cloud, const Eigen::Isometry3d& base_T_optical,
-                      const TopViewParams& p, DropCounts* counts) {
-  validate(p);
-  const geo::GridGeometry grid = topViewGrid(p);
-  const size_t n = static_cast<size_t>(grid.width) * grid.height;
-  const double max_z = base_T_optical.translation().z() + p.above_camera_margin_m;
+namespace {
+
+/// Per-cell sums of one frame, kept together so that a point touches one cache line.
+struct CellSum {
+  int count = 0;
+  float x = 0, y = 0, z = 0, b = 0, g = 0, r = 0;
+  float low_z = std::numeric_limits<float>::infinity();
+  cv::Vec3f low_bgr;
+};
+
+}  // namespace
+
+namespace {
+
+/// Sums a range of points into `sums` (cells of `grid`), counting what is dropped.
+void sumPoints(const stereo::PointCloud& cloud, size_t begin, size_t end, const Eigen::Isometry3d& base_T_optical,
+               const TopViewParams& p, const geo::GridGeometry& grid, std::vector<CellSum>* sums,
+               DropCounts* dropped) {
+  const float max_z = static_cast<float>(base_T_optical.translation().z() + p.above_camera_margin_m);
+  const float max_range2 = static_cast<float>(p.max_range_m * p.max_range_m);
+  const float max_width = static_cast<float>(p.max_width_m);
   const Eigen::Matrix3f R = base_T_optical.linear().cast<float>();
   const Eigen::Vector3f t = base_T_optical.translation().cast<float>();
-  std::vector<int> count(n, 0);
-  std::vector<Eigen::Vector3f> sum_xyz(n, Eigen::Vector3f::Zero());
-  std::vector<cv::Vec3f> sum_bgr(n, cv::Vec3f(0, 0, 0));
-  std::vector<float> low_z(n, std::numeric_limits<float>::infinity());
-  std::vector<cv::Vec3f> low_bgr(n);
-  DropCounts dropped;
-  for (size_t i = 0; i < cloud.size(); ++i) {
+  // This runs over every point of a dense cloud (about 4e5 at 1024x768): the cell index is
+  // computed inline with multiplications, and the range test is on squares.
+  const float inv_res = static_cast<float>(1.0 / grid.resolution);
+  const float gx0 = static_cast<float>(grid.origin.x()), gy0 = static_cast<float>(grid.origin.y());
+  for (size_t i = begin; i < end; ++i) {
     const cv::Point3f& q = cloud.xyz[i];
     if (!std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.z)) {
-      ++dropped.invalid;
+      ++dropped->invalid;
       continue;
     }
     const Eigen::Vector3f b = R * Eigen::Vector3f(q.x, q.y, q.z) + t;
     if (b.z() > max_z) {
-      ++dropped.above_camera;
+      ++dropped->above_camera;
       continue;
     }
-    const int cell = std::hypot(b.x(), b.y()) > p.max_range_m || std::abs(b.y()) > p.max_width_m
-                         ? -1 : cellIndex(grid, b.x(), b.y());
-    if (cell < 0) {
-      ++dropped.out_of_range;
+    const float cx = (b.x() - gx0) * inv_res, cy = (b.y() - gy0) * inv_res;
+    if (b.x() * b.x() + b.y() * b.y() > max_range2 || std::abs(b.y()) > max_width ||
+        !(cx >= 0.0f && cy >= 0.0f && cx < grid.width && cy < grid.height)) {
+      ++dropped->out_of_range;
       continue;
     }
-    ++dropped.kept;
+    ++dropped->kept;
+    const int row = grid.height - 1 - static_cast<int>(cy);  // row 0 is the largest y
+    CellSum& c = (*sums)[static_cast<size_t>(row) * grid.width + static_cast<int>(cx)];
     const cv::Vec3b& rgb = cloud.rgb[i];
-    const cv::Vec3f bgr(rgb[2], rgb[1], rgb[0]);
-    ++count[cell];
-    sum_xyz[cell] += b;
-    sum_bgr[cell] += bgr;
-    if (b.z() < low_z[cell]) {
-      low_z[cell] = b.z();
-      low_bgr[cell] = bgr;
+    ++c.count;
+    c.x += b.x();
+    c.y += b.y();
+    c.z += b.z();
+    c.b += rgb[2];
+    c.g += rgb[1];
+    c.r += rgb[0];
+    if (p.lowest_z && b.z() < c.low_z) {
+      c.low_z = b.z();
+      c.low_bgr = cv::Vec3f(rgb[2], rgb[1], rgb[0]);
     }
+  }
+}
+
+void merge(const CellSum& from, CellSum* into) {
+  into->count += from.count;
+  into->x += from.x;
+  into->y += from.y;
+  into->z += from.z;
+  into->b += from.b;
+  into->g += from.g;
+  into->r += from.r;
+  if (from.low_z < into->low_z) {
+    into->low_z = from.low_z;
+    into->low_bgr = from.low_bgr;
+  }
+}
+
+}  // namespace
+
+FrameCells frameCells(const stereo::PointCloud& cloud, const Eigen::Isometry3d& base_T_optical,
+                      const TopViewParams& p, DropCounts* counts) {
+  validate(p);
+  const geo::GridGeometry grid = topViewGrid(p);
+  const size_t n_cells = static_cast<size_t>(grid.width) * grid.height;
+  // Stripes of the cloud are summed in parallel and merged in stripe order, so the result
+  // does not depend on the scheduling (only, in the last bits, on the thread count).
+  const int stripes = static_cast<int>(std::clamp<size_t>(cloud.size() / 20000, 1, std::max(1, cv::getNumThreads())));
+  std::vector<std::vector<CellSum>> sums(stripes);
+  std::vector<DropCounts> dropped(stripes);
+  cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
+    for (int s = range.start; s < range.end; ++s) {
+      sums[s].assign(n_cells, CellSum());
+      sumPoints(cloud, cloud.size() * s / stripes, cloud.size() * (s + 1) / stripes, base_T_optical, p, grid,
+                &sums[s], &dropped[s]);
+    }
+  });
+  for (int s = 1; s < stripes; ++s) {
+    for (size_t c = 0; c < n_cells; ++c) merge(sums[s][c], &sums[0][c]);
+    dropped[0].invalid += dropped[s].invalid;
+    dropped[0].above_camera += dropped[s].above_camera;
+    dropped[0].out_of_range += dropped[s].out_of_range;
+    dropped[0].kept += dropped[s].kept;
   }
   FrameCells cells;
-  for (size_t c = 0; c < n; ++c) {
-    if (count[c] < p.min_points) continue;
-    Eigen::Vector3f centroid = sum_xyz[c] / static_cast<float>(count[c]);
-    if (p.lowest_z) {
-      centroid.z() = low_z[c];
-      cells.bgr.push_back(low_bgr[c]);
-    } else {
-      cells.bgr.push_back(sum_bgr[c] / static_cast<float>(count[c]));
-    }
-    cells.xyz.push_back(centroid);
+  for (const CellSum& c : sums[0]) {
+    if (c.count < p.min_points) continue;
+    const float n = static_cast<float>(c.count);
+    cells.xyz.emplace_back(c.x / n, c.y / n, p.lowest_z ? c.low_z : c.z / n);
+    cells.bgr.push_back(p.lowest_z ? c.low_bgr : cv::Vec3f(c.b / n, c.g / n, c.r / n));
   }
-  if (counts) *counts = dropped;
+  if (counts) *counts = dropped[0];
   return cells;
 }
 
