@@ -9,8 +9,9 @@
 // MR-SGBM (the stereo_depth defaults) to its point cloud, then through the top-view core as
 // topview_builder runs it (frame cells, K-frame accumulation with the poses, features): that
 // part alone is timed. The flat-ground homography view of the left image is accumulated the
-// same way, as the baseline. Written to DIR/views/: NNNN_{pc,hg}_grey.png and
-// NNNN_{pc,hg}_known.png (row 0 = the grid's largest y), and DIR/views/times.txt (per frame: the
+// same way, as the baseline, and the point-cloud view once more with the poses of the visual
+// odometry core instead of the true ones. Written to DIR/views/: NNNN_{pc,hg,vo}_grey.png and
+// NNNN_{pc,hg,vo}_known.png (row 0 = the grid's largest y), and DIR/views/times.txt (per frame: the
 // index, ms of the point-cloud top view in all, then of its frame cells, accumulated view and
 // features, and the cloud's point count; each the median of --repeat runs, default 5).
 #include <algorithm>
@@ -24,8 +25,10 @@
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <yaml-cpp/yaml.h>
 
+#include "satloc/odometry/stereo_odometry.h"
 #include "satloc/stereo/mr_sgbm.h"
 #include "satloc/stereo/point_cloud.h"
 #include "satloc/topview/homography.h"
@@ -180,7 +183,15 @@ int run(const fs::path& dir, const std::string& config, const std::string& featu
   const fs::path out = dir / "views";
   fs::create_directories(out);
   stereo::MrSgbm sgbm{stereo::StereoParams()};
-  topview::TopViewAccumulator point_views(params), homography_views(params);
+  topview::TopViewAccumulator point_views(params), homography_views(params), vo_views(params);
+  odometry::StereoCamera vo_camera;
+  vo_camera.fx = frames.camera.fx;
+  vo_camera.fy = frames.camera.fy;
+  vo_camera.cx = frames.camera.cx;
+  vo_camera.cy = frames.camera.cy;
+  vo_camera.baseline = frames.camera.baseline;
+  odometry::StereoOdometry vo(vo_camera);
+  const Eigen::Isometry3d& B = frames.base_T_left;
   std::ofstream times(out / "times.txt");
   for (size_t i = 0; i < frames.index.size(); ++i) {
     char name[64];
@@ -195,6 +206,14 @@ int run(const fs::path& dir, const std::string& config, const std::string& featu
     homography_views.add(cellsOfView(topview::homographyTopView(left, frames.camera, frames.base_T_left, params)),
                          frames.map_T_base[i]);
     writeView(out, frames.index[i], "hg", homography_views.view());
+    // The same clouds accumulated with the visual odometry's poses, as topview_builder gets
+    // them from visual_odometry (odom is base_link at the first frame; the frames are 0.1 s apart).
+    cv::Mat left_grey, right_grey;
+    cv::cvtColor(left, left_grey, cv::COLOR_BGR2GRAY);
+    cv::cvtColor(right, right_grey, cv::COLOR_BGR2GRAY);
+    const odometry::FrameResult step = vo.process(left_grey, right_grey, 0.1 * frames.index[i]);
+    vo_views.add(topview::frameCells(cloud, frames.base_T_left, params), B * step.pose * B.inverse());
+    writeView(out, frames.index[i], "vo", vo_views.view());
   }
   std::cout << "satloc_bench_topview: " << frames.index.size() << " frames -> " << out.string() << "\n";
   return 0;

@@ -11,6 +11,8 @@ view's cells at the true pose (x, y, yaw), as the particle filter places a view 
   over the known cells 0-30 m ahead and within 6 m of the vehicle's axis; median over frames.
 - coverage_pct: the share of known cells 0-20 m ahead and within 4 m of the axis (a two-lane
   road); median over frames.
+- pointcloud_vo: the point-cloud view accumulated with the visual odometry's poses instead of
+  the true ones (the other views use the true relative poses, to measure the top view alone).
 - ms_median: the median time per frame of the point-cloud top view (frame cells, the K-frame
   accumulation and the features), stereo matching excluded.
 """
@@ -116,9 +118,9 @@ def score_case(folder, params, warmup):
     truth = load_truth(folder)
     poses = read_poses(folder)
     views = os.path.join(folder, 'views')
-    out = {'pc': {'align': [], 'cover': []}, 'hg': {'align': [], 'cover': []}}
+    out = {kind: {'align': [], 'cover': []} for kind in ('pc', 'hg', 'vo')}
     for k in sorted(poses)[warmup - 1:]:
-        for kind in ('pc', 'hg'):
+        for kind in ('pc', 'hg', 'vo'):
             grey = cv2.imread(os.path.join(views, '%04d_%s_grey.png' % (k, kind)), cv2.IMREAD_GRAYSCALE)
             known = cv2.imread(os.path.join(views, '%04d_%s_known.png' % (k, kind)), cv2.IMREAD_GRAYSCALE)
             if grey is None or known is None:
@@ -134,6 +136,7 @@ def score_case(folder, params, warmup):
     return {'pointcloud': {'align_err_px': med(out['pc']['align']), 'coverage_pct': med(out['pc']['cover']),
                            'ms_median': med(times[:, 1])},
             'homography': {'align_err_px': med(out['hg']['align']), 'coverage_pct': med(out['hg']['cover'])},
+            'pointcloud_vo': {'align_err_px': med(out['vo']['align']), 'coverage_pct': med(out['vo']['cover'])},
             'frames': len(out['pc']['align'])}
 
 
@@ -161,7 +164,7 @@ def main(argv=None):
         return 2
     result['required'] = required(result)
     result['setup'] = {'frames_scored': frames, 'accumulated_frames': warmup, 'resolution_m': params['resolution'],
-                       'poses': 'ground truth', 'stereo': 'MR-SGBM, config/stereo_depth.yaml defaults'}
+                       'poses': 'ground truth (pointcloud_vo: the VO core)', 'stereo': 'MR-SGBM, config/stereo_depth.yaml defaults'}
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, 'w') as f:
         json.dump(result, f, indent=1)
