@@ -145,6 +145,13 @@ class TopviewBuilderCiSmall(unittest.TestCase):
             with self.lock:
                 self.logs.append(msg.msg)
 
+    def cloud_publisher_registered(self):
+        """True once a node other than this test publishes stereo/points2 (stereo_depth)."""
+        import rosgraph
+        publishers, _, _ = rosgraph.Master(rospy.get_name()).getSystemState()
+        topic = rospy.resolve_name('stereo/points2')
+        return any(t == topic and set(nodes) - {rospy.get_name()} for t, nodes in publishers)
+
     def send_odom(self, stamp, pose):
         t = TransformStamped()
         t.header.stamp, t.header.frame_id, t.child_frame_id = stamp, 'odom', 'base_link'
@@ -194,9 +201,10 @@ class TopviewBuilderCiSmall(unittest.TestCase):
         pubs = {t: rospy.Publisher(t, type(frames[stamps[0]][t]), queue_size=4) for t in IMAGES}
         deadline = time.time() + 30
         while (any(p.get_num_connections() == 0 for p in pubs.values())
-               or self.cloud_pub.get_num_connections() == 0) and time.time() < deadline:
+               or self.cloud_pub.get_num_connections() == 0 or not self.cloud_publisher_registered()) \
+                and time.time() < deadline:
             rospy.sleep(0.1)
-        rospy.sleep(0.5)
+        rospy.sleep(1.0)  # stereo_depth -> topview_builder: registered; let the connection settle
         for stamp in stamps:
             self.send_odom(stamp, poses[stamp])
             for name in IMAGES:
