@@ -91,11 +91,18 @@ satloc_add_node(stereo_depth)
 # Debian's pluginlib (PLUGINLIB_EXPORT_CLASS of the nodelet) gives its headers through its
 # CMake target only, not through catkin_INCLUDE_DIRS.
 target_link_libraries(satloc_stereo_depth PUBLIC pluginlib::pluginlib)
+satloc_add_node(topview_builder)
+target_link_libraries(satloc_topview_builder PUBLIC pluginlib::pluginlib)
 # Stereo benchmark (SGBM against MR-SGBM, the stereo.json of DESIGN §9): a plain core program.
 add_executable(satloc_bench_stereo bench/stereo_bench.cpp)
 target_link_libraries(satloc_bench_stereo satloc_core)
 target_compile_options(satloc_bench_stereo PRIVATE ${SATLOC_WARNINGS})
 install(TARGETS satloc_bench_stereo RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+# Top-view benchmark (point cloud against homography, the topview.json of DESIGN §9).
+add_executable(satloc_bench_topview bench/topview_bench.cpp)
+target_link_libraries(satloc_bench_topview satloc_core)
+target_compile_options(satloc_bench_topview PRIVATE ${SATLOC_WARNINGS})
+install(TARGETS satloc_bench_topview RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 # Python bindings of the core, where a tool needs them (the simulator).
