@@ -96,6 +96,11 @@ add_executable(satloc_bench_stereo bench/stereo_bench.cpp)
 target_link_libraries(satloc_bench_stereo satloc_core)
 target_compile_options(satloc_bench_stereo PRIVATE ${SATLOC_WARNINGS})
 install(TARGETS satloc_bench_stereo RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+# Offline stereo odometry on extracted pairs (bench/vo_frames.py): checks and timing without ROS.
+add_executable(satloc_vo_replay bench/vo_replay.cpp)
+target_link_libraries(satloc_vo_replay satloc_core)
+target_compile_options(satloc_vo_replay PRIVATE ${SATLOC_WARNINGS})
+install(TARGETS satloc_vo_replay RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 # Python bindings of the core, where a tool needs them (the simulator).
