@@ -70,8 +70,10 @@ def test_ci_small_dataset_is_complete_and_consistent(ci_small):
           % (summary['frames'], summary['distance_m'], summary['wall_s'], summary['pairs_per_s']))
     assert 180 <= summary['frames'] <= 240
     assert 280 <= summary['distance_m'] <= 310
-    # Under 30 s on an idle 2-core machine; the bound leaves room for a loaded CI host.
-    assert summary['wall_s'] < 90
+    # 2x2 samples per pixel (the preset's sensor.supersample, against aliased outlines) made
+    # it about 4x slower than one sample (34 s -> 172 s on a loaded 2-core machine); the
+    # bound leaves room for a loaded CI host.
+    assert summary['wall_s'] < 300
     world = yaml.safe_load(open(os.path.join(out, 'world.yaml')))
     assert world['seed'] == 7 and world['camera']['width'] == 512
     bag = rosbag.Bag(os.path.join(out, 'drive.bag'))

@@ -9,6 +9,11 @@ traffic: {moving_per_km: 25, parked_per_km: 15}
 scenery: {trees_per_km: 80, buildings_per_km: 25, poles_per_km: 25, bushes_per_km: 40}
 markings: {density: 0.6}
 terrain: {hill_amplitude_m: 1.5, hill_wavelength_m: 400}
+# 2x2 samples per pixel: with one sample, object outlines (tree crowns, poles, buildings
+# against the sky) are aliased to whole pixels, so corners on them jump in pixel steps and
+# their disparity is quantized; at this half resolution that biased the VO scale by -2.5 %
+# and its heading by 5 degrees over the drive (9.2 % end error; 1.3 % with 2x2 samples).
+sensor: {supersample: 2}
 camera: {width: 512, height: 384, fx: 408.5, fy: 408.5, cx: 255.5, cy: 191.5,
          baseline_m: 0.12, height_m: 1.7, pitch_deg: 0.0}
 satellite: {resolution_m: 0.25, blur_px: 1.0, misregistration_m: 0.5, jpeg_quality: 80,
