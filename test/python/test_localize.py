@@ -1,0 +1,145 @@
+"""Tests of localize (first form): option checks, frame grouping, the files it writes, and
+one run end to end on a short simulated drive against its ground truth."""
+import argparse
+import json
+import os
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.abspath(os.path.join(HERE, os.pardir, os.pardir))
+sys.path.insert(0, os.path.join(REPO, 'src'))
+
+from satloc import localize  # noqa: E402
+from satloc.tum import read_tum  # noqa: E402
+
+
+def options(**kw):
+    base = dict(dataset='.', out='out', init='known', lockstep=True, rate=None, config=None, rviz=False, quiet=True)
+    base.update(kw)
+    return argparse.Namespace(**base)
+
+
+def stamped(sec, topic):
+    return SimpleNamespace(header=SimpleNamespace(stamp=sec), topic=topic)
+
+
+def test_options_name_what_is_wrong(tmp_path):
+    with pytest.raises(localize.LocalizeError, match='no such folder'):
+        localize.check_options(options(dataset=str(tmp_path / 'missing')))
+    with pytest.raises(localize.LocalizeError, match='has no drive.bag'):
+        localize.check_options(options(dataset=str(tmp_path)))
+    (tmp_path / 'drive.bag').write_bytes(b'')
+    with pytest.raises(localize.LocalizeError, match='--rate'):
+        localize.check_options(options(dataset=str(tmp_path), rate=1.0))
+    with pytest.raises(localize.LocalizeError, match='--init global'):
+        localize.check_options(options(dataset=str(tmp_path), init='global'))
+    localize.check_options(options(dataset=str(tmp_path)))  # a valid set passes
+
+
+def test_overrides_are_checked(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('pf_localizer: {particles: 10}\n')
+    with pytest.raises(localize.LocalizeError, match="unknown node 'pf_localizer'"):
+        localize.read_overrides(str(bad))
+    bad.write_text('visual_odometry: 3\n')
+    with pytest.raises(localize.LocalizeError, match='must map parameter names'):
+        localize.read_overrides(str(bad))
+    bad.write_text('visual_odometry: {a: [1\n')
+    with pytest.raises(localize.LocalizeError, match='not valid YAML'):
+        localize.read_overrides(str(bad))
+    with pytest.raises(localize.LocalizeError, match='cannot read'):
+        localize.read_overrides(str(tmp_path / 'none.yaml'))
+    good = tmp_path / 'good.yaml'
+    good.write_text('visual_odometry: {min_inliers: 20, publish_tf: false, inlier_threshold_px: 1.2}\n')
+    xml = localize.launch_xml(localize.read_overrides(str(good)))
+    assert '<param name="/visual_odometry/min_inliers" value="20" type="int"/>' in xml
+    assert '<param name="/visual_odometry/publish_tf" value="false" type="bool"/>' in xml
+    assert '<param name="/visual_odometry/inlier_threshold_px" value="1.2" type="double"/>' in xml
+
+
+def test_frames_are_grouped_by_stamp_and_incomplete_ones_dropped():
+    msgs = []
+    for sec in (3, 1, 2):
+        for t in localize.STEREO_TOPICS:
+            if sec == 2 and t.endswith('right/image_rect'):
+                continue  # frame 2 misses its right image
+            msgs.append(('/' + t if sec == 3 else t, stamped(sec, t)))
+    frames = localize.group_frames(msgs)
+    assert [s for s, _ in frames] == [1, 3]
+    assert all(sorted(f) == sorted(localize.STEREO_TOPICS) for _, f in frames)
+    assert frames[1][1]['stereo/left/camera_info'].topic == 'stereo/left/camera_info'
+
+
+def test_trajectory_is_written_as_tum(tmp_path):
+    odom = []
+    for k in range(3):
+        stamp = SimpleNamespace(to_sec=lambda k=k: 10.0 + 0.1 * k)
+        pose = SimpleNamespace(position=SimpleNamespace(x=k * 1.5, y=-0.25 * k, z=0.0),
+                               orientation=SimpleNamespace(x=0.0, y=0.0, z=np.sin(0.05 * k), w=np.cos(0.05 * k)))
+        odom.append(SimpleNamespace(header=SimpleNamespace(stamp=stamp), pose=SimpleNamespace(pose=pose)))
+    path = tmp_path / 'trajectory_vo.tum'
+    localize.write_trajectory(str(path), odom)
+    t = read_tum(str(path))
+    np.testing.assert_allclose(t.stamps, [10.0, 10.1, 10.2])
+    np.testing.assert_allclose(t.positions[:, 0], [0.0, 1.5, 3.0])
+    np.testing.assert_allclose(t.positions[:, 1], [0.0, -0.25, -0.5])
+
+
+def test_timing_summary():
+    t = localize.timing_summary(20.0, 30.0, {'visual_odometry': [10, 30, 20, 40, 50]})
+    assert t['realtime_factor'] == pytest.approx(1.5)
+    assert t['dropped_frames'] == 0
+    assert t['nodes']['visual_odometry'] == {'ms_median': 30.0, 'ms_p90': pytest.approx(46.0), 'frames': 5}
+
+
+def _why_no_ros():
+    try:
+        import rospy  # noqa: F401
+        from satloc.sim import native
+        native.load()
+    except ImportError as e:
+        return str(e)
+    if subprocess.run(['rospack', 'find', 'satloc'], capture_output=True).returncode != 0:
+        return 'rospack cannot find satloc: source build/env.sh'
+    return None
+
+
+# Under `make test` (SATLOC_STRICT_TESTS=1) the workspace is built: a missing piece fails.
+@pytest.mark.skipif(_why_no_ros() is not None and not os.environ.get('SATLOC_STRICT_TESTS'),
+                    reason=str(_why_no_ros()))
+def test_end_to_end_on_a_short_drive(tmp_path):
+    """A 40 m drive: localize writes the DESIGN §4 files and the VO ends near the truth."""
+    world = tmp_path / 'world.yaml'
+    preset = os.path.join(REPO, 'src', 'satloc', 'sim', 'presets', 'ci_small.yaml')
+    text = open(preset).read().replace('length_m: 300', 'length_m: 40')
+    assert 'length_m: 40' in text
+    world.write_text(text)
+    dataset, out = tmp_path / 'drive', tmp_path / 'out'
+    sim = subprocess.run([sys.executable, os.path.join(REPO, 'scripts', 'simulate'), '--world', str(world),
+                          '--out', str(dataset), '--quiet'], capture_output=True, text=True)
+    assert sim.returncode == 0, sim.stderr
+    r = subprocess.run([sys.executable, os.path.join(REPO, 'scripts', 'localize'), '--dataset', str(dataset),
+                        '--out', str(out), '--lockstep', '--quiet'], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    for name in ('trajectory_vo.tum', 'vo_lost.txt', 'timing.json', 'run.json', 'metrics.json'):
+        assert (out / name).is_file(), name
+    m = json.loads((out / 'metrics.json').read_text())
+    frames = len(read_tum(str(out / 'trajectory_vo.tum')).stamps)
+    assert m['frames'] == frames and frames >= 20
+    assert m['vo']['lost_frames'] == 0
+    assert m['vo']['final_error_m'] < 0.03 * m['distance_m']
+    timing = json.loads((out / 'timing.json').read_text())
+    assert timing['nodes']['visual_odometry']['frames'] == frames - 1
+    assert timing['nodes']['visual_odometry']['ms_median'] > 0
+
+
+def test_cli_error_is_clear(tmp_path):
+    r = subprocess.run([sys.executable, os.path.join(REPO, 'scripts', 'localize'), '--dataset',
+                        str(tmp_path / 'nowhere'), '--out', str(tmp_path / 'o')], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert 'localize: error: --dataset' in r.stderr and 'Traceback' not in r.stderr
