@@ -2,8 +2,6 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <cstdio>
-#include <ctime>
 #include <vector>
 
 #include "satloc/odometry/stereo_odometry.h"
@@ -183,32 +181,4 @@ TEST(OdometryPipeline, BadInputIsRejected) {
   EXPECT_THROW(vo.process(grey, grey, 0.5), std::invalid_argument);  // time went backwards
   vo.reset();
   EXPECT_TRUE(vo.process(grey, grey, 0.5).first);
-}
-
-// Timing harness, not a test of speed: run with --gtest_also_run_disabled_tests
-// --gtest_filter='*Timing*' to print the median time per 1024x768 frame.
-TEST(OdometryPipeline, DISABLED_TimingBumblebee1024x768) {
-  const int frames = 41;
-  const Drive d = make_drive(frames, 1.3, 0.2);  // stays inside the corridor
-  odo::StereoOdometry vo(bumblebee2());
-  std::vector<double> wall, cpu;
-  for (int k = 0; k < frames; ++k) {
-    // Process CPU time (all threads) as well as wall time: on a machine shared with other
-    // jobs the wall time measures the load, the CPU time the work.
-    const std::clock_t c0 = std::clock();
-    const odo::FrameResult r = vo.process(d.pairs[k].first, d.pairs[k].second, 0.1 * k);
-    const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
-    EXPECT_FALSE(r.lost);
-    if (k > 0) {
-      wall.push_back(r.ms);
-      cpu.push_back(cpu_ms);
-    }
-  }
-  std::sort(wall.begin(), wall.end());
-  std::sort(cpu.begin(), cpu.end());
-  const double drift = (vo.pose().translation() - d.poses.back().translation()).norm() / (1.3 * (frames - 1));
-  std::printf("visual_odometry 1024x768 over %zu frames: wall median %.1f ms (min %.1f, max %.1f), "
-              "CPU median %.1f ms; drift %.2f %%\n",
-              wall.size(), wall[wall.size() / 2], wall.front(), wall.back(), cpu[cpu.size() / 2], 100.0 * drift);
-  EXPECT_LT(drift, 0.02);
 }
