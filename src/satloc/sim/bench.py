@@ -1,8 +1,14 @@
 """Speed of the simulator for `make bench` (sim.json of DESIGN §9).
 
-pairs_per_s_1024x768: median over `frames` stereo pairs of the paper_2km world with the
-BumbleBee2 camera, rendering only (both cores). paper_2km_generate_s: wall time of the
-whole paper_2km dataset, bag included (skipped with quick=True).
+pairs_per_s_1024x768: rendering only (both views, both cores) of `frames` stereo pairs
+spread along the paper_2km drive with the BumbleBee2 camera; the rate of a run is one
+over the median time per pair, and the figure is the median over `runs` runs.
+paper_2km_generate_s: wall time of the whole paper_2km dataset, bag included, median
+over `generate_runs` generations (none with quick=True).
+
+The machine is shared, so a second file (`*_detail.json` beside the first) records the
+conditions: the load average before and after, the CPU seconds per pair (which does not
+depend on how many cores the benchmark got) and every run's figure.
 """
 import json
 import os
@@ -13,28 +19,64 @@ import time
 import numpy as np
 
 
-def run_bench(json_path, quick=False, frames=15):
+def _render_rate(world, frames):
+    """(pairs/s from the median wall time per pair, median CPU seconds per pair)."""
     from satloc.sim.builder import World
-    from satloc.sim.config import load_world
-    from satloc.sim.simulate import render_pair, simulate
-    world = load_world(preset='paper_2km')
+    from satloc.sim.simulate import render_pair
     w = World(world)
     w.exposure = np.ones(len(w.poses))
-    times = []
+    wall, cpu = [], []
     for k in np.linspace(0, len(w.poses) - 1, frames).astype(int):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         render_pair(w, int(k))
-        times.append(time.perf_counter() - t)
-    result = {'pairs_per_s_1024x768': round(1.0 / float(np.median(times)), 2), 'paper_2km_generate_s': None}
-    if not quick:
-        out = tempfile.mkdtemp(prefix='satloc_bench_sim_')
-        try:
-            t = time.perf_counter()
-            simulate(load_world(preset='paper_2km'), out, progress=False)
-            result['paper_2km_generate_s'] = round(time.perf_counter() - t, 1)
-        finally:
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return 1.0 / float(np.median(wall)), float(np.median(cpu))
+
+
+def _generate(world, keep):
+    """Wall time (s) of one paper_2km dataset and its summary; written to `keep` if given."""
+    from satloc.sim.simulate import simulate
+    out = keep or tempfile.mkdtemp(prefix='satloc_bench_sim_')
+    if keep and os.path.isdir(keep):
+        shutil.rmtree(keep)
+    try:
+        t = time.perf_counter()
+        summary = simulate(world, out, progress=False)
+        return time.perf_counter() - t, summary
+    finally:
+        if not keep:
             shutil.rmtree(out, ignore_errors=True)
+
+
+def run_bench(json_path, quick=False, frames=15, runs=3, generate_runs=1, keep=None):
+    """Writes sim.json and sim_detail.json; returns the sim.json dict.
+
+    `keep`: a folder where the (last) paper_2km dataset is left, for inspection.
+    """
+    from satloc.sim.config import load_world
+    world = load_world(preset='paper_2km')
+    load_before = os.getloadavg()
+    rates, cpus = zip(*[_render_rate(world, frames) for _ in range(max(1, runs))])
+    result = {'pairs_per_s_1024x768': round(float(np.median(rates)), 2), 'paper_2km_generate_s': None}
+    generated = []
+    if not quick:
+        for _ in range(max(1, generate_runs)):
+            wall, summary = _generate(load_world(preset='paper_2km'), keep)
+            generated.append({'wall_s': round(wall, 1), 'frames': summary['frames'],
+                              'distance_m': round(summary['distance_m'], 1),
+                              'render_pairs_per_s': round(summary['pairs_per_s'], 2)})
+        result['paper_2km_generate_s'] = round(float(np.median([g['wall_s'] for g in generated])), 1)
+    detail = {'date_utc': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()), 'cpus': os.cpu_count(),
+              'load_avg_1_5_15_before': [round(v, 2) for v in load_before],
+              'load_avg_1_5_15_after': [round(v, 2) for v in os.getloadavg()],
+              'frames_per_run': frames, 'render_runs_pairs_per_s': [round(r, 2) for r in rates],
+              'cpu_s_per_pair_median': round(float(np.median(cpus)), 3),
+              'paper_2km_generations': generated}
     os.makedirs(os.path.dirname(os.path.abspath(json_path)), exist_ok=True)
     with open(json_path, 'w') as f:
         json.dump(result, f, indent=1)
+    root, ext = os.path.splitext(json_path)
+    with open(root + '_detail' + (ext or '.json'), 'w') as f:
+        json.dump(detail, f, indent=1)
     return result

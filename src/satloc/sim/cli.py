@@ -15,6 +15,10 @@ def parse_args(argv):
     p.add_argument('--bench', action='store_true', help='measure the speed (pairs/s at 1024x768 and the '
                    'paper_2km generation time) and write the JSON to --out')
     p.add_argument('--bench-quick', action='store_true', help='with --bench: skip the paper_2km generation')
+    p.add_argument('--bench-runs', type=int, default=3, help='with --bench: runs of the rendering rate (median)')
+    p.add_argument('--bench-generate-runs', type=int, default=1,
+                   help='with --bench: paper_2km generations (median; about 5 min each)')
+    p.add_argument('--bench-keep', help='with --bench: leave the paper_2km dataset in this folder')
     p.add_argument('--seed', type=int, help='overrides the world seed')
     p.add_argument('--raw', action='store_true', help='write stereo/*/image_raw with radial-tangential '
                    'distortion (sensor.raw_distortion) and the matching calibration, instead of image_rect')
@@ -34,7 +38,8 @@ def main(argv=None):
     if args.bench:
         from satloc.sim.bench import run_bench
         try:
-            result = run_bench(args.out, quick=args.bench_quick)
+            result = run_bench(args.out, quick=args.bench_quick, runs=args.bench_runs,
+                               generate_runs=args.bench_generate_runs, keep=args.bench_keep)
         except (WorldError, ImportError, OSError) as e:
             print('simulate: error: %s' % e, file=sys.stderr)
             return 2
