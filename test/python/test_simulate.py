@@ -81,6 +81,7 @@ def test_ci_small_dataset_is_complete_and_consistent(ci_small):
                   'stereo/right/camera_info', 'ground_truth/odom'):
         assert info[topic].message_count == n, topic
     assert info['/tf_static'].message_count == 1
+    assert bag.get_compression_info().compression == 'lz4'
     right = next(m for _, m, _ in bag.read_messages(topics=['stereo/right/camera_info']))
     assert right.P[3] == pytest.approx(-408.5 * 0.12)
     left = next(m for _, m, _ in bag.read_messages(topics=['stereo/left/image_rect']))
@@ -224,10 +225,24 @@ def test_images_are_rich_enough_for_stereo_and_vo(preset):
     gt = 817.0 * 0.12 / depth[road & (disp > 0)]
     bad = np.mean(np.abs(disp[road & (disp > 0)] - gt) > 1.0)
     orb = len(cv2.ORB_create(nfeatures=5000).detect(gl, None))
-    print('%s: SGBM road density %.1f %% (%.1f %% off by > 1 px), ORB %d' % (preset, 100 * density, 100 * bad, orb))
+    # The right image warped onto the left with the ground-truth disparity: on the road
+    # the error is about the sensor noise alone (sigma 1.2 DN in each image gives a mean
+    # absolute difference of 1.35 DN); a disparity 1 px off is clearly worse.
+    fl, fr = gl.astype(np.float32), gr.astype(np.float32)
+    gt_disp = np.where(depth > 0, 817.0 * 0.12 / np.maximum(depth, 1e-6), 0).astype(np.float32)
+    u, v = np.meshgrid(np.arange(1024, dtype=np.float32), np.arange(768, dtype=np.float32))
+    inside = road & (u - gt_disp - 1 >= 0)
+
+    def warp_err(bias):
+        warped = cv2.remap(fr, u - gt_disp - bias, v, cv2.INTER_LINEAR)
+        return float(np.mean(np.abs(warped[inside] - fl[inside])))
+    err, err1 = warp_err(0.0), warp_err(1.0)
+    print('%s: SGBM road density %.1f %% (%.1f %% off by > 1 px), ORB %d, road warp error %.2f DN (1 px off %.2f)'
+          % (preset, 100 * density, 100 * bad, orb, err, err1))
     assert density >= 0.80
     assert bad < 0.05
     assert orb >= 500
+    assert err < 2.0 and err1 > 1.8 * err
 
 
 # ----------------------------------------------------------------------------- errors
@@ -495,3 +510,44 @@ def test_no_car_stands_or_drives_where_the_ego_car_is(preset):
     closest = min(np.min(np.hypot(*(w.dynamic_rows(k)[:, 1:3] - ego[k]).T))
                   for k in range(0, len(ego), 3) if len(w.dynamic_rows(k)))
     assert closest > 2.0, closest
+
+
+# ----------------------------------------------------------------------------- the drive
+
+def _stands_still(speed):
+    """Lengths (frames) of the runs where the car stands still."""
+    still = np.r_[0, (np.abs(speed) < 1e-6).astype(int), 0]
+    d = np.diff(still)
+    return np.flatnonzero(d == -1) - np.flatnonzero(d == 1)
+
+
+@needs_sim
+def test_paper_2km_is_the_papers_drive():
+    from satloc.sim.builder import World
+    from satloc.sim.config import load_world
+    w = World(load_world(preset='paper_2km'))
+    xy = np.array([T[:2, 3] for T in w.poses])
+    length = float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
+    kph = 3.6 * length / w.times[-1]
+    print('paper_2km: %d frames, %.0f m, %.1f km/h' % (len(w.poses), length, kph))
+    assert 1500 <= len(w.poses) <= 1660           # the paper's 1580 frames at 10 Hz
+    assert 1900 <= length <= 2200 and 45 <= kph <= 51
+    assert np.allclose(np.diff(w.times), 0.1)
+    assert len(w.traffic.cars) >= 8               # moving cars
+
+
+@needs_sim
+@pytest.mark.parametrize('preset', ['urban', 'demo'])
+def test_the_car_stops_and_accelerates_within_bounds(preset):
+    from satloc.sim.builder import World
+    from satloc.sim.config import load_world
+    w = World(load_world(preset=preset))
+    accel = np.gradient(w.speed, w.times)
+    stops = _stands_still(w.speed)
+    print('%s: stops of %s frames, acceleration %.2f..%.2f m/s^2' % (preset, list(stops), accel.min(), accel.max()))
+    # Each stop lasts the dwell (2-5 s at 10 Hz) with the car at rest, not creeping.
+    assert len(stops) >= 1 and np.all((stops >= 20) & (stops <= 51))
+    # The profile's limits: 1.2 m/s^2 up, 2.0 m/s^2 down (speed_profile's a_acc, a_dec).
+    assert accel.max() <= 1.2 + 0.05 and accel.min() >= -2.0 - 0.05
+    # The speed is continuous: no jump of more than 2 m/s^2 * 0.1 s between frames.
+    assert np.max(np.abs(np.diff(w.speed))) <= 0.2 + 1e-6

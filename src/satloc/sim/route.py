@@ -118,15 +118,26 @@ def speed_profile(s, curvature, speed, stops_at, rng, a_acc=1.2, a_dec=2.0, a_la
 
 
 def sample_times(s, v, rate, dwell, stop_index):
-    """Arc length of the car at t = k / rate; the car waits `dwell` s at each stop."""
-    vmid = np.maximum(0.5 * (v[1:] + v[:-1]), 0.05)
-    dt = np.diff(s) / vmid
-    for i in stop_index:
-        if 0 < i <= len(dt):
-            dt[i - 1] += dwell
-    t = np.concatenate([[0.0], np.cumsum(dt)])
-    times = np.arange(0.0, t[-1], 1.0 / rate)
-    return times, np.interp(times, t, s)
+    """Arc length of the car at t = k / rate; the car waits `dwell` s at each stop.
+
+    Between two profile points the acceleration is constant, so the speed is continuous
+    in time (a piecewise-linear s(t) would brake from walking pace to zero in one frame).
+    """
+    v0, v1, ds = v[:-1], v[1:], np.diff(s)
+    vsum = np.maximum(v0 + v1, 0.1)
+    dur = 2.0 * ds / vsum
+    acc = (v1 - v0) / dur
+    start_t = np.concatenate([[0.0], np.cumsum(dur)])
+    # A stop at profile point i: every later segment starts `dwell` seconds later.
+    wait = np.zeros(len(s))
+    for i in {int(i) for i in stop_index if 0 < i < len(s)}:
+        wait[i:] += dwell
+    start_t = start_t + wait
+    times = np.arange(0.0, start_t[-1], 1.0 / rate)
+    seg = np.clip(np.searchsorted(start_t, times, side='right') - 1, 0, len(ds) - 1)
+    tau = np.clip(times - start_t[seg], 0.0, dur[seg])   # 0 while waiting at a stop
+    arc = s[seg] + (v0[seg] + 0.5 * acc[seg] * tau) * tau
+    return times, np.minimum(arc, s[seg + 1])
 
 
 def smooth_noise(rng, n, sigma, corr):
