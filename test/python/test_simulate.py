@@ -1,6 +1,7 @@
 """Tests of the simulate tool: the ci_small dataset end to end, determinism, an OSM world,
 texture richness for stereo and VO, and clear errors on bad worlds."""
 import hashlib
+import math
 import os
 import subprocess
 import sys
@@ -551,3 +552,142 @@ def test_the_car_stops_and_accelerates_within_bounds(preset):
     assert accel.max() <= 1.2 + 0.05 and accel.min() >= -2.0 - 0.05
     # The speed is continuous: no jump of more than 2 m/s^2 * 0.1 s between frames.
     assert np.max(np.abs(np.diff(w.speed))) <= 0.2 + 1e-6
+
+
+# ----------------------------------------------------------------------------- more sources
+
+ROADS_OSM = '''<?xml version="1.0"?>
+<osm version="0.6">
+ <node id="1" version="1" lat="48.1000" lon="10.0000"/>
+ <node id="2" version="1" lat="48.1000" lon="10.0030"/>
+ <node id="3" version="1" lat="48.1020" lon="10.0030"/>
+ <node id="4" version="1" lat="48.0990" lon="10.0030"/>
+ <node id="5" version="1" lat="48.1020" lon="10.0000"/>
+ <node id="6" version="1" lat="48.1010" lon="10.0000"/>
+ <way id="10" version="1"><nd ref="1"/><nd ref="2"/><tag k="highway" v="residential"/><tag k="lanes" v="3"/></way>
+ <way id="11" version="1"><nd ref="2"/><nd ref="3"/><tag k="highway" v="primary"/><tag k="width" v="9.5"/></way>
+ <way id="12" version="1"><nd ref="2"/><nd ref="4"/><tag k="highway" v="service"/></way>
+ <way id="13" version="1"><nd ref="3"/><nd ref="5"/><tag k="highway" v="footway"/></way>
+ <way id="14" version="1"><nd ref="5"/><nd ref="6"/><tag k="highway" v="tertiary"/><tag k="width" v="6 m"/></way>
+</osm>
+'''
+
+
+@needs_sim
+def test_osm_xml_and_pbf_give_the_widths_of_their_tags(tmp_path):
+    import osmium
+    from satloc.sim import network
+    from satloc.sim.builder import to_map
+    from satloc.sim.config import DEFAULTS
+    import copy
+    xml = tmp_path / 'roads.osm'
+    xml.write_text(ROADS_OSM)
+    pbf = tmp_path / 'roads.osm.pbf'
+
+    class Copy(osmium.SimpleHandler):
+        def __init__(self, writer):
+            super().__init__()
+            self.writer = writer
+
+        def node(self, n):
+            self.writer.add_node(n)
+
+        def way(self, w):
+            self.writer.add_way(w)
+    writer = osmium.SimpleWriter(str(pbf))
+    Copy(writer).apply_file(str(xml))
+    writer.close()
+    assert b'OSMHeader' in pbf.read_bytes()[:32]
+    widths = {}
+    for path in (xml, pbf):
+        world = copy.deepcopy(DEFAULTS)
+        world['roads'].update(source='osm', file=str(path))
+        net, origin = network.osm_network(world, np.random.default_rng(1), to_map)
+        # Way 13 is a footway: not drivable. Each edge is identified by its length.
+        lengths = sorted((round(network._length(e['points'])), e['width'], e['lanes']) for e in net.edges)
+        widths[path.suffix] = lengths
+        assert origin['lat'] == pytest.approx(48.1005) and origin['lon'] == pytest.approx(10.0015)
+    assert widths['.osm'] == widths['.pbf']
+    # 3 lanes x 3.5 m; width=9.5; service = 1 lane, 3.5 m; "6 m" = 6.0 (lengths in metres).
+    assert widths['.osm'] == [(111, 3.5, 1), (111, 6.0, 2), (222, 9.5, 2), (223, 10.5, 3)]
+
+
+def _write_tum(path, xy):
+    with open(path, 'w') as f:
+        f.write('# timestamp x y z qx qy qz qw\n')
+        for i, (x, y) in enumerate(xy):
+            f.write('%.2f %.3f %.3f 0 0 0 0 1\n' % (100.0 + 0.1 * i, x, y))
+
+
+@needs_sim
+def test_tum_trajectory_world_drives_along_the_recording(tmp_path):
+    # 150 m east, then a left quarter circle of 80 m radius.
+    straight = np.c_[np.arange(0, 150, 1.0), np.zeros(150)]
+    a = np.linspace(0, math.pi / 2, 126)
+    arc = np.c_[150 + 80 * np.sin(a), 80 - 80 * np.cos(a)]
+    recorded = np.vstack([straight, arc])
+    _write_tum(str(tmp_path / 'drive.tum'), recorded)
+    doc = dict(TINY, roads={'source': 'trajectory', 'file': 'drive.tum'}, route={'length_m': 240})
+    write_world(str(tmp_path), doc)
+    from satloc.sim.builder import World
+    from satloc.sim.config import load_world
+    w = World(load_world(path=str(tmp_path / 'world.yaml')))
+    xy = np.array([T[:2, 3] for T in w.poses])
+    dense = np.vstack([np.c_[np.interp(np.arange(0, 149, 0.1), np.arange(150), straight[:, 0]), np.zeros(1490)],
+                       np.c_[150 + 80 * np.sin(np.linspace(0, math.pi / 2, 2000)),
+                             80 - 80 * np.cos(np.linspace(0, math.pi / 2, 2000))]])
+    d = np.array([np.min(np.hypot(*(dense - p).T)) for p in xy])
+    assert np.max(d) < 1.0, np.max(d)
+    # It turns left with the recording: the heading goes from east towards north.
+    yaw = [math.atan2(T[1, 0], T[0, 0]) for T in w.poses]
+    assert abs(yaw[0]) < 0.1 and yaw[-1] > 0.8
+    assert float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) == pytest.approx(240, abs=5)
+
+
+@needs_sim
+def test_one_band_16_bit_utm_orthophoto_is_draped_in_place(tmp_path):
+    from osgeo import gdal, osr
+    from satloc.mapbundle import load_bundle
+    from satloc.sim.builder import World
+    from satloc.sim.config import load_world
+    doc = dict(TINY, satellite={'misregistration_m': 0.0, 'margin_m': 30}, terrain={'hill_amplitude_m': 0},
+               scenery={'trees_per_km': 0, 'buildings_per_km': 0, 'poles_per_km': 0, 'bushes_per_km': 0},
+               traffic={'moving_per_km': 0, 'parked_per_km': 0})
+    # Where the map will be (the orthophoto does not change the network or the route).
+    w = World(load_world(path=write_world(str(tmp_path), doc, 'plain.yaml')))
+    cx = w.sat_origin[0] + 0.5 * w.sat_size[0] * 0.25
+    cy = w.sat_origin[1] + 0.5 * w.sat_size[1] * 0.25
+    # A UTM (zone 18N) tile around the map: a grey ramp with a bright 12 m square whose
+    # centre is 8 m east and 6 m north of the map's centre.
+    wgs, utm = osr.SpatialReference(), osr.SpatialReference()
+    wgs.ImportFromEPSG(4326)
+    utm.ImportFromEPSG(32618)
+    for s in (wgs, utm):
+        s.SetAxisMappingStrategy(osr.OAMS_TRADITIONAL_GIS_ORDER)
+    from satloc.geo import LocalCartesian
+    lat, lon, _ = LocalCartesian(40.52, -74.46).reverse(cx + 8, cy + 6, 0.0)
+    e0, n0, _ = osr.CoordinateTransformation(wgs, utm).TransformPoint(lon, lat)
+    size, res = 400, 0.5
+    ramp = np.tile(np.linspace(6000, 16000, size), (size, 1))
+    ramp[size // 2 - 12:size // 2 + 12, size // 2 - 12:size // 2 + 12] = 60000
+    tif = str(tmp_path / 'ortho_utm.tif')
+    ds = gdal.GetDriverByName('GTiff').Create(tif, size, size, 1, gdal.GDT_UInt16)
+    ds.SetGeoTransform((e0 - size / 2 * res, res, 0, n0 + size / 2 * res, 0, -res))
+    ds.SetProjection(utm.ExportToWkt())
+    ds.GetRasterBand(1).WriteArray(ramp.astype(np.uint16))
+    ds = None
+    doc['orthophoto'] = 'ortho_utm.tif'
+    r = run_simulate('--world', write_world(str(tmp_path), doc), '--out', str(tmp_path / 'd'), '--max-frames', '1')
+    assert r.returncode == 0, r.stderr
+    bundle = load_bundle(str(tmp_path / 'd' / 'map'))
+    grey = bundle.satellite.mean(axis=2)
+    bright = grey > 0.5 * (grey.max() + np.median(grey))
+    rows, cols = np.nonzero(bright)
+    x, y = bundle.pixel_to_map(cols.mean(), rows.mean())
+    area = bright.sum() * bundle.resolution ** 2
+    print('bright square: centre (%.2f, %.2f) m off, %.0f m^2' % (x - cx - 8, y - cy - 6, area))
+    assert abs(x - (cx + 8)) < 0.5 and abs(y - (cy + 6)) < 0.5
+    assert 120 < area < 170   # 144 m^2
+    # The ramp runs west to east (darker west): the ramp survives the draping.
+    quarter = grey.shape[1] // 4
+    assert np.mean(grey[:, :quarter]) + 10 < np.mean(grey[:, -quarter:])
