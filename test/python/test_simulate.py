@@ -159,6 +159,24 @@ def test_same_world_and_seed_give_identical_output(tmp_path):
     assert digests[0] != digests[2]
 
 
+@needs_sim
+def test_the_written_world_yaml_regenerates_the_same_dataset(tmp_path):
+    doc = dict(TINY, roads={'source': 'trajectory', 'file': 'drive.tum'}, route={'length_m': 60})
+    _write_tum(str(tmp_path / 'drive.tum'), np.c_[np.arange(0, 120, 1.0), 0.02 * np.arange(0, 120, 1.0) ** 1.5])
+    r = run_simulate('--world', write_world(str(tmp_path), doc), '--out', str(tmp_path / 'a'), '--seed', '9',
+                     '--max-frames', '4')
+    assert r.returncode == 0, r.stderr
+    again = tmp_path / 'elsewhere'
+    again.mkdir()
+    # The resolved world names its files by absolute path and carries the seed (9).
+    resolved = yaml.safe_load(open(tmp_path / 'a' / 'world.yaml'))
+    assert resolved['seed'] == 9 and os.path.isabs(resolved['roads']['file'])
+    os.rename(str(tmp_path / 'a' / 'world.yaml'), str(again / 'world.yaml'))
+    r = run_simulate('--world', str(again / 'world.yaml'), '--out', str(tmp_path / 'b'), '--max-frames', '4')
+    assert r.returncode == 0, r.stderr
+    assert _digest(str(tmp_path / 'a')) == _digest(str(tmp_path / 'b'))
+
+
 # ----------------------------------------------------------------------------- OSM
 
 @needs_sim
