@@ -258,3 +258,31 @@ TEST(SimNoise, FootprintRemovesDetailAndKeepsTheMean) {
   EXPECT_FLOAT_EQ(band_coverage(0.0, -0.5, 0.5, 2.0), 0.5f);
   EXPECT_FLOAT_EQ(band_coverage(0.0, -0.5, 0.5, 0.5), 1.0f);
 }
+
+TEST(SimGround, LaneArrowBeforeTheStopLineOfTheArrivingLane) {
+  Road r;
+  r.points = {{0, 0}, {100, 0}};
+  r.width = 7.0;
+  r.side = RoadSide::kCurb;
+  r.sidewalk_m = 2.0;
+  r.centre_line = false;
+  r.crosswalk_end = true;
+  r.clear_end = 5.0;   // the crosswalk starts 5 m before the last point (s = 95)
+  r.paint_wear = -1.f;  // no worn paint
+  r.seed = 3;
+  const RoadNetwork net({r});
+  auto bright = [&](double s, double offset) { return ground_albedo(net, s, offset, 0.005, 1).albedo.x() > 0.4f; };
+  // Traffic arriving at the last point drives in +x on the right half (offset < 0), lane
+  // centre -1.75. Stop line 4.6-5.0 m before the crosswalk (s = 90.0-90.4); the arrow's
+  // head from 5.8 to 7.0 m (s = 88.0-89.2, 0.9 m wide at its base), the shaft to 10 m.
+  EXPECT_TRUE(bright(90.2, -1.0));    // stop line
+  EXPECT_FALSE(bright(90.2, 1.0));    // no stop line for the departing lane
+  EXPECT_TRUE(bright(86.5, -1.75));   // shaft
+  EXPECT_FALSE(bright(86.5, -1.55));  // beside the 0.16 m shaft
+  EXPECT_FALSE(bright(86.5, 1.75));   // no arrow in the departing lane
+  EXPECT_TRUE(bright(88.3, -1.45));   // head, 0.9 m behind its tip: 0.34 m half width
+  EXPECT_FALSE(bright(88.3, -1.33));
+  EXPECT_FALSE(bright(88.9, -1.55));  // the head narrows towards the tip (0.11 m here)
+  EXPECT_FALSE(bright(80.0, -1.75));  // nothing before the tail
+  EXPECT_FALSE(bright(89.5, -1.75));  // nor between the tip and the stop line
+}

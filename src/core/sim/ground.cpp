@@ -107,6 +107,18 @@ Vec3 asphalt(const Road& road, const RoadHit& hit, double x, double y, double fp
   return Vec3(tone, tone, tone * 1.04f);
 }
 
+/// Coverage of a straight-ahead arrow painted in a lane before a stop line: `from_stop`
+/// metres back from the junction, `across` metres from the lane centre. The head (1.2 m
+/// long, 0.9 m wide at its base) points at the stop line, which ends 5 m from the
+/// junction; the shaft is 3 m long and 0.16 m wide.
+float lane_arrow(double from_stop, double across, double fp) {
+  constexpr double kTip = 5.8, kBase = 7.0, kTail = 10.0;
+  const double half_head = 0.45 * std::clamp((from_stop - kTip) / (kBase - kTip), 0.0, 1.0);
+  const float head = band_coverage(from_stop, kTip, kBase, fp) * band_coverage(across, -half_head, half_head, fp);
+  const float shaft = band_coverage(from_stop, kBase, kTail, fp) * band_coverage(across, -0.08, 0.08, fp);
+  return std::max(head, shaft);
+}
+
 /// Lane paint coverage in [0, 1]; sets `yellow` for a centre line of a two-way road.
 float paint(const Road& road, double length, const RoadHit& hit, double x, double y, double fp, uint32_t seed,
             bool* yellow) {
@@ -131,18 +143,24 @@ float paint(const Road& road, double length, const RoadHit& hit, double x, doubl
       *yellow = centre && road.lanes == 2 && road.side == RoadSide::kShoulder;
     }
   }
-  // Crosswalk (zebra bars along the road) and stop line before each junction end. The
-  // traffic arriving at the first point drives towards -s on the left half (offset > 0).
+  // Crosswalk (zebra bars along the road), stop line and lane arrows before each junction
+  // end. The traffic arriving at the first point drives towards -s on the left half
+  // (offset > 0).
   for (int end = 0; end < 2; ++end) {
     const bool has = end == 0 ? road.crosswalk_start : road.crosswalk_end;
     if (!has) continue;
     const double from_end = (end == 0 ? hit.s : length - hit.s) - (end == 0 ? road.clear_start : road.clear_end);
-    if (from_end < -0.1 || from_end > 5.5 || std::abs(d) > half - 0.25) continue;
-    const float along = band_coverage(from_end, 0.0, 3.0, fp);
-    const float bars = band_coverage(std::fmod(d + half + 100.0, 1.0), 0.0, 0.5, fp);
-    cover = std::max(cover, along * bars);
+    if (from_end < -0.1 || from_end > 10.6 || std::abs(d) > half - 0.25) continue;
     const double arriving = end == 0 ? d : -d;
-    if (arriving > 0.0) cover = std::max(cover, band_coverage(from_end, 4.6, 5.0, fp));
+    if (from_end <= 5.5) {
+      const float along = band_coverage(from_end, 0.0, 3.0, fp);
+      const float bars = band_coverage(std::fmod(d + half + 100.0, 1.0), 0.0, 0.5, fp);
+      cover = std::max(cover, along * bars);
+      if (arriving > 0.0) cover = std::max(cover, band_coverage(from_end, 4.6, 5.0, fp));
+    } else if (arriving > 0.0 && road.lanes % 2 == 0) {
+      // Lanes of the arriving half start at the centre line when the lane count is even.
+      cover = std::max(cover, lane_arrow(from_end, std::fmod(arriving, lane_w) - 0.5 * lane_w, fp));
+    }
   }
   if (cover <= 0.0f) return 0.0f;  // most road pixels: skip the wear noise
   // Worn paint: paint is missing where low-frequency noise falls under the wear level.
