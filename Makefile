@@ -22,8 +22,7 @@ demo: build
 	@exit 2
 
 bench: build
-	@echo "make bench: the benchmarks come with the module issues; none is wired up yet."
-	@exit 2
+	@tools/run_bench.sh
 
 dataset: build
 	@echo "make dataset: the simulator is not there yet."
