@@ -1,0 +1,62 @@
+#pragma once
+/// @file
+/// Particle state (x, y, theta, v) as structure-of-arrays, and the motion model of DESIGN §6.
+
+#include <cmath>
+#include <cstdint>
+#include <random>
+#include <vector>
+
+namespace satloc::pf {
+
+/// A planar pose in `map`: metres, yaw in radians from east, counter-clockwise.
+struct Pose2 {
+  double x = 0.0;
+  double y = 0.0;
+  double theta = 0.0;
+};
+
+/// The particles, one array per state component (cache-friendly, vectorizable loops).
+struct Particles {
+  std::vector<double> x, y, theta, v;
+  std::vector<double> log_weight;  ///< natural log of the (normalized after each frame) weight
+
+  std::size_t size() const { return x.size(); }
+  void resize(std::size_t n);
+  Pose2 pose(std::size_t i) const { return {x[i], y[i], theta[i]}; }
+};
+
+/// One visual odometry step between two frames.
+struct OdometryStep {
+  double dt = 0.1;           ///< seconds
+  double dd_obs = 0.0;       ///< observed distance travelled (m, signed: forward > 0)
+  double dtheta_obs = 0.0;   ///< observed yaw change (rad, CCW)
+};
+
+/// Noise of the prediction (DESIGN §6: theta' = theta + e_theta, v' = v + e_v).
+struct MotionParams {
+  double sigma_theta_rad = 0.01;   ///< std dev of e_theta per frame (rad)
+  double sigma_v_mps = 0.3;        ///< std dev of e_v per frame (m/s)
+  /// How much of the VO step the proposal follows: theta' = theta + gain*dtheta_obs + e_theta,
+  /// v' = (1-gain) v + gain dd_obs/dt + e_v. 0 is the paper's random walk (VO enters only
+  /// through the weight); 1 (default) uses VO as the control input, which needs far fewer
+  /// particles on bends and speed changes.
+  double vo_gain = 1.0;
+};
+
+/// Samples the child of `state` (in place) for one step, with the given normal draws
+/// n_theta, n_v ~ N(0, 1).
+inline void predictOne(double* x, double* y, double* theta, double* v, const OdometryStep& step,
+                       const MotionParams& p, double n_theta, double n_v) {
+  *theta += p.vo_gain * step.dtheta_obs + p.sigma_theta_rad * n_theta;
+  const double v_obs = step.dt > 0.0 ? step.dd_obs / step.dt : 0.0;
+  *v = (1.0 - p.vo_gain) * *v + p.vo_gain * v_obs + p.sigma_v_mps * n_v;
+  *x += step.dt * *v * std::cos(*theta);
+  *y += step.dt * *v * std::sin(*theta);
+}
+
+/// A seed for the RNG of one parallel chunk: a pure function of (seed, frame, chunk), so
+/// results do not depend on the number of threads.
+uint64_t chunkSeed(uint64_t seed, uint64_t frame, uint64_t chunk);
+
+}  // namespace satloc::pf

@@ -1,0 +1,64 @@
+#pragma once
+/// @file
+/// The map layers the particle filter weighs particles with: the road likelihood I_RD, the
+/// satellite features' distance transform I_MDT and the road mask, as images on one
+/// north-up grid (row 0 = north, as geo::GridGeometry).
+
+#include <cstdint>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "satloc/geo/grid_geometry.h"
+#include "satloc/maps/layers.h"
+
+namespace satloc::pf {
+
+/// The layers of one map, all of the size of `grid` (an empty layer = not available).
+struct PfMap {
+  geo::GridGeometry grid;
+  cv::Mat road_likelihood;              ///< CV_32FC1, I_RD in (0, 1]
+  cv::Mat satellite_features_distance;  ///< CV_32FC1, I_MDT in metres, clipped at distance_max_m
+  cv::Mat road;                         ///< CV_8UC1, nonzero on the road
+  double distance_max_m = 10.0;         ///< the clip of I_MDT; also C_max of the chamfer cost
+  std::vector<int32_t> road_cells;      ///< pixel indices (row * width + col) of the road, for sampling
+
+  /// Fills road_cells from `road`.
+  void indexRoad();
+  /// True if map position (x, y) lies on the grid.
+  bool contains(double x, double y) const;
+  /// @throws std::invalid_argument naming the layer whose size or type disagrees with `grid`.
+  void validate() const;
+};
+
+/// Builds the layers from a road mask and thresholded satellite features (both CV_8UC1,
+/// nonzero = yes, of the grid's size; either may be empty) with the maps module's own
+/// distance transforms, so the filter sees what map_server serves. Indexes the road.
+PfMap buildPfMap(const geo::GridGeometry& grid, const cv::Mat& road, const cv::Mat& satellite_features,
+                 const maps::LayerParams& params);
+
+/// Bilinear sample of a CV_32FC1 image at map position (x, y); `outside` beyond the image.
+/// Written by hand (not cv::remap) because it is called per particle per feature point.
+float sampleBilinear(const cv::Mat& image, const geo::GridGeometry& grid, double x, double y, float outside);
+
+/// Bilinear sample at continuous pixel (u, v) (pixel centres on integers); `outside` where
+/// the 2x2 neighbourhood leaves the image.
+inline float sampleBilinearPixel(const cv::Mat& image, float u, float v, float outside) {
+  if (!(u >= 0.0f && v >= 0.0f && u < static_cast<float>(image.cols - 1) &&
+        v < static_cast<float>(image.rows - 1))) {
+    return outside;
+  }
+  const int c0 = static_cast<int>(u), r0 = static_cast<int>(v);
+  const float fu = u - static_cast<float>(c0), fv = v - static_cast<float>(r0);
+  const float* a = image.ptr<float>(r0) + c0;
+  const float* b = a + image.step1();
+  const float top = a[0] + fu * (a[1] - a[0]);
+  const float bottom = b[0] + fu * (b[1] - b[0]);
+  return top + fv * (bottom - top);
+}
+
+/// An OccupancyGrid's cells (row 0 = the grid origin, the south edge) as a CV_32FC1 image in
+/// north-up order: value = cell * scale, `unknown` where the cell is < 0.
+/// @throws std::invalid_argument if data.size() != width * height.
+cv::Mat fromOccupancy(const std::vector<int8_t>& data, int width, int height, float scale, float unknown);
+
+}  // namespace satloc::pf

@@ -1,0 +1,344 @@
+#include "satloc/pf/particle_filter.h"
+
+#include <opencv2/core/utility.hpp>
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+#include <string>
+#include <unordered_set>
+
+#include "satloc/pf/resampling.h"
+
+namespace satloc::pf {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double wrapAngle(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+
+// Runs body(begin, end, rng) over `n` items in a fixed number of chunks, each with its own
+// RNG seeded from (seed, frame, chunk), so that the result does not depend on the threads.
+// cv::parallel_for_ spreads the chunks over OpenCV's thread pool.
+template <typename Body>
+void forChunks(std::size_t n, int chunks, uint64_t seed, uint64_t frame, const Body& body) {
+  chunks = std::max(1, std::min<int>(chunks, static_cast<int>(std::max<std::size_t>(n, 1))));
+  cv::parallel_for_(cv::Range(0, chunks), [&](const cv::Range& range) {
+    for (int c = range.start; c < range.end; ++c) {
+      std::mt19937_64 rng(chunkSeed(seed, frame, static_cast<uint64_t>(c)));
+      body(n * c / chunks, n * (c + 1) / chunks, rng);
+    }
+  });
+}
+
+void require(bool ok, const char* what) {
+  if (!ok) throw std::invalid_argument(std::string("pf parameter ") + what);
+}
+
+// The top view's points in pixel units of the map (x forward, y left, divided by the resolution).
+std::vector<Eigen::Vector2f> toPixelUnits(const std::vector<Eigen::Vector2f>& points, double resolution) {
+  std::vector<Eigen::Vector2f> out(points.size());
+  const float k = static_cast<float>(1.0 / resolution);
+  for (std::size_t i = 0; i < points.size(); ++i) out[i] = points[i] * k;
+  return out;
+}
+
+// Mean of I_MDT at the points (pixel units, base_link) placed at `pose`: the sparse chamfer
+// sum. Image rows grow southwards, so a point's northing enters v with a minus sign.
+double meanFeatureDistance(const PfMap& m, const Pose2& pose, const std::vector<Eigen::Vector2f>& pts) {
+  const Eigen::Vector2d uv0 = m.grid.mapToPixel(Eigen::Vector2d(pose.x, pose.y));
+  const float u0 = static_cast<float>(uv0.x()), v0 = static_cast<float>(uv0.y());
+  const float c = static_cast<float>(std::cos(pose.theta)), s = static_cast<float>(std::sin(pose.theta));
+  const float outside = static_cast<float>(m.distance_max_m);
+  float sum = 0.0f;
+  for (const Eigen::Vector2f& p : pts) {
+    sum += sampleBilinearPixel(m.satellite_features_distance, u0 + c * p.x() - s * p.y(),
+                               v0 - (s * p.x() + c * p.y()), outside);
+  }
+  return static_cast<double>(sum) / static_cast<double>(pts.size());
+}
+
+}  // namespace
+
+void validate(const PfParams& p) {
+  require(p.motion.sigma_theta_rad >= 0.0, "motion.sigma_theta_rad must be >= 0");
+  require(p.motion.sigma_v_mps >= 0.0, "motion.sigma_v_mps must be >= 0");
+  require(p.motion.vo_gain >= 0.0 && p.motion.vo_gain <= 1.0, "motion.vo_gain must be in [0, 1]");
+  const WeightParams& w = p.weight;
+  require(w.vo_weight >= 0.0 && w.road_weight >= 0.0 && w.chamfer_weight >= 0.0 && w.gps_weight >= 0.0,
+          "weights (vo_weight, road_weight, chamfer_weight, gps_weight) must be >= 0");
+  require(w.s_theta > 0.0, "weight.s_theta must be > 0");
+  require(w.s_d > 0.0, "weight.s_d must be > 0");
+  require(w.s_I > 0.0, "weight.s_I must be > 0");
+  require(w.max_chamfer_points >= 1, "weight.max_chamfer_points must be >= 1");
+  require(w.outside_likelihood > 0.0 && w.outside_likelihood <= 1.0, "weight.outside_likelihood must be in (0, 1]");
+  const ResampleParams& r = p.resample;
+  require(r.ess_fraction >= 0.0 && r.ess_fraction <= 1.0, "resample.ess_fraction must be in [0, 1]");
+  require(r.kld_epsilon > 0.0 && r.kld_cell_m > 0.0 && r.kld_cell_rad > 0.0,
+          "resample.kld_epsilon, kld_cell_m and kld_cell_rad must be > 0");
+  require(r.min_particles >= 1 && r.max_particles >= r.min_particles,
+          "resample.min_particles must be >= 1 and <= max_particles");
+  require(r.alpha_slow >= 0.0 && r.alpha_fast >= 0.0 && r.alpha_slow <= 1.0 && r.alpha_fast <= 1.0,
+          "resample.alpha_slow and alpha_fast must be in [0, 1]");
+  require(p.threads_chunks >= 1, "threads_chunks must be >= 1");
+  require(p.prune_every >= 0, "prune_every must be >= 0");
+}
+
+ParticleFilter::ParticleFilter(const PfParams& params) : params_(params), rng_(params.seed) { validate(params_); }
+
+void ParticleFilter::setParams(const PfParams& params) {
+  validate(params);
+  params_ = params;
+}
+
+void ParticleFilter::setMap(std::shared_ptr<const PfMap> map) {
+  if (map) map->validate();
+  map_ = std::move(map);
+}
+
+void ParticleFilter::startFrom(double stamp) {
+  const std::size_t n = particles_.size();
+  std::fill(particles_.log_weight.begin(), particles_.log_weight.end(), -std::log(static_cast<double>(n)));
+  parents_.assign(n, -1);
+  ancestry_.clear();
+  stamp_ = stamp;
+  w_slow_ = w_fast_ = 0.0;
+  log_weight_start_.clear();
+  finishFrame();
+}
+
+void ParticleFilter::initParticles(double stamp, const Particles& particles) {
+  const std::size_t n = particles.x.size();
+  if (n == 0 || particles.y.size() != n || particles.theta.size() != n || particles.v.size() != n) {
+    throw std::invalid_argument("initParticles: an empty particle set or arrays of unequal length");
+  }
+  particles_ = particles;
+  particles_.log_weight.resize(n);
+  for (double& t : particles_.theta) t = wrapAngle(t);
+  startFrom(stamp);
+}
+
+void ParticleFilter::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d& cov, double v,
+                               std::size_t count) {
+  if (count == 0) throw std::invalid_argument("initKnown: the particle count must be > 0");
+  const Eigen::LLT<Eigen::Matrix3d> llt(cov);
+  if (llt.info() != Eigen::Success) throw std::invalid_argument("initKnown: the covariance is not positive definite");
+  const Eigen::Matrix3d L = llt.matrixL();
+  particles_.resize(count);
+  std::normal_distribution<double> normal;
+  for (std::size_t i = 0; i < count; ++i) {
+    const Eigen::Vector3d d = L * Eigen::Vector3d(normal(rng_), normal(rng_), normal(rng_));
+    particles_.x[i] = mean.x + d.x();
+    particles_.y[i] = mean.y + d.y();
+    particles_.theta[i] = wrapAngle(mean.theta + d.z());
+    particles_.v[i] = v;
+  }
+  startFrom(stamp);
+}
+
+Pose2 ParticleFilter::randomRoadPose(std::mt19937_64& rng) const {
+  const PfMap& m = *map_;
+  const int32_t cell = m.road_cells[std::uniform_int_distribution<std::size_t>(0, m.road_cells.size() - 1)(rng)];
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  const Eigen::Vector2d uv(cell % m.road.cols - 0.5 + unit(rng), cell / m.road.cols - 0.5 + unit(rng));
+  const Eigen::Vector2d xy = m.grid.pixelToMap(uv);
+  return {xy.x(), xy.y(), kPi * (2.0 * unit(rng) - 1.0)};
+}
+
+void ParticleFilter::initGlobal(double stamp, double v, std::size_t count) {
+  if (!map_ || map_->road_cells.empty()) throw std::runtime_error("initGlobal: global initialization needs a road map");
+  if (count == 0) throw std::invalid_argument("initGlobal: the particle count must be > 0");
+  particles_.resize(count);
+  for (std::size_t i = 0; i < count; ++i) {
+    const Pose2 p = randomRoadPose(rng_);
+    particles_.x[i] = p.x;
+    particles_.y[i] = p.y;
+    particles_.theta[i] = p.theta;
+    particles_.v[i] = v;
+  }
+  startFrom(stamp);
+}
+
+void ParticleFilter::predict(double stamp, const OdometryStep& step) {
+  if (!initialized()) throw std::logic_error("ParticleFilter::predict before initialization");
+  if (!(step.dt > 0.0) || !std::isfinite(step.dt) || !std::isfinite(step.dd_obs) || !std::isfinite(step.dtheta_obs)) {
+    throw std::invalid_argument("ParticleFilter::predict: odometry step needs dt > 0 and finite values");
+  }
+  stamp_ = stamp;
+  ++frame_;
+  log_weight_start_ = particles_.log_weight;
+  const MotionParams& mp = params_.motion;
+  const WeightParams& wp = params_.weight;
+  const PfMap* map = map_.get();
+  const bool road = wp.road_weight > 0.0 && map && !map->road_likelihood.empty();
+  const float outside = static_cast<float>(wp.outside_likelihood);
+  Particles& P = particles_;
+  forChunks(P.size(), params_.threads_chunks, params_.seed, frame_,
+            [&](std::size_t begin, std::size_t end, std::mt19937_64& rng) {
+    std::normal_distribution<double> normal;
+    for (std::size_t i = begin; i < end; ++i) {
+      const double theta_parent = P.theta[i];
+      predictOne(&P.x[i], &P.y[i], &P.theta[i], &P.v[i], step, mp, normal(rng), normal(rng));
+      double lw = 0.0;
+      if (wp.vo_weight > 0.0) {
+        // DESIGN §6: dtheta_i = (theta_i - theta_j) - dtheta_obs, dd_i = dt v_i - dd_obs.
+        const double dtheta = (P.theta[i] - theta_parent) - step.dtheta_obs;
+        const double dd = step.dt * P.v[i] - step.dd_obs;
+        lw -= wp.vo_weight * (dtheta * dtheta / wp.s_theta + dd * dd / wp.s_d);
+      }
+      if (road) {
+        const float ird = sampleBilinear(map->road_likelihood, map->grid, P.x[i], P.y[i], outside);
+        lw += wp.road_weight * std::log(std::max(ird, 1e-12f));
+      }
+      P.theta[i] = wrapAngle(P.theta[i]);
+      P.log_weight[i] += lw;
+    }
+  });
+}
+
+double ParticleFilter::chamferCost(const Pose2& pose, const std::vector<Eigen::Vector2f>& points) const {
+  if (!map_ || map_->satellite_features_distance.empty() || points.empty()) return 0.0;
+  return meanFeatureDistance(*map_, pose, toPixelUnits(points, map_->grid.resolution)) / map_->distance_max_m;
+}
+
+void ParticleFilter::weightChamfer(const std::vector<Eigen::Vector2f>& points) {
+  const WeightParams& wp = params_.weight;
+  if (wp.chamfer_weight <= 0.0 || !map_ || map_->satellite_features_distance.empty() || points.empty() ||
+      !initialized()) {
+    return;
+  }
+  // An even subsample keeps the cost's spatial spread while bounding the work per particle.
+  const std::size_t n = std::min<std::size_t>(points.size(), static_cast<std::size_t>(wp.max_chamfer_points));
+  std::vector<Eigen::Vector2f> used(n);
+  for (std::size_t k = 0; k < n; ++k) used[k] = points[k * points.size() / n];
+  used = toPixelUnits(used, map_->grid.resolution);
+  const PfMap& m = *map_;
+  // DESIGN §6: exp(-C_i / (s_I C_max)), C_i the mean distance at the feature cells.
+  const double k = wp.chamfer_weight / (wp.s_I * m.distance_max_m);
+  Particles& P = particles_;
+  forChunks(P.size(), params_.threads_chunks, params_.seed, frame_,
+            [&](std::size_t begin, std::size_t end, std::mt19937_64&) {
+    for (std::size_t i = begin; i < end; ++i) P.log_weight[i] -= k * meanFeatureDistance(m, P.pose(i), used);
+  });
+}
+
+void ParticleFilter::weightGps(const Eigen::Vector2d& xy, double sigma_m) {
+  if (params_.weight.gps_weight <= 0.0 || !initialized()) return;
+  if (!(sigma_m > 0.0) || !xy.allFinite()) throw std::invalid_argument("weightGps: a fix needs finite x, y and sigma > 0");
+  const double k = params_.weight.gps_weight / (2.0 * sigma_m * sigma_m);
+  for (std::size_t i = 0; i < particles_.size(); ++i) {
+    const double dx = particles_.x[i] - xy.x(), dy = particles_.y[i] - xy.y();
+    particles_.log_weight[i] -= k * (dx * dx + dy * dy);
+  }
+}
+
+void ParticleFilter::finishFrame() {
+  double log_sum = 0.0;
+  const std::vector<double> w = normalizedWeights(particles_.log_weight, &log_sum);
+  for (std::size_t i = 0; i < w.size(); ++i) particles_.log_weight[i] = std::log(std::max(w[i], 1e-300));
+  stats_ = FrameStats{};
+  stats_.count = particles_.size();
+  // The weights were normalized at the frame's start, so log_sum is the log of the
+  // weighted mean likelihood of this frame (amcl's w_avg), used by augmented MCL.
+  const ResampleParams& rp = params_.resample;
+  if (!log_weight_start_.empty()) {
+    stats_.log_mean_likelihood = log_sum;
+    const double w_avg = std::exp(log_sum);
+    w_slow_ = w_slow_ == 0.0 ? w_avg : w_slow_ + rp.alpha_slow * (w_avg - w_slow_);
+    w_fast_ = w_fast_ == 0.0 ? w_avg : w_fast_ + rp.alpha_fast * (w_avg - w_fast_);
+  }
+  stats_.w_slow = w_slow_;
+  stats_.w_fast = w_fast_;
+  double sq = 0.0;
+  for (double wi : w) sq += wi * wi;
+  stats_.ess = sq > 0.0 ? 1.0 / sq : 0.0;
+  for (std::size_t i = 0; map_ && i < particles_.size(); ++i) {
+    stats_.off_map += map_->contains(particles_.x[i], particles_.y[i]) ? 0 : 1;
+  }
+  if (params_.keep_ancestry) {
+    ancestry_.addFrame(stamp_, particles_, parents_);
+    if (params_.prune_every > 0 && ancestry_.frames() % params_.prune_every == 0) ancestry_.prune();
+  }
+  last_heaviest_ = heaviest();
+  for (std::size_t i = 0; i < parents_.size(); ++i) parents_[i] = static_cast<int32_t>(i);
+  log_weight_start_.clear();
+  const bool recovery_on = rp.alpha_slow > 0.0 && rp.alpha_fast > 0.0 && w_slow_ > 0.0 && map_ &&
+                           !map_->road_cells.empty();
+  const double share = recovery_on ? std::max(0.0, 1.0 - w_fast_ / w_slow_) : 0.0;
+  const bool recover = share > rp.recovery_min_share;
+  if (stats_.ess < rp.ess_fraction * static_cast<double>(particles_.size()) || recover) {
+    resample(recover ? share : 0.0);
+  }
+}
+
+std::vector<int32_t> ParticleFilter::kldChildren(const std::vector<double>& w) {
+  // amcl's adaptive count: draw until the KLD bound for the bins occupied so far is met.
+  const ResampleParams& rp = params_.resample;
+  std::vector<double> cdf(w.size());
+  std::partial_sum(w.begin(), w.end(), cdf.begin());
+  std::unordered_set<int64_t> bins;
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  const std::size_t max_n = static_cast<std::size_t>(rp.max_particles);
+  std::size_t count = 0;
+  while (count < max_n) {
+    const std::size_t i = std::min<std::size_t>(
+        std::lower_bound(cdf.begin(), cdf.end(), unit(rng_) * cdf.back()) - cdf.begin(), w.size() - 1);
+    ++count;
+    const int64_t bx = static_cast<int64_t>(std::floor(particles_.x[i] / rp.kld_cell_m));
+    const int64_t by = static_cast<int64_t>(std::floor(particles_.y[i] / rp.kld_cell_m));
+    const int64_t bt = static_cast<int64_t>(std::floor((particles_.theta[i] + kPi) / rp.kld_cell_rad));
+    bins.insert((bx & 0x1FFFFF) | ((by & 0x1FFFFF) << 21) | ((bt & 0xFFFF) << 42));
+    if (count >= static_cast<std::size_t>(rp.min_particles) &&
+        static_cast<double>(count) >= kldParticleCount(bins.size(), rp.kld_epsilon, rp.kld_z)) {
+      break;
+    }
+  }
+  // The count is what KLD-sampling is for; the children themselves come from low-variance
+  // resampling, which has a lower variance than amcl's independent draws.
+  return lowVarianceResample(w, count, rng_);
+}
+
+void ParticleFilter::resample(double recovery_share) {
+  const std::vector<double> w = normalizedWeights(particles_.log_weight);
+  std::vector<int32_t> chosen = params_.resample.kld ? kldChildren(w) : lowVarianceResample(w, w.size(), rng_);
+  const std::size_t count = chosen.size();
+  Particles next;
+  next.resize(count);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  stats_.recovery_particles = 0;
+  for (std::size_t k = 0; k < count; ++k) {
+    const int32_t j = chosen[k];
+    if (recovery_share > 0.0 && unit(rng_) < recovery_share) {
+      // Augmented MCL: a fresh pose on the road, with no ancestor.
+      const Pose2 p = randomRoadPose(rng_);
+      next.x[k] = p.x;
+      next.y[k] = p.y;
+      next.theta[k] = p.theta;
+      chosen[k] = -1;
+      ++stats_.recovery_particles;
+    } else {
+      next.x[k] = particles_.x[j];
+      next.y[k] = particles_.y[j];
+      next.theta[k] = particles_.theta[j];
+    }
+    next.v[k] = particles_.v[j];
+    next.log_weight[k] = -std::log(static_cast<double>(count));
+  }
+  // As amcl: after injecting, restart the averages so that recovery does not persist.
+  if (stats_.recovery_particles > 0) w_slow_ = w_fast_ = 0.0;
+  particles_ = std::move(next);
+  parents_ = std::move(chosen);
+  stats_.resampled = true;
+  stats_.count = count;
+}
+
+std::vector<double> ParticleFilter::weights() const { return normalizedWeights(particles_.log_weight); }
+
+std::size_t ParticleFilter::heaviest() const {
+  const auto& lw = particles_.log_weight;
+  return lw.empty() ? 0 : static_cast<std::size_t>(std::max_element(lw.begin(), lw.end()) - lw.begin());
+}
+
+}  // namespace satloc::pf
