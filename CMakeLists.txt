@@ -96,6 +96,11 @@ add_executable(satloc_bench_stereo bench/stereo_bench.cpp)
 target_link_libraries(satloc_bench_stereo satloc_core)
 target_compile_options(satloc_bench_stereo PRIVATE ${SATLOC_WARNINGS})
 install(TARGETS satloc_bench_stereo RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+# Particle filter benchmark (the pf.json of DESIGN §9): one frame on a 2 km synthetic map.
+add_executable(satloc_bench_pf bench/pf_bench.cpp)
+target_link_libraries(satloc_bench_pf satloc_core)
+target_compile_options(satloc_bench_pf PRIVATE ${SATLOC_WARNINGS})
+install(TARGETS satloc_bench_pf RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 # Python bindings of the core, where a tool needs them (the simulator).

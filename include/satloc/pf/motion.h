@@ -35,8 +35,12 @@ struct OdometryStep {
 
 /// Noise of the prediction (DESIGN §6: theta' = theta + e_theta, v' = v + e_v).
 struct MotionParams {
-  double sigma_theta_rad = 0.01;   ///< std dev of e_theta per frame (rad)
-  double sigma_v_mps = 0.3;        ///< std dev of e_v per frame (m/s)
+  /// Std dev of e_theta per frame (rad). Wider than VO's own error: the noise is what lets
+  /// the particles explore, above all during global localization, and the chamfer factor
+  /// pins them down again (a sweep on synthetic drives: 0.01 rad and 0.3 m/s lost the true
+  /// place in 7 global runs of 8, these values in 1).
+  double sigma_theta_rad = 0.03;
+  double sigma_v_mps = 2.5;        ///< std dev of e_v per frame (m/s): 0.25 m at 10 Hz
   /// How much of the VO step the proposal follows: theta' = theta + gain*dtheta_obs + e_theta,
   /// v' = (1-gain) v + gain dd_obs/dt + e_v. 0 is the paper's random walk (VO enters only
   /// through the weight); 1 (default) uses VO as the control input, which needs far fewer

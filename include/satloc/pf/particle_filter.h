@@ -20,9 +20,10 @@ namespace satloc::pf {
 /// The weight of DESIGN §6. A factor weight of 0 switches the factor off; other values
 /// multiply its log (a tempering exponent).
 struct WeightParams {
-  /// Exponent of the VO agreement factors. With MotionParams::vo_gain = 1 the proposal
-  /// already follows the VO step, and this factor only narrows the proposal's noise.
-  double vo_weight = 1.0;
+  /// Exponent of the VO agreement factors. Off by default: with MotionParams::vo_gain = 1
+  /// the proposal already follows the VO step, and the factor would only undo the
+  /// proposal's exploring noise. Turn it on with vo_gain = 0 (the paper's random walk).
+  double vo_weight = 0.0;
   double s_theta = 2.0e-4;      ///< exp(-dtheta^2 / s_theta), rad^2
   double s_d = 0.02;            ///< exp(-dd^2 / s_d), m^2
   double road_weight = 1.0;     ///< exponent of I_RD(x, y)
@@ -96,6 +97,8 @@ class ParticleFilter {
   /// @throws std::runtime_error without a map with a road.
   void initGlobal(double stamp, double v, std::size_t count);
   bool initialized() const { return particles_.size() > 0; }
+  /// The stamp of the current frame (s).
+  double stamp() const { return stamp_; }
 
   /// Starts frame `stamp`: prediction by the motion model, then the VO agreement factor and
   /// the road likelihood factor (if on). Off-map particles take `outside_likelihood`.

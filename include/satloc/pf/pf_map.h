@@ -17,11 +17,18 @@ namespace satloc::pf {
 struct PfMap {
   geo::GridGeometry grid;
   cv::Mat road_likelihood;              ///< CV_32FC1, I_RD in (0, 1]
-  cv::Mat satellite_features_distance;  ///< CV_32FC1, I_MDT in metres, clipped at distance_max_m
+  /// I_MDT, CV_8UC1 in steps of distance_max_m / 255 (0 on a feature, 255 at the clip):
+  /// a quarter of the memory of floats, so the chamfer loop misses the cache less often.
+  cv::Mat satellite_features_distance;
   cv::Mat road;                         ///< CV_8UC1, nonzero on the road
   double distance_max_m = 10.0;         ///< the clip of I_MDT; also C_max of the chamfer cost
   std::vector<int32_t> road_cells;      ///< pixel indices (row * width + col) of the road, for sampling
 
+  /// Sets satellite_features_distance from I_MDT in metres (CV_32FC1), rounding to the
+  /// nearest step; distances beyond distance_max_m clip.
+  void setFeatureDistance(const cv::Mat& metres);
+  /// Metres per step of satellite_features_distance.
+  double featureDistanceStep() const { return distance_max_m / 255.0; }
   /// Fills road_cells from `road`.
   void indexRoad();
   /// True if map position (x, y) lies on the grid.
@@ -40,21 +47,31 @@ PfMap buildPfMap(const geo::GridGeometry& grid, const cv::Mat& road, const cv::M
 /// Written by hand (not cv::remap) because it is called per particle per feature point.
 float sampleBilinear(const cv::Mat& image, const geo::GridGeometry& grid, double x, double y, float outside);
 
-/// Bilinear sample at continuous pixel (u, v) (pixel centres on integers); `outside` where
-/// the 2x2 neighbourhood leaves the image.
-inline float sampleBilinearPixel(const cv::Mat& image, float u, float v, float outside) {
-  if (!(u >= 0.0f && v >= 0.0f && u < static_cast<float>(image.cols - 1) &&
-        v < static_cast<float>(image.rows - 1))) {
-    return outside;
+/// A read-only view of a one-channel image of T (float or uint8_t) for the inner loops (no
+/// cv::Mat calls per sample).
+template <typename T>
+struct ImageView {
+  const T* data = nullptr;
+  std::size_t stride = 0;  ///< elements per row
+  float max_u = -1.0f, max_v = -1.0f;  ///< cols - 1, rows - 1
+  explicit ImageView(const cv::Mat& image)
+      : data(image.ptr<T>()), stride(image.step1()), max_u(static_cast<float>(image.cols - 1)),
+        max_v(static_cast<float>(image.rows - 1)) {}
+
+  /// Bilinear sample at continuous pixel (u, v) (pixel centres on integers); `outside`
+  /// where the 2x2 neighbourhood leaves the image.
+  float sample(float u, float v, float outside) const {
+    if (!(u >= 0.0f && v >= 0.0f && u < max_u && v < max_v)) return outside;
+    const int c0 = static_cast<int>(u), r0 = static_cast<int>(v);
+    const float fu = u - static_cast<float>(c0), fv = v - static_cast<float>(r0);
+    const T* a = data + static_cast<std::size_t>(r0) * stride + c0;
+    const T* b = a + stride;
+    const float a0 = a[0], a1 = a[1], b0 = b[0], b1 = b[1];
+    const float top = a0 + fu * (a1 - a0);
+    const float bottom = b0 + fu * (b1 - b0);
+    return top + fv * (bottom - top);
   }
-  const int c0 = static_cast<int>(u), r0 = static_cast<int>(v);
-  const float fu = u - static_cast<float>(c0), fv = v - static_cast<float>(r0);
-  const float* a = image.ptr<float>(r0) + c0;
-  const float* b = a + image.step1();
-  const float top = a[0] + fu * (a[1] - a[0]);
-  const float bottom = b[0] + fu * (b[1] - b[0]);
-  return top + fv * (bottom - top);
-}
+};
 
 /// An OccupancyGrid's cells (row 0 = the grid origin, the south edge) as a CV_32FC1 image in
 /// north-up order: value = cell * scale, `unknown` where the cell is < 0.

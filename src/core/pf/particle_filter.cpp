@@ -45,19 +45,17 @@ std::vector<Eigen::Vector2f> toPixelUnits(const std::vector<Eigen::Vector2f>& po
   return out;
 }
 
-// Mean of I_MDT at the points (pixel units, base_link) placed at `pose`: the sparse chamfer
+// Mean of I_MDT (metres) at the points (pixel units, base_link) placed at `pose`: the sparse chamfer
 // sum. Image rows grow southwards, so a point's northing enters v with a minus sign.
 double meanFeatureDistance(const PfMap& m, const Pose2& pose, const std::vector<Eigen::Vector2f>& pts) {
   const Eigen::Vector2d uv0 = m.grid.mapToPixel(Eigen::Vector2d(pose.x, pose.y));
   const float u0 = static_cast<float>(uv0.x()), v0 = static_cast<float>(uv0.y());
   const float c = static_cast<float>(std::cos(pose.theta)), s = static_cast<float>(std::sin(pose.theta));
-  const float outside = static_cast<float>(m.distance_max_m);
+  const float outside = 255.0f;  // off the map: the clip, C_max
+  const ImageView<uint8_t> mdt(m.satellite_features_distance);
   float sum = 0.0f;
-  for (const Eigen::Vector2f& p : pts) {
-    sum += sampleBilinearPixel(m.satellite_features_distance, u0 + c * p.x() - s * p.y(),
-                               v0 - (s * p.x() + c * p.y()), outside);
-  }
-  return static_cast<double>(sum) / static_cast<double>(pts.size());
+  for (const Eigen::Vector2f& p : pts) sum += mdt.sample(u0 + c * p.x() - s * p.y(), v0 - (s * p.x() + c * p.y()), outside);
+  return static_cast<double>(sum) * m.featureDistanceStep() / static_cast<double>(pts.size());
 }
 
 }  // namespace
@@ -150,9 +148,18 @@ Pose2 ParticleFilter::randomRoadPose(std::mt19937_64& rng) const {
 void ParticleFilter::initGlobal(double stamp, double v, std::size_t count) {
   if (!map_ || map_->road_cells.empty()) throw std::runtime_error("initGlobal: global initialization needs a road map");
   if (count == 0) throw std::invalid_argument("initGlobal: the particle count must be > 0");
+  std::vector<Pose2> poses(count);
+  for (Pose2& p : poses) p = randomRoadPose(rng_);
+  // Tile order (32 m tiles): neighbours in memory are neighbours on the map, so the chamfer
+  // loop reuses the cached map around them. Resampling keeps the order.
+  const auto tile = [&](const Pose2& p) {
+    const Eigen::Vector2d uv = map_->grid.mapToPixel(Eigen::Vector2d(p.x, p.y)) * (map_->grid.resolution / 32.0);
+    return static_cast<int64_t>(std::floor(uv.y())) * 1000000 + static_cast<int64_t>(std::floor(uv.x()));
+  };
+  std::stable_sort(poses.begin(), poses.end(), [&](const Pose2& a, const Pose2& b) { return tile(a) < tile(b); });
   particles_.resize(count);
   for (std::size_t i = 0; i < count; ++i) {
-    const Pose2 p = randomRoadPose(rng_);
+    const Pose2& p = poses[i];
     particles_.x[i] = p.x;
     particles_.y[i] = p.y;
     particles_.theta[i] = p.theta;

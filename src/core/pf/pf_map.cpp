@@ -30,6 +30,12 @@ void PfMap::indexRoad() {
   }
 }
 
+void PfMap::setFeatureDistance(const cv::Mat& metres) {
+  if (metres.type() != CV_32FC1) throw std::invalid_argument("pf map: I_MDT in metres must be CV_32FC1");
+  // convertTo rounds to the nearest step and saturates at 255 (the clip).
+  metres.convertTo(satellite_features_distance, CV_8UC1, 1.0 / featureDistanceStep());
+}
+
 bool PfMap::contains(double x, double y) const {
   return grid.contains(grid.mapToPixel(Eigen::Vector2d(x, y)));
 }
@@ -40,7 +46,7 @@ void PfMap::validate() const {
   }
   if (!(distance_max_m > 0.0)) throw std::invalid_argument("pf map distance_max_m must be > 0");
   checkLayer(road_likelihood, CV_32FC1, grid, "road_likelihood");
-  checkLayer(satellite_features_distance, CV_32FC1, grid, "satellite_features_distance");
+  checkLayer(satellite_features_distance, CV_8UC1, grid, "satellite_features_distance");
   checkLayer(road, CV_8UC1, grid, "road");
 }
 
@@ -54,8 +60,7 @@ PfMap buildPfMap(const geo::GridGeometry& grid, const cv::Mat& road, const cv::M
     map.road_likelihood = maps::roadLikelihood(map.road, grid.resolution, params.road_lambda_m, params.road_floor);
   }
   if (!satellite_features.empty()) {
-    map.satellite_features_distance =
-        maps::distanceToMask(satellite_features, grid.resolution, params.distance_max_m);
+    map.setFeatureDistance(maps::distanceToMask(satellite_features, grid.resolution, params.distance_max_m));
   }
   map.validate();
   map.indexRoad();
@@ -66,7 +71,7 @@ float sampleBilinear(const cv::Mat& image, const geo::GridGeometry& grid, double
   // Continuous pixel coordinates with pixel centres on integers (GridGeometry's convention).
   const double u = (x - grid.origin.x()) / grid.resolution - 0.5;
   const double v = grid.height - (y - grid.origin.y()) / grid.resolution - 0.5;
-  return sampleBilinearPixel(image, static_cast<float>(u), static_cast<float>(v), outside);
+  return ImageView<float>(image).sample(static_cast<float>(u), static_cast<float>(v), outside);
 }
 
 cv::Mat fromOccupancy(const std::vector<int8_t>& data, int width, int height, float scale, float unknown) {

@@ -1,0 +1,45 @@
+#include "satloc/pf/localizer.h"
+
+#include "satloc/pf/trajectory_io.h"
+
+namespace satloc::pf {
+
+Localizer::Localizer(const LocalizerParams& params)
+    : params_(params), filter_(params.pf), tracker_(params.modes) {}
+
+void Localizer::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d& cov, double v,
+                          std::size_t count) {
+  filter_.initKnown(stamp, mean, cov, v, count);
+  tracker_.reset();
+  online_path_.clear();
+  estimate(OdometryStep{});
+}
+
+void Localizer::initGlobal(double stamp, double v, std::size_t count) {
+  filter_.initGlobal(stamp, v, count);
+  tracker_.reset();
+  online_path_.clear();
+  estimate(OdometryStep{});
+}
+
+void Localizer::update(const FrameInput& in) {
+  filter_.predict(in.stamp, in.step);
+  filter_.weightChamfer(in.top_view);
+  if (in.gps) filter_.weightGps(in.gps->head<2>(), in.gps->z());
+  filter_.finishFrame();
+  estimate(in.step);
+}
+
+void Localizer::estimate(const OdometryStep& step) {
+  // The tracker's prediction moves a track by the VO step alone (dd_obs along the new
+  // heading), as the particles' noise-free motion model.
+  tracker_.update(step, extractModes(filter_.particles(), filter_.weights(), params_.modes));
+  online_path_.emplace_back(filter_.stamp(), tracker_.pose());
+}
+
+void Localizer::writeTrajectories(const std::string& online_tum, const std::string& smoothed_tum) const {
+  writeTumAtomic(online_tum, online_path_);
+  writeTumAtomic(smoothed_tum, smoothedPath());
+}
+
+}  // namespace satloc::pf
