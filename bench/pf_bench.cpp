@@ -4,11 +4,14 @@
 // cells. Writes the pf.json of DESIGN §9.
 //
 //   satloc_bench_pf [--out pf.json] [--runs N] [--frames N] [--particles N] [--particles-global N]
+//                   [--global-seeds N]
 //
 // Tracking: `--particles` (2000) from a known start, timed over `--frames` frames of a drive.
-// Global: `--particles-global` (50000) from a uniform start over the road mask, KLD off so
-// the count stays, timed over the same frames. Each figure is the median over all frames of
-// all runs. Threads: OpenCV's parallel_for_ pool (cv::getNumThreads()).
+// Global: `--particles-global` (50000) from a uniform start over the road mask, in the
+// global-localization setting (globalParams) but with KLD off so the count stays, timed
+// over the same frames. Each figure is the median over all frames of
+// all runs. Threads: OpenCV's parallel_for_ pool (cv::getNumThreads()). Besides, global
+// localization runs on `--global-seeds` small synthetic worlds and reports how many converge.
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
@@ -30,7 +33,7 @@ namespace {
 
 struct Options {
   std::string out = "pf.json";
-  int runs = 3, frames = 30;
+  int runs = 3, frames = 30, global_seeds = 8;
   std::size_t particles = 2000, particles_global = 50000;
 };
 
@@ -50,14 +53,15 @@ Options parse(int argc, char** argv) {
     else if (a == "--frames") o.frames = std::stoi(value());
     else if (a == "--particles") o.particles = std::stoul(value());
     else if (a == "--particles-global") o.particles_global = std::stoul(value());
+    else if (a == "--global-seeds") o.global_seeds = std::stoi(value());
     else {
       std::cerr << "usage: satloc_bench_pf [--out pf.json] [--runs N] [--frames N] [--particles N]"
-                   " [--particles-global N]\n";
+                   " [--particles-global N] [--global-seeds N]\n";
       std::exit(2);
     }
   }
-  if (o.runs < 1 || o.frames < 1 || o.particles < 1 || o.particles_global < 1) {
-    std::cerr << "satloc_bench_pf: --runs, --frames and the particle counts must be >= 1\n";
+  if (o.runs < 1 || o.frames < 1 || o.particles < 1 || o.particles_global < 1 || o.global_seeds < 1) {
+    std::cerr << "satloc_bench_pf: --runs, --frames, --global-seeds and the particle counts must be >= 1\n";
     std::exit(2);
   }
   return o;
@@ -102,6 +106,17 @@ Scene makeScene(int frames) {
   return s;
 }
 
+// The global-localization setting that the gtest and the sweep below validate: KLD on,
+// 200 chamfer points per particle (half the tracking default: 50k particles).
+LocalizerParams globalParams() {
+  LocalizerParams lp;
+  lp.pf.resample.kld = true;
+  lp.pf.resample.min_particles = 500;
+  lp.pf.resample.max_particles = 50000;
+  lp.pf.weight.max_chamfer_points = 200;
+  return lp;
+}
+
 double cpuMs() {
   timespec t{};
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
@@ -121,7 +136,8 @@ struct Times {
 
 // The time of Localizer::update for each frame of one run.
 void timeRun(Times* times, const Scene& s, bool global, std::size_t count, uint64_t seed) {
-  LocalizerParams lp;
+  LocalizerParams lp = global ? globalParams() : LocalizerParams{};
+  lp.pf.resample.kld = false;  // the count stays at `count` while timed
   lp.pf.seed = seed;
   Localizer loc(lp);
   loc.setMap(s.map);
@@ -143,6 +159,33 @@ void timeRun(Times* times, const Scene& s, bool global, std::size_t count, uint6
   }
 }
 
+// Global localization on small synthetic worlds (200 m x 200 m, seeds 1..n): how many
+// converge (online error below 5 m for good) and after how long, as the gtest's setting.
+struct GlobalSweep {
+  int seeds = 0, converged = 0;
+  double converged_after_s_median = -1.0, final_err_m_median = -1.0;
+};
+
+GlobalSweep globalSweep(int seeds) {
+  const LocalizerParams lp = globalParams();
+  GlobalSweep g;
+  g.seeds = seeds;
+  std::vector<double> after, final_err;
+  for (int seed = 1; seed <= seeds; ++seed) {
+    SyntheticWorldParams wp;
+    wp.seed = static_cast<uint64_t>(seed);
+    const SyntheticRun r = runSyntheticDrive(wp, lp, true, 50000);
+    final_err.push_back(r.online_err_m.back());
+    if (r.converged_after_frames < r.online_err_m.size()) {
+      ++g.converged;
+      after.push_back(0.1 * static_cast<double>(r.converged_after_frames));
+    }
+  }
+  if (!after.empty()) g.converged_after_s_median = median(after);
+  g.final_err_m_median = median(final_err);
+  return g;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -158,6 +201,7 @@ int main(int argc, char** argv) {
     timeRun(&track, scene, false, o.particles, 1 + r);
     timeRun(&global, scene, true, o.particles_global, 1 + r);
   }
+  const GlobalSweep sweep = globalSweep(o.global_seeds);
   std::ostringstream j;
   j.setf(std::ios::fixed);
   j.precision(3);
@@ -167,11 +211,14 @@ int main(int argc, char** argv) {
     << ", \"particles_global\": " << o.particles_global << ", \"details\": {\"particles_tracking\": " << o.particles
     << ", \"map_px\": [" << scene.world.grid.width << ", " << scene.world.grid.height << "]"
     << ", \"top_view_cells_mean\": " << static_cast<double>(cells) / scene.top_views.size()
-    << ", \"chamfer_points_used\": " << PfParams{}.weight.max_chamfer_points << ", \"frames\": " << scene.steps.size()
+    << ", \"chamfer_points_tracking\": " << PfParams{}.weight.max_chamfer_points
+    << ", \"chamfer_points_global\": " << globalParams().pf.weight.max_chamfer_points << ", \"frames\": " << scene.steps.size()
     << ", \"runs\": " << o.runs << ", \"threads\": " << cv::getNumThreads() << ", \"parallel\": \"cv::parallel_for_\""
     << ", \"cpu_ms_median_2000\": " << median(track.cpu_ms) << ", \"cpu_ms_median_global\": " << median(global.cpu_ms)
     << ", \"loadavg_1min\": [" << load_before << ", " << loadAverage() << "]"
-    << ", \"scene_build_s\": " << scene_s << "}}\n";
+    << ", \"scene_build_s\": " << scene_s << ", \"global_synthetic_200m\": {\"seeds\": " << sweep.seeds
+    << ", \"converged\": " << sweep.converged << ", \"converged_after_s_median\": " << sweep.converged_after_s_median
+    << ", \"final_err_m_median\": " << sweep.final_err_m_median << "}}}\n";
   std::ofstream out(o.out);
   if (!out) {
     std::cerr << "satloc_bench_pf: cannot write " << o.out << "\n";

@@ -62,6 +62,9 @@ class ModeTracker {
     int missed;
     int id;
   };
+  /// Re-finds the active track (by id) after tracks died, then applies the switching rule.
+  void switchActive(int active_id);
+
   ModeParams params_;
   std::vector<Track> tracks_;
   int active_ = -1;        ///< index into tracks_

@@ -133,6 +133,11 @@ void ModeTracker::update(const OdometryStep& step, const std::vector<Mode>& mode
   const int active_id = active_ >= 0 ? tracks_[active_].id : -1;
   tracks_.erase(std::remove_if(tracks_.begin(), tracks_.end(), [&](const Track& t) { return t.missed > p.max_missed; }),
                 tracks_.end());
+  switchActive(active_id);
+}
+
+void ModeTracker::switchActive(int active_id) {
+  const ModeParams& p = params_;
   active_ = -1;
   for (std::size_t k = 0; k < tracks_.size(); ++k) {
     if (tracks_[k].id == active_id) active_ = static_cast<int>(k);
