@@ -47,6 +47,19 @@ TEST(PfMotion, MeanAndVarianceMatchTheAnalyticOnes) {
   EXPECT_NEAR(svv / N - mv * mv, 0.25, 0.02 * 0.25);
 }
 
+TEST(PfMotion, NoiseGrowsWithTheSquareRootOfTheInterval) {
+  MotionParams p;
+  p.sigma_theta_rad = 0.1;
+  p.sigma_v_mps = 1.0;
+  p.nominal_dt_s = 0.1;
+  // A VO gap of 0.4 s: four nominal frames, so the variances are four times larger.
+  double x = 0, y = 0, t = 0.3, v = 0;
+  predictOne(&x, &y, &t, &v, OdometryStep{0.4, 4.0, 0.2}, p, 1.0, -1.0);
+  EXPECT_NEAR(t, 0.3 + 0.2 + 2.0 * 0.1, 1e-12);
+  EXPECT_NEAR(v, 10.0 - 2.0 * 1.0, 1e-12);
+  EXPECT_NEAR(x, 0.4 * 8.0 * std::cos(0.7), 1e-12);
+}
+
 TEST(PfMotion, RandomWalkKeepsTheSpeedAtGainZero) {
   MotionParams p;
   p.sigma_theta_rad = 0.0;

@@ -35,12 +35,15 @@ struct OdometryStep {
 
 /// Noise of the prediction (DESIGN §6: theta' = theta + e_theta, v' = v + e_v).
 struct MotionParams {
-  /// Std dev of e_theta per frame (rad). Wider than VO's own error: the noise is what lets
-  /// the particles explore, above all during global localization, and the chamfer factor
-  /// pins them down again (a sweep on synthetic drives: 0.01 rad and 0.3 m/s lost the true
-  /// place in 7 global runs of 8, these values in 1).
+  /// Std dev of e_theta per nominal frame (rad). Wider than VO's own error: the noise is
+  /// what lets the particles explore, above all during global localization, and the
+  /// chamfer factor pins them down again (8 global runs on synthetic worlds, 50k
+  /// particles: 0.03 rad with 1 m/s converged in 6, with 2.5 m/s in 7).
   double sigma_theta_rad = 0.03;
-  double sigma_v_mps = 2.5;        ///< std dev of e_v per frame (m/s): 0.25 m at 10 Hz
+  double sigma_v_mps = 2.5;        ///< std dev of e_v per nominal frame (m/s): 0.25 m at 10 Hz
+  /// The frame interval the sigmas are given for (s). Other intervals scale the noise by
+  /// sqrt(dt / nominal_dt_s), as a random walk grows, so a gap in VO widens the cloud.
+  double nominal_dt_s = 0.1;
   /// How much of the VO step the proposal follows: theta' = theta + gain*dtheta_obs + e_theta,
   /// v' = (1-gain) v + gain dd_obs/dt + e_v. 0 is the paper's random walk (VO enters only
   /// through the weight); 1 (default) uses VO as the control input, which needs far fewer
@@ -52,9 +55,10 @@ struct MotionParams {
 /// n_theta, n_v ~ N(0, 1).
 inline void predictOne(double* x, double* y, double* theta, double* v, const OdometryStep& step,
                        const MotionParams& p, double n_theta, double n_v) {
-  *theta += p.vo_gain * step.dtheta_obs + p.sigma_theta_rad * n_theta;
+  const double scale = step.dt > 0.0 ? std::sqrt(step.dt / p.nominal_dt_s) : 0.0;
+  *theta += p.vo_gain * step.dtheta_obs + scale * p.sigma_theta_rad * n_theta;
   const double v_obs = step.dt > 0.0 ? step.dd_obs / step.dt : 0.0;
-  *v = (1.0 - p.vo_gain) * *v + p.vo_gain * v_obs + p.sigma_v_mps * n_v;
+  *v = (1.0 - p.vo_gain) * *v + p.vo_gain * v_obs + scale * p.sigma_v_mps * n_v;
   *x += step.dt * *v * std::cos(*theta);
   *y += step.dt * *v * std::sin(*theta);
 }
