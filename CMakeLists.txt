@@ -93,26 +93,17 @@ satloc_add_node(stereo_depth)
 target_link_libraries(satloc_stereo_depth PUBLIC pluginlib::pluginlib)
 satloc_add_node(topview_builder)
 target_link_libraries(satloc_topview_builder PUBLIC pluginlib::pluginlib)
-# Stereo benchmark (SGBM against MR-SGBM, the stereo.json of DESIGN §9): a plain core program.
-add_executable(satloc_bench_stereo bench/stereo_bench.cpp)
-target_link_libraries(satloc_bench_stereo satloc_core)
-target_compile_options(satloc_bench_stereo PRIVATE ${SATLOC_WARNINGS})
-install(TARGETS satloc_bench_stereo RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
-# Top-view benchmark (point cloud against homography, the topview.json of DESIGN §9).
-add_executable(satloc_bench_topview bench/topview_bench.cpp)
-target_link_libraries(satloc_bench_topview satloc_core)
-target_compile_options(satloc_bench_topview PRIVATE ${SATLOC_WARNINGS})
-install(TARGETS satloc_bench_topview RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
-# Offline stereo odometry on extracted pairs (bench/vo_frames.py): checks and timing without ROS.
-add_executable(satloc_vo_replay bench/vo_replay.cpp)
-target_link_libraries(satloc_vo_replay satloc_core)
-target_compile_options(satloc_vo_replay PRIVATE ${SATLOC_WARNINGS})
-install(TARGETS satloc_vo_replay RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
-# Particle filter benchmark (the pf.json of DESIGN §9): one frame on a 2 km synthetic map.
-add_executable(satloc_bench_pf bench/pf_bench.cpp)
-target_link_libraries(satloc_bench_pf satloc_core)
-target_compile_options(satloc_bench_pf PRIVATE ${SATLOC_WARNINGS})
-install(TARGETS satloc_bench_pf RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+# Benchmark programs (DESIGN §9): plain core programs, run by bench/<name>.sh.
+function(satloc_add_bench target source)
+  add_executable(${target} ${source})
+  target_link_libraries(${target} satloc_core)
+  target_compile_options(${target} PRIVATE ${SATLOC_WARNINGS})
+  install(TARGETS ${target} RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+endfunction()
+satloc_add_bench(satloc_bench_stereo bench/stereo_bench.cpp)     # SGBM against MR-SGBM (stereo.json)
+satloc_add_bench(satloc_bench_topview bench/topview_bench.cpp)   # point cloud vs homography (topview.json)
+satloc_add_bench(satloc_vo_replay bench/vo_replay.cpp)           # offline VO on extracted pairs (vo.json checks)
+satloc_add_bench(satloc_bench_pf bench/pf_bench.cpp)             # one PF frame on a 2 km map (pf.json)
 install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 # Python bindings of the core, where a tool needs them (the simulator).
