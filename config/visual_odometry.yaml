@@ -13,8 +13,11 @@ max_time_jump: 1.0            # s; a larger forward gap between frames, or any b
 max_row_disparity: 1.5        # px; a larger median row offset of left/right matches warns "not rectified"
 tf_timeout: 1.0               # s; wait for the camera extrinsics at each attempt
 
-# --- features (bucketed FAST corners with a Sobel-patch descriptor) ---------------------
-fast_threshold: 10            # grey levels; FAST corner threshold
+# --- features (bucketed corners with a Sobel-patch descriptor) ---------------------------
+detector: min_eigen           # min_eigen (Shi-Tomasi: finds the smooth grain of asphalt) or fast (FAST-9)
+min_eigen_threshold: 2.0e-5   # smallest accepted min-eigenvalue response (OpenCV's normalized units)
+eigen_block_px: 5             # px; structure-tensor window of min_eigen
+fast_threshold: 10            # grey levels; FAST corner threshold (detector: fast)
 bucket_size_px: 32            # px; side of a detection bucket
 bucket_max_features: 4        # strongest corners kept per bucket (spreads features over the image)
 border_px: 12                 # px; image border without features (descriptor and refinement windows)

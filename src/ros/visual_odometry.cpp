@@ -81,6 +81,14 @@ void VisualOdometry::readParameters() {
   pnh_.param("max_row_disparity", p.max_row_disparity, p.max_row_disparity);
   pnh_.param("tf_timeout", p.tf_timeout, p.tf_timeout);
   odometry::OdometryParams& c = p.core;
+  std::string detector = c.features.detector == odometry::Detector::kFast ? "fast" : "min_eigen";
+  pnh_.param("detector", detector, detector);
+  if (detector != "fast" && detector != "min_eigen") {
+    throw std::runtime_error("~detector must be 'min_eigen' or 'fast', got '" + detector + "'");
+  }
+  c.features.detector = detector == "fast" ? odometry::Detector::kFast : odometry::Detector::kMinEigen;
+  pnh_.param("min_eigen_threshold", c.features.min_eigen_threshold, c.features.min_eigen_threshold);
+  pnh_.param("eigen_block_px", c.features.eigen_block_px, c.features.eigen_block_px);
   pnh_.param("fast_threshold", c.features.fast_threshold, c.features.fast_threshold);
   pnh_.param("bucket_size_px", c.features.bucket_size_px, c.features.bucket_size_px);
   pnh_.param("bucket_max_features", c.features.bucket_max_features, c.features.bucket_max_features);
