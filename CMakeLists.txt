@@ -91,6 +91,8 @@ satloc_add_node(stereo_depth)
 # Debian's pluginlib (PLUGINLIB_EXPORT_CLASS of the nodelet) gives its headers through its
 # CMake target only, not through catkin_INCLUDE_DIRS.
 target_link_libraries(satloc_stereo_depth PUBLIC pluginlib::pluginlib)
+satloc_add_node(topview_builder)
+target_link_libraries(satloc_topview_builder PUBLIC pluginlib::pluginlib)
 # Stereo benchmark (SGBM against MR-SGBM, the stereo.json of DESIGN §9): a plain core program.
 add_executable(satloc_bench_stereo bench/stereo_bench.cpp)
 target_link_libraries(satloc_bench_stereo satloc_core)
@@ -101,6 +103,16 @@ add_executable(satloc_bench_pf bench/pf_bench.cpp)
 target_link_libraries(satloc_bench_pf satloc_core)
 target_compile_options(satloc_bench_pf PRIVATE ${SATLOC_WARNINGS})
 install(TARGETS satloc_bench_pf RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+# Top-view benchmark (point cloud against homography, the topview.json of DESIGN §9).
+add_executable(satloc_bench_topview bench/topview_bench.cpp)
+target_link_libraries(satloc_bench_topview satloc_core)
+target_compile_options(satloc_bench_topview PRIVATE ${SATLOC_WARNINGS})
+install(TARGETS satloc_bench_topview RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+# Offline stereo odometry on extracted pairs (bench/vo_frames.py): checks and timing without ROS.
+add_executable(satloc_vo_replay bench/vo_replay.cpp)
+target_link_libraries(satloc_vo_replay satloc_core)
+target_compile_options(satloc_vo_replay PRIVATE ${SATLOC_WARNINGS})
+install(TARGETS satloc_vo_replay RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 # Python bindings of the core, where a tool needs them (the simulator).
@@ -112,7 +124,12 @@ install(TARGETS satloc_core
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(DIRECTORY include/satloc/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
-install(DIRECTORY launch config rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+# rviz/ holds the rviz configurations once there are some (the end-to-end issue).
+foreach(share_dir launch config rviz)
+  if(EXISTS ${PROJECT_SOURCE_DIR}/${share_dir})
+    install(DIRECTORY ${share_dir} DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+  endif()
+endforeach()
 file(GLOB SATLOC_SCRIPTS ${PROJECT_SOURCE_DIR}/scripts/*)
 catkin_install_python(PROGRAMS ${SATLOC_SCRIPTS} DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
