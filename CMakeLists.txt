@@ -92,6 +92,7 @@ satloc_add_node(stereo_depth)
 # CMake target only, not through catkin_INCLUDE_DIRS.
 target_link_libraries(satloc_stereo_depth PUBLIC pluginlib::pluginlib)
 satloc_add_node(topview_builder)
+satloc_add_node(pf_localizer)
 target_link_libraries(satloc_topview_builder PUBLIC pluginlib::pluginlib)
 # Stereo benchmark (SGBM against MR-SGBM, the stereo.json of DESIGN §9): a plain core program.
 add_executable(satloc_bench_stereo bench/stereo_bench.cpp)

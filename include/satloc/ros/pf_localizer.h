@@ -1,0 +1,102 @@
+#pragma once
+/// @file
+/// The pf_localizer node (DESIGN §3): wraps pf::Localizer. Each vo/odometry message is one
+/// frame (its distance and yaw change since the previous message are the VO observation),
+/// weighed with the top-view features of the same stamp and an optional GPS fix against the
+/// map layers of map_server. Publishes pf/particles, pf/pose, pf/path, pf/fix, pf/info and
+/// tf map -> odom (future-dated, as amcl); serves global_localization and ~save_trajectory.
+
+#include <deque>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <Eigen/Core>
+#include <geometry_msgs/PoseWithCovarianceStamped.h>
+#include <nav_msgs/OccupancyGrid.h>
+#include <nav_msgs/Odometry.h>
+#include <nav_msgs/Path.h>
+#include <ros/ros.h>
+#include <sensor_msgs/NavSatFix.h>
+#include <std_srvs/Empty.h>
+#include <std_srvs/Trigger.h>
+#include <tf2_ros/transform_broadcaster.h>
+
+#include "satloc/geo/local_frame.h"
+#include "satloc/pf/localizer.h"
+
+namespace satloc {
+
+/// Parameters of pf_localizer, read once at start-up (see config/pf_localizer.yaml).
+struct PfLocalizerParams {
+  std::string map_frame = "map", odom_frame = "odom", base_frame = "base_link";
+  std::string init_mode = "known";          ///< known | global
+  std::optional<pf::Pose2> init_pose;       ///< ~init_pose [x, y, yaw]; else wait for initialpose
+  double init_sigma_xy_m = 5.0, init_sigma_yaw_rad = 0.0873, init_speed_mps = 0.0;
+  int particles_known = 2000, particles_global = 50000;
+  double transform_tolerance_s = 0.1;
+  double max_vo_gap_s = 0.5;                ///< a larger gap between VO messages is reported
+  double features_timeout_s = 0.3;          ///< a frame waits this long (VO time) for its top view
+  double stamp_tolerance_s = 0.005;         ///< top view and VO stamps closer than this match
+  double distance_max_m = 10.0;             ///< map_server's distance_max_m (I_MDT full scale)
+  double road_floor = 1.0e-3;               ///< I_RD below this (rounded to 0 cells) is raised to it
+  double gps_sigma_m = 5.0;                 ///< used when a fix has no covariance
+  double gps_max_age_s = 0.5;
+  double converged_sigma_m = 2.0;           ///< "converged" when the position std dev is below
+  int max_published_particles = 2000;
+  std::string output_dir;                   ///< where ~save_trajectory writes ("" = not set)
+  std::optional<geo::GeoPoint> geo_origin;  ///< from ~geo_origin_lat/lon or ~map's map.yaml
+  pf::LocalizerParams core;
+};
+
+/// The pf_localizer node class (see the file comment).
+class PfLocalizer {
+ public:
+  /// @throws std::runtime_error on an invalid parameter.
+  PfLocalizer(ros::NodeHandle nh, ros::NodeHandle pnh);
+  /// Writes the trajectories into ~output_dir, if set.
+  ~PfLocalizer();
+
+ private:
+  struct Frame {
+    double stamp;
+    pf::Pose2 odom;  ///< odom -> base_link, planar
+  };
+  void readParameters();
+  void onLayer(const nav_msgs::OccupancyGridConstPtr& msg, int layer);
+  void rebuildMap();
+  void onOdometry(const nav_msgs::OdometryConstPtr& msg);
+  void onFeatures(const nav_msgs::OccupancyGridConstPtr& msg);
+  void onInitialPose(const geometry_msgs::PoseWithCovarianceStampedConstPtr& msg);
+  void onGps(const sensor_msgs::NavSatFixConstPtr& msg);
+  void processQueue();
+  void processFrame(const Frame& frame, const nav_msgs::OccupancyGridConstPtr& features);
+  bool maybeInitialize(double stamp);
+  void publish(double stamp);
+  void publishDiagnostics(double stamp);
+  bool globalLocalization(std_srvs::Empty::Request& request, std_srvs::Empty::Response& response);
+  bool saveTrajectory(std_srvs::Trigger::Request& request, std_srvs::Trigger::Response& response);
+  std::string save();
+
+  ros::NodeHandle nh_, pnh_;
+  PfLocalizerParams params_;
+  std::unique_ptr<pf::Localizer> localizer_;
+  std::unique_ptr<geo::LocalFrame> local_frame_;
+  nav_msgs::OccupancyGridConstPtr layers_[3];  ///< road_likelihood, features distance, road
+  bool have_map_ = false;
+  ros::Subscriber layer_subs_[3], odom_sub_, features_sub_, init_sub_, gps_sub_;
+  ros::Publisher particles_pub_, pose_pub_, path_pub_, fix_pub_, info_pub_;
+  ros::ServiceServer global_srv_, save_srv_;
+  tf2_ros::TransformBroadcaster tf_broadcaster_;
+
+  std::deque<Frame> pending_;   ///< VO frames waiting for their top view
+  std::deque<nav_msgs::OccupancyGridConstPtr> features_;
+  std::optional<Frame> last_frame_;  ///< the previous VO frame (the reference of the next step)
+  std::optional<std::pair<double, Eigen::Vector3d>> gps_;  ///< stamp, map x, y, sigma
+  bool global_requested_ = false;
+  nav_msgs::Path path_;
+  int frames_ = 0;
+  double last_ms_ = 0.0;
+};
+
+}  // namespace satloc

@@ -1,0 +1,132 @@
+#include "satloc/ros/pf_localizer_params.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace satloc {
+namespace {
+
+void require(bool ok, const std::string& what) {
+  if (!ok) throw std::runtime_error("parameter ~" + what);
+}
+
+void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
+  pf::MotionParams& m = core->pf.motion;
+  pnh.param("sigma_theta_rad", m.sigma_theta_rad, m.sigma_theta_rad);
+  pnh.param("sigma_v_mps", m.sigma_v_mps, m.sigma_v_mps);
+  pnh.param("nominal_dt_s", m.nominal_dt_s, m.nominal_dt_s);
+  pnh.param("vo_gain", m.vo_gain, m.vo_gain);
+  pf::WeightParams& w = core->pf.weight;
+  pnh.param("vo_weight", w.vo_weight, w.vo_weight);
+  pnh.param("s_theta", w.s_theta, w.s_theta);
+  pnh.param("s_d", w.s_d, w.s_d);
+  pnh.param("road_weight", w.road_weight, w.road_weight);
+  pnh.param("chamfer_weight", w.chamfer_weight, w.chamfer_weight);
+  pnh.param("s_I", w.s_I, w.s_I);
+  pnh.param("max_chamfer_points", w.max_chamfer_points, w.max_chamfer_points);
+  pnh.param("gps_weight", w.gps_weight, w.gps_weight);
+  pnh.param("outside_likelihood", w.outside_likelihood, w.outside_likelihood);
+  pf::ResampleParams& r = core->pf.resample;
+  pnh.param("ess_fraction", r.ess_fraction, r.ess_fraction);
+  pnh.param("kld", r.kld, r.kld);
+  pnh.param("kld_epsilon", r.kld_epsilon, r.kld_epsilon);
+  pnh.param("kld_z", r.kld_z, r.kld_z);
+  pnh.param("kld_cell_m", r.kld_cell_m, r.kld_cell_m);
+  pnh.param("kld_cell_rad", r.kld_cell_rad, r.kld_cell_rad);
+  pnh.param("min_particles", r.min_particles, r.min_particles);
+  pnh.param("max_particles", r.max_particles, r.max_particles);
+  pnh.param("alpha_slow", r.alpha_slow, r.alpha_slow);
+  pnh.param("alpha_fast", r.alpha_fast, r.alpha_fast);
+  pnh.param("recovery_min_share", r.recovery_min_share, r.recovery_min_share);
+  int seed = static_cast<int>(core->pf.seed);
+  pnh.param("seed", seed, seed);
+  require(seed >= 0, "seed must be >= 0");
+  core->pf.seed = static_cast<uint64_t>(seed);
+  pnh.param("threads_chunks", core->pf.threads_chunks, core->pf.threads_chunks);
+  pnh.param("keep_ancestry", core->pf.keep_ancestry, core->pf.keep_ancestry);
+  pnh.param("prune_every", core->pf.prune_every, core->pf.prune_every);
+  pf::ModeParams& md = core->modes;
+  pnh.param("max_modes", md.max_modes, md.max_modes);
+  pnh.param("mode_cell_m", md.cell_m, md.cell_m);
+  pnh.param("mode_radius_m", md.radius_m, md.radius_m);
+  pnh.param("mode_gate_m", md.gate_m, md.gate_m);
+  pnh.param("switch_ratio", md.switch_ratio, md.switch_ratio);
+  pnh.param("switch_frames", md.switch_frames, md.switch_frames);
+  try {
+    pf::validate(core->pf);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(std::string("parameter ~") + e.what());
+  }
+  require(md.max_modes >= 1 && md.cell_m > 0.0 && md.radius_m > 0.0 && md.gate_m > 0.0,
+          "max_modes must be >= 1 and mode_cell_m, mode_radius_m, mode_gate_m > 0");
+}
+
+void readGeoOrigin(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
+  geo::GeoPoint g;
+  if (pnh.getParam("geo_origin_lat", g.lat) && pnh.getParam("geo_origin_lon", g.lon)) {
+    pnh.param("geo_origin_alt", g.alt, 0.0);
+    require(std::abs(g.lat) <= 90.0 && std::abs(g.lon) <= 180.0, "geo_origin_lat/lon out of range (degrees)");
+    p->geo_origin = g;
+    return;
+  }
+  std::string map;
+  if (!pnh.getParam("map", map) || map.empty()) return;
+  const std::string yaml = map.size() > 5 && map.substr(map.size() - 5) == ".yaml" ? map : map + "/map.yaml";
+  try {
+    const YAML::Node origin = YAML::LoadFile(yaml)["geo_origin"];
+    if (!origin) throw std::runtime_error("no geo_origin");
+    g.lat = origin["lat"].as<double>();
+    g.lon = origin["lon"].as<double>();
+    g.alt = origin["alt"] ? origin["alt"].as<double>() : 0.0;
+  } catch (const std::exception& e) {
+    throw std::runtime_error("parameter ~map: cannot read geo_origin {lat, lon} from " + yaml + ": " + e.what());
+  }
+  p->geo_origin = g;
+}
+
+}  // namespace
+
+void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
+  pnh.param("map_frame", p->map_frame, p->map_frame);
+  pnh.param("odom_frame", p->odom_frame, p->odom_frame);
+  pnh.param("base_frame", p->base_frame, p->base_frame);
+  pnh.param("init_mode", p->init_mode, p->init_mode);
+  require(p->init_mode == "known" || p->init_mode == "global", "init_mode must be 'known' or 'global'");
+  std::vector<double> pose;
+  if (pnh.getParam("init_pose", pose)) {
+    require(pose.size() == 3, "init_pose must be [x, y, yaw] (m, m, rad)");
+    p->init_pose = pf::Pose2{pose[0], pose[1], pose[2]};
+  }
+  pnh.param("init_sigma_xy", p->init_sigma_xy_m, p->init_sigma_xy_m);
+  pnh.param("init_sigma_yaw", p->init_sigma_yaw_rad, p->init_sigma_yaw_rad);
+  pnh.param("init_speed", p->init_speed_mps, p->init_speed_mps);
+  require(p->init_sigma_xy_m > 0.0 && p->init_sigma_yaw_rad > 0.0, "init_sigma_xy and init_sigma_yaw must be > 0");
+  pnh.param("particles_known", p->particles_known, p->particles_known);
+  pnh.param("particles_global", p->particles_global, p->particles_global);
+  require(p->particles_known > 0 && p->particles_global > 0, "particles_known and particles_global must be > 0");
+  pnh.param("transform_tolerance", p->transform_tolerance_s, p->transform_tolerance_s);
+  pnh.param("max_vo_gap", p->max_vo_gap_s, p->max_vo_gap_s);
+  pnh.param("features_timeout", p->features_timeout_s, p->features_timeout_s);
+  pnh.param("stamp_tolerance", p->stamp_tolerance_s, p->stamp_tolerance_s);
+  require(p->transform_tolerance_s >= 0.0 && p->max_vo_gap_s > 0.0 && p->features_timeout_s >= 0.0 &&
+              p->stamp_tolerance_s >= 0.0,
+          "transform_tolerance, features_timeout, stamp_tolerance must be >= 0 and max_vo_gap > 0 (s)");
+  pnh.param("distance_max_m", p->distance_max_m, p->distance_max_m);
+  pnh.param("road_floor", p->road_floor, p->road_floor);
+  require(p->distance_max_m > 0.0, "distance_max_m must be > 0 (metres, as map_server's)");
+  require(p->road_floor > 0.0 && p->road_floor <= 1.0, "road_floor must be in (0, 1]");
+  pnh.param("gps_sigma", p->gps_sigma_m, p->gps_sigma_m);
+  pnh.param("gps_max_age", p->gps_max_age_s, p->gps_max_age_s);
+  require(p->gps_sigma_m > 0.0 && p->gps_max_age_s >= 0.0, "gps_sigma must be > 0 and gps_max_age >= 0");
+  pnh.param("converged_sigma", p->converged_sigma_m, p->converged_sigma_m);
+  pnh.param("max_published_particles", p->max_published_particles, p->max_published_particles);
+  require(p->max_published_particles > 0, "max_published_particles must be > 0");
+  pnh.param("output_dir", p->output_dir, p->output_dir);
+  readGeoOrigin(pnh, p);
+  readCore(pnh, &p->core);
+}
+
+}  // namespace satloc

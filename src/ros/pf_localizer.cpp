@@ -1,0 +1,454 @@
+#include "satloc/ros/pf_localizer.h"
+
+#include <diagnostic_msgs/DiagnosticArray.h>
+#include <geometry_msgs/PoseArray.h>
+#include <geometry_msgs/TransformStamped.h>
+#include <yaml-cpp/yaml.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <stdexcept>
+
+#include "satloc/ros/pf_localizer_params.h"
+
+namespace satloc {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+const char* const kLayerTopics[3] = {"map/road_likelihood", "map/satellite_features_distance", "map/road"};
+
+double wrap(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+
+double yawOf(const geometry_msgs::Quaternion& q) {
+  return std::atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z));
+}
+
+geometry_msgs::Quaternion yawQuaternion(double yaw) {
+  geometry_msgs::Quaternion q;
+  q.z = std::sin(0.5 * yaw);
+  q.w = std::cos(0.5 * yaw);
+  return q;
+}
+
+pf::Pose2 compose(const pf::Pose2& a, const pf::Pose2& b) {
+  const double c = std::cos(a.theta), s = std::sin(a.theta);
+  return {a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y, wrap(a.theta + b.theta)};
+}
+
+pf::Pose2 inverse(const pf::Pose2& a) {
+  const double c = std::cos(a.theta), s = std::sin(a.theta);
+  return {-c * a.x - s * a.y, s * a.x - c * a.y, -a.theta};
+}
+
+geometry_msgs::Pose toPose(const pf::Pose2& p) {
+  geometry_msgs::Pose pose;
+  pose.position.x = p.x;
+  pose.position.y = p.y;
+  pose.orientation = yawQuaternion(p.theta);
+  return pose;
+}
+
+/// The VO observation between two planar odom poses: signed distance along the earlier
+/// heading's forward direction, and the yaw change.
+pf::OdometryStep stepBetween(const pf::Pose2& a, const pf::Pose2& b, double dt) {
+  const pf::Pose2 d = compose(inverse(a), b);
+  const double dist = std::hypot(d.x, d.y);
+  return {dt, d.x < 0.0 ? -dist : dist, d.theta};
+}
+
+bool sameGeometry(const nav_msgs::MapMetaData& a, const nav_msgs::MapMetaData& b) {
+  return a.width == b.width && a.height == b.height && std::abs(a.resolution - b.resolution) < 1e-6 &&
+         std::abs(a.origin.position.x - b.origin.position.x) < 1e-6 &&
+         std::abs(a.origin.position.y - b.origin.position.y) < 1e-6;
+}
+
+cv::Mat layerImage(const nav_msgs::OccupancyGrid& g, float scale, float unknown) {
+  return pf::fromOccupancy(g.data, static_cast<int>(g.info.width), static_cast<int>(g.info.height), scale, unknown);
+}
+
+/// The feature cells (value 100) of a top view as points in its frame (metres).
+std::vector<Eigen::Vector2f> featurePoints(const nav_msgs::OccupancyGrid& g) {
+  std::vector<Eigen::Vector2f> points;
+  const double res = g.info.resolution, yaw = yawOf(g.info.origin.orientation);
+  const double c = std::cos(yaw), s = std::sin(yaw);
+  for (uint32_t r = 0; r < g.info.height; ++r) {
+    for (uint32_t col = 0; col < g.info.width; ++col) {
+      if (g.data[r * g.info.width + col] != 100) continue;
+      const double u = (col + 0.5) * res, v = (r + 0.5) * res;
+      points.emplace_back(static_cast<float>(g.info.origin.position.x + c * u - s * v),
+                          static_cast<float>(g.info.origin.position.y + s * u + c * v));
+    }
+  }
+  return points;
+}
+
+diagnostic_msgs::KeyValue kv(const std::string& key, const std::string& value) {
+  diagnostic_msgs::KeyValue k;
+  k.key = key;
+  k.value = value;
+  return k;
+}
+
+}  // namespace
+
+PfLocalizer::PfLocalizer(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
+  readParameters();
+  localizer_ = std::make_unique<pf::Localizer>(params_.core);
+  if (params_.geo_origin) local_frame_ = std::make_unique<geo::LocalFrame>(*params_.geo_origin);
+  particles_pub_ = nh_.advertise<geometry_msgs::PoseArray>("pf/particles", 2);
+  pose_pub_ = nh_.advertise<geometry_msgs::PoseWithCovarianceStamped>("pf/pose", 10);
+  path_pub_ = nh_.advertise<nav_msgs::Path>("pf/path", 2, true);
+  fix_pub_ = nh_.advertise<sensor_msgs::NavSatFix>("pf/fix", 10);
+  info_pub_ = nh_.advertise<diagnostic_msgs::DiagnosticArray>("pf/info", 10);
+  for (int i = 0; i < 3; ++i) {
+    layer_subs_[i] = nh_.subscribe<nav_msgs::OccupancyGrid>(
+        kLayerTopics[i], 1, [this, i](const nav_msgs::OccupancyGridConstPtr& msg) { onLayer(msg, i); });
+  }
+  odom_sub_ = nh_.subscribe("vo/odometry", 50, &PfLocalizer::onOdometry, this);
+  features_sub_ = nh_.subscribe("topview/features", 10, &PfLocalizer::onFeatures, this);
+  init_sub_ = nh_.subscribe("initialpose", 2, &PfLocalizer::onInitialPose, this);
+  gps_sub_ = nh_.subscribe("gps/fix", 10, &PfLocalizer::onGps, this);
+  global_srv_ = nh_.advertiseService("global_localization", &PfLocalizer::globalLocalization, this);
+  save_srv_ = pnh_.advertiseService("save_trajectory", &PfLocalizer::saveTrajectory, this);
+  path_.header.frame_id = params_.map_frame;
+}
+
+PfLocalizer::~PfLocalizer() {
+  if (params_.output_dir.empty() || !localizer_ || !localizer_->initialized()) return;
+  const std::string error = save();
+  if (!error.empty()) ROS_ERROR("pf_localizer: saving the trajectories on shutdown failed: %s", error.c_str());
+}
+
+void PfLocalizer::readParameters() { readPfLocalizerParams(pnh_, &params_); }
+
+void PfLocalizer::onLayer(const nav_msgs::OccupancyGridConstPtr& msg, int layer) {
+  if (msg->header.frame_id != params_.map_frame) {
+    ROS_ERROR("pf_localizer: %s is in frame '%s', not the map frame '%s'; ignored", kLayerTopics[layer],
+              msg->header.frame_id.c_str(), params_.map_frame.c_str());
+    return;
+  }
+  layers_[layer] = msg;
+  rebuildMap();
+}
+
+void PfLocalizer::rebuildMap() {
+  if (!layers_[0] || !layers_[1]) return;  // the road mask is optional (global init needs it)
+  for (int i = 1; i < 3; ++i) {
+    if (layers_[i] && !sameGeometry(layers_[0]->info, layers_[i]->info)) {
+      ROS_ERROR("pf_localizer: %s and %s disagree in size, resolution or origin; waiting for a matching pair",
+                kLayerTopics[0], kLayerTopics[i]);
+      return;
+    }
+  }
+  try {
+    auto map = std::make_shared<pf::PfMap>();
+    const nav_msgs::MapMetaData& info = layers_[0]->info;
+    map->grid.width = static_cast<int>(info.width);
+    map->grid.height = static_cast<int>(info.height);
+    map->grid.resolution = info.resolution;
+    map->grid.origin = Eigen::Vector2d(info.origin.position.x, info.origin.position.y);
+    // Cells are rounded to whole percent, so the floor of I_RD (0.001) comes in as 0.
+    map->road_likelihood = cv::max(layerImage(*layers_[0], 0.01f, 0.0f), params_.road_floor);
+    map->distance_max_m = params_.distance_max_m;
+    const float dmax = static_cast<float>(params_.distance_max_m);
+    map->setFeatureDistance(layerImage(*layers_[1], dmax / 100.0f, dmax));
+    if (layers_[2]) {
+      cv::Mat road = layerImage(*layers_[2], 1.0f, 0.0f) > 50.0f;
+      map->road = road;
+      map->indexRoad();
+    }
+    localizer_->setMap(map);
+    have_map_ = true;
+    ROS_INFO("pf_localizer: map %dx%d cells at %.3f m%s", map->grid.width, map->grid.height,
+             map->grid.resolution, layers_[2] ? "" : " (no road mask yet: global localization waits for it)");
+  } catch (const std::exception& e) {
+    ROS_ERROR("pf_localizer: the map layers are unusable: %s", e.what());
+  }
+}
+
+void PfLocalizer::onOdometry(const nav_msgs::OdometryConstPtr& msg) {
+  const auto& p = msg->pose.pose;
+  if (!std::isfinite(p.position.x) || !std::isfinite(p.position.y) || !std::isfinite(yawOf(p.orientation))) {
+    ROS_ERROR_THROTTLE(5.0, "pf_localizer: vo/odometry at %.3f has a non-finite pose; dropped",
+                       msg->header.stamp.toSec());
+    return;
+  }
+  pending_.push_back({msg->header.stamp.toSec(), {p.position.x, p.position.y, yawOf(p.orientation)}});
+  processQueue();
+}
+
+void PfLocalizer::onFeatures(const nav_msgs::OccupancyGridConstPtr& msg) {
+  if (msg->data.size() != static_cast<std::size_t>(msg->info.width) * msg->info.height) {
+    ROS_ERROR_THROTTLE(5.0, "pf_localizer: topview/features has %zu cells for %ux%u; ignored", msg->data.size(),
+                       msg->info.width, msg->info.height);
+    return;
+  }
+  if (msg->header.frame_id != params_.base_frame) {
+    ROS_ERROR_THROTTLE(5.0, "pf_localizer: topview/features is in frame '%s', not '%s'; ignored",
+                       msg->header.frame_id.c_str(), params_.base_frame.c_str());
+    return;
+  }
+  features_.push_back(msg);
+  while (features_.size() > 20) features_.pop_front();
+  processQueue();
+}
+
+void PfLocalizer::processQueue() {
+  const double tol = params_.stamp_tolerance_s;
+  while (!pending_.empty()) {
+    const Frame frame = pending_.front();
+    while (!features_.empty() && features_.front()->header.stamp.toSec() < frame.stamp - tol) features_.pop_front();
+    if (!features_.empty() && features_.front()->header.stamp.toSec() <= frame.stamp + tol) {
+      const auto features = features_.front();
+      features_.pop_front();
+      pending_.pop_front();
+      processFrame(frame, features);
+      continue;
+    }
+    const bool passed = !features_.empty();  // the next top view is already newer than this frame
+    const bool timed_out = pending_.back().stamp - frame.stamp >= params_.features_timeout_s;
+    if (!passed && !timed_out) return;
+    ROS_WARN_THROTTLE(10.0, "pf_localizer: no topview/features for the VO frame at %.3f; weighed without the "
+                      "satellite factor", frame.stamp);
+    pending_.pop_front();
+    processFrame(frame, nullptr);
+  }
+}
+
+void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGridConstPtr& features) {
+  if (!last_frame_) {
+    last_frame_ = frame;
+    if (!localizer_->initialized() && maybeInitialize(frame.stamp)) publish(frame.stamp);
+    return;
+  }
+  const double dt = frame.stamp - last_frame_->stamp;
+  if (!(dt > 0.0)) {
+    ROS_WARN_THROTTLE(5.0, "pf_localizer: vo/odometry at %.3f is not after the previous message (%.3f); dropped",
+                      frame.stamp, last_frame_->stamp);
+    return;
+  }
+  if (dt > params_.max_vo_gap_s) {
+    ROS_WARN_THROTTLE(5.0, "pf_localizer: a gap of %.2f s in vo/odometry before %.3f; the particles spread wider",
+                      dt, frame.stamp);
+  }
+  pf::FrameInput in;
+  in.stamp = frame.stamp;
+  in.step = stepBetween(last_frame_->odom, frame.odom, dt);
+  last_frame_ = frame;
+  if (!localizer_->initialized()) {
+    if (maybeInitialize(frame.stamp)) publish(frame.stamp);
+    return;
+  }
+  if (!have_map_) {
+    ROS_WARN_THROTTLE(10.0, "pf_localizer: no map yet (waiting for latched %s and %s); predicting from VO only",
+                      kLayerTopics[0], kLayerTopics[1]);
+  }
+  if (features) {
+    in.top_view = featurePoints(*features);
+    if (in.top_view.empty()) {
+      ROS_WARN_THROTTLE(5.0, "pf_localizer: topview/features at %.3f has no feature cells (value 100); weighed "
+                        "without the satellite factor", frame.stamp);
+    }
+  }
+  if (gps_ && std::abs(gps_->first - frame.stamp) <= params_.gps_max_age_s) in.gps = gps_->second;
+  gps_.reset();
+  try {
+    const auto start = std::chrono::steady_clock::now();
+    localizer_->update(in);
+    last_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  } catch (const std::exception& e) {
+    ROS_ERROR_THROTTLE(5.0, "pf_localizer: frame %.3f failed: %s", frame.stamp, e.what());
+    return;
+  }
+  ++frames_;
+  publish(frame.stamp);
+}
+
+bool PfLocalizer::maybeInitialize(double stamp) {
+  try {
+    if (params_.init_mode == "global" || global_requested_) {
+      if (!have_map_ || !layers_[2]) {
+        ROS_WARN_THROTTLE(10.0, "pf_localizer: global localization waits for the map (%s, %s and map/road)",
+                          kLayerTopics[0], kLayerTopics[1]);
+        return false;
+      }
+      localizer_->initGlobal(stamp, params_.init_speed_mps, static_cast<std::size_t>(params_.particles_global));
+      global_requested_ = false;
+      ROS_INFO("pf_localizer: global localization with %d particles", params_.particles_global);
+    } else if (params_.init_pose) {
+      const double sxy = params_.init_sigma_xy_m, syaw = params_.init_sigma_yaw_rad;
+      localizer_->initKnown(stamp, *params_.init_pose, Eigen::Vector3d(sxy * sxy, sxy * sxy, syaw * syaw).asDiagonal(),
+                            params_.init_speed_mps, static_cast<std::size_t>(params_.particles_known));
+      params_.init_pose.reset();  // used once; later (re)initializations come from initialpose
+    } else {
+      ROS_WARN_THROTTLE(10.0, "pf_localizer: waiting for initialpose (init_mode known, no ~init_pose)");
+      return false;
+    }
+  } catch (const std::exception& e) {
+    ROS_ERROR_THROTTLE(5.0, "pf_localizer: initialization failed: %s", e.what());
+    return false;
+  }
+  path_.poses.clear();
+  return true;
+}
+
+void PfLocalizer::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedConstPtr& msg) {
+  if (msg->header.frame_id != params_.map_frame) {
+    ROS_ERROR("pf_localizer: initialpose is in frame '%s', not '%s'; ignored", msg->header.frame_id.c_str(),
+              params_.map_frame.c_str());
+    return;
+  }
+  const auto& p = msg->pose.pose;
+  const auto& c = msg->pose.covariance;
+  Eigen::Matrix3d cov;
+  cov << c[0], c[1], c[5], c[6], c[7], c[11], c[30], c[31], c[35];
+  if (cov.llt().info() != Eigen::Success || !cov.allFinite()) {
+    const double sxy = params_.init_sigma_xy_m, syaw = params_.init_sigma_yaw_rad;
+    ROS_WARN("pf_localizer: initialpose covariance is not positive definite; using ~init_sigma_xy %.2f m and "
+             "~init_sigma_yaw %.3f rad", sxy, syaw);
+    cov = Eigen::Vector3d(sxy * sxy, sxy * sxy, syaw * syaw).asDiagonal();
+  }
+  const double stamp = last_frame_ ? last_frame_->stamp : msg->header.stamp.toSec();
+  try {
+    localizer_->initKnown(stamp, {p.position.x, p.position.y, yawOf(p.orientation)}, cov, params_.init_speed_mps,
+                          static_cast<std::size_t>(params_.particles_known));
+  } catch (const std::exception& e) {
+    ROS_ERROR("pf_localizer: initialpose rejected: %s", e.what());
+    return;
+  }
+  params_.init_pose.reset();
+  global_requested_ = false;
+  path_.poses.clear();
+  ROS_INFO("pf_localizer: initialized at [%.2f, %.2f, %.3f rad] with %d particles", p.position.x, p.position.y,
+           yawOf(p.orientation), params_.particles_known);
+  publish(stamp);
+}
+
+void PfLocalizer::onGps(const sensor_msgs::NavSatFixConstPtr& msg) {
+  if (msg->status.status < sensor_msgs::NavSatStatus::STATUS_FIX) return;
+  if (!local_frame_) {
+    ROS_WARN_THROTTLE(30.0, "pf_localizer: gps/fix ignored: no geo origin (set ~geo_origin_lat/lon or ~map)");
+    return;
+  }
+  if (!std::isfinite(msg->latitude) || !std::isfinite(msg->longitude)) {
+    ROS_WARN_THROTTLE(5.0, "pf_localizer: gps/fix at %.3f is not finite; ignored", msg->header.stamp.toSec());
+    return;
+  }
+  double sigma = params_.gps_sigma_m;
+  if (msg->position_covariance_type != sensor_msgs::NavSatFix::COVARIANCE_TYPE_UNKNOWN) {
+    sigma = std::sqrt(std::max(msg->position_covariance[0], msg->position_covariance[4]));
+  }
+  if (!(sigma > 0.0) || !std::isfinite(sigma)) sigma = params_.gps_sigma_m;
+  const Eigen::Vector3d xyz = local_frame_->toMap({msg->latitude, msg->longitude, msg->altitude});
+  gps_ = std::make_pair(msg->header.stamp.toSec(), Eigen::Vector3d(xyz.x(), xyz.y(), sigma));
+}
+
+void PfLocalizer::publish(double stamp) {
+  const ros::Time t(stamp);
+  const pf::Pose2 pose = localizer_->online();
+  const Eigen::Matrix3d cov = localizer_->onlineCovariance();
+  geometry_msgs::PoseWithCovarianceStamped out;
+  out.header.stamp = t;
+  out.header.frame_id = params_.map_frame;
+  out.pose.pose = toPose(pose);
+  const int idx[3] = {0, 1, 5};
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) out.pose.covariance[idx[r] * 6 + idx[c]] = cov(r, c);
+  }
+  pose_pub_.publish(out);
+  geometry_msgs::PoseStamped stamped;
+  stamped.header = out.header;
+  stamped.pose = out.pose.pose;
+  path_.poses.push_back(stamped);
+  path_.header.stamp = t;
+  path_pub_.publish(path_);
+  if (particles_pub_.getNumSubscribers() > 0) {
+    geometry_msgs::PoseArray cloud;
+    cloud.header = out.header;
+    const pf::Particles& P = localizer_->filter().particles();
+    const std::size_t stride = std::max<std::size_t>(1, P.size() / std::max(1, params_.max_published_particles));
+    for (std::size_t i = 0; i < P.size(); i += stride) cloud.poses.push_back(toPose(P.pose(i)));
+    particles_pub_.publish(cloud);
+  }
+  if (local_frame_) {
+    sensor_msgs::NavSatFix fix;
+    fix.header = out.header;
+    const geo::GeoPoint g = local_frame_->toGeo(Eigen::Vector3d(pose.x, pose.y, 0.0));
+    fix.latitude = g.lat;
+    fix.longitude = g.lon;
+    fix.altitude = g.alt;
+    fix.status.status = sensor_msgs::NavSatStatus::STATUS_FIX;
+    fix.position_covariance = {cov(0, 0), cov(0, 1), 0.0, cov(1, 0), cov(1, 1), 0.0, 0.0, 0.0, 0.0};
+    fix.position_covariance_type = sensor_msgs::NavSatFix::COVARIANCE_TYPE_KNOWN;
+    fix_pub_.publish(fix);
+  }
+  if (last_frame_) {
+    // map -> odom = map -> base_link (the estimate) * (odom -> base_link)^-1, future-dated
+    // by transform_tolerance as amcl does, so that lookups at "now" succeed.
+    const pf::Pose2 map_odom = compose(pose, inverse(last_frame_->odom));
+    geometry_msgs::TransformStamped tf;
+    tf.header.stamp = t + ros::Duration(params_.transform_tolerance_s);
+    tf.header.frame_id = params_.map_frame;
+    tf.child_frame_id = params_.odom_frame;
+    tf.transform.translation.x = map_odom.x;
+    tf.transform.translation.y = map_odom.y;
+    tf.transform.rotation = yawQuaternion(map_odom.theta);
+    tf_broadcaster_.sendTransform(tf);
+  }
+  publishDiagnostics(stamp);
+}
+
+void PfLocalizer::publishDiagnostics(double stamp) {
+  const pf::FrameStats& s = localizer_->filter().stats();
+  const Eigen::Matrix3d cov = localizer_->onlineCovariance();
+  const double sigma = std::sqrt(std::max(0.0, cov.topLeftCorner<2, 2>().eigenvalues().real().maxCoeff()));
+  const bool converged = sigma < params_.converged_sigma_m;
+  diagnostic_msgs::DiagnosticArray array;
+  array.header.stamp = ros::Time(stamp);
+  diagnostic_msgs::DiagnosticStatus status;
+  status.name = "pf_localizer";
+  status.level = converged ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
+  status.message = converged ? "converged" : "not converged";
+  status.values = {kv("ess", std::to_string(s.ess)),
+                   kv("particles", std::to_string(localizer_->filter().particles().size())),
+                   kv("converged", converged ? "true" : "false"),
+                   kv("position_sigma_m", std::to_string(sigma)),
+                   kv("off_map", std::to_string(s.off_map)),
+                   kv("resampled", s.resampled ? "true" : "false"),
+                   kv("map", have_map_ ? "true" : "false"),
+                   kv("frames", std::to_string(frames_)),
+                   kv("ms", std::to_string(last_ms_))};
+  array.status.push_back(status);
+  info_pub_.publish(array);
+}
+
+bool PfLocalizer::globalLocalization(std_srvs::Empty::Request&, std_srvs::Empty::Response&) {
+  global_requested_ = true;
+  const double stamp = last_frame_ ? last_frame_->stamp : ros::Time::now().toSec();
+  if (maybeInitialize(stamp)) publish(stamp);
+  else ROS_WARN("pf_localizer: global_localization requested; it starts once the map with its road is in");
+  return true;
+}
+
+bool PfLocalizer::saveTrajectory(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& response) {
+  const std::string error = save();
+  response.success = error.empty();
+  response.message = error.empty() ? "wrote " + params_.output_dir + "/trajectory_pf_{online,smoothed}.tum" : error;
+  return true;
+}
+
+std::string PfLocalizer::save() {
+  if (params_.output_dir.empty()) return "parameter ~output_dir is not set";
+  if (!localizer_->initialized()) return "the filter is not initialized yet: no trajectory";
+  try {
+    std::filesystem::create_directories(params_.output_dir);
+    localizer_->writeTrajectories(params_.output_dir + "/trajectory_pf_online.tum",
+                                  params_.output_dir + "/trajectory_pf_smoothed.tum");
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace satloc

@@ -1,0 +1,200 @@
+#!/usr/bin/python3
+"""rostest: pf_localizer on the ci_small map with drifted VO and exact top views.
+
+The answer is known by construction: vo/odometry is the ground truth with a 3 % scale error
+and a 0.5 deg/s yaw drift; topview/features are the map's own satellite features (as
+map_server serves them) cut around the true pose; initialpose is the true start with
+5 m / 5 deg sigma. The final pf/pose must be within 3 m of the truth, where the drifted VO
+alone is worse. One frame gets an empty features grid and one a malformed grid first: the
+node must say so and go on.
+"""
+import math
+import os
+import threading
+import unittest
+
+import numpy as np
+import rospy
+import rostest
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rosgraph_msgs.msg import Log
+from std_srvs.srv import Trigger
+
+SCALE = 1.03                       # VO distance scale error
+YAW_DRIFT = math.radians(0.5)      # VO yaw drift (rad/s)
+WINDOW = (1.0, 21.0, -8.0, 8.0)    # top view extent in base_link: x from, x to, y from, y to (m)
+EMPTY_FRAME, MALFORMED_FRAME = 80, 120
+
+
+def read_gt(path):
+    rows = np.loadtxt(path, comments='#')
+    qx, qy, qz, qw = rows[:, 4], rows[:, 5], rows[:, 6], rows[:, 7]
+    yaw = np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+    return rows[:, 0], np.column_stack([rows[:, 1], rows[:, 2], yaw])
+
+
+def compose(a, b):
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]])
+
+
+def relative(a, b):
+    c, s = math.cos(a[2]), math.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy, math.atan2(math.sin(b[2] - a[2]), math.cos(b[2] - a[2]))])
+
+
+def drifted_odometry(stamps, gt):
+    """odom -> base_link poses: each true step's distance scaled, its yaw change drifted."""
+    odom = [np.zeros(3)]
+    for i in range(1, len(gt)):
+        d = relative(gt[i - 1], gt[i])
+        dist = math.copysign(math.hypot(d[0], d[1]), d[0]) * SCALE
+        dyaw = d[2] + YAW_DRIFT * (stamps[i] - stamps[i - 1])
+        odom.append(compose(odom[-1], [dist, 0.0, dyaw]))
+    return odom
+
+
+def yaw_quaternion(msg_q, yaw):
+    msg_q.z, msg_q.w = math.sin(yaw / 2), math.cos(yaw / 2)
+
+
+class TopViewCutter:
+    """Top views from the served satellite features (cells of value 100) around a pose."""
+
+    def __init__(self, grid):
+        self.res = grid.info.resolution
+        self.origin = (grid.info.origin.position.x, grid.info.origin.position.y)
+        self.cells = np.array(grid.data, dtype=np.int8).reshape(grid.info.height, grid.info.width)
+        x0, x1, y0, y1 = WINDOW
+        self.shape = (int(round((y1 - y0) / self.res)), int(round((x1 - x0) / self.res)))
+        rows, cols = np.mgrid[0:self.shape[0], 0:self.shape[1]]
+        self.bx = x0 + (cols + 0.5) * self.res
+        self.by = y0 + (rows + 0.5) * self.res
+
+    def cut(self, pose, stamp):
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        mx = pose[0] + c * self.bx - s * self.by
+        my = pose[1] + s * self.bx + c * self.by
+        col = np.floor((mx - self.origin[0]) / self.res).astype(int)
+        row = np.floor((my - self.origin[1]) / self.res).astype(int)
+        inside = (col >= 0) & (row >= 0) & (col < self.cells.shape[1]) & (row < self.cells.shape[0])
+        view = np.zeros(self.shape, dtype=np.int8)
+        view[inside] = np.where(self.cells[row[inside], col[inside]] == 100, 100, 0)
+        return self.message(view, stamp)
+
+    def message(self, view, stamp):
+        msg = OccupancyGrid()
+        msg.header.stamp, msg.header.frame_id = stamp, 'base_link'
+        msg.info.resolution = self.res
+        msg.info.height, msg.info.width = view.shape
+        msg.info.origin.position.x, msg.info.origin.position.y = WINDOW[0], WINDOW[2]
+        msg.info.origin.orientation.w = 1.0
+        msg.data = view.ravel().tolist()
+        return msg
+
+
+class PfLocalizerCiSmall(unittest.TestCase):
+    def setUp(self):
+        rospy.init_node('test_pf_localizer')
+        self.cond = threading.Condition()
+        self.poses = {}
+        self.logs = []
+        rospy.Subscriber('pf/pose', PoseWithCovarianceStamped, self.on_pose)
+        rospy.Subscriber('/rosout', Log, self.on_log)
+
+    def on_pose(self, msg):
+        with self.cond:
+            self.poses[round(msg.header.stamp.to_sec(), 3)] = msg.pose.pose
+            self.cond.notify_all()
+
+    def on_log(self, msg):
+        if msg.name.endswith('pf_localizer'):
+            with self.cond:
+                self.logs.append(msg.msg)
+
+    def wait_pose(self, stamp, timeout=20.0):
+        key = round(stamp, 3)
+        with self.cond:
+            self.assertTrue(self.cond.wait_for(lambda: key in self.poses, timeout),
+                            'no pf/pose for the frame at %.3f' % stamp)
+            return self.poses[key]
+
+    def test_drift_corrected(self):
+        dataset = rospy.get_param('~dataset')
+        stamps, gt = read_gt(os.path.join(dataset, 'ground_truth.tum'))
+        features = rospy.wait_for_message('map/satellite_features', OccupancyGrid, timeout=120)
+        cutter = TopViewCutter(features)
+        self.assertGreater(int(np.count_nonzero(cutter.cells == 100)), 100, 'the ci_small map has no features')
+        odom_pub = rospy.Publisher('vo/odometry', Odometry, queue_size=300)
+        feat_pub = rospy.Publisher('topview/features', OccupancyGrid, queue_size=300)
+        init_pub = rospy.Publisher('initialpose', PoseWithCovarianceStamped, queue_size=1, latch=True)
+        deadline = rospy.Time.now() + rospy.Duration(30)
+        while min(p.get_num_connections() for p in (odom_pub, feat_pub, init_pub)) == 0:
+            self.assertLess(rospy.Time.now(), deadline, 'pf_localizer did not subscribe')
+            rospy.sleep(0.1)
+        self.publish_init(init_pub, stamps[0], gt[0])
+        self.wait_pose(stamps[0])
+        odom = drifted_odometry(stamps, gt)
+        for i, stamp in enumerate(stamps):
+            t = rospy.Time.from_sec(stamp)
+            if i == EMPTY_FRAME:
+                feat_pub.publish(cutter.message(np.zeros(cutter.shape, dtype=np.int8), t))
+            else:
+                if i == MALFORMED_FRAME:
+                    bad = cutter.cut(gt[i], t)
+                    bad.data = bad.data[:-5]
+                    feat_pub.publish(bad)
+                feat_pub.publish(cutter.cut(gt[i], t))
+            odom_pub.publish(self.odometry(odom[i], t))
+            if i > 0:
+                last = self.wait_pose(stamp)
+        pf_error = math.hypot(last.position.x - gt[-1][0], last.position.y - gt[-1][1])
+        vo_end = compose(gt[0], odom[-1])
+        vo_error = math.hypot(vo_end[0] - gt[-1][0], vo_end[1] - gt[-1][1])
+        rospy.loginfo('final error: pf %.2f m, drifted VO alone %.2f m', pf_error, vo_error)
+        self.assertLess(pf_error, 3.0)
+        self.assertGreater(vo_error, 3.0)
+        self.assertGreater(vo_error, 2.0 * pf_error)
+        self.check_messages()
+        self.check_saved(len(stamps))
+
+    def publish_init(self, pub, stamp, pose):
+        msg = PoseWithCovarianceStamped()
+        msg.header.stamp, msg.header.frame_id = rospy.Time.from_sec(stamp), 'map'
+        msg.pose.pose.position.x, msg.pose.pose.position.y = pose[0], pose[1]
+        yaw_quaternion(msg.pose.pose.orientation, pose[2])
+        cov = [0.0] * 36
+        cov[0] = cov[7] = 5.0 ** 2
+        cov[35] = math.radians(5.0) ** 2
+        msg.pose.covariance = cov
+        pub.publish(msg)
+
+    @staticmethod
+    def odometry(pose, t):
+        msg = Odometry()
+        msg.header.stamp, msg.header.frame_id, msg.child_frame_id = t, 'odom', 'base_link'
+        msg.pose.pose.position.x, msg.pose.pose.position.y = pose[0], pose[1]
+        yaw_quaternion(msg.pose.pose.orientation, pose[2])
+        return msg
+
+    def check_messages(self):
+        rospy.sleep(1.0)  # rosout is relayed by a separate connection
+        with self.cond:
+            logs = list(self.logs)
+        self.assertTrue(any('no feature cells' in m for m in logs), 'no message about the empty top view')
+        self.assertTrue(any('cells for' in m for m in logs), 'no message about the malformed top view')
+
+    def check_saved(self, frames):
+        out = rospy.get_param('~output_dir')
+        rospy.wait_for_service('pf_localizer/save_trajectory', timeout=10)
+        reply = rospy.ServiceProxy('pf_localizer/save_trajectory', Trigger)()
+        self.assertTrue(reply.success, reply.message)
+        for name in ('trajectory_pf_online.tum', 'trajectory_pf_smoothed.tum'):
+            rows = np.loadtxt(os.path.join(out, name), comments='#')
+            self.assertEqual(rows.shape, (frames, 8), name)
+
+
+if __name__ == '__main__':
+    rostest.rosrun('satloc', 'pf_localizer_ci_small', PfLocalizerCiSmall)
