@@ -1,9 +1,10 @@
 #include "satloc/ros/pf_localizer.h"
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <diagnostic_msgs/DiagnosticArray.h>
 #include <geometry_msgs/PoseArray.h>
 #include <geometry_msgs/TransformStamped.h>
-#include <yaml-cpp/yaml.h>
 
 #include <chrono>
 #include <cmath>
@@ -402,7 +403,8 @@ void PfLocalizer::publish(double stamp) {
 void PfLocalizer::publishDiagnostics(double stamp) {
   const pf::FrameStats& s = localizer_->filter().stats();
   const Eigen::Matrix3d cov = localizer_->onlineCovariance();
-  const double sigma = std::sqrt(std::max(0.0, cov.topLeftCorner<2, 2>().eigenvalues().real().maxCoeff()));
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eigen(Eigen::Matrix2d(cov.topLeftCorner<2, 2>()));
+  const double sigma = std::sqrt(std::max(0.0, eigen.eigenvalues().maxCoeff()));
   const bool converged = sigma < params_.converged_sigma_m;
   diagnostic_msgs::DiagnosticArray array;
   array.header.stamp = ros::Time(stamp);

@@ -6,7 +6,9 @@ and a 0.5 deg/s yaw drift; topview/features are the map's own satellite features
 map_server serves them) cut around the true pose; initialpose is the true start with
 5 m / 5 deg sigma. The final pf/pose must be within 3 m of the truth, where the drifted VO
 alone is worse. One frame gets an empty features grid and one a malformed grid first: the
-node must say so and go on.
+node must say so and go on. The empty grid comes as an extra frame after the run, more
+than the node's 5 s message throttle after any other message, so that its message is the
+one checked.
 """
 import math
 import os
@@ -24,7 +26,7 @@ from std_srvs.srv import Trigger
 SCALE = 1.03                       # VO distance scale error
 YAW_DRIFT = math.radians(0.5)      # VO yaw drift (rad/s)
 WINDOW = (1.0, 21.0, -8.0, 8.0)    # top view extent in base_link: x from, x to, y from, y to (m)
-EMPTY_FRAME, MALFORMED_FRAME = 80, 120
+MALFORMED_FRAME = 120
 
 
 def read_gt(path):
@@ -137,19 +139,21 @@ class PfLocalizerCiSmall(unittest.TestCase):
         self.publish_init(init_pub, stamps[0], gt[0])
         self.wait_pose(stamps[0])
         odom = drifted_odometry(stamps, gt)
+        with_features = 0
         for i, stamp in enumerate(stamps):
             t = rospy.Time.from_sec(stamp)
-            if i == EMPTY_FRAME:
-                feat_pub.publish(cutter.message(np.zeros(cutter.shape, dtype=np.int8), t))
-            else:
-                if i == MALFORMED_FRAME:
-                    bad = cutter.cut(gt[i], t)
-                    bad.data = bad.data[:-5]
-                    feat_pub.publish(bad)
-                feat_pub.publish(cutter.cut(gt[i], t))
+            view = cutter.cut(gt[i], t)
+            with_features += sum(1 for v in view.data if v == 100) >= 20
+            if i == MALFORMED_FRAME:
+                bad = cutter.cut(gt[i], t)
+                bad.data = bad.data[:-5]
+                feat_pub.publish(bad)
+            feat_pub.publish(view)
             odom_pub.publish(self.odometry(odom[i], t))
             if i > 0:
                 last = self.wait_pose(stamp)
+        rospy.loginfo('%d of %d top views have 20 feature cells or more', with_features, len(stamps))
+        self.assertGreater(with_features, len(stamps) // 4, 'too few top views with features to test the chamfer')
         pf_error = math.hypot(last.position.x - gt[-1][0], last.position.y - gt[-1][1])
         vo_end = compose(gt[0], odom[-1])
         vo_error = math.hypot(vo_end[0] - gt[-1][0], vo_end[1] - gt[-1][1])
@@ -157,8 +161,24 @@ class PfLocalizerCiSmall(unittest.TestCase):
         self.assertLess(pf_error, 3.0)
         self.assertGreater(vo_error, 3.0)
         self.assertGreater(vo_error, 2.0 * pf_error)
-        self.check_messages()
         self.check_saved(len(stamps))
+        self.check_bad_input(feat_pub, odom_pub, cutter, stamps, odom)
+
+    def check_bad_input(self, feat_pub, odom_pub, cutter, stamps, odom):
+        rospy.sleep(5.5)  # past the node's message throttle
+        stamp = stamps[-1] + (stamps[-1] - stamps[-2])
+        t = rospy.Time.from_sec(stamp)
+        feat_pub.publish(cutter.message(np.zeros(cutter.shape, dtype=np.int8), t))
+        odom_pub.publish(self.odometry(compose(odom[-1], relative(odom[-2], odom[-1])), t))
+        self.wait_pose(stamp)  # still running, and the frame went through
+        rospy.sleep(1.0)  # rosout is relayed by a separate connection
+        with self.cond:
+            logs = list(self.logs)
+        self.assertTrue(any('no feature cells' in m and '%.3f' % stamp in m for m in logs),
+                        'no message about the empty top view at %.3f' % stamp)
+        rows, cols = cutter.shape
+        malformed = '%d cells for %dx%d' % (rows * cols - 5, cols, rows)
+        self.assertTrue(any(malformed in m for m in logs), 'no message about the malformed top view')
 
     def publish_init(self, pub, stamp, pose):
         msg = PoseWithCovarianceStamped()
@@ -178,13 +198,6 @@ class PfLocalizerCiSmall(unittest.TestCase):
         msg.pose.pose.position.x, msg.pose.pose.position.y = pose[0], pose[1]
         yaw_quaternion(msg.pose.pose.orientation, pose[2])
         return msg
-
-    def check_messages(self):
-        rospy.sleep(1.0)  # rosout is relayed by a separate connection
-        with self.cond:
-            logs = list(self.logs)
-        self.assertTrue(any('no feature cells' in m for m in logs), 'no message about the empty top view')
-        self.assertTrue(any('cells for' in m for m in logs), 'no message about the malformed top view')
 
     def check_saved(self, frames):
         out = rospy.get_param('~output_dir')
