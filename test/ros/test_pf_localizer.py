@@ -18,9 +18,12 @@ import unittest
 import numpy as np
 import rospy
 import rostest
+import tf2_ros
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rosgraph_msgs.msg import Log
+from sensor_msgs.msg import NavSatFix
 from std_srvs.srv import Trigger
 
 SCALE = 1.03                       # VO distance scale error
@@ -105,6 +108,11 @@ class PfLocalizerCiSmall(unittest.TestCase):
         self.logs = []
         rospy.Subscriber('pf/pose', PoseWithCovarianceStamped, self.on_pose)
         rospy.Subscriber('/rosout', Log, self.on_log)
+        self.last = {}
+        rospy.Subscriber('pf/info', DiagnosticArray, lambda m: self.last.update(info=m))
+        rospy.Subscriber('pf/fix', NavSatFix, lambda m: self.last.update(fix=m))
+        self.tf_buffer = tf2_ros.Buffer()
+        self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
 
     def on_pose(self, msg):
         with self.cond:
@@ -161,8 +169,35 @@ class PfLocalizerCiSmall(unittest.TestCase):
         self.assertLess(pf_error, 3.0)
         self.assertGreater(vo_error, 3.0)
         self.assertGreater(vo_error, 2.0 * pf_error)
+        self.check_outputs(stamps[-1], last, odom[-1], len(stamps) - 1)
         self.check_saved(len(stamps))
         self.check_bad_input(feat_pub, odom_pub, cutter, stamps, odom)
+
+    def check_outputs(self, stamp, pose, odom_pose, frames):
+        """tf map -> odom, pf/info and pf/fix of the last frame agree with its pf/pose."""
+        t = rospy.Time.from_sec(stamp)
+        # Future-dated by transform_tolerance (0.1 s, config/pf_localizer.yaml), as amcl does.
+        tf = self.tf_buffer.lookup_transform('map', 'odom', t + rospy.Duration(0.1), rospy.Duration(5.0)).transform
+        yaw = 2 * math.atan2(tf.rotation.z, tf.rotation.w)
+        base = compose([tf.translation.x, tf.translation.y, yaw], odom_pose)
+        self.assertAlmostEqual(base[0], pose.position.x, delta=1e-3)
+        self.assertAlmostEqual(base[1], pose.position.y, delta=1e-3)
+        rospy.sleep(0.5)
+        values = {kv.key: kv.value for kv in self.last['info'].status[0].values}
+        self.assertEqual(values['particles'], '2000')
+        self.assertEqual(values['converged'], 'true')
+        self.assertEqual(values['frames'], str(frames))
+        fix = self.last['fix']
+        self.assertEqual(fix.header.stamp, t)
+        # ci_small's geo_origin is 40.52 N, 74.46 W; near it, WGS84's radii of curvature turn
+        # degrees into metres east and north (to a few cm over this map).
+        e2, phi = 6.69437999014e-3, math.radians(40.52)
+        n_radius = 6378137.0 / math.sqrt(1 - e2 * math.sin(phi) ** 2)
+        m_radius = n_radius * (1 - e2) / (1 - e2 * math.sin(phi) ** 2)
+        east = math.radians(fix.longitude + 74.46) * n_radius * math.cos(phi)
+        north = math.radians(fix.latitude - 40.52) * m_radius
+        self.assertAlmostEqual(east, pose.position.x, delta=0.2)
+        self.assertAlmostEqual(north, pose.position.y, delta=0.2)
 
     def check_bad_input(self, feat_pub, odom_pub, cutter, stamps, odom):
         rospy.sleep(5.5)  # past the node's message throttle
