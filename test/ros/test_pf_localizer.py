@@ -10,6 +10,7 @@ node must say so and go on. The empty grid comes as an extra frame after the run
 than the node's 5 s message throttle after any other message, so that its message is the
 one checked.
 """
+import json
 import math
 import os
 import threading
@@ -109,7 +110,8 @@ class PfLocalizerCiSmall(unittest.TestCase):
         rospy.Subscriber('pf/pose', PoseWithCovarianceStamped, self.on_pose)
         rospy.Subscriber('/rosout', Log, self.on_log)
         self.last = {}
-        rospy.Subscriber('pf/info', DiagnosticArray, lambda m: self.last.update(info=m))
+        self.frame_ms = []
+        rospy.Subscriber('pf/info', DiagnosticArray, self.on_info)
         rospy.Subscriber('pf/fix', NavSatFix, lambda m: self.last.update(fix=m))
         self.tf_buffer = tf2_ros.Buffer()
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
@@ -118,6 +120,12 @@ class PfLocalizerCiSmall(unittest.TestCase):
         with self.cond:
             self.poses[round(msg.header.stamp.to_sec(), 3)] = msg.pose.pose
             self.cond.notify_all()
+
+    def on_info(self, msg):
+        with self.cond:
+            self.last['info'] = msg
+            values = {kv.key: kv.value for kv in msg.status[0].values}
+            self.frame_ms.append(float(values['ms']))
 
     def on_log(self, msg):
         if msg.name.endswith('pf_localizer'):
@@ -166,12 +174,29 @@ class PfLocalizerCiSmall(unittest.TestCase):
         vo_end = compose(gt[0], odom[-1])
         vo_error = math.hypot(vo_end[0] - gt[-1][0], vo_end[1] - gt[-1][1])
         rospy.loginfo('final error: pf %.2f m, drifted VO alone %.2f m', pf_error, vo_error)
+        self.write_result(stamps, gt, pf_error, vo_error)
         self.assertLess(pf_error, 3.0)
         self.assertGreater(vo_error, 3.0)
         self.assertGreater(vo_error, 2.0 * pf_error)
         self.check_outputs(stamps[-1], last, odom[-1], len(stamps) - 1)
         self.check_saved(len(stamps))
         self.check_bad_input(feat_pub, odom_pub, cutter, stamps, odom)
+
+    def write_result(self, stamps, gt, pf_error, vo_error):
+        path = rospy.get_param('~result_json', '')
+        if not path:
+            return
+        with self.cond:
+            errors = [math.hypot(p.position.x - g[0], p.position.y - g[1])
+                      for p, g in ((self.poses.get(round(s, 3)), g) for s, g in zip(stamps, gt)) if p]
+            ms = [m for m in self.frame_ms[1:] if m > 0]
+        result = {'frames': len(errors), 'pf_final_error_m': pf_error, 'vo_final_error_m': vo_error,
+                  'pf_rmse_m': float(np.sqrt(np.mean(np.square(errors)))), 'pf_max_error_m': float(max(errors)),
+                  'ms_per_frame_median': float(np.median(ms)), 'params': {
+                      'seed': rospy.get_param('/pf_localizer/seed'),
+                      'chamfer_weight': rospy.get_param('/pf_localizer/chamfer_weight')}}
+        with open(path, 'w', encoding='utf-8') as f:
+            json.dump(result, f, indent=1)
 
     def check_outputs(self, stamp, pose, odom_pose, frames):
         """tf map -> odom, pf/info and pf/fix of the last frame agree with its pf/pose."""
