@@ -25,7 +25,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import NavSatFix
-from std_srvs.srv import Trigger
+from std_srvs.srv import Empty, Trigger
 
 SCALE = 1.03                       # VO distance scale error
 YAW_DRIFT = math.radians(0.5)      # VO yaw drift (rad/s)
@@ -181,6 +181,7 @@ class PfLocalizerCiSmall(unittest.TestCase):
         self.check_outputs(stamps[-1], last, odom[-1], len(stamps) - 1)
         self.check_saved(len(stamps))
         self.check_bad_input(feat_pub, odom_pub, cutter, stamps, odom)
+        self.check_global()
 
     def write_result(self, stamps, gt, pf_error, vo_error):
         path = rospy.get_param('~result_json', '')
@@ -229,8 +230,16 @@ class PfLocalizerCiSmall(unittest.TestCase):
         stamp = stamps[-1] + (stamps[-1] - stamps[-2])
         t = rospy.Time.from_sec(stamp)
         feat_pub.publish(cutter.message(np.zeros(cutter.shape, dtype=np.int8), t))
-        odom_pub.publish(self.odometry(compose(odom[-1], relative(odom[-2], odom[-1])), t))
+        step = relative(odom[-2], odom[-1])
+        extra = compose(odom[-1], step)
+        odom_pub.publish(self.odometry(extra, t))
         self.wait_pose(stamp)  # still running, and the frame went through
+        # A 1 s gap in VO: reported, and the frame still goes through.
+        gap_stamp = stamp + 1.0
+        t = rospy.Time.from_sec(gap_stamp)
+        feat_pub.publish(cutter.message(np.zeros(cutter.shape, dtype=np.int8), t))
+        odom_pub.publish(self.odometry(compose(extra, 10 * step), t))
+        self.wait_pose(gap_stamp)
         rospy.sleep(1.0)  # rosout is relayed by a separate connection
         with self.cond:
             logs = list(self.logs)
@@ -239,6 +248,20 @@ class PfLocalizerCiSmall(unittest.TestCase):
         rows, cols = cutter.shape
         malformed = '%d cells for %dx%d' % (rows * cols - 5, cols, rows)
         self.assertTrue(any(malformed in m for m in logs), 'no message about the malformed top view')
+        self.assertTrue(any('gap of 1.00 s' in m for m in logs), 'no message about the gap in vo/odometry')
+
+    def check_global(self):
+        """global_localization re-initializes with the global particle count."""
+        rospy.wait_for_service('global_localization', timeout=10)
+        rospy.ServiceProxy('global_localization', Empty)()
+        deadline = rospy.Time.now() + rospy.Duration(10)
+        while rospy.Time.now() < deadline:
+            with self.cond:
+                values = {kv.key: kv.value for kv in self.last['info'].status[0].values}
+            if values['particles'] == '50000':
+                return
+            rospy.sleep(0.05)
+        self.fail('global_localization did not re-initialize with 50000 particles')
 
     def publish_init(self, pub, stamp, pose):
         msg = PoseWithCovarianceStamped()
