@@ -245,15 +245,7 @@ void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGrid
     ROS_WARN_THROTTLE(10.0, "pf_localizer: no map yet (waiting for latched %s and %s); predicting from VO only",
                       kLayerTopics[0], kLayerTopics[1]);
   }
-  if (features) {
-    in.top_view = featurePoints(*features);
-    if (in.top_view.empty()) {
-      ROS_WARN_THROTTLE(5.0, "pf_localizer: topview/features at %.3f has no feature cells (value 100); weighed "
-                        "without the satellite factor", frame.stamp);
-    }
-  }
-  if (gps_ && std::abs(gps_->first - frame.stamp) <= params_.gps_max_age_s) in.gps = gps_->second;
-  gps_.reset();
+  addObservations(&in, features);
   try {
     const auto start = std::chrono::steady_clock::now();
     localizer_->update(in);
@@ -264,6 +256,18 @@ void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGrid
   }
   ++frames_;
   publish(frame.stamp);
+}
+
+void PfLocalizer::addObservations(pf::FrameInput* in, const nav_msgs::OccupancyGridConstPtr& features) {
+  if (features) {
+    in->top_view = featurePoints(*features);
+    if (in->top_view.empty()) {
+      ROS_WARN_THROTTLE(5.0, "pf_localizer: topview/features at %.3f has no feature cells (value 100); weighed "
+                        "without the satellite factor", in->stamp);
+    }
+  }
+  if (gps_ && std::abs(gps_->first - in->stamp) <= params_.gps_max_age_s) in->gps = gps_->second;
+  gps_.reset();
 }
 
 bool PfLocalizer::maybeInitialize(double stamp) {
@@ -353,7 +357,7 @@ void PfLocalizer::publish(double stamp) {
   out.header.stamp = t;
   out.header.frame_id = params_.map_frame;
   out.pose.pose = toPose(pose);
-  const int idx[3] = {0, 1, 5};
+  const int idx[3] = {0, 1, 5};  // x, y, yaw in the 6x6 covariance
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 3; ++c) out.pose.covariance[idx[r] * 6 + idx[c]] = cov(r, c);
   }
@@ -364,40 +368,48 @@ void PfLocalizer::publish(double stamp) {
   path_.poses.push_back(stamped);
   path_.header.stamp = t;
   path_pub_.publish(path_);
-  if (particles_pub_.getNumSubscribers() > 0) {
-    geometry_msgs::PoseArray cloud;
-    cloud.header = out.header;
-    const pf::Particles& P = localizer_->filter().particles();
-    const std::size_t stride = std::max<std::size_t>(1, P.size() / std::max(1, params_.max_published_particles));
-    for (std::size_t i = 0; i < P.size(); i += stride) cloud.poses.push_back(toPose(P.pose(i)));
-    particles_pub_.publish(cloud);
-  }
-  if (local_frame_) {
-    sensor_msgs::NavSatFix fix;
-    fix.header = out.header;
-    const geo::GeoPoint g = local_frame_->toGeo(Eigen::Vector3d(pose.x, pose.y, 0.0));
-    fix.latitude = g.lat;
-    fix.longitude = g.lon;
-    fix.altitude = g.alt;
-    fix.status.status = sensor_msgs::NavSatStatus::STATUS_FIX;
-    fix.position_covariance = {cov(0, 0), cov(0, 1), 0.0, cov(1, 0), cov(1, 1), 0.0, 0.0, 0.0, 0.0};
-    fix.position_covariance_type = sensor_msgs::NavSatFix::COVARIANCE_TYPE_KNOWN;
-    fix_pub_.publish(fix);
-  }
-  if (last_frame_) {
-    // map -> odom = map -> base_link (the estimate) * (odom -> base_link)^-1, future-dated
-    // by transform_tolerance as amcl does, so that lookups at "now" succeed.
-    const pf::Pose2 map_odom = compose(pose, inverse(last_frame_->odom));
-    geometry_msgs::TransformStamped tf;
-    tf.header.stamp = t + ros::Duration(params_.transform_tolerance_s);
-    tf.header.frame_id = params_.map_frame;
-    tf.child_frame_id = params_.odom_frame;
-    tf.transform.translation.x = map_odom.x;
-    tf.transform.translation.y = map_odom.y;
-    tf.transform.rotation = yawQuaternion(map_odom.theta);
-    tf_broadcaster_.sendTransform(tf);
-  }
+  publishParticles(out.header);
+  if (local_frame_) publishFix(out.header, pose, cov);
+  if (last_frame_) publishTransform(t, pose);
   publishDiagnostics(stamp);
+}
+
+void PfLocalizer::publishParticles(const std_msgs::Header& header) {
+  if (particles_pub_.getNumSubscribers() == 0) return;
+  geometry_msgs::PoseArray cloud;
+  cloud.header = header;
+  const pf::Particles& P = localizer_->filter().particles();
+  const std::size_t stride = std::max<std::size_t>(1, P.size() / std::max(1, params_.max_published_particles));
+  for (std::size_t i = 0; i < P.size(); i += stride) cloud.poses.push_back(toPose(P.pose(i)));
+  particles_pub_.publish(cloud);
+}
+
+void PfLocalizer::publishFix(const std_msgs::Header& header, const pf::Pose2& pose, const Eigen::Matrix3d& cov) {
+  sensor_msgs::NavSatFix fix;
+  fix.header = header;
+  const geo::GeoPoint g = local_frame_->toGeo(Eigen::Vector3d(pose.x, pose.y, 0.0));
+  fix.latitude = g.lat;
+  fix.longitude = g.lon;
+  fix.altitude = g.alt;
+  fix.status.status = sensor_msgs::NavSatStatus::STATUS_FIX;
+  // ENU position covariance (east, north, up) from the estimate's x, y block.
+  fix.position_covariance = {cov(0, 0), cov(0, 1), 0.0, cov(1, 0), cov(1, 1), 0.0, 0.0, 0.0, 0.0};
+  fix.position_covariance_type = sensor_msgs::NavSatFix::COVARIANCE_TYPE_KNOWN;
+  fix_pub_.publish(fix);
+}
+
+void PfLocalizer::publishTransform(const ros::Time& t, const pf::Pose2& pose) {
+  // map -> odom = map -> base_link (the estimate) * (odom -> base_link)^-1, future-dated
+  // by transform_tolerance as amcl does, so that lookups at "now" succeed.
+  const pf::Pose2 map_odom = compose(pose, inverse(last_frame_->odom));
+  geometry_msgs::TransformStamped tf;
+  tf.header.stamp = t + ros::Duration(params_.transform_tolerance_s);
+  tf.header.frame_id = params_.map_frame;
+  tf.child_frame_id = params_.odom_frame;
+  tf.transform.translation.x = map_odom.x;
+  tf.transform.translation.y = map_odom.y;
+  tf.transform.rotation = yawQuaternion(map_odom.theta);
+  tf_broadcaster_.sendTransform(tf);
 }
 
 void PfLocalizer::publishDiagnostics(double stamp) {

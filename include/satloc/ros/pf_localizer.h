@@ -18,6 +18,7 @@
 #include <nav_msgs/Path.h>
 #include <ros/ros.h>
 #include <sensor_msgs/NavSatFix.h>
+#include <std_msgs/Header.h>
 #include <std_srvs/Empty.h>
 #include <std_srvs/Trigger.h>
 #include <tf2_ros/transform_broadcaster.h>
@@ -71,8 +72,13 @@ class PfLocalizer {
   void onGps(const sensor_msgs::NavSatFixConstPtr& msg);
   void processQueue();
   void processFrame(const Frame& frame, const nav_msgs::OccupancyGridConstPtr& features);
+  /// Adds the frame's top-view points and a GPS fix close enough in time.
+  void addObservations(pf::FrameInput* in, const nav_msgs::OccupancyGridConstPtr& features);
   bool maybeInitialize(double stamp);
   void publish(double stamp);
+  void publishParticles(const std_msgs::Header& header);
+  void publishFix(const std_msgs::Header& header, const pf::Pose2& pose, const Eigen::Matrix3d& cov);
+  void publishTransform(const ros::Time& t, const pf::Pose2& pose);
   void publishDiagnostics(double stamp);
   bool globalLocalization(std_srvs::Empty::Request& request, std_srvs::Empty::Response& response);
   bool saveTrajectory(std_srvs::Trigger::Request& request, std_srvs::Trigger::Response& response);
