@@ -8,7 +8,9 @@ map_server serves them) cut around the true pose; initialpose is the true start 
 alone is worse. One frame gets an empty features grid and one a malformed grid first: the
 node must say so and go on. The empty grid comes as an extra frame after the run, more
 than the node's 5 s message throttle after any other message, so that its message is the
-one checked.
+one checked. Then global_localization re-initializes with 50000 particles, and the drive is
+played again with gps/fix at the true position: the fixes must pin the filter down within
+10 frames.
 """
 import json
 import math
@@ -182,6 +184,7 @@ class PfLocalizerCiSmall(unittest.TestCase):
         self.check_saved(len(stamps))
         self.check_bad_input(feat_pub, odom_pub, cutter, stamps, odom)
         self.check_global()
+        self.check_gps_after_global(feat_pub, odom_pub, cutter, stamps, gt, odom)
 
     def write_result(self, stamps, gt, pf_error, vo_error):
         path = rospy.get_param('~result_json', '')
@@ -262,6 +265,47 @@ class PfLocalizerCiSmall(unittest.TestCase):
                 return
             rospy.sleep(0.05)
         self.fail('global_localization did not re-initialize with 50000 particles')
+
+    def check_gps_after_global(self, feat_pub, odom_pub, cutter, stamps, gt, odom):
+        """After global_localization, the drive again (30 s later, the same drifted VO and top
+        views) with gps/fix at the true position (2 m sigma): the filter must find the car."""
+        gps_pub = rospy.Publisher('gps/fix', NavSatFix, queue_size=300)
+        deadline = rospy.Time.now() + rospy.Duration(10)
+        while gps_pub.get_num_connections() == 0:
+            self.assertLess(rospy.Time.now(), deadline, 'pf_localizer did not subscribe gps/fix')
+            rospy.sleep(0.1)
+        offset, start = 30.0, compose(odom[-1], [100.0, 0.0, 0.0])
+        frames = range(0, len(stamps), 2)  # 5 Hz, to keep the 50000-particle frames short
+        errors = []
+        for i in frames:
+            t = rospy.Time.from_sec(stamps[i] + offset)
+            gps_pub.publish(self.fix(gt[i], t, 2.0))
+            feat_pub.publish(cutter.cut(gt[i], t))
+            odom_pub.publish(self.odometry(compose(start, relative(odom[0], odom[i])), t))
+            pose = self.wait_pose(stamps[i] + offset, timeout=60.0)
+            errors.append(math.hypot(pose.position.x - gt[i][0], pose.position.y - gt[i][1]))
+        rospy.loginfo('global localization with GPS: errors of the first frames %s m, final %.2f m',
+                      ' '.join('%.1f' % e for e in errors[:20]), errors[-1])
+        # Without GPS the filter also finds the car here, but only after 18 frames (its error
+        # at frame 10 is 144 m with gps_weight 0); the GPS factor pins it within the
+        # mode tracker's 5-frame switching hysteresis.
+        self.assertLess(errors[9], 3.0, 'the GPS fixes did not pin the filter down within 10 frames')
+        self.assertLess(errors[-1], 3.0)
+
+    @staticmethod
+    def fix(pose, t, sigma):
+        """A NavSatFix at map (x, y) about ci_small's geo origin (as check_outputs)."""
+        e2, phi = 6.69437999014e-3, math.radians(40.52)
+        n_radius = 6378137.0 / math.sqrt(1 - e2 * math.sin(phi) ** 2)
+        m_radius = n_radius * (1 - e2) / (1 - e2 * math.sin(phi) ** 2)
+        msg = NavSatFix()
+        msg.header.stamp, msg.header.frame_id = t, 'gps'
+        msg.status.status = 0
+        msg.latitude = 40.52 + math.degrees(pose[1] / m_radius)
+        msg.longitude = -74.46 + math.degrees(pose[0] / (n_radius * math.cos(phi)))
+        msg.position_covariance = [sigma ** 2, 0, 0, 0, sigma ** 2, 0, 0, 0, 4 * sigma ** 2]
+        msg.position_covariance_type = NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN
+        return msg
 
     def publish_init(self, pub, stamp, pose):
         msg = PoseWithCovarianceStamped()
