@@ -92,6 +92,7 @@ satloc_add_node(stereo_depth)
 # CMake target only, not through catkin_INCLUDE_DIRS.
 target_link_libraries(satloc_stereo_depth PUBLIC pluginlib::pluginlib)
 satloc_add_node(topview_builder)
+satloc_add_node(pf_localizer)
 target_link_libraries(satloc_topview_builder PUBLIC pluginlib::pluginlib)
 # Benchmark programs (DESIGN §9): plain core programs, run by bench/<name>.sh.
 function(satloc_add_bench target source)
