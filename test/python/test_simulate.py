@@ -52,7 +52,7 @@ TINY = {'seed': 3, 'roads': {'procedural': {'style': 'village', 'extent_m': [400
 def ci_small(tmp_path_factory):
     out = str(tmp_path_factory.mktemp('ci_small'))
     t0 = time.time()
-    r = run_simulate('--preset', 'ci_small', '--out', out, '--json')
+    r = run_simulate('--preset', 'ci_small', '--out', out, '--json', timeout=900)
     assert r.returncode == 0, r.stderr
     import json
     summary = json.loads(r.stdout.strip().splitlines()[-1])
@@ -71,9 +71,9 @@ def test_ci_small_dataset_is_complete_and_consistent(ci_small):
     assert 180 <= summary['frames'] <= 240
     assert 280 <= summary['distance_m'] <= 310
     # 2x2 samples per pixel (the preset's sensor.supersample, against aliased outlines) made
-    # it about 4x slower than one sample (34 s -> 172 s on a loaded 2-core machine); the
-    # bound leaves room for a loaded CI host.
-    assert summary['wall_s'] < 300
+    # it about 4x slower than one sample (34 s -> 172 s on a 2-core machine at load 6, and
+    # over 300 s at load 12); the bound leaves room for a loaded CI host.
+    assert summary['wall_s'] < 600
     world = yaml.safe_load(open(os.path.join(out, 'world.yaml')))
     assert world['seed'] == 7 and world['camera']['width'] == 512
     bag = rosbag.Bag(os.path.join(out, 'drive.bag'))
