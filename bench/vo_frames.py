@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Extracts a dataset's rectified grey pairs for satloc_vo_replay (offline VO checks).
 
-    vo_frames.py --dataset DATASET --out FRAMES_DIR [--every N]
+    vo_frames.py --dataset DATASET --out FRAMES_DIR [--every N] [--max-frames M]
 
 Writes FRAMES_DIR/NNNNNN_left.png and NNNNNN_right.png (grey), FRAMES_DIR/frames.txt
 ("index stamp" per complete pair, in time order), FRAMES_DIR/camera.yaml (fx, fy, cx, cy,
@@ -74,7 +74,7 @@ def write_gt(dataset, out, stamps, bTc):
             f.write('%.6f %s %s\n' % (s, ' '.join('%.6f' % x for x in C[:3, 3]), ' '.join('%.9f' % x for x in q)))
 
 
-def extract(dataset, out, every):
+def extract(dataset, out, every, max_frames=None):
     import cv2
     import rosbag
     bag_path = os.path.join(dataset, 'drive.bag')
@@ -96,6 +96,8 @@ def extract(dataset, out, every):
             pending.setdefault(s, {})[topic] = msg
             if len(pending[s]) == 2:
                 pair = pending.pop(s)
+                if max_frames is not None and len(stamps) >= max_frames:
+                    continue
                 index = len(stamps)
                 stamps.append(s)
                 if index % every == 0:
@@ -122,9 +124,10 @@ def main(argv=None):
     parser.add_argument('--dataset', required=True, help='a dataset folder (DESIGN §4)')
     parser.add_argument('--out', required=True, help='the frames folder to write')
     parser.add_argument('--every', type=int, default=1, help='keep every N-th pair (default 1)')
+    parser.add_argument('--max-frames', type=int, default=None, help='stop after M pairs')
     args = parser.parse_args(argv)
     try:
-        n = extract(args.dataset, args.out, max(1, args.every))
+        n = extract(args.dataset, args.out, max(1, args.every), args.max_frames)
     except (ValueError, OSError) as e:
         print('%s: error: %s' % (PROG, e), file=sys.stderr)
         return 2

@@ -4,9 +4,11 @@
 //   satloc_vo_replay --frames DIR --out TRAJ.tum [--stats STATS.txt] [--set key=value]...
 //
 // TRAJ.tum: the left camera in the first left camera frame (z forward), one line per pair.
-// STATS.txt: "index stamp lost features matches inliers rms_px ms" per pair.
+// STATS.txt: "index stamp lost features matches inliers rms_px ms cpu_ms" per pair (cpu_ms:
+// the process CPU time of the frame, all threads; on a loaded machine ms measures the load).
 // --set takes the keys of config/visual_odometry.yaml that tune the core.
 #include <cstdlib>
+#include <ctime>
 #include <fstream>
 #include <functional>
 #include <iomanip>
@@ -116,13 +118,15 @@ int run(const Options& o) {
     const cv::Mat left = cv::imread(o.frames + name + "left.png", cv::IMREAD_GRAYSCALE);
     const cv::Mat right = cv::imread(o.frames + name + "right.png", cv::IMREAD_GRAYSCALE);
     if (left.empty() || right.empty()) throw std::invalid_argument(o.frames + name + "{left,right}.png missing");
+    const std::clock_t c0 = std::clock();
     const FrameResult r = vo.process(left, right, stamp);
+    const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
     write_pose(traj, stamp, r.pose);
     lost += r.lost ? 1 : 0;
     ++frames;
     if (stats.is_open())
       stats << index << ' ' << std::fixed << std::setprecision(6) << stamp << ' ' << r.lost << ' ' << r.features_left
-            << ' ' << r.matches << ' ' << r.inliers << ' ' << std::setprecision(3) << r.rms_px << ' ' << r.ms << '\n';
+            << ' ' << r.matches << ' ' << r.inliers << ' ' << std::setprecision(3) << r.rms_px << ' ' << r.ms << ' ' << cpu_ms << '\n';
   }
   std::cerr << "satloc_vo_replay: " << frames << " pairs, " << lost << " lost -> " << o.out << '\n';
   return 0;
