@@ -4,7 +4,7 @@
 #   V = {"kitti_t_err_pct", "kitti_r_err_deg_per_m", "lost_frames", "ms_median"}
 # Run it from the repository root with build/env.sh sourced:  bench/vo.sh
 #
-# Each dataset is made once with simulate (data/<name>, kept for later runs), then
+# Each dataset of DATASETS is made once with simulate (data/<name>, kept for later runs), then
 # localized in lockstep RUNS times (default 3). Every figure is the median over the runs;
 # ms_median is, per run, the median of visual_odometry's own per-frame time (vo/info "ms",
 # frames after the first), so it is measured on the machine that runs this, under its load.
@@ -35,17 +35,19 @@ make_dataset() {  # name -> data/<name>, made only when missing
 
 for name in $DATASETS; do
   make_dataset "$name"
+  rm -rf "$out/vo_runs/$name"
   for run in $(seq 1 "$RUNS"); do
     dir=$out/vo_runs/$name/$run
-    rm -rf "$dir"
     echo "bench/vo.sh: $name, run $run of $RUNS"
     rosrun satloc localize --dataset "data/$name" --out "$dir" --lockstep --quiet >/dev/null
   done
 done
 
-/usr/bin/python3 - "$out" "$DATASETS" <<'PY'
+# vo.json gathers every dataset with runs under vo_runs/ (DATASETS=... reruns only some).
+/usr/bin/python3 - "$out" <<'PY'
 import glob, json, os, statistics, sys
-out, names = sys.argv[1], sys.argv[2].split()
+out = sys.argv[1]
+names = sorted(os.listdir(os.path.join(out, 'vo_runs')))
 
 def runs(name):
     found = []
