@@ -1,6 +1,6 @@
 # bench/vo.sh's traffic pair (DESIGN §9 traffic_ratio), drive with traffic: the ci_small
 # world (a 300 m village road at 512x384, 2x2 samples per pixel) with dense traffic.
-# traffic_off.yaml is the same drive, seed and scenery without any car.
+# traffic_off.yaml is the same drive, seed and scenery without the moving cars.
 seed: 7
 roads:
   source: procedural
