@@ -35,7 +35,7 @@ refine_max_shift_px: 1.5      # px; a refinement moving a point farther drops th
 # --- motion: RANSAC on 3-point sets, Gauss-Newton on the stereo reprojection error -----
 ransac_iterations: 200        # most minimal sets drawn per frame
 ransac_confidence: 0.999      # stop drawing once an all-inlier set is this likely drawn
-inlier_threshold_px: 1.5      # px; whitened reprojection error (4 coordinates) of an inlier (~5x the pixel noise)
+inlier_threshold_px: 1.0      # px; whitened reprojection error (4 coordinates) of an inlier (~3x the pixel noise; 1.5 let moving cars in)
 min_inliers: 12               # fewer inliers = lost frame
 gauss_newton_iterations: 20   # most Gauss-Newton steps per fit
 seed: 42                      # RANSAC seed (runs are deterministic)

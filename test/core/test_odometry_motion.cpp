@@ -124,7 +124,9 @@ TEST(OdometryMotion, CovarianceMatchesTheScatterOfRepeatedFits) {
   const int runs = 40;
   for (int k = 0; k < runs; ++k) {
     const Synthetic s = make_matches(c, true_increment(), 200, 0.5, 0.0, 1.0, 100 + k);
-    const auto est = estimate_motion(s.matches, c, MotionParams());
+    MotionParams params;
+    params.inlier_threshold_px = 2.0;  // 4 sigma of this test's 0.5 px noise: no inlier is cut off
+    const auto est = estimate_motion(s.matches, c, params);
     ASSERT_TRUE(est.ok);
     // error e with true = est * exp(e): translation part in the camera frame at t
     const Eigen::Isometry3d e = est.increment.inverse() * true_increment();

@@ -46,7 +46,7 @@ struct MotionParams {
    * after whitening by the point's expected error: the observation noise plus its
    * triangulation noise at t-1, so far points with uncertain depth are judged fairly.
    */
-  double inlier_threshold_px = 1.5;
+  double inlier_threshold_px = 1.0;
   int min_inliers = 12;                ///< Fewer inliers make the fit fail.
   int gauss_newton_iterations = 20;    ///< Most Gauss-Newton steps per fit.
   std::uint32_t seed = 42;             ///< RANSAC random seed (the fit is deterministic).
