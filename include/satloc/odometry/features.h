@@ -39,7 +39,7 @@ using Descriptor = std::array<std::uint8_t, kDescriptorBytes>;
 struct Feature {
   float u = 0.f;            ///< Column (px).
   float v = 0.f;            ///< Row (px).
-  float response = 0.f;     ///< FAST score.
+  float response = 0.f;     ///< Detector response (min-eigenvalue or FAST score).
   Descriptor descriptor{};  ///< Sobel-patch descriptor.
 };
 
