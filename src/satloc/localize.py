@@ -1,9 +1,13 @@
 """localize: the pipeline's nodes on a dataset, frame by frame (DESIGN §5).
 
-This first form (issue 6) brings up the nodes that exist, today visual_odometry, on a
-dataset's drive.bag played in lockstep: each stereo frame is published only after the
-last stage has answered the previous one, so the run is deterministic and drops nothing.
-It records OUT/trajectory_vo.tum (base_link in odom at the image stamps), OUT/vo_lost.txt,
+It brings up the whole chain (launch/localize.launch: map_server, stereo_depth,
+visual_odometry, topview_builder, pf_localizer) on its own master and plays the dataset's
+drive.bag in lockstep: each stereo frame is published only after every stage has answered
+the previous one (vo/odometry, topview/features, pf/pose), so the run is deterministic and
+drops nothing. --init known sends initialpose from the first ground-truth pose (5 m, 5 deg);
+--init global starts pf_localizer in global mode. At the end it calls
+pf_localizer/save_trajectory (OUT/trajectory_pf_{online,smoothed}.tum) and writes
+OUT/trajectory_vo.tum (base_link in odom at the image stamps), OUT/vo_lost.txt,
 OUT/timing.json and OUT/run.json, then runs evaluate, which writes OUT/metrics.json.
 
 The ROS-free parts (argument checks, frame grouping, file writers, timing) are plain
@@ -21,7 +25,10 @@ import numpy as np
 STEREO_TOPICS = ('stereo/left/image_rect', 'stereo/right/image_rect',
                  'stereo/left/camera_info', 'stereo/right/camera_info')
 STATIC_TOPICS = ('/tf_static', 'tf_static')
-NODES = ('visual_odometry',)
+NODES = ('map_server', 'stereo_depth', 'visual_odometry', 'topview_builder', 'pf_localizer')
+MAP_LAYERS = ('map/road_likelihood', 'map/satellite_features_distance', 'map/road')
+INIT_SIGMA_XY_M = 5.0
+INIT_SIGMA_YAW_RAD = 0.0873  # 5 deg
 
 
 class LocalizeError(ValueError):
@@ -37,8 +44,10 @@ def check_options(args):
         raise LocalizeError('--dataset %s: has no drive.bag' % args.dataset)
     if args.rate is not None:
         raise LocalizeError('--rate: real-time playback is not implemented yet; use --lockstep')
-    if args.init != 'known':
-        raise LocalizeError('--init %s: only "known" exists until the particle filter does' % args.init)
+    if not os.path.isfile(os.path.join(args.dataset, 'map', 'map.yaml')):
+        raise LocalizeError('--dataset %s: has no map/map.yaml (the map bundle)' % args.dataset)
+    if args.init == 'known' and not os.path.isfile(os.path.join(args.dataset, 'ground_truth.tum')):
+        raise LocalizeError('--init known: %s has no ground_truth.tum for the start pose' % args.dataset)
     if args.rviz:
         raise LocalizeError('--rviz: the rviz bring-up is not implemented yet')
     if args.config is not None:
@@ -115,9 +124,38 @@ def free_port():
         return s.getsockname()[1]
 
 
-def launch_xml(overrides):
-    """The bring-up of the nodes that exist, with the overrides as rosparams."""
-    lines = ['<launch>', '  <include file="$(find satloc)/launch/visual_odometry.launch"/>']
+def bundle_resolution(bundle):
+    """The bundle's map.yaml resolution (m per pixel), which the top views must share."""
+    import yaml
+    path = os.path.join(bundle, 'map.yaml')
+    try:
+        with open(path, encoding='utf-8') as f:
+            res = (yaml.safe_load(f) or {}).get('resolution')
+    except (OSError, yaml.YAMLError, AttributeError) as e:
+        raise LocalizeError('%s: cannot read: %s' % (path, e)) from None
+    if not isinstance(res, (int, float)) or isinstance(res, bool) or not res > 0:
+        raise LocalizeError('%s: resolution must be a positive number, not %r' % (path, res))
+    return float(res)
+
+
+def start_pose(ground_truth, stamp_s):
+    """(x, y, yaw) of the ground-truth pose nearest to stamp_s, the known start."""
+    from satloc.tum import read_tum
+    gt = read_tum(ground_truth)
+    k = int(np.argmin(np.abs(gt.stamps - stamp_s)))
+    qx, qy, qz, qw = gt.quaternions[k]
+    yaw = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return float(gt.positions[k, 0]), float(gt.positions[k, 1]), float(yaw)
+
+
+def launch_xml(overrides, bundle='', out='', init='known', resolution=0.25):
+    """The bring-up of the whole chain (launch/localize.launch), with the overrides as rosparams."""
+    esc = lambda v: str(v).replace('&', '&amp;').replace('"', '&quot;')  # noqa: E731
+    lines = ['<launch>', '  <include file="$(find satloc)/launch/localize.launch">']
+    for key, value in (('map', os.path.abspath(bundle) if bundle else ''), ('resolution', repr(resolution)),
+                       ('init', init), ('output_dir', os.path.abspath(out) if out else '')):
+        lines.append('    <arg name="%s" value="%s"/>' % (key, esc(value)))
+    lines.append('  </include>')
     for node, params in overrides.items():
         for key, value in params.items():
             text = json.dumps(value) if not isinstance(value, str) else value
@@ -138,18 +176,32 @@ def _wait(condition, timeout_s, what):
         time.sleep(0.002)
 
 
-def play_lockstep(bag_path, progress=True, frame_timeout_s=30.0):
-    """Publishes the bag's frames one by one, each after the VO answered the previous one.
-    Returns (odometry messages, lost stamps, per-frame ms, drive duration in s)."""
+def _key(stamp):
+    """A stamp as whole microseconds: pf_localizer's stamps go through a double."""
+    return int(round(stamp.to_sec() * 1e6))
+
+
+class _Inbox:
+    """The latest messages of a topic by stamp key."""
+
+    def __init__(self, topic, msg_type):
+        import rospy
+        self.got = {}
+        self.sub = rospy.Subscriber(topic, msg_type, self._on, queue_size=50)
+
+    def _on(self, msg):
+        self.got[_key(msg.header.stamp)] = msg
+
+    def has(self, stamp):
+        return _key(stamp) in self.got
+
+    def get(self, stamp):
+        return self.got[_key(stamp)]
+
+
+def read_bag(bag_path):
+    """The bag's /tf_static transforms and its complete stereo frames."""
     import rosbag
-    import rospy
-    import tf2_ros
-    from diagnostic_msgs.msg import DiagnosticArray
-    from nav_msgs.msg import Odometry
-    got = {}
-    info = {}
-    rospy.Subscriber('vo/odometry', Odometry, lambda m: got.__setitem__(m.header.stamp, m), queue_size=50)
-    rospy.Subscriber('vo/info', DiagnosticArray, lambda m: info.__setitem__(m.header.stamp, m), queue_size=50)
     with rosbag.Bag(bag_path) as bag:
         static = [tf for _, m, _ in bag.read_messages(topics=list(STATIC_TOPICS)) for tf in m.transforms]
         frames = group_frames((t, m) for t, m, _ in bag.read_messages(
@@ -158,24 +210,101 @@ def play_lockstep(bag_path, progress=True, frame_timeout_s=30.0):
         raise LocalizeError('%s: no /tf_static (the base_link -> camera extrinsics)' % bag_path)
     if len(frames) < 2:
         raise LocalizeError('%s: fewer than 2 complete stereo frames on %s' % (bag_path, ', '.join(STEREO_TOPICS)))
+    return static, frames
+
+
+def wait_for_map(timeout_s):
+    """Waits for map_server's latched layers (raw, not decoded: they can be large)."""
+    import rospy
+    seen = set()
+    subs = [rospy.Subscriber(t, rospy.AnyMsg, lambda m, t=t: seen.add(t), queue_size=1) for t in MAP_LAYERS]
+    _wait(lambda: len(seen) == len(MAP_LAYERS), timeout_s, 'map_server layers (%s)' % ', '.join(MAP_LAYERS))
+    for sub in subs:
+        sub.unregister()
+
+
+def send_initial_pose(pose, stamp, pf_pose, timeout_s):
+    """initialpose at the first frame's stamp, N(pose, 5 m, 5 deg); waits for pf_localizer's answer."""
+    import rospy
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    pub = rospy.Publisher('initialpose', PoseWithCovarianceStamped, queue_size=1, latch=True)
+    msg = PoseWithCovarianceStamped()
+    msg.header.stamp, msg.header.frame_id = stamp, 'map'
+    x, y, yaw = pose
+    msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+    msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = np.sin(yaw / 2.0), np.cos(yaw / 2.0)
+    cov = np.zeros(36)
+    cov[0] = cov[7] = INIT_SIGMA_XY_M ** 2
+    cov[35] = INIT_SIGMA_YAW_RAD ** 2
+    msg.pose.covariance = cov.tolist()
+    _wait(lambda: pub.get_num_connections() > 0, timeout_s, 'pf_localizer subscriber on initialpose')
+    pub.publish(msg)
+    _wait(lambda: pf_pose.has(stamp), timeout_s, 'pf/pose answering initialpose (pf_localizer)')
+    return pub
+
+
+def save_trajectories(timeout_s=60.0):
+    """Calls pf_localizer/save_trajectory; raises naming the reason when it fails."""
+    import rospy
+    from std_srvs.srv import Trigger
+    try:
+        rospy.wait_for_service('pf_localizer/save_trajectory', timeout_s)
+        r = rospy.ServiceProxy('pf_localizer/save_trajectory', Trigger)()
+    except (rospy.ROSException, rospy.ServiceException) as e:
+        raise LocalizeError('pf_localizer/save_trajectory: %s' % e) from None
+    if not r.success:
+        raise LocalizeError('pf_localizer/save_trajectory failed: %s' % r.message)
+
+
+def _step(frame, stamp, pubs, inbox, timeout_s):
+    """Publishes one frame and waits for each stage in turn, naming the one that is silent."""
+    for topic in STEREO_TOPICS:
+        pubs[topic].publish(frame[topic])
+    t = stamp.to_sec()
+    _wait(lambda: inbox['vo'].has(stamp) and inbox['vo_info'].has(stamp), timeout_s,
+          'vo/odometry and vo/info (visual_odometry) for the frame at %.3f s' % t)
+    _wait(lambda: inbox['topview'].has(stamp), timeout_s,
+          'topview/features (stereo_depth -> topview_builder) for the frame at %.3f s' % t)
+    _wait(lambda: inbox['pf'].has(stamp), timeout_s, 'pf/pose (pf_localizer) for the frame at %.3f s' % t)
+
+
+def play_lockstep(bag_path, ground_truth=None, progress=True, frame_timeout_s=30.0, map_timeout_s=300.0):
+    """Publishes the bag's frames one by one, each after every stage answered the previous one.
+    ground_truth: TUM file whose pose at the first frame is sent as initialpose (--init known);
+    None for global localization.
+    Returns (odometry messages, lost stamps, {node: per-frame ms}, drive duration in s)."""
+    import rospy
+    import tf2_ros
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from nav_msgs.msg import Odometry, OccupancyGrid
+    inbox = {'vo': _Inbox('vo/odometry', Odometry), 'vo_info': _Inbox('vo/info', DiagnosticArray),
+             'topview': _Inbox('topview/features', OccupancyGrid),
+             'pf': _Inbox('pf/pose', PoseWithCovarianceStamped), 'pf_info': _Inbox('pf/info', DiagnosticArray)}
+    static, frames = read_bag(bag_path)
     broadcaster = tf2_ros.StaticTransformBroadcaster()
     broadcaster.sendTransform(static)
     pubs = {t: rospy.Publisher(t, type(frames[0][1][t]), queue_size=4) for t in STEREO_TOPICS}
-    _wait(lambda: all(p.get_num_connections() > 0 for p in pubs.values()), 60.0,
-          'visual_odometry subscriber on %s' % ', '.join(STEREO_TOPICS))
+    _wait(lambda: all(p.get_num_connections() >= 2 for p in pubs.values()), 60.0,
+          'visual_odometry and stereo_depth subscribers on %s' % ', '.join(STEREO_TOPICS))
+    wait_for_map(map_timeout_s)
+    keep = None
+    if ground_truth:
+        start = start_pose(ground_truth, frames[0][0].to_sec())
+        keep = send_initial_pose(start, frames[0][0], inbox['pf'], frame_timeout_s)
     bar = _progress(len(frames), progress)
     for stamp, frame in frames:
-        for topic in STEREO_TOPICS:
-            pubs[topic].publish(frame[topic])
-        _wait(lambda: stamp in got and stamp in info, frame_timeout_s,
-              'vo/odometry and vo/info for the frame at %.3f s' % stamp.to_sec())
+        _step(frame, stamp, pubs, inbox, frame_timeout_s)
         bar.update(1)
     bar.close()
+    del keep
     stamps = [s for s, _ in frames]
-    values = [info_values(info[s]) for s in stamps]
+    values = [info_values(inbox['vo_info'].get(s)) for s in stamps]
     lost = [s.to_sec() for s, v in zip(stamps, values) if v.get('lost') == 'true']
-    ms = [float(v['ms']) for v in values[1:] if 'ms' in v]  # the first frame has no motion
-    return [got[s] for s in stamps], lost, ms, (stamps[-1] - stamps[0]).to_sec()
+    ms = {'visual_odometry': [float(v['ms']) for v in values[1:] if 'ms' in v],  # the first has no motion
+          'pf_localizer': [float(v['ms']) for v in (info_values(inbox['pf_info'].got[_key(s)]) for s in stamps[1:]
+                                                     if inbox['pf_info'].has(s)) if 'ms' in v]}
+    return [inbox['vo'].get(s) for s in stamps], lost, ms, (stamps[-1] - stamps[0]).to_sec()
 
 
 class _NoBar:
@@ -196,12 +325,13 @@ def _progress(total, enabled):
         return _NoBar()
 
 
-def bring_up(out, overrides, port):
+def bring_up(args, overrides, port):
     """Starts a master and the nodes with roslaunch; returns the process."""
-    path = os.path.join(out, 'localize.launch')
+    path = os.path.join(args.out, 'localize.launch')
+    bundle = os.path.join(args.dataset, 'map')
     with open(path, 'w', encoding='utf-8') as f:
-        f.write(launch_xml(overrides))
-    log = open(os.path.join(out, 'nodes.log'), 'w', encoding='utf-8')
+        f.write(launch_xml(overrides, bundle, args.out, args.init, bundle_resolution(bundle)))
+    log = open(os.path.join(args.out, 'nodes.log'), 'w', encoding='utf-8')
     env = dict(os.environ, ROS_MASTER_URI='http://127.0.0.1:%d' % port)
     return subprocess.Popen(['roslaunch', '-p', str(port), path], stdout=log, stderr=subprocess.STDOUT, env=env,
                             start_new_session=True)
@@ -212,29 +342,36 @@ def run(args, evaluate_cmd):
     check_options(args)
     overrides = read_overrides(args.config) if args.config else {}
     os.makedirs(args.out, exist_ok=True)
+    bag = os.path.join(args.dataset, 'drive.bag')
+    ground_truth = os.path.join(args.dataset, 'ground_truth.tum') if args.init == 'known' else None
     port = free_port()
     os.environ['ROS_MASTER_URI'] = 'http://127.0.0.1:%d' % port
-    launch = bring_up(args.out, overrides, port)
+    launch = bring_up(args, overrides, port)
     try:
         import rospy
         import rosgraph
         _wait_master(rosgraph, launch, 30.0)
         rospy.init_node('localize', anonymous=True, disable_signals=True)
         t0 = time.time()
-        odometry, lost, ms, drive_s = play_lockstep(os.path.join(args.dataset, 'drive.bag'), not args.quiet)
+        odometry, lost, ms, drive_s = play_lockstep(bag, ground_truth, not args.quiet)
         wall = time.time() - t0
+        save_trajectories()
     finally:
         _stop(launch)
+    write_outputs(args, odometry, lost, timing_summary(wall, drive_s, ms))
+    return evaluate(args, evaluate_cmd)
+
+
+def write_outputs(args, odometry, lost, timing):
     write_trajectory(os.path.join(args.out, 'trajectory_vo.tum'), odometry)
     with open(os.path.join(args.out, 'vo_lost.txt'), 'w', encoding='utf-8') as f:
         f.write('# stamps (s) of the frames visual_odometry flagged lost\n')
         f.writelines('%.9f\n' % s for s in lost)
     with open(os.path.join(args.out, 'timing.json'), 'w', encoding='utf-8') as f:
-        json.dump(timing_summary(wall, drive_s, {'visual_odometry': ms}), f, indent=1)
+        json.dump(timing, f, indent=1)
     with open(os.path.join(args.out, 'run.json'), 'w', encoding='utf-8') as f:
         json.dump({'dataset': os.path.abspath(args.dataset), 'init': args.init, 'mode': 'lockstep',
                    'nodes': list(NODES), 'config': args.config}, f, indent=1)
-    return evaluate(args, evaluate_cmd)
 
 
 def evaluate(args, evaluate_cmd):

@@ -36,15 +36,34 @@ def test_options_name_what_is_wrong(tmp_path):
     (tmp_path / 'drive.bag').write_bytes(b'')
     with pytest.raises(localize.LocalizeError, match='--rate'):
         localize.check_options(options(dataset=str(tmp_path), rate=1.0))
-    with pytest.raises(localize.LocalizeError, match='--init global'):
-        localize.check_options(options(dataset=str(tmp_path), init='global'))
+    with pytest.raises(localize.LocalizeError, match='has no map/map.yaml'):
+        localize.check_options(options(dataset=str(tmp_path)))
+    (tmp_path / 'map').mkdir()
+    (tmp_path / 'map' / 'map.yaml').write_text('resolution: 0.5\n')
+    with pytest.raises(localize.LocalizeError, match='--init known: .* has no ground_truth.tum'):
+        localize.check_options(options(dataset=str(tmp_path)))
+    localize.check_options(options(dataset=str(tmp_path), init='global'))  # global needs no ground truth
+    (tmp_path / 'ground_truth.tum').write_text('0 0 0 0 0 0 0 1\n')
     localize.check_options(options(dataset=str(tmp_path)))  # a valid set passes
+    assert localize.bundle_resolution(str(tmp_path / 'map')) == 0.5
+    (tmp_path / 'map' / 'map.yaml').write_text('resolution: -1\n')
+    with pytest.raises(localize.LocalizeError, match='resolution must be a positive number'):
+        localize.bundle_resolution(str(tmp_path / 'map'))
+
+
+def test_start_pose_is_the_ground_truth_nearest_the_first_frame(tmp_path):
+    gt = tmp_path / 'gt.tum'
+    yaw = 0.7
+    gt.write_text('10.0 1 2 0 0 0 0 1\n10.1 3 4 0 0 0 %.12f %.12f\n10.2 5 6 0 0 0 0 1\n'
+                  % (np.sin(yaw / 2), np.cos(yaw / 2)))
+    x, y, th = localize.start_pose(str(gt), 10.09)
+    assert (x, y) == (3.0, 4.0) and th == pytest.approx(yaw)
 
 
 def test_overrides_are_checked(tmp_path):
     bad = tmp_path / 'bad.yaml'
-    bad.write_text('pf_localizer: {particles: 10}\n')
-    with pytest.raises(localize.LocalizeError, match="unknown node 'pf_localizer'"):
+    bad.write_text('pf_localiser: {particles: 10}\n')
+    with pytest.raises(localize.LocalizeError, match="unknown node 'pf_localiser'"):
         localize.read_overrides(str(bad))
     bad.write_text('visual_odometry: 3\n')
     with pytest.raises(localize.LocalizeError, match='must map parameter names'):
@@ -56,7 +75,11 @@ def test_overrides_are_checked(tmp_path):
         localize.read_overrides(str(tmp_path / 'none.yaml'))
     good = tmp_path / 'good.yaml'
     good.write_text('visual_odometry: {min_inliers: 20, publish_tf: false, inlier_threshold_px: 1.2}\n')
-    xml = localize.launch_xml(localize.read_overrides(str(good)))
+    xml = localize.launch_xml(localize.read_overrides(str(good)), '/d/map', '/o', 'global', 0.5)
+    assert '<include file="$(find satloc)/launch/localize.launch">' in xml
+    for arg in ('name="map" value="/d/map"', 'name="resolution" value="0.5"', 'name="init" value="global"',
+                'name="output_dir" value="/o"'):
+        assert '<arg %s/>' % arg in xml
     assert '<param name="/visual_odometry/min_inliers" value="20" type="int"/>' in xml
     assert '<param name="/visual_odometry/publish_tf" value="false" type="bool"/>' in xml
     assert '<param name="/visual_odometry/inlier_threshold_px" value="1.2" type="double"/>' in xml
