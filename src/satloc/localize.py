@@ -75,15 +75,23 @@ def read_overrides(path):
     return data
 
 
-def group_frames(messages):
-    """Complete stereo frames from (topic, msg) pairs: a list of (stamp, {topic: msg}) in
-    stamp order, with each of STEREO_TOPICS once; incomplete stamps are dropped."""
-    frames = {}
+def stream_frames(messages):
+    """Yields complete stereo frames (stamp, {topic: msg}) from (topic, msg) pairs as soon as each
+    of STEREO_TOPICS has come for a stamp, so a long bag is never held in memory."""
+    pending = {}
     for topic, msg in messages:
         name = topic.lstrip('/')
         if name in STEREO_TOPICS:
-            frames.setdefault(msg.header.stamp, {})[name] = msg
-    return [(s, f) for s, f in sorted(frames.items()) if len(f) == len(STEREO_TOPICS)]
+            frame = pending.setdefault(msg.header.stamp, {})
+            frame[name] = msg
+            if len(frame) == len(STEREO_TOPICS):
+                yield msg.header.stamp, pending.pop(msg.header.stamp)
+
+
+def group_frames(messages):
+    """Complete stereo frames from (topic, msg) pairs: a list of (stamp, {topic: msg}) in
+    stamp order, with each of STEREO_TOPICS once; incomplete stamps are dropped."""
+    return sorted(stream_frames(messages), key=lambda f: f[0])
 
 
 def tum_line(stamp_s, position, orientation):
@@ -199,18 +207,25 @@ class _Inbox:
         return self.got[_key(stamp)]
 
 
-def read_bag(bag_path):
-    """The bag's /tf_static transforms and its complete stereo frames."""
+def read_static(bag_path):
+    """The bag's /tf_static transforms and its count of messages on the left image topic."""
     import rosbag
     with rosbag.Bag(bag_path) as bag:
         static = [tf for _, m, _ in bag.read_messages(topics=list(STATIC_TOPICS)) for tf in m.transforms]
-        frames = group_frames((t, m) for t, m, _ in bag.read_messages(
-            topics=list(STEREO_TOPICS) + ['/' + t for t in STEREO_TOPICS]))
+        count = sum(bag.get_message_count(t) for t in (STEREO_TOPICS[0], '/' + STEREO_TOPICS[0]))
     if not static:
         raise LocalizeError('%s: no /tf_static (the base_link -> camera extrinsics)' % bag_path)
-    if len(frames) < 2:
-        raise LocalizeError('%s: fewer than 2 complete stereo frames on %s' % (bag_path, ', '.join(STEREO_TOPICS)))
-    return static, frames
+    if count < 2:
+        raise LocalizeError('%s: fewer than 2 messages on %s' % (bag_path, STEREO_TOPICS[0]))
+    return static, count
+
+
+def bag_frames(bag_path):
+    """The bag's complete stereo frames, streamed in bag order."""
+    import rosbag
+    with rosbag.Bag(bag_path) as bag:
+        yield from stream_frames((t, m) for t, m, _ in bag.read_messages(
+            topics=list(STEREO_TOPICS) + ['/' + t for t in STEREO_TOPICS]))
 
 
 def wait_for_map(timeout_s):
@@ -278,32 +293,34 @@ def play_lockstep(bag_path, ground_truth=None, progress=True, frame_timeout_s=30
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseWithCovarianceStamped
     from nav_msgs.msg import Odometry, OccupancyGrid
+    from sensor_msgs.msg import CameraInfo, Image
     inbox = {'vo': _Inbox('vo/odometry', Odometry), 'vo_info': _Inbox('vo/info', DiagnosticArray),
              'topview': _Inbox('topview/features', OccupancyGrid),
              'pf': _Inbox('pf/pose', PoseWithCovarianceStamped), 'pf_info': _Inbox('pf/info', DiagnosticArray)}
-    static, frames = read_bag(bag_path)
+    static, count = read_static(bag_path)
     broadcaster = tf2_ros.StaticTransformBroadcaster()
     broadcaster.sendTransform(static)
-    pubs = {t: rospy.Publisher(t, type(frames[0][1][t]), queue_size=4) for t in STEREO_TOPICS}
+    pubs = {t: rospy.Publisher(t, t.endswith('camera_info') and CameraInfo or Image, queue_size=4)
+            for t in STEREO_TOPICS}
     _wait(lambda: all(p.get_num_connections() >= 2 for p in pubs.values()), 60.0,
           'visual_odometry and stereo_depth subscribers on %s' % ', '.join(STEREO_TOPICS))
     wait_for_map(map_timeout_s)
-    keep = None
-    if ground_truth:
-        start = start_pose(ground_truth, frames[0][0].to_sec())
-        keep = send_initial_pose(start, frames[0][0], inbox['pf'], frame_timeout_s)
-    bar = _progress(len(frames), progress)
-    for stamp, frame in frames:
+    keep, stamps, bar = None, [], _progress(count, progress)
+    for stamp, frame in bag_frames(bag_path):
+        if ground_truth and not stamps:
+            keep = send_initial_pose(start_pose(ground_truth, stamp.to_sec()), stamp, inbox['pf'], frame_timeout_s)
         _step(frame, stamp, pubs, inbox, frame_timeout_s)
+        stamps.append(stamp)
         bar.update(1)
     bar.close()
     del keep
-    stamps = [s for s, _ in frames]
+    if len(stamps) < 2:
+        raise LocalizeError('%s: fewer than 2 complete stereo frames on %s' % (bag_path, ', '.join(STEREO_TOPICS)))
     values = [info_values(inbox['vo_info'].get(s)) for s in stamps]
     lost = [s.to_sec() for s, v in zip(stamps, values) if v.get('lost') == 'true']
+    pf_values = [info_values(inbox['pf_info'].get(s)) for s in stamps[1:] if inbox['pf_info'].has(s)]
     ms = {'visual_odometry': [float(v['ms']) for v in values[1:] if 'ms' in v],  # the first has no motion
-          'pf_localizer': [float(v['ms']) for v in (info_values(inbox['pf_info'].got[_key(s)]) for s in stamps[1:]
-                                                     if inbox['pf_info'].has(s)) if 'ms' in v]}
+          'pf_localizer': [float(v['ms']) for v in pf_values if 'ms' in v]}
     return [inbox['vo'].get(s) for s in stamps], lost, ms, (stamps[-1] - stamps[0]).to_sec()
 
 
