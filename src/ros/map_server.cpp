@@ -10,27 +10,13 @@
 #include "satloc/maps/map_error.h"
 #include "satloc/maps/occupancy.h"
 #include "satloc/ros/feature_params.h"
+#include "satloc/ros/grid_msg.h"
 
 namespace satloc {
 namespace {
 
 const char* const kLayers[] = {"satellite", "satellite_features", "satellite_features_distance",
                                "road", "road_likelihood"};
-
-nav_msgs::OccupancyGridPtr toGrid(const cv::Mat& layer, const geo::GridGeometry& grid,
-                                  double resolution, const std_msgs::Header& header) {
-  nav_msgs::OccupancyGridPtr msg(new nav_msgs::OccupancyGrid);
-  msg->header = header;
-  msg->info.map_load_time = header.stamp;
-  msg->info.resolution = static_cast<float>(resolution);
-  msg->info.width = static_cast<uint32_t>(layer.cols);
-  msg->info.height = static_cast<uint32_t>(layer.rows);
-  msg->info.origin.position.x = grid.origin.x();
-  msg->info.origin.position.y = grid.origin.y();
-  msg->info.origin.orientation.w = 1.0;
-  msg->data = maps::toOccupancyData(layer);
-  return msg;
-}
 
 std::string defaultCacheDir() {
   const char* ros_home = std::getenv("ROS_HOME");
@@ -81,7 +67,7 @@ void MapServer::readLayerParameters() {
 
 void MapServer::publishLayer(const std::string& name, const cv::Mat& layer, const maps::ServedMap& map,
                              const std_msgs::Header& header) {
-  layer_pubs_.at(name).publish(toGrid(layer, map.grid, map.grid.resolution, header));
+  layer_pubs_.at(name).publish(toGridMsg(layer, map.grid, map.grid.resolution, header));
   if (params_.preview_max_side <= 0) return;
   int factor = 1;
   const cv::Mat small = maps::previewLayer(layer, params_.preview_max_side, &factor);
@@ -91,7 +77,7 @@ void MapServer::publishLayer(const std::string& name, const cv::Mat& layer, cons
     pub = layer_pubs_.emplace("preview/" + name,
                               nh_.advertise<nav_msgs::OccupancyGrid>("map/preview/" + name, 1, true)).first;
   }
-  pub->second.publish(toGrid(small, map.grid, map.grid.resolution * factor, header));
+  pub->second.publish(toGridMsg(small, map.grid, map.grid.resolution * factor, header));
 }
 
 void MapServer::publish(const maps::ServedMap& map, bool from_cache) {

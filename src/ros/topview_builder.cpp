@@ -11,6 +11,7 @@
 
 #include "satloc/maps/occupancy.h"
 #include "satloc/ros/feature_params.h"
+#include "satloc/ros/grid_msg.h"
 
 namespace satloc {
 namespace {
@@ -51,21 +52,6 @@ stereo::PointCloud fromPointCloud2(const sensor_msgs::PointCloud2& msg) {
     }
   }
   return cloud;
-}
-
-nav_msgs::OccupancyGridPtr toGrid(const cv::Mat& layer, const geo::GridGeometry& grid,
-                                  const std_msgs::Header& header) {
-  nav_msgs::OccupancyGridPtr msg(new nav_msgs::OccupancyGrid);
-  msg->header = header;
-  msg->info.map_load_time = header.stamp;
-  msg->info.resolution = static_cast<float>(grid.resolution);
-  msg->info.width = static_cast<uint32_t>(layer.cols);
-  msg->info.height = static_cast<uint32_t>(layer.rows);
-  msg->info.origin.position.x = grid.origin.x();
-  msg->info.origin.position.y = grid.origin.y();
-  msg->info.origin.orientation.w = 1.0;
-  msg->data = maps::toOccupancyData(layer);
-  return msg;
 }
 
 }  // namespace
@@ -247,10 +233,10 @@ void TopviewBuilder::publish(const topview::TopView& view, const std_msgs::Heade
   if (grid_pub_.getNumSubscribers() > 0) {
     cv::Mat grey;
     view.grey.convertTo(grey, CV_32FC1);
-    grid_pub_.publish(toGrid(maps::scaledLayer(grey, 255.0, view.known), view.grid, header));
+    grid_pub_.publish(toGridMsg(maps::scaledLayer(grey, 255.0, view.known), view.grid, view.grid.resolution, header));
   }
   if (features_pub_.getNumSubscribers() > 0) {
-    features_pub_.publish(toGrid(maps::maskLayer(view.features, view.known), view.grid, header));
+    features_pub_.publish(toGridMsg(maps::maskLayer(view.features, view.known), view.grid, view.grid.resolution, header));
   }
   if (image_pub_.getNumSubscribers() > 0) {
     image_pub_.publish(cv_bridge::CvImage(header, "bgr8", view.bgr).toImageMsg());
