@@ -316,6 +316,9 @@ def play_lockstep(bag_path, ground_truth=None, progress=True, frame_timeout_s=30
     del keep
     if len(stamps) < 2:
         raise LocalizeError('%s: fewer than 2 complete stereo frames on %s' % (bag_path, ', '.join(STEREO_TOPICS)))
+    # pf/info may follow pf/pose: wait for the last frame's, so the timing counts every frame.
+    _wait(lambda: inbox['pf_info'].has(stamps[-1]), frame_timeout_s,
+          'pf/info (pf_localizer) for the last frame at %.3f s' % stamps[-1].to_sec())
     values = [info_values(inbox['vo_info'].get(s)) for s in stamps]
     lost = [s.to_sec() for s, v in zip(stamps, values) if v.get('lost') == 'true']
     pf_values = [info_values(inbox['pf_info'].get(s)) for s in stamps[1:] if inbox['pf_info'].has(s)]
