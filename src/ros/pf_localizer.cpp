@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include "satloc/ros/diagnostics.h"
 #include "satloc/ros/pf_localizer_params.h"
 
 namespace satloc {
@@ -82,13 +83,6 @@ std::vector<Eigen::Vector2f> featurePoints(const nav_msgs::OccupancyGrid& g) {
     }
   }
   return points;
-}
-
-diagnostic_msgs::KeyValue kv(const std::string& key, const std::string& value) {
-  diagnostic_msgs::KeyValue k;
-  k.key = key;
-  k.value = value;
-  return k;
 }
 
 }  // namespace

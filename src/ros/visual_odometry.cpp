@@ -9,6 +9,8 @@
 #include <sensor_msgs/image_encodings.h>
 #include <tf2_eigen/tf2_eigen.h>
 
+#include "satloc/ros/diagnostics.h"
+
 namespace satloc {
 namespace {
 
@@ -30,13 +32,6 @@ odometry::Matrix6d to_parent_axes(const odometry::Matrix6d& body, const Eigen::M
 void copy_covariance(const odometry::Matrix6d& c, boost::array<double, 36>& out) {
   for (int r = 0; r < 6; ++r)
     for (int k = 0; k < 6; ++k) out[static_cast<std::size_t>(6 * r + k)] = c(r, k);
-}
-
-diagnostic_msgs::KeyValue kv(const std::string& key, const std::string& value) {
-  diagnostic_msgs::KeyValue k;
-  k.key = key;
-  k.value = value;
-  return k;
 }
 
 }  // namespace
