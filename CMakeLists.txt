@@ -10,7 +10,7 @@ option(SATLOC_WERROR "Treat warnings in satloc's own code as errors" ON)
 
 set(SATLOC_ROS_DEPS roscpp nodelet std_msgs std_srvs sensor_msgs nav_msgs geometry_msgs
   stereo_msgs cv_bridge image_transport message_filters tf2 tf2_ros tf2_eigen tf2_geometry_msgs
-  diagnostic_msgs)
+  diagnostic_msgs rosbag)
 find_package(catkin REQUIRED COMPONENTS ${SATLOC_ROS_DEPS})
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d video)
 find_package(Eigen3 REQUIRED)
@@ -105,6 +105,8 @@ satloc_add_bench(satloc_bench_stereo bench/stereo_bench.cpp)     # SGBM against 
 satloc_add_bench(satloc_bench_topview bench/topview_bench.cpp)   # point cloud vs homography (topview.json)
 satloc_add_bench(satloc_vo_replay bench/vo_replay.cpp)           # offline VO on extracted pairs (vo.json checks)
 satloc_add_bench(satloc_bench_pf bench/pf_bench.cpp)             # one PF frame on a 2 km map (pf.json)
+satloc_add_bench(satloc_pf_replay bench/pf_replay.cpp)          # the PF on recorded inputs (tuning, ablations)
+target_link_libraries(satloc_pf_replay satloc_ros)
 install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 # Python bindings of the core, where a tool needs them (the simulator).

@@ -12,6 +12,7 @@
 #include <stdexcept>
 
 #include "satloc/ros/diagnostics.h"
+#include "satloc/ros/pf_inputs.h"
 #include "satloc/ros/pf_localizer_params.h"
 
 namespace satloc {
@@ -20,27 +21,11 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 const char* const kLayerTopics[3] = {"map/road_likelihood", "map/satellite_features_distance", "map/road"};
 
-double wrap(double a) { return std::atan2(std::sin(a), std::cos(a)); }
-
-double yawOf(const geometry_msgs::Quaternion& q) {
-  return std::atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z));
-}
-
 geometry_msgs::Quaternion yawQuaternion(double yaw) {
   geometry_msgs::Quaternion q;
   q.z = std::sin(0.5 * yaw);
   q.w = std::cos(0.5 * yaw);
   return q;
-}
-
-pf::Pose2 compose(const pf::Pose2& a, const pf::Pose2& b) {
-  const double c = std::cos(a.theta), s = std::sin(a.theta);
-  return {a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y, wrap(a.theta + b.theta)};
-}
-
-pf::Pose2 inverse(const pf::Pose2& a) {
-  const double c = std::cos(a.theta), s = std::sin(a.theta);
-  return {-c * a.x - s * a.y, s * a.x - c * a.y, -a.theta};
 }
 
 geometry_msgs::Pose toPose(const pf::Pose2& p) {
@@ -49,40 +34,6 @@ geometry_msgs::Pose toPose(const pf::Pose2& p) {
   pose.position.y = p.y;
   pose.orientation = yawQuaternion(p.theta);
   return pose;
-}
-
-/// The VO observation between two planar odom poses: signed distance along the earlier
-/// heading's forward direction, and the yaw change.
-pf::OdometryStep stepBetween(const pf::Pose2& a, const pf::Pose2& b, double dt) {
-  const pf::Pose2 d = compose(inverse(a), b);
-  const double dist = std::hypot(d.x, d.y);
-  return {dt, d.x < 0.0 ? -dist : dist, d.theta};
-}
-
-bool sameGeometry(const nav_msgs::MapMetaData& a, const nav_msgs::MapMetaData& b) {
-  return a.width == b.width && a.height == b.height && std::abs(a.resolution - b.resolution) < 1e-6 &&
-         std::abs(a.origin.position.x - b.origin.position.x) < 1e-6 &&
-         std::abs(a.origin.position.y - b.origin.position.y) < 1e-6;
-}
-
-cv::Mat layerImage(const nav_msgs::OccupancyGrid& g, float scale, float unknown) {
-  return pf::fromOccupancy(g.data, static_cast<int>(g.info.width), static_cast<int>(g.info.height), scale, unknown);
-}
-
-/// The feature cells (value 100) of a top view as points in its frame (metres).
-std::vector<Eigen::Vector2f> featurePoints(const nav_msgs::OccupancyGrid& g) {
-  std::vector<Eigen::Vector2f> points;
-  const double res = g.info.resolution, yaw = yawOf(g.info.origin.orientation);
-  const double c = std::cos(yaw), s = std::sin(yaw);
-  for (uint32_t r = 0; r < g.info.height; ++r) {
-    for (uint32_t col = 0; col < g.info.width; ++col) {
-      if (g.data[r * g.info.width + col] != 100) continue;
-      const double u = (col + 0.5) * res, v = (r + 0.5) * res;
-      points.emplace_back(static_cast<float>(g.info.origin.position.x + c * u - s * v),
-                          static_cast<float>(g.info.origin.position.y + s * u + c * v));
-    }
-  }
-  return points;
 }
 
 }  // namespace
@@ -137,22 +88,8 @@ void PfLocalizer::rebuildMap() {
     }
   }
   try {
-    auto map = std::make_shared<pf::PfMap>();
-    const nav_msgs::MapMetaData& info = layers_[0]->info;
-    map->grid.width = static_cast<int>(info.width);
-    map->grid.height = static_cast<int>(info.height);
-    map->grid.resolution = info.resolution;
-    map->grid.origin = Eigen::Vector2d(info.origin.position.x, info.origin.position.y);
-    // Cells are rounded to whole percent, so the floor of I_RD (0.001) comes in as 0.
-    map->road_likelihood = cv::max(layerImage(*layers_[0], 0.01f, 0.0f), params_.road_floor);
-    map->distance_max_m = params_.distance_max_m;
-    const float dmax = static_cast<float>(params_.distance_max_m);
-    map->setFeatureDistance(layerImage(*layers_[1], dmax / 100.0f, dmax));
-    if (layers_[2]) {
-      cv::Mat road = layerImage(*layers_[2], 1.0f, 0.0f) > 50.0f;
-      map->road = road;
-      map->indexRoad();
-    }
+    auto map = std::make_shared<pf::PfMap>(pfMapFromLayers(*layers_[0], *layers_[1], layers_[2].get(),
+                                                          params_.distance_max_m, params_.road_floor));
     localizer_->setMap(map);
     have_map_ = true;
     ROS_INFO("pf_localizer: map %dx%d cells at %.3f m%s", map->grid.width, map->grid.height,

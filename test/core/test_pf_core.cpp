@@ -65,6 +65,7 @@ TEST(PfMotion, RandomWalkKeepsTheSpeedAtGainZero) {
   p.sigma_theta_rad = 0.0;
   p.sigma_v_mps = 0.0;
   p.vo_gain = 0.0;
+  p.vo_gain_v = 0.0;
   double x = 1, y = 2, t = M_PI / 2, v = 4.0;
   predictOne(&x, &y, &t, &v, OdometryStep{0.5, 10.0, 1.0}, p, 0.0, 0.0);
   EXPECT_DOUBLE_EQ(v, 4.0);

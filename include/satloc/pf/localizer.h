@@ -56,7 +56,7 @@ class Localizer {
   const ModeTracker& tracker() const { return tracker_; }
 
  private:
-  void estimate(const OdometryStep& step);
+  void estimate(OdometryStep step);
 
   LocalizerParams params_;
   ParticleFilter filter_;

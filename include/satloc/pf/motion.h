@@ -44,11 +44,14 @@ struct MotionParams {
   /// The frame interval the sigmas are given for (s). Other intervals scale the noise by
   /// sqrt(dt / nominal_dt_s), as a random walk grows, so a gap in VO widens the cloud.
   double nominal_dt_s = 0.1;
-  /// How much of the VO step the proposal follows: theta' = theta + gain*dtheta_obs + e_theta,
-  /// v' = (1-gain) v + gain dd_obs/dt + e_v. 0 is the paper's random walk (VO enters only
-  /// through the weight); 1 (default) uses VO as the control input, which needs far fewer
-  /// particles on bends and speed changes.
+  /// How much of the VO yaw change the proposal follows: theta' = theta + gain*dtheta_obs +
+  /// e_theta. 0 is the paper's random walk (VO enters only through the weight); 1 (default)
+  /// uses VO as the control input, which needs far fewer particles on bends.
   double vo_gain = 1.0;
+  /// The same for the speed: v' = (1-gain_v) v + gain_v dd_obs/dt + e_v. Below 1 each
+  /// particle's speed keeps a memory, so the filter can carry a VO scale error (VO that reads
+  /// 2 % short) once the satellite factor has found it, instead of re-learning it every frame.
+  double vo_gain_v = 1.0;
 };
 
 /// Samples the child of `state` (in place) for one step, with the given normal draws
@@ -58,7 +61,7 @@ inline void predictOne(double* x, double* y, double* theta, double* v, const Odo
   const double scale = step.dt > 0.0 ? std::sqrt(step.dt / p.nominal_dt_s) : 0.0;
   *theta += p.vo_gain * step.dtheta_obs + scale * p.sigma_theta_rad * n_theta;
   const double v_obs = step.dt > 0.0 ? step.dd_obs / step.dt : 0.0;
-  *v = (1.0 - p.vo_gain) * *v + p.vo_gain * v_obs + scale * p.sigma_v_mps * n_v;
+  *v = (1.0 - p.vo_gain_v) * *v + p.vo_gain_v * v_obs + scale * p.sigma_v_mps * n_v;
   *x += step.dt * *v * std::cos(*theta);
   *y += step.dt * *v * std::sin(*theta);
 }

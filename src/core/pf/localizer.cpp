@@ -30,10 +30,18 @@ void Localizer::update(const FrameInput& in) {
   estimate(in.step);
 }
 
-void Localizer::estimate(const OdometryStep& step) {
-  // The tracker's prediction moves a track by the VO step alone (dd_obs along the new
-  // heading), as the particles' noise-free motion model.
-  tracker_.update(step, extractModes(filter_.particles(), filter_.weights(), params_.modes));
+void Localizer::estimate(OdometryStep step) {
+  // The tracker's prediction moves a track by the particles' weighted mean speed: with a
+  // speed memory (vo_gain_v < 1) it carries the VO scale error the filter has learnt, where
+  // the raw VO step would make the online estimate lag behind the particles.
+  const std::vector<double> w = filter_.weights();
+  const Particles& P = filter_.particles();
+  if (step.dt > 0.0 && !w.empty()) {
+    double v = 0.0;
+    for (std::size_t i = 0; i < P.size(); ++i) v += w[i] * P.v[i];
+    step.dd_obs = step.dt * v;
+  }
+  tracker_.update(step, extractModes(P, w, params_.modes));
   online_path_.emplace_back(filter_.stamp(), tracker_.pose());
 }
 

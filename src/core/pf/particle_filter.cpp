@@ -65,6 +65,7 @@ void validate(const PfParams& p) {
   require(p.motion.sigma_v_mps >= 0.0, "motion.sigma_v_mps must be >= 0");
   require(p.motion.nominal_dt_s > 0.0, "motion.nominal_dt_s must be > 0");
   require(p.motion.vo_gain >= 0.0 && p.motion.vo_gain <= 1.0, "motion.vo_gain must be in [0, 1]");
+  require(p.motion.vo_gain_v >= 0.0 && p.motion.vo_gain_v <= 1.0, "motion.vo_gain_v must be in [0, 1]");
   const WeightParams& w = p.weight;
   require(w.vo_weight >= 0.0 && w.road_weight >= 0.0 && w.chamfer_weight >= 0.0 && w.gps_weight >= 0.0,
           "weights (vo_weight, road_weight, chamfer_weight, gps_weight) must be >= 0");

@@ -20,6 +20,7 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("sigma_v_mps", m.sigma_v_mps, m.sigma_v_mps);
   pnh.param("nominal_dt_s", m.nominal_dt_s, m.nominal_dt_s);
   pnh.param("vo_gain", m.vo_gain, m.vo_gain);
+  pnh.param("vo_gain_v", m.vo_gain_v, m.vo_gain_v);
   pf::WeightParams& w = core->pf.weight;
   pnh.param("vo_weight", w.vo_weight, w.vo_weight);
   pnh.param("s_theta", w.s_theta, w.s_theta);

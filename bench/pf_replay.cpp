@@ -1,0 +1,156 @@
+// satloc_pf_replay: pf_localizer's core on recorded inputs, without the rest of the chain, for
+// tuning and ablations in seconds instead of a full localize run (bench/pf_replay.py drives it).
+//
+// Reads ~bag (vo/odometry, topview/features and the latched map/road_likelihood,
+// map/satellite_features_distance, map/road of a localize run), takes every other parameter
+// from its private namespace exactly as pf_localizer does (config/pf_localizer.yaml; ~init_pose
+// for --init known), and writes trajectory_pf_{online,smoothed}.tum into ~out plus
+// replay.json {"frames", "ms_median", "ms_p95"}. It needs a ROS master for the parameters only.
+#include <rosbag/bag.h>
+#include <rosbag/view.h>
+#include <ros/ros.h>
+
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "satloc/maps/layers.h"
+#include "satloc/pf/localizer.h"
+#include "satloc/ros/pf_inputs.h"
+#include "satloc/ros/pf_localizer.h"
+#include "satloc/ros/pf_localizer_params.h"
+
+using namespace satloc;
+
+namespace {
+
+struct Recording {
+  nav_msgs::OccupancyGrid::ConstPtr layers[3];  // road_likelihood, satellite_features_distance, road
+  nav_msgs::OccupancyGrid::ConstPtr satellite_features;  // the thresholded satellite (optional)
+  std::vector<nav_msgs::Odometry::ConstPtr> odometry;
+  std::vector<nav_msgs::OccupancyGrid::ConstPtr> features;
+};
+
+Recording readBag(const std::string& path) {
+  const char* layer_topics[3] = {"/map/road_likelihood", "/map/satellite_features_distance", "/map/road"};
+  Recording rec;
+  rosbag::Bag bag(path, rosbag::bagmode::Read);
+  for (const rosbag::MessageInstance& m : rosbag::View(bag)) {
+    const std::string& topic = m.getTopic();
+    if (topic == "/vo/odometry") {
+      if (auto o = m.instantiate<nav_msgs::Odometry>()) rec.odometry.push_back(o);
+    } else if (topic == "/topview/features") {
+      if (auto f = m.instantiate<nav_msgs::OccupancyGrid>()) rec.features.push_back(f);
+    } else if (topic == "/map/satellite_features") {
+      if (!rec.satellite_features) rec.satellite_features = m.instantiate<nav_msgs::OccupancyGrid>();
+    } else {
+      for (int i = 0; i < 3; ++i) {
+        if (topic == layer_topics[i] && !rec.layers[i]) rec.layers[i] = m.instantiate<nav_msgs::OccupancyGrid>();
+      }
+    }
+  }
+  if (!rec.layers[0] || !rec.layers[1]) throw std::runtime_error(path + ": no map/road_likelihood or map/satellite_features_distance");
+  if (rec.odometry.size() < 2) throw std::runtime_error(path + ": fewer than two vo/odometry messages");
+  return rec;
+}
+
+pf::Pose2 planar(const nav_msgs::Odometry& o) {
+  return {o.pose.pose.position.x, o.pose.pose.position.y, yawOf(o.pose.pose.orientation)};
+}
+
+// The top view of the frame at `stamp` (within tolerance), as pf_localizer pairs them; null if none.
+const nav_msgs::OccupancyGrid* matchFeatures(const Recording& rec, double stamp, double tol, std::size_t* cursor) {
+  while (*cursor < rec.features.size() && rec.features[*cursor]->header.stamp.toSec() < stamp - tol) ++*cursor;
+  if (*cursor < rec.features.size() && rec.features[*cursor]->header.stamp.toSec() <= stamp + tol) {
+    return rec.features[(*cursor)++].get();
+  }
+  return nullptr;
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5)];
+}
+
+void writeFrame(std::ostream& csv, const pf::FrameInput& in, const pf::Localizer& loc) {
+  const pf::ParticleFilter& f = loc.filter();
+  const pf::Particles& P = f.particles();
+  const std::vector<double> w = f.weights();
+  double mx = 0.0, my = 0.0;
+  for (std::size_t i = 0; i < P.size(); ++i) mx += w[i] * P.x[i], my += w[i] * P.y[i];
+  const pf::Pose2 o = loc.online(), h = P.pose(f.heaviest());
+  csv << std::fixed << in.stamp << "," << o.x << "," << o.y << "," << o.theta << "," << mx << "," << my << "," << h.x
+      << "," << h.y << "," << f.stats().ess << "," << P.size() << "," << in.top_view.size() << "\n";
+}
+
+int run(const ros::NodeHandle& pnh) {
+  std::string bag, out;
+  if (!pnh.getParam("bag", bag) || !pnh.getParam("out", out)) {
+    std::cerr << "satloc_pf_replay: set ~bag (recorded inputs) and ~out (results folder)\n";
+    return 2;
+  }
+  PfLocalizerParams params;
+  readPfLocalizerParams(pnh, &params);
+  const Recording rec = readBag(bag);
+  pf::Localizer loc(params.core);
+  auto map = std::make_shared<pf::PfMap>(pfMapFromLayers(*rec.layers[0], *rec.layers[1], rec.layers[2].get(),
+                                                        params.distance_max_m, params.road_floor));
+  // With the thresholded satellite recorded, I_MDT is recomputed for this run's distance_max_m,
+  // so one recording serves every clip (map_server would serve the same, to the percent).
+  if (rec.satellite_features && sameGeometry(rec.satellite_features->info, rec.layers[0]->info)) {
+    const cv::Mat features = layerImage(*rec.satellite_features, 1.0f, 0.0f) > 50.0f;
+    map->setFeatureDistance(maps::distanceToMask(features, map->grid.resolution, params.distance_max_m));
+  }
+  loc.setMap(map);
+  const double t0 = rec.odometry[0]->header.stamp.toSec();
+  if (params.init_mode == "global") {
+    loc.initGlobal(t0, params.init_speed_mps, static_cast<std::size_t>(params.particles_global));
+  } else if (params.init_pose) {
+    const Eigen::Vector3d sd(params.init_sigma_xy_m, params.init_sigma_xy_m, params.init_sigma_yaw_rad);
+    loc.initKnown(t0, *params.init_pose, sd.cwiseProduct(sd).asDiagonal(), params.init_speed_mps,
+                  static_cast<std::size_t>(params.particles_known));
+  } else {
+    std::cerr << "satloc_pf_replay: init_mode known needs ~init_pose [x, y, yaw]\n";
+    return 2;
+  }
+  std::vector<double> ms;
+  std::size_t cursor = 0;
+  // frames.csv: per frame, the online estimate, the weighted mean and the heaviest particle.
+  std::ofstream csv(out + "/frames.csv");
+  csv << "stamp,online_x,online_y,online_theta,mean_x,mean_y,heavy_x,heavy_y,ess,count,points\n";
+  for (std::size_t k = 1; k < rec.odometry.size(); ++k) {
+    pf::FrameInput in;
+    in.stamp = rec.odometry[k]->header.stamp.toSec();
+    const double dt = in.stamp - rec.odometry[k - 1]->header.stamp.toSec();
+    if (!(dt > 0.0)) continue;
+    in.step = stepBetween(planar(*rec.odometry[k - 1]), planar(*rec.odometry[k]), dt);
+    if (const auto* f = matchFeatures(rec, in.stamp, params.stamp_tolerance_s, &cursor)) in.top_view = featurePoints(*f);
+    const auto start = std::chrono::steady_clock::now();
+    loc.update(in);
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+    writeFrame(csv, in, loc);
+  }
+  loc.writeTrajectories(out + "/trajectory_pf_online.tum", out + "/trajectory_pf_smoothed.tum");
+  std::ofstream(out + "/replay.json") << "{\"frames\": " << ms.size() << ", \"ms_median\": " << percentile(ms, 0.5)
+                                      << ", \"ms_p95\": " << percentile(ms, 0.95) << "}\n";
+  std::cout << "satloc_pf_replay: " << ms.size() << " frames, median " << percentile(ms, 0.5) << " ms\n";
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "pf_replay", ros::init_options::NoSigintHandler);
+  try {
+    return run(ros::NodeHandle("~"));
+  } catch (const std::exception& e) {
+    std::cerr << "satloc_pf_replay: " << e.what() << "\n";
+    return 1;
+  }
+}
