@@ -10,7 +10,7 @@ option(SATLOC_WERROR "Treat warnings in satloc's own code as errors" ON)
 
 set(SATLOC_ROS_DEPS roscpp nodelet std_msgs std_srvs sensor_msgs nav_msgs geometry_msgs
   stereo_msgs cv_bridge image_transport message_filters tf2 tf2_ros tf2_eigen tf2_geometry_msgs
-  diagnostic_msgs rosbag)
+  diagnostic_msgs rosbag dynamic_reconfigure)
 find_package(catkin REQUIRED COMPONENTS ${SATLOC_ROS_DEPS})
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d video)
 find_package(Eigen3 REQUIRED)
@@ -21,6 +21,8 @@ find_path(GeographicLib_INCLUDE_DIR GeographicLib/LocalCartesian.hpp REQUIRED)
 find_library(GeographicLib_LIBRARY NAMES GeographicLib Geographic REQUIRED)
 
 catkin_python_setup()
+# pf_localizer's run-time parameters (PfLocalizerConfig.h in the devel space).
+generate_dynamic_reconfigure_options(cfg/PfLocalizer.cfg)
 
 catkin_package(
   INCLUDE_DIRS include
@@ -93,6 +95,8 @@ satloc_add_node(stereo_depth)
 target_link_libraries(satloc_stereo_depth PUBLIC pluginlib::pluginlib)
 satloc_add_node(topview_builder)
 satloc_add_node(pf_localizer)
+add_dependencies(satloc_pf_localizer ${PROJECT_NAME}_gencfg)
+target_include_directories(satloc_pf_localizer PRIVATE ${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_INCLUDE_DESTINATION})
 target_link_libraries(satloc_topview_builder PUBLIC pluginlib::pluginlib)
 # Benchmark programs (DESIGN §9): plain core programs, run by bench/<name>.sh.
 function(satloc_add_bench target source)

@@ -32,6 +32,7 @@
   <depend>tf2_geometry_msgs</depend>
   <depend>diagnostic_msgs</depend>
   <depend>rosbag</depend>
+  <depend>dynamic_reconfigure</depend>
 
   <!-- ROS-free core -->
   <depend>libopencv-dev</depend>

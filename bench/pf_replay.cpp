@@ -6,6 +6,8 @@
 // from its private namespace exactly as pf_localizer does (config/pf_localizer.yaml; ~init_pose
 // for --init known), and writes trajectory_pf_{online,smoothed}.tum into ~out plus
 // replay.json {"frames", "ms_median", "ms_p95"}. It needs a ROS master for the parameters only.
+#include <nav_msgs/OccupancyGrid.h>
+#include <nav_msgs/Odometry.h>
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
 #include <ros/ros.h>
@@ -22,7 +24,6 @@
 #include "satloc/maps/layers.h"
 #include "satloc/pf/localizer.h"
 #include "satloc/ros/pf_inputs.h"
-#include "satloc/ros/pf_localizer.h"
 #include "satloc/ros/pf_localizer_params.h"
 
 using namespace satloc;

@@ -10,7 +10,12 @@
 mode: tophat
 global_threshold: 190.0     # grey level, for mode global
 tophat_radius_m: 0.6        # m; bright features wider than about twice this are background
-tophat_threshold: 30.0      # grey levels above the local background
+tophat_threshold: 20.0      # grey levels above the local background (in the top view)
+# The same on the satellite map (map_server only). Its blur (0.25 m ground sample distance
+# and the optics) halves the contrast of 10-15 cm markings that the top view sees sharp;
+# on ci_small a common 30 left the satellite with 836 feature cells over 300 m of road and
+# the chamfer factor pulled the filter 47 m off (PF notes in README).
+satellite_tophat_threshold: 10.0
 dark_features: false        # also keep features darker than their surroundings (tar patches)
 region_margin_m: 1.5        # m; features count on the road mask dilated by this
 min_area_m2: 0.02           # m^2; smaller connected features are dropped as noise

@@ -28,8 +28,11 @@ preview_max_side: 2048
 # with the very same parameters.
 
 # map/satellite_features_distance (I_MDT): the distance to the nearest feature, clipped at
-# distance_max_m and published as 100 * d / distance_max_m.
-distance_max_m: 10.0
+# distance_max_m and published as 100 * d / distance_max_m. The clip is also the chamfer's
+# truncation (C_max): a top-view feature farther than this from every satellite feature
+# costs the same wherever the particle is, so features the satellite cannot show (bushes,
+# lines its blur erases) do not pull the filter. 10 m pulled it 47 m off on ci_small.
+distance_max_m: 2.0
 
 # map/road_likelihood (I_RD): 100 * max(exp(-d / road_lambda_m), road_floor), d the
 # distance to the road mask. The floor keeps off-road particles alive but penalized.

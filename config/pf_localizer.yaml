@@ -27,7 +27,7 @@ features_timeout: 0.3          # VO time a frame waits for its top view before i
 stamp_tolerance: 0.005         # top view and VO stamps closer than this belong to one frame
 
 # --- Map layers (must match map_server's parameters of the same name).
-distance_max_m: 10.0           # full scale of map/satellite_features_distance
+distance_max_m: 2.0            # full scale of map/satellite_features_distance (the chamfer's truncation)
 road_floor: 0.001              # I_RD floor: cells round to whole percent, so the floor comes in as 0
 
 # --- GPS (optional gps/fix through the map's geo origin).

@@ -8,7 +8,7 @@
   <arg name="resolution" doc="m per cell of the top views; must equal the bundle's resolution"/>
   <arg name="init" default="known" doc="known (initialpose) or global (uniform over the roads)"/>
   <arg name="output_dir" default="" doc="where pf_localizer writes trajectory_pf_{online,smoothed}.tum"/>
-  <arg name="distance_max_m" default="10.0" doc="full scale of map/satellite_features_distance, given to both
+  <arg name="distance_max_m" default="2.0" doc="full scale of map/satellite_features_distance, given to both
        map_server and pf_localizer so that they agree"/>
   <arg name="respawn" default="false"/>
 

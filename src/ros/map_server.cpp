@@ -57,6 +57,9 @@ void MapServer::readParameters() {
 void MapServer::readLayerParameters() {
   maps::LayerParams& p = params_.layers;
   readFeatureParams(pnh_, &p.features);
+  // The satellite's blur (ground sample distance and optics) lowers the contrast of thin
+  // markings against the sharper top view's, so it may have a threshold of its own.
+  pnh_.param("features/satellite_tophat_threshold", p.features.tophat_threshold, p.features.tophat_threshold);
   pnh_.param("road_lambda_m", p.road_lambda_m, p.road_lambda_m);
   pnh_.param("road_floor", p.road_floor, p.road_floor);
   pnh_.param("distance_max_m", p.distance_max_m, p.distance_max_m);

@@ -58,6 +58,8 @@ PfLocalizer::PfLocalizer(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   global_srv_ = nh_.advertiseService("global_localization", &PfLocalizer::globalLocalization, this);
   save_srv_ = pnh_.advertiseService("save_trajectory", &PfLocalizer::saveTrajectory, this);
   path_.header.frame_id = params_.map_frame;
+  reconfigure_ = std::make_unique<dynamic_reconfigure::Server<PfLocalizerConfig>>(pnh_);
+  reconfigure_->setCallback([this](PfLocalizerConfig& config, uint32_t level) { onReconfigure(config, level); });
 }
 
 PfLocalizer::~PfLocalizer() {
@@ -67,6 +69,29 @@ PfLocalizer::~PfLocalizer() {
 }
 
 void PfLocalizer::readParameters() { readPfLocalizerParams(pnh_, &params_); }
+
+void PfLocalizer::onReconfigure(PfLocalizerConfig& c, uint32_t /*level*/) {
+  pf::PfParams p = params_.core.pf;
+  p.motion.sigma_theta_rad = c.sigma_theta_rad;
+  p.motion.sigma_v_mps = c.sigma_v_mps;
+  p.motion.vo_gain = c.vo_gain;
+  p.motion.vo_gain_v = c.vo_gain_v;
+  p.weight.vo_weight = c.vo_weight;
+  p.weight.s_theta = c.s_theta;
+  p.weight.s_d = c.s_d;
+  p.weight.road_weight = c.road_weight;
+  p.weight.chamfer_weight = c.chamfer_weight;
+  p.weight.s_I = c.s_I;
+  p.weight.gps_weight = c.gps_weight;
+  p.resample.ess_fraction = c.ess_fraction;
+  p.resample.kld = c.kld;
+  try {
+    localizer_->setPfParams(p);
+    params_.core.pf = p;
+  } catch (const std::exception& e) {
+    ROS_ERROR("pf_localizer: reconfiguration refused, the previous values stay: %s", e.what());
+  }
+}
 
 void PfLocalizer::onLayer(const nav_msgs::OccupancyGridConstPtr& msg, int layer) {
   if (msg->header.frame_id != params_.map_frame) {
@@ -363,7 +388,11 @@ void PfLocalizer::publishDiagnostics(double stamp) {
                    kv("resampled", s.resampled ? "true" : "false"),
                    kv("map", have_map_ ? "true" : "false"),
                    kv("frames", std::to_string(frames_)),
-                   kv("ms", std::to_string(last_ms_))};
+                   kv("ms", std::to_string(last_ms_)),
+                   kv("sigma_theta_rad", std::to_string(params_.core.pf.motion.sigma_theta_rad)),
+                   kv("sigma_v_mps", std::to_string(params_.core.pf.motion.sigma_v_mps)),
+                   kv("chamfer_weight", std::to_string(params_.core.pf.weight.chamfer_weight)),
+                   kv("s_I", std::to_string(params_.core.pf.weight.s_I))};
   array.status.push_back(status);
   info_pub_.publish(array);
 }

@@ -12,6 +12,7 @@
 #include "satloc/pf/estimate.h"
 #include "satloc/pf/motion.h"
 #include "satloc/pf/resampling.h"
+#include "satloc/pf/localizer.h"
 #include "satloc/pf/trajectory_io.h"
 
 using namespace satloc::pf;
@@ -221,4 +222,24 @@ TEST(PfTrajectory, TumIsWrittenAtomically) {
   EXPECT_FALSE(in >> t);
   EXPECT_THROW(writeTumAtomic("/nonexistent-folder/x.tum", {}), std::runtime_error);
   std::remove(path.c_str());
+}
+
+TEST(PfLocalizer, UnknownStartSpeedComesFromTheFirstVoStep) {
+  LocalizerParams params;
+  params.pf.motion.sigma_theta_rad = 0.0;
+  params.pf.motion.sigma_v_mps = 0.0;
+  params.pf.motion.vo_gain_v = 0.0;  // a speed memory: the start speed would persist
+  Localizer loc(params);
+  loc.initKnown(0.0, Pose2{0.0, 0.0, 0.0}, Eigen::Matrix3d::Identity() * 1e-6, -1.0, 50);
+  FrameInput in;
+  in.stamp = 0.1;
+  in.step = OdometryStep{0.1, 1.5, 0.0};
+  loc.update(in);
+  for (double v : loc.filter().particles().v) EXPECT_DOUBLE_EQ(v, 15.0);
+  // The second step keeps the particles' own speed (gain 0), not the VO's.
+  in.stamp = 0.2;
+  in.step = OdometryStep{0.1, 2.0, 0.0};
+  loc.update(in);
+  for (double v : loc.filter().particles().v) EXPECT_DOUBLE_EQ(v, 15.0);
+  EXPECT_NEAR(loc.online().x, 3.0, 0.05);
 }

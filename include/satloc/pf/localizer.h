@@ -35,6 +35,10 @@ class Localizer {
   explicit Localizer(const LocalizerParams& params);
 
   void setMap(std::shared_ptr<const PfMap> map) { filter_.setMap(std::move(map)); }
+  /// Replaces the filter's parameters at run time (the state stays). @throws as pf::validate.
+  void setPfParams(const PfParams& params) { filter_.setParams(params); }
+  /// Known and global initialization (see ParticleFilter). A negative speed `v` means
+  /// unknown: the particles take the speed of the first VO step.
   void initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d& cov, double v, std::size_t count);
   void initGlobal(double stamp, double v, std::size_t count);
   bool initialized() const { return filter_.initialized(); }
@@ -62,6 +66,7 @@ class Localizer {
   ParticleFilter filter_;
   ModeTracker tracker_;
   StampedPath online_path_;
+  bool speed_from_vo_ = false;  ///< the next update sets the particles' speed from its VO step
 };
 
 }  // namespace satloc::pf

@@ -97,6 +97,9 @@ class ParticleFilter {
   /// @throws std::runtime_error without a map with a road.
   void initGlobal(double stamp, double v, std::size_t count);
   bool initialized() const { return particles_.size() > 0; }
+  /// Sets every particle's speed (m/s), e.g. from the first VO step when the start speed is
+  /// unknown.
+  void setSpeed(double v);
   /// The stamp of the current frame (s).
   double stamp() const { return stamp_; }
 

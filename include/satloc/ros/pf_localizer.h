@@ -21,34 +21,15 @@
 #include <std_msgs/Header.h>
 #include <std_srvs/Empty.h>
 #include <std_srvs/Trigger.h>
+#include <dynamic_reconfigure/server.h>
 #include <tf2_ros/transform_broadcaster.h>
 
 #include "satloc/geo/local_frame.h"
+#include "satloc/PfLocalizerConfig.h"
+#include "satloc/ros/pf_localizer_params.h"
 #include "satloc/pf/localizer.h"
 
 namespace satloc {
-
-/// Parameters of pf_localizer, read once at start-up (see config/pf_localizer.yaml).
-struct PfLocalizerParams {
-  std::string map_frame = "map", odom_frame = "odom", base_frame = "base_link";
-  std::string init_mode = "known";          ///< known | global
-  std::optional<pf::Pose2> init_pose;       ///< ~init_pose [x, y, yaw]; else wait for initialpose
-  double init_sigma_xy_m = 5.0, init_sigma_yaw_rad = 0.0873, init_speed_mps = 0.0;
-  int particles_known = 2000, particles_global = 50000;
-  double transform_tolerance_s = 0.1;
-  double max_vo_gap_s = 0.5;                ///< a larger gap between VO messages is reported
-  double features_timeout_s = 0.3;          ///< a frame waits this long (VO time) for its top view
-  double stamp_tolerance_s = 0.005;         ///< top view and VO stamps closer than this match
-  double distance_max_m = 10.0;             ///< map_server's distance_max_m (I_MDT full scale)
-  double road_floor = 1.0e-3;               ///< I_RD below this (rounded to 0 cells) is raised to it
-  double gps_sigma_m = 5.0;                 ///< used when a fix has no covariance
-  double gps_max_age_s = 0.5;
-  double converged_sigma_m = 2.0;           ///< "converged" when the position std dev is below
-  int max_published_particles = 2000;
-  std::string output_dir;                   ///< where ~save_trajectory writes ("" = not set)
-  std::optional<geo::GeoPoint> geo_origin;  ///< from ~geo_origin_lat/lon or ~map's map.yaml
-  pf::LocalizerParams core;
-};
 
 /// The pf_localizer node class (see the file comment).
 class PfLocalizer {
@@ -64,6 +45,8 @@ class PfLocalizer {
     pf::Pose2 odom;  ///< odom -> base_link, planar
   };
   void readParameters();
+  /// dynamic_reconfigure: applies the new noise and weights, or keeps the old ones if invalid.
+  void onReconfigure(PfLocalizerConfig& config, uint32_t level);
   void onLayer(const nav_msgs::OccupancyGridConstPtr& msg, int layer);
   void rebuildMap();
   void onOdometry(const nav_msgs::OdometryConstPtr& msg);
@@ -94,6 +77,7 @@ class PfLocalizer {
   ros::Publisher particles_pub_, pose_pub_, path_pub_, fix_pub_, info_pub_;
   ros::ServiceServer global_srv_, save_srv_;
   tf2_ros::TransformBroadcaster tf_broadcaster_;
+  std::unique_ptr<dynamic_reconfigure::Server<PfLocalizerConfig>> reconfigure_;
 
   std::deque<Frame> pending_;   ///< VO frames waiting for their top view
   std::deque<nav_msgs::OccupancyGridConstPtr> features_;

@@ -9,20 +9,26 @@ Localizer::Localizer(const LocalizerParams& params)
 
 void Localizer::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d& cov, double v,
                           std::size_t count) {
-  filter_.initKnown(stamp, mean, cov, v, count);
+  speed_from_vo_ = v < 0.0;
+  filter_.initKnown(stamp, mean, cov, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
   online_path_.clear();
   estimate(OdometryStep{});
 }
 
 void Localizer::initGlobal(double stamp, double v, std::size_t count) {
-  filter_.initGlobal(stamp, v, count);
+  speed_from_vo_ = v < 0.0;
+  filter_.initGlobal(stamp, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
   online_path_.clear();
   estimate(OdometryStep{});
 }
 
 void Localizer::update(const FrameInput& in) {
+  if (speed_from_vo_ && in.step.dt > 0.0) {
+    filter_.setSpeed(in.step.dd_obs / in.step.dt);
+    speed_from_vo_ = false;
+  }
   filter_.predict(in.stamp, in.step);
   filter_.weightChamfer(in.top_view);
   if (in.gps) filter_.weightGps(in.gps->head<2>(), in.gps->z());

@@ -207,6 +207,11 @@ void ParticleFilter::predict(double stamp, const OdometryStep& step) {
   });
 }
 
+void ParticleFilter::setSpeed(double v) {
+  if (!std::isfinite(v)) throw std::invalid_argument("pf: setSpeed needs a finite speed");
+  std::fill(particles_.v.begin(), particles_.v.end(), v);
+}
+
 double ParticleFilter::chamferCost(const Pose2& pose, const std::vector<Eigen::Vector2f>& points) const {
   if (!map_ || map_->satellite_features_distance.empty() || points.empty()) return 0.0;
   return meanFeatureDistance(*map_, pose, toPixelUnits(points, map_->grid.resolution)) / map_->distance_max_m;
