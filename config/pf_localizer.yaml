@@ -16,9 +16,19 @@ init_mode: known
 # init_pose: [0.0, 0.0, 0.0]
 init_sigma_xy: 5.0             # m
 init_sigma_yaw: 0.0873         # rad (5 deg)
-init_speed: 0.0                # m/s, the particles' starting speed
+init_speed: -1.0               # m/s, the particles' starting speed; < 0: that of the first VO step
 particles_known: 2000
 particles_global: 50000
+# Global localization starts softer: the chamfer scale and noise below replace s_I, sigma_theta_rad
+# and sigma_v_mps, VO is the speed control (vo_gain_v 1) and the VO factor is off, until the whole
+# cloud's position std dev is under global_until_sigma (m).
+# Sharper values let lucky wrong particles win before the road's shape has told them apart.
+global_s_I: 0.3
+global_sigma_theta_rad: 0.03
+global_sigma_v_mps: 2.5
+global_until_sigma: 2.0
+global_until_frames: 10        # ... for this many frames in a row
+global_kld: true               # KLD-sampling after the global phase, so the 50k particles shrink
 
 # --- Timing.
 transform_tolerance: 0.1       # map -> odom is future-dated by this, as amcl does
@@ -46,25 +56,27 @@ max_published_particles: 2000  # pf/particles is subsampled to about this many
 # output_dir: /path/to/OUT     # ~save_trajectory (and shutdown) write trajectory_pf_{online,smoothed}.tum here
 
 # --- Motion model (noise per nominal frame, scaled by sqrt(dt / nominal_dt_s)).
-sigma_theta_rad: 0.03
-sigma_v_mps: 2.5
+sigma_theta_rad: 0.005
+sigma_v_mps: 0.3
 nominal_dt_s: 0.1
-vo_gain: 1.0                   # 1: VO is the control input; 0: the paper's random walk (then use vo_weight)
+vo_gain: 1.0                   # heading: 1 follows the VO yaw change; 0 the paper's random walk (then use vo_weight)
+vo_gain_v: 0.0                 # speed: 0 the paper's random walk, which keeps a speed per particle, so the
+                               # filter learns the VO's scale error from the map (1: the VO speed each frame)
 
 # --- Weight factors. A weight of 0 switches its factor off; others temper its log.
-vo_weight: 0.0                 # VO agreement exp(-dtheta^2/s_theta - dd^2/s_d)
-s_theta: 0.0002                # rad^2
-s_d: 0.02                      # m^2
+vo_weight: 1.0                 # VO agreement exp(-dtheta^2/s_theta - dd^2/s_d)
+s_theta: 1.0                   # rad^2; wide, because with vo_gain 1 the yaw term would only undo the exploring noise
+s_d: 0.05                      # m^2: 0.22 m per frame, so a VO that reads 2 % short is not forced on the speed
 road_weight: 1.0               # road likelihood I_RD
 chamfer_weight: 1.0            # satellite chamfer exp(-C / (s_I C_max))
-s_I: 0.05
+s_I: 0.1                       # exp(-C / (s_I C_max)): 1 / (0.1 * 2 m) = 5 per metre of mean distance
 max_chamfer_points: 400        # top-view points per particle (evenly subsampled)
 gps_weight: 1.0
 outside_likelihood: 0.0001     # I_RD for particles off the map
 
 # --- Resampling.
 ess_fraction: 0.5              # resample when ESS < ess_fraction * count
-kld: false                     # KLD-sampling of the count
+kld: false                     # KLD-sampling of the count (global localization always uses it: global_kld)
 kld_epsilon: 0.02
 kld_z: 2.33
 kld_cell_m: 1.0

@@ -383,6 +383,7 @@ void PfLocalizer::publishDiagnostics(double stamp) {
   status.values = {kv("ess", std::to_string(s.ess)),
                    kv("particles", std::to_string(localizer_->filter().particles().size())),
                    kv("converged", converged ? "true" : "false"),
+                   kv("global_phase", localizer_->globalPhase() ? "true" : "false"),
                    kv("position_sigma_m", std::to_string(sigma)),
                    kv("off_map", std::to_string(s.off_map)),
                    kv("resampled", s.resampled ? "true" : "false"),

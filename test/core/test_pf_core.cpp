@@ -243,3 +243,20 @@ TEST(PfLocalizer, UnknownStartSpeedComesFromTheFirstVoStep) {
   for (double v : loc.filter().particles().v) EXPECT_DOUBLE_EQ(v, 15.0);
   EXPECT_NEAR(loc.online().x, 3.0, 0.05);
 }
+
+TEST(PfLocalizer, StartSpeedSkipsAStepAcrossAGap) {
+  LocalizerParams params;
+  params.pf.motion.sigma_theta_rad = 0.0;
+  params.pf.motion.sigma_v_mps = 0.0;
+  params.pf.motion.vo_gain_v = 0.0;
+  Localizer loc(params);
+  loc.initKnown(0.0, Pose2{0.0, 0.0, 0.0}, Eigen::Matrix3d::Identity() * 1e-6, -1.0, 20);
+  FrameInput in;
+  in.stamp = 30.0;  // 30 s and 100 m later: 3.3 m/s on average, not the car's speed
+  in.step = OdometryStep{30.0, 100.0, 0.0};
+  loc.update(in);
+  in.stamp = 30.1;
+  in.step = OdometryStep{0.1, 1.2, 0.0};
+  loc.update(in);
+  for (double v : loc.filter().particles().v) EXPECT_DOUBLE_EQ(v, 12.0);
+}

@@ -18,6 +18,22 @@ namespace satloc::pf {
 struct LocalizerParams {
   PfParams pf;
   ModeParams modes;
+  /// Global localization starts with a softer satellite factor, wider noise, VO as the speed
+  /// control (vo_gain_v 1) and no VO factor:
+  /// among 50k particles, lucky wrong ones would otherwise outweigh the right hypothesis
+  /// before the road's shape has told them apart (ci_small, 3 seeds: s_I 0.1 locked onto the
+  /// opposite direction every time, 0.3 converged within 7 s every time). The tracking values
+  /// of `pf` take over once the whole cloud's position std dev is below global_until_sigma_m.
+  double global_s_I = 0.3;
+  double global_sigma_theta_rad = 0.03;
+  double global_sigma_v_mps = 2.5;
+  double global_until_sigma_m = 2.0;
+  /// ... for this many frames in a row: one sharp observation (a GPS fix over a cloud spread
+  /// by a gap) can collapse the cloud onto a few particles whose headings are still random.
+  int global_until_frames = 10;
+  /// Once the global phase is over, KLD-sampling is on for the rest of the run, so the 50k
+  /// particles shrink to what the converged cloud needs.
+  bool global_kld = true;
 };
 
 /// The observations of one frame.
@@ -35,10 +51,16 @@ class Localizer {
   explicit Localizer(const LocalizerParams& params);
 
   void setMap(std::shared_ptr<const PfMap> map) { filter_.setMap(std::move(map)); }
-  /// Replaces the filter's parameters at run time (the state stays). @throws as pf::validate.
-  void setPfParams(const PfParams& params) { filter_.setParams(params); }
+  /// Replaces the filter's parameters at run time (the state stays; during the global phase
+  /// its overrides stay on top). @throws as pf::validate.
+  void setPfParams(const PfParams& params);
+  /// True from initGlobal until the cloud has converged (see LocalizerParams).
+  bool globalPhase() const { return global_phase_; }
+  /// The largest position standard deviation of the whole weighted particle cloud (m).
+  double cloudSigma() const;
   /// Known and global initialization (see ParticleFilter). A negative speed `v` means
-  /// unknown: the particles take the speed of the first VO step.
+  /// unknown: the particles take the speed of the first regular VO step (dt at most three
+  /// nominal frames).
   void initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d& cov, double v, std::size_t count);
   void initGlobal(double stamp, double v, std::size_t count);
   bool initialized() const { return filter_.initialized(); }
@@ -61,12 +83,17 @@ class Localizer {
 
  private:
   void estimate(OdometryStep step);
+  /// The filter's parameters for the current phase.
+  PfParams phaseParams() const;
 
   LocalizerParams params_;
   ParticleFilter filter_;
   ModeTracker tracker_;
   StampedPath online_path_;
   bool speed_from_vo_ = false;  ///< the next update sets the particles' speed from its VO step
+  bool global_phase_ = false;
+  bool global_init_ = false;  ///< the last initialization was global
+  int converged_frames_ = 0;  ///< consecutive frames of the global phase with a converged cloud
 };
 
 }  // namespace satloc::pf

@@ -1,5 +1,9 @@
 #include "satloc/pf/localizer.h"
 
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+
 #include "satloc/pf/trajectory_io.h"
 
 namespace satloc::pf {
@@ -10,6 +14,9 @@ Localizer::Localizer(const LocalizerParams& params)
 void Localizer::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d& cov, double v,
                           std::size_t count) {
   speed_from_vo_ = v < 0.0;
+  global_phase_ = false;
+  global_init_ = false;
+  filter_.setParams(phaseParams());
   filter_.initKnown(stamp, mean, cov, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
   online_path_.clear();
@@ -18,6 +25,10 @@ void Localizer::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d
 
 void Localizer::initGlobal(double stamp, double v, std::size_t count) {
   speed_from_vo_ = v < 0.0;
+  global_phase_ = true;
+  global_init_ = true;
+  converged_frames_ = 0;
+  filter_.setParams(phaseParams());
   filter_.initGlobal(stamp, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
   online_path_.clear();
@@ -25,7 +36,9 @@ void Localizer::initGlobal(double stamp, double v, std::size_t count) {
 }
 
 void Localizer::update(const FrameInput& in) {
-  if (speed_from_vo_ && in.step.dt > 0.0) {
+  // The start speed comes from the first regular VO step: a step across a gap (a paused bag,
+  // a re-initialization between two drives) averages over the gap and says little.
+  if (speed_from_vo_ && in.step.dt > 0.0 && in.step.dt <= 3.0 * params_.pf.motion.nominal_dt_s) {
     filter_.setSpeed(in.step.dd_obs / in.step.dt);
     speed_from_vo_ = false;
   }
@@ -33,7 +46,55 @@ void Localizer::update(const FrameInput& in) {
   filter_.weightChamfer(in.top_view);
   if (in.gps) filter_.weightGps(in.gps->head<2>(), in.gps->z());
   filter_.finishFrame();
+  if (global_phase_) {
+    converged_frames_ = cloudSigma() < params_.global_until_sigma_m ? converged_frames_ + 1 : 0;
+    if (converged_frames_ >= params_.global_until_frames) {
+      global_phase_ = false;
+      filter_.setParams(phaseParams());
+    }
+  }
   estimate(in.step);
+}
+
+void Localizer::setPfParams(const PfParams& params) {
+  const PfParams old = params_.pf;
+  params_.pf = params;
+  try {
+    filter_.setParams(phaseParams());
+  } catch (...) {
+    params_.pf = old;
+    throw;
+  }
+}
+
+PfParams Localizer::phaseParams() const {
+  PfParams p = params_.pf;
+  if (global_init_ && !global_phase_ && params_.global_kld) p.resample.kld = true;
+  if (global_phase_) {
+    p.weight.s_I = params_.global_s_I;
+    p.motion.sigma_theta_rad = params_.global_sigma_theta_rad;
+    p.motion.sigma_v_mps = params_.global_sigma_v_mps;
+    // The VO is the speed control while the noise explores widely; a speed memory and the VO
+    // factor belong to tracking (with them a GPS fix after a global start locked the cloud
+    // onto a wrong heading in pf_localizer.test).
+    p.motion.vo_gain_v = 1.0;
+    p.weight.vo_weight = 0.0;
+  }
+  return p;
+}
+
+double Localizer::cloudSigma() const {
+  const Particles& P = filter_.particles();
+  const std::vector<double> w = filter_.weights();
+  double mx = 0.0, my = 0.0;
+  for (std::size_t i = 0; i < P.size(); ++i) mx += w[i] * P.x[i], my += w[i] * P.y[i];
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (std::size_t i = 0; i < P.size(); ++i) {
+    const Eigen::Vector2d d(P.x[i] - mx, P.y[i] - my);
+    cov += w[i] * d * d.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eigen(cov);
+  return std::sqrt(std::max(0.0, eigen.eigenvalues().maxCoeff()));
 }
 
 void Localizer::estimate(OdometryStep step) {

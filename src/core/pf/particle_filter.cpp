@@ -183,6 +183,11 @@ void ParticleFilter::predict(double stamp, const OdometryStep& step) {
   const PfMap* map = map_.get();
   const bool road = wp.road_weight > 0.0 && map && !map->road_likelihood.empty();
   const float outside = static_cast<float>(wp.outside_likelihood);
+  // s_theta and s_d are given for a nominal frame; the disagreement between a particle's
+  // motion and VO grows with the step, so a step of k frames widens them by k^2. Unscaled, a
+  // 30 s gap collapsed 50000 particles onto the one whose speed happened to fit the gap.
+  const double steps = std::max(1.0, step.dt / mp.nominal_dt_s);
+  const double s_theta = wp.s_theta * steps * steps, s_d = wp.s_d * steps * steps;
   Particles& P = particles_;
   forChunks(P.size(), params_.threads_chunks, params_.seed, frame_,
             [&](std::size_t begin, std::size_t end, std::mt19937_64& rng) {
@@ -195,7 +200,7 @@ void ParticleFilter::predict(double stamp, const OdometryStep& step) {
         // DESIGN §6: dtheta_i = (theta_i - theta_j) - dtheta_obs, dd_i = dt v_i - dd_obs.
         const double dtheta = (P.theta[i] - theta_parent) - step.dtheta_obs;
         const double dd = step.dt * P.v[i] - step.dd_obs;
-        lw -= wp.vo_weight * (dtheta * dtheta / wp.s_theta + dd * dd / wp.s_d);
+        lw -= wp.vo_weight * (dtheta * dtheta / s_theta + dd * dd / s_d);
       }
       if (road) {
         const float ird = sampleBilinear(map->road_likelihood, map->grid, P.x[i], P.y[i], outside);

@@ -50,6 +50,15 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("threads_chunks", core->pf.threads_chunks, core->pf.threads_chunks);
   pnh.param("keep_ancestry", core->pf.keep_ancestry, core->pf.keep_ancestry);
   pnh.param("prune_every", core->pf.prune_every, core->pf.prune_every);
+  pnh.param("global_s_I", core->global_s_I, core->global_s_I);
+  pnh.param("global_sigma_theta_rad", core->global_sigma_theta_rad, core->global_sigma_theta_rad);
+  pnh.param("global_sigma_v_mps", core->global_sigma_v_mps, core->global_sigma_v_mps);
+  pnh.param("global_until_sigma", core->global_until_sigma_m, core->global_until_sigma_m);
+  pnh.param("global_kld", core->global_kld, core->global_kld);
+  pnh.param("global_until_frames", core->global_until_frames, core->global_until_frames);
+  require(core->global_until_frames >= 1, "global_until_frames must be >= 1");
+  require(core->global_s_I > 0.0 && core->global_sigma_theta_rad >= 0.0 && core->global_sigma_v_mps >= 0.0 && core->global_until_sigma_m > 0.0,
+          "global_s_I and global_until_sigma must be > 0, global_sigma_theta_rad and global_sigma_v_mps >= 0");
   pf::ModeParams& md = core->modes;
   pnh.param("max_modes", md.max_modes, md.max_modes);
   pnh.param("mode_cell_m", md.cell_m, md.cell_m);
