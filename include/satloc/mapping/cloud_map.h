@@ -1,0 +1,119 @@
+#pragma once
+/// @file
+/// The merged 3D map of a drive (Senlet & Elgammal 2011, §5; DESIGN §6): frame clouds are
+/// placed in `map` by the map <- cloud pose and merged on an x-y grid. Each cell keeps
+/// separate z clusters, so a trunk under a canopy stays two surfaces; a point within the
+/// z tolerance of a cluster merges into it (running mean of position and colour, count).
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <stdexcept>
+#include <unordered_map>
+#include <vector>
+
+#include "satloc/stereo/point_cloud.h"
+
+namespace satloc::mapping {
+
+/// A bad mapping input, parameter or file; what() names it.
+class MappingError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// How clouds are merged (config/cloud_mapper.yaml).
+struct CloudMapParams {
+  double cell_size = 0.05;         ///< x-y cell side (m)
+  double z_tolerance = 0.10;       ///< a point within this of a cluster's mean z merges into it (m)
+  int max_clusters_per_cell = 8;   ///< beyond this, a point merges into its nearest cluster
+  /// Memory bound: once this many clusters exist (about 32 bytes each plus 4 KB per
+  /// 32 x 32-cell tile), points that would open a new cluster are dropped and counted.
+  size_t max_clusters = 20'000'000;
+  double max_abs_coordinate_m = 1e6;  ///< points farther from the map origin are invalid (m)
+
+  /// Throws MappingError naming the first bad field.
+  void validate() const;
+};
+
+/// One merged cluster: mean position (m, map) and colour (R, G, B), and its point count.
+struct MapPoint {
+  Eigen::Vector3f xyz = Eigen::Vector3f::Zero();
+  cv::Vec3b rgb{0, 0, 0};
+  uint32_t count = 0;
+};
+
+/// What one insert() did with its points.
+struct InsertCounts {
+  size_t merged = 0;    ///< joined an existing cluster
+  size_t created = 0;   ///< opened a new cluster
+  size_t invalid = 0;   ///< NaN, infinite or beyond max_abs_coordinate_m: skipped
+  size_t dropped = 0;   ///< would have opened a cluster beyond max_clusters: skipped
+};
+
+/// Totals over every insert() since construction or clear().
+struct CloudMapStats {
+  size_t frames = 0;        ///< insert() calls
+  size_t empty_frames = 0;  ///< of which had no point
+  size_t points_in = 0;     ///< points offered, valid or not
+  size_t invalid = 0;
+  size_t dropped = 0;
+  size_t cells = 0;         ///< occupied x-y cells
+  size_t clusters = 0;      ///< z clusters over all cells (points of the merged cloud)
+};
+
+/// The x-y grid of z clusters. Cells are stored in 32 x 32 tiles created on demand, so the
+/// memory follows the driven corridor, not the map's bounding box.
+class CloudMap {
+ public:
+  /// Throws MappingError on bad parameters.
+  explicit CloudMap(const CloudMapParams& params = CloudMapParams());
+
+  /// Merges `cloud` (any frame) placed by `map_T_cloud`. Non-finite points are skipped and
+  /// counted; an empty cloud only counts. Throws MappingError on a non-finite pose.
+  InsertCounts insert(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud);
+
+  /// Calls `visit` once per cluster, in no particular but repeatable order.
+  void forEach(const std::function<void(const MapPoint&)>& visit) const;
+
+  /// Every cluster (copies; prefer forEach for large maps).
+  std::vector<MapPoint> points() const;
+
+  /// The clusters of the cell holding map point (x, y), lowest z first.
+  std::vector<MapPoint> cell(double x, double y) const;
+
+  const CloudMapStats& stats() const { return stats_; }
+  const CloudMapParams& params() const { return params_; }
+  /// Bytes held by the tiles and clusters (approximate: excludes the hash table's nodes).
+  size_t memoryBytes() const;
+  void clear();
+
+ private:
+  static constexpr int kTileSide = 32;
+  struct Cluster {
+    float x, y, z;
+    float r, g, b;
+    uint32_t count;
+    int32_t next;  // next cluster of the same cell in the tile's pool, -1 = none
+  };
+  struct Tile {
+    std::array<int32_t, kTileSide * kTileSide> first;  // first cluster of each cell, -1 = empty
+    std::vector<Cluster> pool;
+    Tile() { first.fill(-1); }
+  };
+  Tile* tileAt(int64_t tx, int64_t ty, bool create);
+  const Tile* findTile(int64_t tx, int64_t ty) const;
+  void add(const Eigen::Vector3f& p, const cv::Vec3b& rgb, InsertCounts* counts);
+
+  CloudMapParams params_;
+  CloudMapStats stats_;
+  std::unordered_map<uint64_t, std::unique_ptr<Tile>> tiles_;
+  Tile* last_tile_ = nullptr;  // cache: consecutive points mostly share a tile
+  uint64_t last_key_ = 0;
+};
+
+}  // namespace satloc::mapping

@@ -1,0 +1,232 @@
+#include "satloc/mapping/overlay.h"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+#include "satloc/mapping/cloud_io.h"
+
+namespace satloc::mapping {
+namespace {
+
+uint64_t tileKey(int tx, int ty) {
+  return (static_cast<uint64_t>(static_cast<uint32_t>(tx)) << 32) | static_cast<uint32_t>(ty);
+}
+
+}  // namespace
+
+void OverlayParams::validate() const {
+  if (!(resolution > 0.0)) throw MappingError("overlay resolution must be > 0 m per pixel");
+  if (!(max_range_m > 0.0)) throw MappingError("overlay max_range_m must be > 0 m");
+  if (!std::isfinite(max_height_m)) throw MappingError("overlay max_height_m must be finite (m)");
+  if (!(alpha > 0.0 && alpha <= 1.0)) throw MappingError("overlay alpha must be in (0, 1]");
+  if (!(margin_m >= 0.0)) throw MappingError("overlay margin_m must be >= 0 m");
+  if (max_tiles < 1) throw MappingError("overlay max_tiles must be >= 1");
+}
+
+OverlayCanvas::Tile::Tile()
+    : z(kTileSide * kTileSide, std::numeric_limits<float>::infinity()),
+      bgr(kTileSide * kTileSide, cv::Vec3b(0, 0, 0)),
+      label(kTileSide * kTileSide, kNoLabel) {}
+
+OverlayCanvas::OverlayCanvas(const geo::GridGeometry& satellite, const OverlayParams& params)
+    : params_(params), satellite_(satellite) {
+  params_.validate();
+  if (satellite.width <= 0 || satellite.height <= 0 || !(satellite.resolution > 0.0))
+    throw MappingError("the satellite grid is empty or has no resolution");
+  const double ratio = satellite.resolution / params_.resolution;
+  factor_ = static_cast<int>(std::lround(ratio));
+  if (factor_ < 1 || std::abs(ratio - factor_) > 1e-6 * ratio)
+    throw MappingError("overlay resolution " + std::to_string(params_.resolution) +
+                       " m must divide the satellite's " + std::to_string(satellite.resolution) +
+                       " m by an integer factor");
+  grid_ = satellite;
+  grid_.width = satellite.width * factor_;
+  grid_.height = satellite.height * factor_;
+  grid_.resolution = satellite.resolution / factor_;
+}
+
+OverlayCanvas::Tile* OverlayCanvas::tileAt(int col, int row, bool create) {
+  const uint64_t key = tileKey(col / kTileSide, row / kTileSide);
+  auto it = tiles_.find(key);
+  if (it != tiles_.end()) return it->second.get();
+  if (!create || tiles_.size() >= params_.max_tiles) return nullptr;
+  return tiles_.emplace(key, std::make_unique<Tile>()).first->second.get();
+}
+
+const OverlayCanvas::Tile* OverlayCanvas::findTile(int col, int row) const {
+  const auto it = tiles_.find(tileKey(col / kTileSide, row / kTileSide));
+  return it == tiles_.end() ? nullptr : it->second.get();
+}
+
+OverlayCounts OverlayCanvas::paste(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud,
+                                   const Eigen::Isometry3d& map_T_base, const std::vector<uint8_t>* labels) {
+  if (!map_T_cloud.matrix().allFinite() || !map_T_base.matrix().allFinite())
+    throw MappingError("the overlay's map <- cloud or map <- base_link pose is not finite");
+  if (labels != nullptr && labels->size() != cloud.size())
+    throw MappingError("the cloud has " + std::to_string(cloud.size()) + " points but " +
+                       std::to_string(labels->size()) + " labels");
+  OverlayCounts counts;
+  const Eigen::Affine3f map_from_cloud = map_T_cloud.cast<float>();
+  const Eigen::Affine3f base_from_cloud = (map_T_base.inverse() * map_T_cloud).cast<float>();
+  const float range2 = static_cast<float>(params_.max_range_m * params_.max_range_m);
+  const float max_h = static_cast<float>(params_.max_height_m);
+  const double inv_res = 1.0 / grid_.resolution;
+  Tile* tile = nullptr;
+  uint64_t tile_key = ~uint64_t{0};
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Vector3f q(cloud.xyz[i].x, cloud.xyz[i].y, cloud.xyz[i].z);
+    if (!q.allFinite()) {
+      ++counts.invalid;
+      continue;
+    }
+    const Eigen::Vector3f b = base_from_cloud * q;
+    if (b.head<2>().squaredNorm() > range2 || b.z() > max_h) {
+      ++counts.out_of_range;
+      continue;
+    }
+    const Eigen::Vector3f p = map_from_cloud * q;
+    const double u = (p.x() - grid_.origin.x()) * inv_res;
+    const double v = grid_.height - (p.y() - grid_.origin.y()) * inv_res;
+    if (!(u >= 0.0 && u < grid_.width && v >= 0.0 && v < grid_.height)) {
+      ++counts.outside;
+      continue;
+    }
+    const int col = static_cast<int>(u), row = static_cast<int>(v);
+    const uint64_t key = tileKey(col / kTileSide, row / kTileSide);
+    if (key != tile_key) {
+      tile = tileAt(col, row, true);
+      tile_key = key;
+    }
+    if (tile == nullptr) {
+      ++counts.dropped;
+      tile_key = ~uint64_t{0};
+      continue;
+    }
+    const int k = (row % kTileSide) * kTileSide + col % kTileSide;
+    if (!(p.z() < tile->z[k])) {
+      ++counts.higher;
+      continue;
+    }
+    if (std::isinf(tile->z[k])) {
+      ++known_;
+      min_col_ = known_ == 1 ? col : std::min(min_col_, col);
+      max_col_ = known_ == 1 ? col : std::max(max_col_, col);
+      min_row_ = known_ == 1 ? row : std::min(min_row_, row);
+      max_row_ = known_ == 1 ? row : std::max(max_row_, row);
+    }
+    tile->z[k] = p.z();
+    const cv::Vec3b rgb = cloud.rgb.empty() ? cv::Vec3b(255, 255, 255) : cloud.rgb[i];
+    tile->bgr[k] = cv::Vec3b(rgb[2], rgb[1], rgb[0]);
+    tile->label[k] = labels != nullptr ? (*labels)[i] : kNoLabel;
+    ++counts.pasted;
+  }
+  return counts;
+}
+
+std::optional<OverlayPixel> OverlayCanvas::at(int col, int row) const {
+  if (col < 0 || row < 0 || col >= grid_.width || row >= grid_.height) return std::nullopt;
+  const Tile* tile = findTile(col, row);
+  if (tile == nullptr) return std::nullopt;
+  const int k = (row % kTileSide) * kTileSide + col % kTileSide;
+  if (std::isinf(tile->z[k])) return std::nullopt;
+  return OverlayPixel{tile->z[k], tile->bgr[k], tile->label[k]};
+}
+
+void OverlayCanvas::forEachKnown(const std::function<void(int, int, const OverlayPixel&)>& visit) const {
+  for (const auto& kv : tiles_) {
+    const int c0 = static_cast<int>(kv.first >> 32) * kTileSide;
+    const int r0 = static_cast<int>(kv.first & 0xffffffffu) * kTileSide;
+    const Tile& t = *kv.second;
+    for (int k = 0; k < kTileSide * kTileSide; ++k) {
+      if (!std::isinf(t.z[k])) visit(c0 + k % kTileSide, r0 + k / kTileSide, OverlayPixel{t.z[k], t.bgr[k], t.label[k]});
+    }
+  }
+}
+
+cv::Rect OverlayCanvas::corridor() const {
+  if (known_ == 0) return {};
+  const int m = static_cast<int>(std::ceil(params_.margin_m / grid_.resolution - 1e-9));
+  const cv::Rect box(min_col_ - m, min_row_ - m, max_col_ - min_col_ + 1 + 2 * m, max_row_ - min_row_ + 1 + 2 * m);
+  return box & cv::Rect(0, 0, grid_.width, grid_.height);
+}
+
+OverlayImage OverlayCanvas::render(const cv::Mat& satellite_bgr, std::optional<cv::Rect> region) const {
+  if (satellite_bgr.type() != CV_8UC3 || satellite_bgr.cols != satellite_.width || satellite_bgr.rows != satellite_.height)
+    throw MappingError("the satellite image must be CV_8UC3 of the satellite grid's size (" +
+                       std::to_string(satellite_.width) + "x" + std::to_string(satellite_.height) + ")");
+  const cv::Rect roi = region.value_or(corridor()) & cv::Rect(0, 0, grid_.width, grid_.height);
+  OverlayImage out;
+  if (roi.empty()) return out;
+  // Upsample only the satellite pixels under the region (plus one for the interpolation).
+  const cv::Rect sat_roi = cv::Rect(roi.x / factor_ - 1, roi.y / factor_ - 1, roi.width / factor_ + 3,
+                                    roi.height / factor_ + 3) & cv::Rect(0, 0, satellite_.width, satellite_.height);
+  cv::Mat up;
+  cv::resize(satellite_bgr(sat_roi), up, cv::Size(), factor_, factor_, cv::INTER_LINEAR);
+  const cv::Rect in_up(roi.x - sat_roi.x * factor_, roi.y - sat_roi.y * factor_, roi.width, roi.height);
+  out.bgr = up(in_up).clone();
+  up.release();
+  out.known = cv::Mat::zeros(roi.size(), CV_8UC1);
+  const float a = static_cast<float>(params_.alpha);
+  forEachKnown([&](int col, int row, const OverlayPixel& p) {
+    if (!roi.contains(cv::Point(col, row))) return;
+    cv::Vec3b& dst = out.bgr.at<cv::Vec3b>(row - roi.y, col - roi.x);
+    for (int c = 0; c < 3; ++c) dst[c] = cv::saturate_cast<uchar>(a * p.bgr[c] + (1.0f - a) * dst[c]);
+    out.known.at<uchar>(row - roi.y, col - roi.x) = 255;
+  });
+  out.grid = grid_;
+  out.grid.width = roi.width;
+  out.grid.height = roi.height;
+  out.grid.origin = {grid_.origin.x() + roi.x * grid_.resolution,
+                     grid_.origin.y() + (grid_.height - roi.y - roi.height) * grid_.resolution};
+  return out;
+}
+
+void OverlayCanvas::clear() {
+  tiles_.clear();
+  known_ = 0;
+  max_col_ = max_row_ = -1;
+}
+
+void writeOverlay(const std::string& png_path, const OverlayImage& image, const std::optional<geo::GeoPoint>& geo_origin) {
+  if (image.bgr.empty()) throw MappingError("cannot write " + png_path + ": the overlay is empty (no frame pasted)");
+  const std::filesystem::path png(png_path);
+  writeAtomically(png_path, [&](const std::string& tmp) {
+    // The temporary name must keep the .png extension for OpenCV to pick the encoder.
+    const std::string tmp_png = tmp + ".png";
+    if (!cv::imwrite(tmp_png, image.bgr)) throw MappingError("PNG encoding failed");
+    std::filesystem::rename(tmp_png, tmp);
+  });
+  const double res = image.grid.resolution;
+  const double x_ul = image.grid.origin.x() + 0.5 * res;
+  const double y_ul = image.grid.origin.y() + (image.grid.height - 0.5) * res;
+  auto text = [](const std::string& path, const std::string& body) {
+    writeAtomically(path, [&](const std::string& tmp) {
+      std::ofstream f(tmp);
+      f << body;
+      if (!f.flush()) throw MappingError("write failed");
+    });
+  };
+  char buf[512];
+  std::snprintf(buf, sizeof(buf), "%.10g\n0\n0\n%.10g\n%.10f\n%.10f\n", res, -res, x_ul, y_ul);
+  text(std::filesystem::path(png).replace_extension(".pgw").string(), buf);
+  std::string yaml = "# satloc overlay (DESIGN §4 bundle layout): top views on the satellite map. Row 0 = north.\n";
+  yaml += "satellite: " + png.filename().string() + "\n";
+  std::snprintf(buf, sizeof(buf), "resolution: %.10g          # metres per pixel\norigin: [%.6f, %.6f, 0.0]   # map x, y (m) of the lower-left pixel's lower-left corner\n",
+                res, image.grid.origin.x(), image.grid.origin.y());
+  yaml += buf;
+  if (geo_origin) {
+    std::snprintf(buf, sizeof(buf), "geo_origin: {lat: %.9f, lon: %.9f, alt: %.3f}   # WGS84 point of map (0, 0)\n",
+                  geo_origin->lat, geo_origin->lon, geo_origin->alt);
+    yaml += buf;
+  }
+  text(std::filesystem::path(png).replace_extension(".yaml").string(), yaml);
+}
+
+}  // namespace satloc::mapping

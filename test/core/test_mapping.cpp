@@ -1,0 +1,291 @@
+// Known-answer tests of the mapping module: the z-clustered x-y grid merge, its PLY / PCD
+// files, the lowest-z overlay and the TUM trajectory.
+#include <gtest/gtest.h>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+#include "satloc/mapping/cloud_io.h"
+#include "satloc/mapping/cloud_map.h"
+#include "satloc/mapping/overlay.h"
+#include "satloc/mapping/trajectory.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using satloc::mapping::CloudMap;
+using satloc::mapping::CloudMapParams;
+using satloc::mapping::MapPoint;
+using satloc::mapping::MappingError;
+using satloc::mapping::OverlayCanvas;
+using satloc::mapping::OverlayParams;
+using satloc::stereo::PointCloud;
+
+PointCloud cloudOf(const std::vector<cv::Point3f>& xyz, cv::Vec3b rgb = {10, 20, 30}) {
+  PointCloud c;
+  c.xyz = xyz;
+  c.rgb.assign(xyz.size(), rgb);
+  return c;
+}
+
+const Eigen::Isometry3d kIdentity = Eigen::Isometry3d::Identity();
+
+class TempDir : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("satloc_mapping_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
+                                        "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+TEST(CloudMap, TrunkUnderCanopyStaysTwoClusters) {
+  CloudMap map;  // 5 cm cells, 10 cm z tolerance
+  // One cell (x, y in [1.00, 1.05)): a trunk at z = 0.5 and a canopy at z = 4.0.
+  map.insert(cloudOf({{1.01f, 1.01f, 0.50f}, {1.02f, 1.03f, 0.52f}}, {100, 0, 0}), kIdentity);
+  map.insert(cloudOf({{1.04f, 1.02f, 4.00f}, {1.03f, 1.01f, 4.04f}}, {0, 200, 0}), kIdentity);
+  const auto cell = map.cell(1.02, 1.02);
+  ASSERT_EQ(cell.size(), 2u);
+  EXPECT_NEAR(cell[0].xyz.z(), 0.51, 1e-5);
+  EXPECT_EQ(cell[0].count, 2u);
+  EXPECT_EQ(cell[0].rgb, cv::Vec3b(100, 0, 0));
+  EXPECT_NEAR(cell[1].xyz.z(), 4.02, 1e-5);
+  EXPECT_EQ(cell[1].rgb, cv::Vec3b(0, 200, 0));
+  EXPECT_EQ(map.stats().cells, 1u);
+  EXPECT_EQ(map.stats().clusters, 2u);
+}
+
+TEST(CloudMap, ClosePointsMergeToTheirMean) {
+  CloudMap map;
+  PointCloud c = cloudOf({{0.01f, 0.01f, 1.00f}, {0.02f, 0.03f, 1.04f}, {0.04f, 0.02f, 1.09f}});
+  c.rgb[0] = cv::Vec3b(0, 0, 0);
+  c.rgb[1] = cv::Vec3b(30, 60, 90);
+  c.rgb[2] = cv::Vec3b(60, 120, 180);
+  const auto counts = map.insert(c, kIdentity);
+  EXPECT_EQ(counts.created, 1u);
+  EXPECT_EQ(counts.merged, 2u);
+  const auto cell = map.cell(0.0, 0.0);
+  ASSERT_EQ(cell.size(), 1u);
+  EXPECT_NEAR(cell[0].xyz.x(), 0.07f / 3, 1e-6);
+  EXPECT_NEAR(cell[0].xyz.y(), 0.02, 1e-6);
+  EXPECT_NEAR(cell[0].xyz.z(), 1.0433333, 1e-5);
+  EXPECT_EQ(cell[0].rgb, cv::Vec3b(30, 60, 90));
+  EXPECT_EQ(cell[0].count, 3u);
+  // Neighbouring cells (also across zero, where floor matters) stay apart.
+  map.insert(cloudOf({{-0.01f, 0.01f, 1.0f}, {0.06f, 0.01f, 1.0f}}), kIdentity);
+  EXPECT_EQ(map.stats().cells, 3u);
+}
+
+TEST(CloudMap, PlacesCloudsByThePose) {
+  CloudMap map;
+  Eigen::Isometry3d map_T_cloud = Eigen::Isometry3d::Identity();
+  map_T_cloud.linear() = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  map_T_cloud.translation() = Eigen::Vector3d(10.0, 20.0, 0.5);
+  map.insert(cloudOf({{1.0f, 0.0f, 0.0f}}), map_T_cloud);  // forward 1 m, rotated to +y
+  const auto points = map.points();
+  ASSERT_EQ(points.size(), 1u);
+  EXPECT_NEAR(points[0].xyz.x(), 10.0, 1e-5);
+  EXPECT_NEAR(points[0].xyz.y(), 21.0, 1e-5);
+  EXPECT_NEAR(points[0].xyz.z(), 0.5, 1e-5);
+}
+
+TEST(CloudMap, BadPointsAndEmptyCloudsAreSkippedWithCounts) {
+  CloudMap map;
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  const auto counts = map.insert(cloudOf({{nan, 0, 0}, {0, inf, 0}, {1e8f, 0, 0}, {0.5f, 0.5f, 0.0f}}), kIdentity);
+  EXPECT_EQ(counts.invalid, 3u);
+  EXPECT_EQ(counts.created, 1u);
+  map.insert(PointCloud(), kIdentity);
+  EXPECT_EQ(map.stats().frames, 2u);
+  EXPECT_EQ(map.stats().empty_frames, 1u);
+  EXPECT_EQ(map.stats().invalid, 3u);
+  EXPECT_EQ(map.stats().points_in, 4u);
+  Eigen::Isometry3d bad = kIdentity;
+  bad.translation().x() = std::nan("");
+  EXPECT_THROW(map.insert(cloudOf({{0, 0, 0}}), bad), MappingError);
+  PointCloud mismatched = cloudOf({{0, 0, 0}});
+  mismatched.rgb.push_back(cv::Vec3b(0, 0, 0));
+  EXPECT_THROW(map.insert(mismatched, kIdentity), MappingError);
+}
+
+TEST(CloudMap, MemoryIsBoundedByMaxClusters) {
+  CloudMapParams p;
+  p.max_clusters = 2;
+  CloudMap map(p);
+  const auto counts = map.insert(cloudOf({{0, 0, 0}, {0, 0, 5}, {3, 3, 0}, {0.01f, 0.01f, 0.02f}}), kIdentity);
+  EXPECT_EQ(counts.created, 2u);
+  EXPECT_EQ(counts.dropped, 1u);  // a third cluster would exceed the bound
+  EXPECT_EQ(counts.merged, 1u);   // merging into an existing one still works
+  EXPECT_EQ(map.stats().clusters, 2u);
+}
+
+TEST(CloudMap, BadParametersAreNamed) {
+  CloudMapParams p;
+  p.cell_size = 0.0;
+  try {
+    CloudMap map(p);
+    FAIL();
+  } catch (const MappingError& e) {
+    EXPECT_NE(std::string(e.what()).find("cell_size"), std::string::npos);
+  }
+}
+
+TEST_F(TempDir, PlySurvivesAWriteAndReadRoundTrip) {
+  CloudMap map;
+  map.insert(cloudOf({{1.01f, 1.01f, 0.5f}, {1.02f, 1.01f, 4.0f}, {-7.3f, 2.2f, -1.0f}}, {1, 2, 3}), kIdentity);
+  map.insert(cloudOf({{1.01f, 1.02f, 0.52f}}, {201, 202, 203}), kIdentity);
+  const auto written = map.points();
+  const std::string path = (dir_ / "cloud.ply").string();
+  const size_t bytes = satloc::mapping::writePly(path, map);
+  EXPECT_EQ(bytes, fs::file_size(path));
+  const auto read = satloc::mapping::readPly(path);
+  ASSERT_EQ(read.size(), 3u);
+  ASSERT_EQ(read.size(), written.size());
+  for (size_t i = 0; i < read.size(); ++i) {
+    EXPECT_EQ(read[i].xyz, written[i].xyz);  // bit-exact floats
+    EXPECT_EQ(read[i].rgb, written[i].rgb);
+    EXPECT_EQ(read[i].count, written[i].count);
+  }
+  EXPECT_EQ(std::count_if(read.begin(), read.end(), [](const MapPoint& p) { return p.count == 2; }), 1);
+  // No temporary file left behind.
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 1);
+}
+
+TEST_F(TempDir, PcdHasItsHeaderAndOneRecordPerCluster) {
+  CloudMap map;
+  map.insert(cloudOf({{0, 0, 0}, {1, 1, 1}}, {255, 0, 1}), kIdentity);
+  const std::string path = (dir_ / "cloud.pcd").string();
+  const size_t bytes = satloc::mapping::writePcd(path, map);
+  std::ifstream in(path, std::ios::binary);
+  std::string line, header;
+  while (std::getline(in, line)) {
+    header += line + "\n";
+    if (line.rfind("DATA", 0) == 0) break;
+  }
+  EXPECT_NE(header.find("FIELDS x y z rgb count"), std::string::npos);
+  EXPECT_NE(header.find("POINTS 2"), std::string::npos);
+  EXPECT_EQ(bytes, header.size() + 2 * 20);
+  float xyz[3];
+  uint32_t rgb = 0;
+  in.read(reinterpret_cast<char*>(xyz), 12);
+  in.read(reinterpret_cast<char*>(&rgb), 4);
+  EXPECT_EQ(rgb, 0xff0001u);
+}
+
+TEST_F(TempDir, BadPlyFilesAreNamed) {
+  const std::string path = (dir_ / "bad.ply").string();
+  std::ofstream(path) << "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n";
+  EXPECT_THROW(satloc::mapping::readPly(path), MappingError);
+  std::ofstream(path) << "ply\nformat binary_little_endian 1.0\nelement vertex 5\nproperty float x\n"
+                         "property float y\nproperty float z\nend_header\nabc";
+  try {
+    satloc::mapping::readPly(path);
+    FAIL();
+  } catch (const MappingError& e) {
+    EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos);
+  }
+  EXPECT_THROW(satloc::mapping::readPly((dir_ / "missing.ply").string()), MappingError);
+}
+
+/// A 4 x 4 satellite grid at 0.25 m with its lower-left corner at (0, 0): a 20 x 20 canvas.
+satloc::geo::GridGeometry satelliteGrid() {
+  satloc::geo::GridGeometry g;
+  g.width = g.height = 4;
+  g.resolution = 0.25;
+  g.origin = {0.0, 0.0};
+  return g;
+}
+
+TEST(Overlay, KeepsTheLowestZ) {
+  OverlayCanvas canvas(satelliteGrid());
+  ASSERT_EQ(canvas.grid().width, 20);
+  // Pixel (col 2, row 17) holds x in [0.10, 0.15), y in [0.10, 0.15).
+  canvas.paste(cloudOf({{0.12f, 0.12f, 0.9f}}, {200, 0, 0}), kIdentity, kIdentity, nullptr);  // a car roof
+  const std::vector<uint8_t> road = {1};
+  canvas.paste(cloudOf({{0.13f, 0.11f, 0.0f}}, {50, 50, 50}), kIdentity, kIdentity, &road);     // the road
+  const auto counts = canvas.paste(cloudOf({{0.11f, 0.14f, 1.2f}}, {0, 0, 200}), kIdentity, kIdentity);
+  EXPECT_EQ(counts.higher, 1u);
+  const auto px = canvas.at(2, 17);
+  ASSERT_TRUE(px.has_value());
+  EXPECT_FLOAT_EQ(px->z, 0.0f);
+  EXPECT_EQ(px->bgr, cv::Vec3b(50, 50, 50));
+  EXPECT_EQ(px->label, 1);
+  EXPECT_EQ(canvas.knownPixels(), 1u);
+  EXPECT_FALSE(canvas.at(3, 17).has_value());
+}
+
+TEST(Overlay, DropsPointsTooHighFarOutsideOrInvalid) {
+  OverlayParams p;
+  p.max_range_m = 0.5;
+  p.max_height_m = 1.0;
+  OverlayCanvas canvas(satelliteGrid(), p);
+  Eigen::Isometry3d base = kIdentity;
+  base.translation() = Eigen::Vector3d(0.5, 0.5, 0.0);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const auto c = canvas.paste(cloudOf({{0.5f, 0.5f, 1.5f}, {0.5f, 0.1f, 0.0f}, {nan, 0, 0}, {0.6f, 0.5f, 0.0f}}),
+                              kIdentity, base);
+  EXPECT_EQ(c.out_of_range, 1u);  // too high
+  EXPECT_EQ(c.invalid, 1u);
+  EXPECT_EQ(c.pasted, 2u);
+  base.translation() = Eigen::Vector3d(-0.2, 0.5, 0.0);
+  EXPECT_EQ(canvas.paste(cloudOf({{-0.1f, 0.5f, 0.0f}}), kIdentity, base).outside, 1u);
+  const std::vector<uint8_t> wrong_labels(3, 0);
+  EXPECT_THROW(canvas.paste(cloudOf({{0.5f, 0.5f, 0.0f}}), kIdentity, base, &wrong_labels), MappingError);
+  EXPECT_THROW(OverlayCanvas(satelliteGrid(), [] { OverlayParams q; q.resolution = 0.07; return q; }()), MappingError);
+}
+
+TEST_F(TempDir, RenderBlendsOverTheSatelliteAndIsGeoreferenced) {
+  OverlayParams p;
+  p.margin_m = 0.05;  // one canvas pixel around the corridor
+  OverlayCanvas canvas(satelliteGrid(), p);
+  canvas.paste(cloudOf({{0.52f, 0.52f, 0.0f}}, {0, 0, 255}), kIdentity, kIdentity);  // col 10, row 9
+  const cv::Mat satellite(4, 4, CV_8UC3, cv::Scalar(0, 100, 0));
+  const auto image = canvas.render(satellite);
+  ASSERT_EQ(image.bgr.size(), cv::Size(3, 3));
+  EXPECT_EQ(image.bgr.at<cv::Vec3b>(1, 1), cv::Vec3b(255, 0, 0));    // the pasted pixel, BGR of red
+  EXPECT_EQ(image.bgr.at<cv::Vec3b>(0, 0), cv::Vec3b(0, 100, 0));    // the upsampled satellite
+  EXPECT_EQ(image.known.at<uchar>(1, 1), 255);
+  EXPECT_EQ(cv::countNonZero(image.known), 1);
+  EXPECT_NEAR(image.grid.origin.x(), 0.45, 1e-9);  // columns 9..11
+  EXPECT_NEAR(image.grid.origin.y(), 0.45, 1e-9);  // rows 8..10 = y 0.45..0.60
+  const std::string png = (dir_ / "overlay.png").string();
+  satloc::mapping::writeOverlay(png, image, satloc::geo::GeoPoint{40.5, -74.4, 0.0});
+  const cv::Mat back = cv::imread(png, cv::IMREAD_COLOR);
+  ASSERT_FALSE(back.empty());
+  EXPECT_EQ(cv::norm(back, image.bgr, cv::NORM_INF), 0.0);
+  std::ifstream world((dir_ / "overlay.pgw").string());
+  double a, d, b, e, c, f;
+  world >> a >> d >> b >> e >> c >> f;
+  EXPECT_DOUBLE_EQ(a, 0.05);
+  EXPECT_DOUBLE_EQ(e, -0.05);
+  EXPECT_NEAR(c, 0.475, 1e-9);  // centre of the upper-left pixel
+  EXPECT_NEAR(f, 0.575, 1e-9);
+  EXPECT_TRUE(fs::exists(dir_ / "overlay.yaml"));
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 3);
+  EXPECT_THROW(satloc::mapping::writeOverlay(png, satloc::mapping::OverlayImage()), MappingError);
+}
+
+TEST_F(TempDir, TrajectoryInterpolatesAndNamesBadRows) {
+  const std::string path = (dir_ / "t.tum").string();
+  const double s = std::sqrt(0.5);
+  std::ofstream(path) << "# t x y z qx qy qz qw\n10.0 0 0 0 0 0 0 1\n11.0 2 4 0 0 0 " << s << " " << s << "\n";
+  const auto traj = satloc::mapping::Trajectory::readTum(path);
+  const auto mid = traj.at(10.5);
+  ASSERT_TRUE(mid.has_value());
+  EXPECT_NEAR(mid->translation().x(), 1.0, 1e-9);
+  EXPECT_NEAR(mid->translation().y(), 2.0, 1e-9);
+  EXPECT_NEAR(Eigen::AngleAxisd(mid->linear()).angle(), M_PI / 4, 1e-9);
+  EXPECT_FALSE(traj.at(12.0).has_value());
+  std::ofstream(path) << "10.0 0 0 0 0 0 0 1\n9.0 0 0 0 0 0 0 1\n";
+  EXPECT_THROW(satloc::mapping::Trajectory::readTum(path), MappingError);
+  std::ofstream(path) << "10.0 0 0 0 0 0 0\n";
+  EXPECT_THROW(satloc::mapping::Trajectory::readTum(path), MappingError);
+}
+
+}  // namespace
