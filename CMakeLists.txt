@@ -10,7 +10,7 @@ option(SATLOC_WERROR "Treat warnings in satloc's own code as errors" ON)
 
 set(SATLOC_ROS_DEPS roscpp nodelet std_msgs std_srvs sensor_msgs nav_msgs geometry_msgs
   stereo_msgs cv_bridge image_transport message_filters tf2 tf2_ros tf2_eigen tf2_geometry_msgs
-  diagnostic_msgs)
+  diagnostic_msgs rosbag tf2_msgs)
 find_package(catkin REQUIRED COMPONENTS ${SATLOC_ROS_DEPS})
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d video)
 find_package(Eigen3 REQUIRED)
@@ -93,6 +93,11 @@ satloc_add_node(stereo_depth)
 target_link_libraries(satloc_stereo_depth PUBLIC pluginlib::pluginlib)
 satloc_add_node(topview_builder)
 satloc_add_node(pf_localizer)
+# build_map (DESIGN §5): the offline cloud + overlay of a dataset, a C++ tool reading the bag.
+add_executable(build_map src/ros/build_map_tool.cpp)
+target_link_libraries(build_map satloc_ros)
+target_compile_options(build_map PRIVATE ${SATLOC_WARNINGS})
+install(TARGETS build_map RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 target_link_libraries(satloc_topview_builder PUBLIC pluginlib::pluginlib)
 # Benchmark programs (DESIGN §9): plain core programs, run by bench/<name>.sh.
 function(satloc_add_bench target source)

@@ -31,6 +31,8 @@
   <depend>tf2_eigen</depend>
   <depend>tf2_geometry_msgs</depend>
   <depend>diagnostic_msgs</depend>
+  <depend>rosbag</depend>
+  <depend>tf2_msgs</depend>
 
   <!-- ROS-free core -->
   <depend>libopencv-dev</depend>
@@ -46,10 +48,8 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-gdal</exec_depend>
-  <exec_depend>rosbag</exec_depend>
 
   <test_depend>rosgraph_msgs</test_depend>
-  <test_depend>tf2_msgs</test_depend>
   <test_depend>rostest</test_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>gtest</test_depend>

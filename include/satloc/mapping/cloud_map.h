@@ -112,8 +112,14 @@ class CloudMap {
   CloudMapParams params_;
   CloudMapStats stats_;
   std::unordered_map<uint64_t, std::unique_ptr<Tile>> tiles_;
-  Tile* last_tile_ = nullptr;  // cache: consecutive points mostly share a tile
-  uint64_t last_key_ = 0;
+  // A direct-mapped cache of tile pointers in front of the hash table: the points of a
+  // frame fall in a few dozen tiles, and a hash lookup per point dominated the merge time.
+  static constexpr size_t kCacheSize = 256;
+  struct CacheEntry {
+    uint64_t key = 0;
+    Tile* tile = nullptr;
+  };
+  std::array<CacheEntry, kCacheSize> cache_{};
 };
 
 }  // namespace satloc::mapping

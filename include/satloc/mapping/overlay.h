@@ -19,7 +19,6 @@
 #include <memory>
 #include <optional>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
 #include "satloc/geo/grid_geometry.h"
@@ -92,7 +91,7 @@ class OverlayCanvas {
   /// Calls `visit(col, row, pixel)` for every pasted pixel.
   void forEachKnown(const std::function<void(int, int, const OverlayPixel&)>& visit) const;
   size_t knownPixels() const { return known_; }
-  size_t tiles() const { return tiles_.size(); }
+  size_t tiles() const { return tile_count_; }
 
   /// The corridor's bounding box plus the margin, clipped to the canvas (empty if nothing
   /// was pasted).
@@ -113,12 +112,16 @@ class OverlayCanvas {
   };
   Tile* tileAt(int col, int row, bool create);
   const Tile* findTile(int col, int row) const;
+  size_t tileIndex(int col, int row) const { return size_t(row / kTileSide) * tiles_x_ + col / kTileSide; }
 
   OverlayParams params_;
   geo::GridGeometry satellite_;
   geo::GridGeometry grid_;
   int factor_ = 1;
-  std::unordered_map<uint64_t, std::unique_ptr<Tile>> tiles_;
+  // The canvas's tiles, row-major, null until a point falls in them: the canvas is the
+  // satellite's extent, so a flat table of pointers (8 bytes per 12.8 x 12.8 m) indexes it.
+  std::vector<std::unique_ptr<Tile>> tiles_;
+  size_t tiles_x_ = 0, tile_count_ = 0;
   size_t known_ = 0;
   int min_col_ = 0, max_col_ = -1, min_row_ = 0, max_row_ = -1;
 };

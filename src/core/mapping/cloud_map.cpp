@@ -31,15 +31,15 @@ CloudMap::CloudMap(const CloudMapParams& params) : params_(params) { params_.val
 
 CloudMap::Tile* CloudMap::tileAt(int64_t tx, int64_t ty, bool create) {
   const uint64_t key = tileKey(tx, ty);
-  if (last_tile_ != nullptr && key == last_key_) return last_tile_;
+  CacheEntry& slot = cache_[(static_cast<uint64_t>(tx) * 31 + static_cast<uint64_t>(ty)) % kCacheSize];
+  if (slot.tile != nullptr && slot.key == key) return slot.tile;
   auto it = tiles_.find(key);
   if (it == tiles_.end()) {
     if (!create) return nullptr;
     it = tiles_.emplace(key, std::make_unique<Tile>()).first;
   }
-  last_key_ = key;
-  last_tile_ = it->second.get();
-  return last_tile_;
+  slot = {key, it->second.get()};
+  return slot.tile;
 }
 
 const CloudMap::Tile* CloudMap::findTile(int64_t tx, int64_t ty) const {
@@ -167,7 +167,7 @@ size_t CloudMap::memoryBytes() const {
 
 void CloudMap::clear() {
   tiles_.clear();
-  last_tile_ = nullptr;
+  cache_.fill(CacheEntry());
   stats_ = CloudMapStats();
 }
 

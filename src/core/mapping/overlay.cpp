@@ -15,10 +15,6 @@
 namespace satloc::mapping {
 namespace {
 
-uint64_t tileKey(int tx, int ty) {
-  return (static_cast<uint64_t>(static_cast<uint32_t>(tx)) << 32) | static_cast<uint32_t>(ty);
-}
-
 }  // namespace
 
 void OverlayParams::validate() const {
@@ -50,20 +46,20 @@ OverlayCanvas::OverlayCanvas(const geo::GridGeometry& satellite, const OverlayPa
   grid_.width = satellite.width * factor_;
   grid_.height = satellite.height * factor_;
   grid_.resolution = satellite.resolution / factor_;
+  tiles_x_ = static_cast<size_t>((grid_.width + kTileSide - 1) / kTileSide);
+  tiles_.resize(tiles_x_ * static_cast<size_t>((grid_.height + kTileSide - 1) / kTileSide));
 }
 
 OverlayCanvas::Tile* OverlayCanvas::tileAt(int col, int row, bool create) {
-  const uint64_t key = tileKey(col / kTileSide, row / kTileSide);
-  auto it = tiles_.find(key);
-  if (it != tiles_.end()) return it->second.get();
-  if (!create || tiles_.size() >= params_.max_tiles) return nullptr;
-  return tiles_.emplace(key, std::make_unique<Tile>()).first->second.get();
+  auto& tile = tiles_[tileIndex(col, row)];
+  if (!tile && create && tile_count_ < params_.max_tiles) {
+    tile = std::make_unique<Tile>();
+    ++tile_count_;
+  }
+  return tile.get();
 }
 
-const OverlayCanvas::Tile* OverlayCanvas::findTile(int col, int row) const {
-  const auto it = tiles_.find(tileKey(col / kTileSide, row / kTileSide));
-  return it == tiles_.end() ? nullptr : it->second.get();
-}
+const OverlayCanvas::Tile* OverlayCanvas::findTile(int col, int row) const { return tiles_[tileIndex(col, row)].get(); }
 
 OverlayCounts OverlayCanvas::paste(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud,
                                    const Eigen::Isometry3d& map_T_base, const std::vector<uint8_t>* labels) {
@@ -79,7 +75,7 @@ OverlayCounts OverlayCanvas::paste(const stereo::PointCloud& cloud, const Eigen:
   const float max_h = static_cast<float>(params_.max_height_m);
   const double inv_res = 1.0 / grid_.resolution;
   Tile* tile = nullptr;
-  uint64_t tile_key = ~uint64_t{0};
+  size_t tile_key = ~size_t{0};
   for (size_t i = 0; i < cloud.size(); ++i) {
     const Eigen::Vector3f q(cloud.xyz[i].x, cloud.xyz[i].y, cloud.xyz[i].z);
     if (!q.allFinite()) {
@@ -99,14 +95,14 @@ OverlayCounts OverlayCanvas::paste(const stereo::PointCloud& cloud, const Eigen:
       continue;
     }
     const int col = static_cast<int>(u), row = static_cast<int>(v);
-    const uint64_t key = tileKey(col / kTileSide, row / kTileSide);
+    const size_t key = tileIndex(col, row);
     if (key != tile_key) {
       tile = tileAt(col, row, true);
       tile_key = key;
     }
     if (tile == nullptr) {
       ++counts.dropped;
-      tile_key = ~uint64_t{0};
+      tile_key = ~size_t{0};
       continue;
     }
     const int k = (row % kTileSide) * kTileSide + col % kTileSide;
@@ -140,10 +136,10 @@ std::optional<OverlayPixel> OverlayCanvas::at(int col, int row) const {
 }
 
 void OverlayCanvas::forEachKnown(const std::function<void(int, int, const OverlayPixel&)>& visit) const {
-  for (const auto& kv : tiles_) {
-    const int c0 = static_cast<int>(kv.first >> 32) * kTileSide;
-    const int r0 = static_cast<int>(kv.first & 0xffffffffu) * kTileSide;
-    const Tile& t = *kv.second;
+  for (size_t i = 0; i < tiles_.size(); ++i) {
+    if (!tiles_[i]) continue;
+    const int c0 = static_cast<int>(i % tiles_x_) * kTileSide, r0 = static_cast<int>(i / tiles_x_) * kTileSide;
+    const Tile& t = *tiles_[i];
     for (int k = 0; k < kTileSide * kTileSide; ++k) {
       if (!std::isinf(t.z[k])) visit(c0 + k % kTileSide, r0 + k / kTileSide, OverlayPixel{t.z[k], t.bgr[k], t.label[k]});
     }
@@ -189,7 +185,8 @@ OverlayImage OverlayCanvas::render(const cv::Mat& satellite_bgr, std::optional<c
 }
 
 void OverlayCanvas::clear() {
-  tiles_.clear();
+  for (auto& t : tiles_) t.reset();
+  tile_count_ = 0;
   known_ = 0;
   max_col_ = max_row_ = -1;
 }
