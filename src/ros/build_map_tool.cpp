@@ -206,6 +206,7 @@ int run(const Options& o) {
 
   std::vector<double> map_ms, map_cpu_ms, stereo_ms;
   size_t used = 0, no_pose = 0, labelled_frames = 0, raw_points = 0;
+  double first_stamp = 0.0, last_stamp = 0.0;
   StereoPair pair;
   while (bag.next(&pair)) {
     if (pair.index % o.every != 0) continue;
@@ -241,7 +242,8 @@ int run(const Options& o) {
     raw_points += cloud.size();
     stereo_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
     map_ms.push_back(std::chrono::duration<double, std::milli>(t3 - t2).count());
-    ++used;
+    if (used++ == 0) first_stamp = pair.stamp;
+    last_stamp = pair.stamp;
     if (!o.quiet && used % 50 == 0)
       std::fprintf(stderr, "build_map: pair %zu of %zu, %zu clusters\n", pair.index + 1, bag.pairCount(), map.stats().clusters);
   }
@@ -249,16 +251,18 @@ int run(const Options& o) {
 
   const size_t cloud_bytes = mapping::writePly((fs::path(o.out) / "cloud.ply").string(), map);
   if (o.pcd) mapping::writePcd((fs::path(o.out) / "cloud.pcd").string(), map);
+  const mapping::CloudMapStats s = map.stats();
+  map.clear();  // the rendered overlay is large too: keep the peak memory the larger of the two
   const auto image = canvas.render(bundle.satellite);
   mapping::writeOverlay((fs::path(o.out) / "overlay.png").string(), image, bundle.geo_origin);
   const OverlayCount road = countRoadPixels(canvas, bundle);
 
   const double raw_bytes = 16.0 * raw_points;  // stereo/points2: float32 x, y, z, rgb
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  const auto& s = map.stats();
   char json[2048];
   std::snprintf(json, sizeof(json),
-      "{\"dataset\": \"%s\", \"trajectory\": \"%s\", \"pairs_in_bag\": %zu, \"pairs_used\": %zu, \"every\": %ld,\n"
+      "{\"dataset\": \"%s\", \"trajectory\": \"%s\", \"first_stamp\": %.6f, \"last_stamp\": %.6f,\n"
+      " \"pairs_in_bag\": %zu, \"pairs_used\": %zu, \"every\": %ld,\n"
       " \"pairs_without_pose\": %zu, \"raw_points\": %zu, \"raw_bytes\": %.0f, \"cloud_points\": %zu,\n"
       " \"cloud_bytes\": %zu, \"size_ratio_pct\": %.4f, \"raw_cells\": %zu, \"kept_cells\": %zu,\n"
       " \"occupied_kept_pct\": %.4f, \"invalid_points\": %zu, \"dropped_points\": %zu, \"cell_size_m\": %g,\n"
@@ -266,7 +270,7 @@ int run(const Options& o) {
       "   \"road_px\": %zu, \"road_labelled_px\": %zu, \"road_moving_px\": %zu, \"labelled_pairs\": %zu,\n"
       "   \"dynamic_pct\": %.4f},\n"
       " \"ms_median\": %.3f, \"cpu_ms_median\": %.3f, \"stereo_ms_median\": %.3f, \"peak_rss_mb\": %.1f, \"wall_s\": %.1f}\n",
-      o.dataset.c_str(), o.trajectory.c_str(), bag.pairCount(), used, o.every, no_pose, raw_points, raw_bytes, s.clusters,
+      o.dataset.c_str(), o.trajectory.c_str(), first_stamp, last_stamp, bag.pairCount(), used, o.every, no_pose, raw_points, raw_bytes, s.clusters,
       cloud_bytes, 100.0 * cloud_bytes / std::max(raw_bytes, 1.0), raw_cells.count(), s.cells,
       100.0 * s.cells / std::max<size_t>(raw_cells.count(), 1), s.invalid, s.dropped, map_params.cell_size,
       overlay_params.resolution, image.bgr.cols, image.bgr.rows, canvas.knownPixels(), canvas.tiles(), road.road,

@@ -31,9 +31,10 @@ struct CloudMapParams {
   double cell_size = 0.05;         ///< x-y cell side (m)
   double z_tolerance = 0.10;       ///< a point within this of a cluster's mean z merges into it (m)
   int max_clusters_per_cell = 8;   ///< beyond this, a point merges into its nearest cluster
-  /// Memory bound: once this many clusters exist (about 32 bytes each plus 4 KB per
-  /// 32 x 32-cell tile), points that would open a new cluster are dropped and counted.
-  size_t max_clusters = 20'000'000;
+  /// Memory bound: once this many clusters exist (24 bytes each, plus 4 KB per 32 x 32-cell
+  /// tile), points that would open a new cluster are dropped and counted. The 2 km drive
+  /// at 5 cm makes about 40 million; 50 million is about 1.3 GB.
+  size_t max_clusters = 50'000'000;
   double max_abs_coordinate_m = 1e6;  ///< points farther from the map origin are invalid (m)
 
   /// Throws MappingError naming the first bad field.
@@ -94,12 +95,18 @@ class CloudMap {
 
  private:
   static constexpr int kTileSide = 32;
+  // 24 bytes: the position within its cell in 1/65536ths of the cell (0.8 um at 5 cm), z as
+  // float, the colour in 1/256ths of a level; so that a 2 km drive's tens of millions of
+  // clusters fit in about 1 GB.
   struct Cluster {
-    float x, y, z;
-    float r, g, b;
+    uint16_t ox, oy;        // x, y offset within the cell
+    float z;
+    uint16_t r, g, b;       // colour * 256
+    uint16_t cell;          // index of the cell in its tile
     uint32_t count;
-    int32_t next;  // next cluster of the same cell in the tile's pool, -1 = none
+    int32_t next;           // next cluster of the same cell in the tile's pool, -1 = none
   };
+  static_assert(sizeof(Cluster) == 24, "Cluster is meant to pack into 24 bytes");
   struct Tile {
     std::array<int32_t, kTileSide * kTileSide> first;  // first cluster of each cell, -1 = empty
     std::vector<Cluster> pool;
@@ -107,6 +114,7 @@ class CloudMap {
   };
   Tile* tileAt(int64_t tx, int64_t ty, bool create);
   const Tile* findTile(int64_t tx, int64_t ty) const;
+  MapPoint toPoint(const Cluster& c, uint64_t tile_key) const;
   void add(const Eigen::Vector3f& p, const cv::Vec3b& rgb, InsertCounts* counts);
 
   CloudMapParams params_;

@@ -47,9 +47,16 @@ const CloudMap::Tile* CloudMap::findTile(int64_t tx, int64_t ty) const {
   return it == tiles_.end() ? nullptr : it->second.get();
 }
 
+namespace {
+
+uint16_t toFraction(double f) { return static_cast<uint16_t>(std::clamp(f * 65536.0, 0.0, 65535.0)); }
+uint16_t toColour(double c) { return static_cast<uint16_t>(std::clamp(c * 256.0, 0.0, 65535.0)); }
+
+}  // namespace
+
 void CloudMap::add(const Eigen::Vector3f& p, const cv::Vec3b& rgb, InsertCounts* counts) {
-  const int64_t cx = static_cast<int64_t>(std::floor(p.x() / params_.cell_size));
-  const int64_t cy = static_cast<int64_t>(std::floor(p.y() / params_.cell_size));
+  const double gx = p.x() / params_.cell_size, gy = p.y() / params_.cell_size;
+  const int64_t cx = static_cast<int64_t>(std::floor(gx)), cy = static_cast<int64_t>(std::floor(gy));
   const int64_t tx = floorDiv(cx, kTileSide), ty = floorDiv(cy, kTileSide);
   const int local = static_cast<int>((cy - ty * kTileSide) * kTileSide + (cx - tx * kTileSide));
   Tile* tile = tileAt(tx, ty, stats_.clusters < params_.max_clusters);
@@ -64,17 +71,18 @@ void CloudMap::add(const Eigen::Vector3f& p, const cv::Vec3b& rgb, InsertCounts*
     const float dz = std::abs(tile->pool[i].z - p.z());
     if (best < 0 || dz < best_dz) best = i, best_dz = dz;
   }
+  const double fx = gx - cx, fy = gy - cy;
   const bool cell_full = n_in_cell >= params_.max_clusters_per_cell;
   if (best >= 0 && (best_dz <= params_.z_tolerance || cell_full)) {
     Cluster& c = tile->pool[best];
     c.count += 1;
-    const float w = 1.0f / static_cast<float>(c.count);
-    c.x += (p.x() - c.x) * w;
-    c.y += (p.y() - c.y) * w;
-    c.z += (p.z() - c.z) * w;
-    c.r += (rgb[0] - c.r) * w;
-    c.g += (rgb[1] - c.g) * w;
-    c.b += (rgb[2] - c.b) * w;
+    const double w = 1.0 / c.count;
+    c.ox = toFraction((c.ox / 65536.0) + (fx - c.ox / 65536.0) * w);
+    c.oy = toFraction((c.oy / 65536.0) + (fy - c.oy / 65536.0) * w);
+    c.z += static_cast<float>((p.z() - c.z) * w);
+    c.r = toColour(c.r / 256.0 + (rgb[0] - c.r / 256.0) * w);
+    c.g = toColour(c.g / 256.0 + (rgb[1] - c.g / 256.0) * w);
+    c.b = toColour(c.b / 256.0 + (rgb[2] - c.b / 256.0) * w);
     ++counts->merged;
     return;
   }
@@ -83,10 +91,25 @@ void CloudMap::add(const Eigen::Vector3f& p, const cv::Vec3b& rgb, InsertCounts*
     return;
   }
   if (n_in_cell == 0) ++stats_.cells;
-  tile->pool.push_back({p.x(), p.y(), p.z(), float(rgb[0]), float(rgb[1]), float(rgb[2]), 1u, tile->first[local]});
+  // Grow by a quarter, not std::vector's doubling: the pools hold most of the memory.
+  if (tile->pool.size() == tile->pool.capacity()) tile->pool.reserve(tile->pool.size() + tile->pool.size() / 4 + 8);
+  tile->pool.push_back({toFraction(fx), toFraction(fy), p.z(), toColour(rgb[0]), toColour(rgb[1]), toColour(rgb[2]),
+                        static_cast<uint16_t>(local), 1u, tile->first[local]});
   tile->first[local] = static_cast<int32_t>(tile->pool.size() - 1);
   ++stats_.clusters;
   ++counts->created;
+}
+
+MapPoint CloudMap::toPoint(const Cluster& c, uint64_t tile_key) const {
+  const int64_t tx = static_cast<int32_t>(tile_key >> 32), ty = static_cast<int32_t>(tile_key & 0xffffffffu);
+  const double cx = tx * kTileSide + c.cell % kTileSide + (c.ox + 0.5) / 65536.0;
+  const double cy = ty * kTileSide + c.cell / kTileSide + (c.oy + 0.5) / 65536.0;
+  MapPoint m;
+  m.xyz = Eigen::Vector3f(static_cast<float>(cx * params_.cell_size), static_cast<float>(cy * params_.cell_size), c.z);
+  m.rgb = cv::Vec3b(cv::saturate_cast<uchar>(c.r / 256.0), cv::saturate_cast<uchar>(c.g / 256.0),
+                    cv::saturate_cast<uchar>(c.b / 256.0));
+  m.count = c.count;
+  return m;
 }
 
 InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud) {
@@ -120,15 +143,8 @@ void CloudMap::forEach(const std::function<void(const MapPoint&)>& visit) const 
   keys.reserve(tiles_.size());
   for (const auto& kv : tiles_) keys.push_back(kv.first);
   std::sort(keys.begin(), keys.end());
-  MapPoint m;
   for (uint64_t key : keys) {
-    for (const Cluster& c : tiles_.at(key)->pool) {
-      m.xyz = {c.x, c.y, c.z};
-      m.rgb = cv::Vec3b(cv::saturate_cast<uchar>(c.r), cv::saturate_cast<uchar>(c.g),
-                        cv::saturate_cast<uchar>(c.b));
-      m.count = c.count;
-      visit(m);
-    }
+    for (const Cluster& c : tiles_.at(key)->pool) visit(toPoint(c, key));
   }
 }
 
@@ -147,14 +163,7 @@ std::vector<MapPoint> CloudMap::cell(double x, double y) const {
   const Tile* tile = findTile(tx, ty);
   if (tile == nullptr) return out;
   const int local = static_cast<int>((cy - ty * kTileSide) * kTileSide + (cx - tx * kTileSide));
-  for (int32_t i = tile->first[local]; i >= 0; i = tile->pool[i].next) {
-    const Cluster& c = tile->pool[i];
-    MapPoint m;
-    m.xyz = {c.x, c.y, c.z};
-    m.rgb = cv::Vec3b(cv::saturate_cast<uchar>(c.r), cv::saturate_cast<uchar>(c.g), cv::saturate_cast<uchar>(c.b));
-    m.count = c.count;
-    out.push_back(m);
-  }
+  for (int32_t i = tile->first[local]; i >= 0; i = tile->pool[i].next) out.push_back(toPoint(tile->pool[i], tileKey(tx, ty)));
   std::sort(out.begin(), out.end(), [](const MapPoint& a, const MapPoint& b) { return a.xyz.z() < b.xyz.z(); });
   return out;
 }
