@@ -93,6 +93,7 @@ satloc_add_node(stereo_depth)
 target_link_libraries(satloc_stereo_depth PUBLIC pluginlib::pluginlib)
 satloc_add_node(topview_builder)
 satloc_add_node(pf_localizer)
+satloc_add_node(cloud_mapper)
 # build_map (DESIGN §5): the offline cloud + overlay of a dataset, a C++ tool reading the bag.
 add_executable(build_map src/ros/build_map_tool.cpp)
 target_link_libraries(build_map satloc_ros)

@@ -1,7 +1,6 @@
 #include "satloc/ros/topview_builder.h"
 
 #include <cv_bridge/cv_bridge.h>
-#include <sensor_msgs/point_cloud2_iterator.h>
 #include <tf2_eigen/tf2_eigen.h>
 
 #include <cmath>
@@ -10,51 +9,11 @@
 #include <stdexcept>
 
 #include "satloc/maps/occupancy.h"
+#include "satloc/ros/cloud_msg.h"
 #include "satloc/ros/feature_params.h"
 #include "satloc/ros/grid_msg.h"
 
 namespace satloc {
-namespace {
-
-bool hasField(const sensor_msgs::PointCloud2& msg, const std::string& name) {
-  for (const auto& f : msg.fields)
-    if (f.name == name) return f.datatype == sensor_msgs::PointField::FLOAT32;
-  return false;
-}
-
-/// The cloud's points and colours (white without an rgb field); throws on a cloud without
-/// float32 x, y, z.
-stereo::PointCloud fromPointCloud2(const sensor_msgs::PointCloud2& msg) {
-  if (!hasField(msg, "x") || !hasField(msg, "y") || !hasField(msg, "z")) {
-    throw std::runtime_error("has no float32 x, y and z fields");
-  }
-  if (msg.point_step == 0 || msg.data.size() < size_t{msg.row_step} * msg.height ||
-      size_t{msg.point_step} * msg.width > msg.row_step) {
-    throw std::runtime_error("has inconsistent sizes (data, row_step, point_step, width, height)");
-  }
-  stereo::PointCloud cloud;
-  const size_t n = size_t{msg.width} * msg.height;
-  cloud.xyz.reserve(n);
-  cloud.rgb.reserve(n);
-  sensor_msgs::PointCloud2ConstIterator<float> x(msg, "x"), y(msg, "y"), z(msg, "z");
-  const bool colour = hasField(msg, "rgb");
-  std::unique_ptr<sensor_msgs::PointCloud2ConstIterator<float>> rgb;
-  if (colour) rgb = std::make_unique<sensor_msgs::PointCloud2ConstIterator<float>>(msg, "rgb");
-  for (size_t i = 0; i < n; ++i, ++x, ++y, ++z) {
-    cloud.xyz.emplace_back(*x, *y, *z);
-    if (colour) {
-      uint32_t packed;  // PCL's convention: 0x00RRGGBB in the bytes of a float32
-      std::memcpy(&packed, &**rgb, sizeof(packed));
-      cloud.rgb.emplace_back((packed >> 16) & 0xff, (packed >> 8) & 0xff, packed & 0xff);
-      ++*rgb;
-    } else {
-      cloud.rgb.emplace_back(255, 255, 255);
-    }
-  }
-  return cloud;
-}
-
-}  // namespace
 
 TopviewBuilder::TopviewBuilder(ros::NodeHandle nh, ros::NodeHandle pnh)
     : nh_(nh), pnh_(pnh), tf_listener_(tf_buffer_) {

@@ -1,0 +1,26 @@
+# cloud_mapper: merges each stereo cloud (stereo/points2) into the 3D map of the drive and
+# pastes it into the road overlay, at the pose from tf (map <- the cloud's frame). build_map
+# --config reads the same merge and overlay keys. The defaults are the core's own
+# (satloc::mapping::CloudMapParams and OverlayParams).
+
+# --- 3D map: an x-y grid with separate z clusters per cell ----------------------------------
+cell_size: 0.05              # m; x-y cell side
+z_tolerance: 0.10            # m; a point within this of a cluster's mean z merges into it (mean position, colour, count)
+max_clusters_per_cell: 8     # beyond this many z clusters in a cell, a point merges into the nearest one
+max_clusters: 50000000       # memory bound: 24 bytes a cluster (+4 KB per 1.6 x 1.6 m tile); beyond it, new clusters are dropped
+
+# --- overlay: top views on the satellite map, the lowest z of each pixel kept -----------------
+overlay_resolution: 0.05     # m per pixel; must divide the satellite's resolution (map/satellite) by an integer
+overlay_max_range_m: 25.0    # m; points farther from base_link (horizontally) are not pasted
+overlay_max_height_m: 1.7    # m; points higher above base_link are not pasted (the top view's camera-height cut)
+overlay_alpha: 1.0           # 0..1; opacity of the pasted pixels over the upsampled satellite image
+overlay_margin_m: 10.0       # m; the saved overlay is the driven corridor's bounding box plus this
+overlay_max_tiles: 3000      # memory bound: 256 x 256-pixel tiles of about 512 KB; beyond it, points are not pasted
+
+# --- frames, tf, outputs ----------------------------------------------------------------------
+map_frame: map               # frame of map/cloud and the overlay; tf map_frame <- the cloud's frame must exist
+base_frame: base_link        # vehicle frame; its pose limits what is pasted and centres map/overlay
+tf_timeout: 0.1              # s; wait for the transforms at the cloud's stamp (else the cloud is skipped)
+publish_period: 2.0          # s of cloud stamps; map/cloud and map/overlay at most this often (only with subscribers)
+overlay_window_m: 100.0      # m; map/overlay is this square of the overlay around the vehicle
+save_dir: cloud_mapper       # ~save writes cloud.ply, overlay.png (+ .pgw, .yaml) here; relative = to ROS_HOME
