@@ -17,7 +17,9 @@
 namespace satloc {
 
 CloudMapper::CloudMapper(ros::NodeHandle nh, ros::NodeHandle pnh)
-    : nh_(nh), pnh_(pnh), tf_listener_(tf_buffer_), map_((readParameters(), params_.map)) {
+    : nh_(nh), pnh_(pnh), tf_listener_(tf_buffer_) {
+  readParameters();
+  map_ = mapping::CloudMap(params_.map);
   cloud_pub_ = nh_.advertise<sensor_msgs::PointCloud2>("map/cloud", 1);
   overlay_pub_ = nh_.advertise<sensor_msgs::Image>("map/overlay", 1);
   info_pub_ = nh_.advertise<diagnostic_msgs::DiagnosticArray>("cloud_mapper/info", 10);
