@@ -240,6 +240,19 @@ TEST(Overlay, DropsPointsTooHighFarOutsideOrInvalid) {
   EXPECT_THROW(OverlayCanvas(satelliteGrid(), [] { OverlayParams q; q.resolution = 0.07; return q; }()), MappingError);
 }
 
+TEST(Overlay, MemoryIsBoundedByMaxTiles) {
+  satloc::geo::GridGeometry g = satelliteGrid();
+  g.width = g.height = 120;  // 30 m: a 600 x 600 canvas, 3 x 3 tiles of 256 px
+  OverlayParams p;
+  p.max_tiles = 1;
+  p.max_range_m = 100.0;
+  OverlayCanvas canvas(g, p);
+  const auto c = canvas.paste(cloudOf({{1.0f, 1.0f, 0.0f}, {29.0f, 29.0f, 0.0f}, {1.1f, 1.0f, 0.0f}}), kIdentity, kIdentity);
+  EXPECT_EQ(c.pasted, 2u);   // the first tile's two points
+  EXPECT_EQ(c.dropped, 1u);  // a second tile would exceed the bound
+  EXPECT_EQ(canvas.tiles(), 1u);
+}
+
 TEST_F(TempDir, RenderBlendsOverTheSatelliteAndIsGeoreferenced) {
   OverlayParams p;
   p.margin_m = 0.05;  // one canvas pixel around the corridor
