@@ -104,14 +104,22 @@ class CloudMap {
     uint16_t r, g, b;       // colour * 256
     uint16_t cell;          // index of the cell in its tile
     uint32_t count;
-    int32_t next;           // next cluster of the same cell in the tile's pool, -1 = none
+    int32_t next;           // next cluster of the same cell in the arena, -1 = none
   };
   static_assert(sizeof(Cluster) == 24, "Cluster is meant to pack into 24 bytes");
   struct Tile {
     std::array<int32_t, kTileSide * kTileSide> first;  // first cluster of each cell, -1 = empty
-    std::vector<Cluster> pool;
     Tile() { first.fill(-1); }
   };
+  // Clusters live in one arena of fixed 1M-cluster blocks (24 MB), indexed by a global
+  // int32: no per-tile vectors, so no reallocation copies and no heap fragmentation, which
+  // had the 2 km drive's resident memory at twice its clusters' size.
+  static constexpr int kBlockBits = 20;
+  Cluster& cluster(int32_t i) { return blocks_[static_cast<size_t>(i) >> kBlockBits][i & ((1 << kBlockBits) - 1)]; }
+  const Cluster& cluster(int32_t i) const {
+    return blocks_[static_cast<size_t>(i) >> kBlockBits][i & ((1 << kBlockBits) - 1)];
+  }
+  int32_t newCluster(const Cluster& c);
   Tile* tileAt(int64_t tx, int64_t ty, bool create);
   const Tile* findTile(int64_t tx, int64_t ty) const;
   MapPoint toPoint(const Cluster& c, uint64_t tile_key) const;
@@ -120,6 +128,7 @@ class CloudMap {
   CloudMapParams params_;
   CloudMapStats stats_;
   std::unordered_map<uint64_t, std::unique_ptr<Tile>> tiles_;
+  std::vector<std::unique_ptr<Cluster[]>> blocks_;
   // A direct-mapped cache of tile pointers in front of the hash table: the points of a
   // frame fall in a few dozen tiles, and a hash lookup per point dominated the merge time.
   static constexpr size_t kCacheSize = 256;

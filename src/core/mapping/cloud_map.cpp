@@ -20,7 +20,7 @@ void CloudMapParams::validate() const {
   if (!(z_tolerance > 0.0)) throw MappingError("z_tolerance must be > 0 m");
   if (max_clusters_per_cell < 1) throw MappingError("max_clusters_per_cell must be >= 1");
   if (max_clusters < 1 || max_clusters > size_t{2'000'000'000})
-    throw MappingError("max_clusters must be in 1..2e9");
+    throw MappingError("max_clusters must be in 1..2e9 (clusters are indexed by int32)");
   if (!(max_abs_coordinate_m > 0.0)) throw MappingError("max_abs_coordinate_m must be > 0 m");
   // Cell indices must fit the tile key's 32-bit halves with room to spare.
   if (max_abs_coordinate_m / cell_size > 1e9)
@@ -67,14 +67,14 @@ void CloudMap::add(const Eigen::Vector3f& p, const cv::Vec3b& rgb, InsertCounts*
   // The cluster nearest in z, if within tolerance (or the nearest at all if the cell is full).
   int32_t best = -1, n_in_cell = 0;
   float best_dz = 0.f;
-  for (int32_t i = tile->first[local]; i >= 0; i = tile->pool[i].next, ++n_in_cell) {
-    const float dz = std::abs(tile->pool[i].z - p.z());
+  for (int32_t i = tile->first[local]; i >= 0; i = cluster(i).next, ++n_in_cell) {
+    const float dz = std::abs(cluster(i).z - p.z());
     if (best < 0 || dz < best_dz) best = i, best_dz = dz;
   }
   const double fx = gx - cx, fy = gy - cy;
   const bool cell_full = n_in_cell >= params_.max_clusters_per_cell;
   if (best >= 0 && (best_dz <= params_.z_tolerance || cell_full)) {
-    Cluster& c = tile->pool[best];
+    Cluster& c = cluster(best);
     c.count += 1;
     const double w = 1.0 / c.count;
     c.ox = toFraction((c.ox / 65536.0) + (fx - c.ox / 65536.0) * w);
@@ -91,13 +91,18 @@ void CloudMap::add(const Eigen::Vector3f& p, const cv::Vec3b& rgb, InsertCounts*
     return;
   }
   if (n_in_cell == 0) ++stats_.cells;
-  // Grow by a quarter, not std::vector's doubling: the pools hold most of the memory.
-  if (tile->pool.size() == tile->pool.capacity()) tile->pool.reserve(tile->pool.size() + tile->pool.size() / 4 + 8);
-  tile->pool.push_back({toFraction(fx), toFraction(fy), p.z(), toColour(rgb[0]), toColour(rgb[1]), toColour(rgb[2]),
-                        static_cast<uint16_t>(local), 1u, tile->first[local]});
-  tile->first[local] = static_cast<int32_t>(tile->pool.size() - 1);
+  tile->first[local] = newCluster({toFraction(fx), toFraction(fy), p.z(), toColour(rgb[0]), toColour(rgb[1]),
+                                   toColour(rgb[2]), static_cast<uint16_t>(local), 1u, tile->first[local]});
   ++stats_.clusters;
   ++counts->created;
+}
+
+int32_t CloudMap::newCluster(const Cluster& c) {
+  const size_t i = stats_.clusters;  // clusters are never removed, so the count is the next index
+  if ((i >> kBlockBits) >= blocks_.size()) blocks_.emplace_back(new Cluster[size_t{1} << kBlockBits]);
+  const int32_t index = static_cast<int32_t>(i);
+  cluster(index) = c;
+  return index;
 }
 
 MapPoint CloudMap::toPoint(const Cluster& c, uint64_t tile_key) const {
@@ -144,7 +149,9 @@ void CloudMap::forEach(const std::function<void(const MapPoint&)>& visit) const 
   for (const auto& kv : tiles_) keys.push_back(kv.first);
   std::sort(keys.begin(), keys.end());
   for (uint64_t key : keys) {
-    for (const Cluster& c : tiles_.at(key)->pool) visit(toPoint(c, key));
+    const Tile& tile = *tiles_.at(key);
+    for (int32_t head : tile.first)
+      for (int32_t i = head; i >= 0; i = cluster(i).next) visit(toPoint(cluster(i), key));
   }
 }
 
@@ -163,19 +170,18 @@ std::vector<MapPoint> CloudMap::cell(double x, double y) const {
   const Tile* tile = findTile(tx, ty);
   if (tile == nullptr) return out;
   const int local = static_cast<int>((cy - ty * kTileSide) * kTileSide + (cx - tx * kTileSide));
-  for (int32_t i = tile->first[local]; i >= 0; i = tile->pool[i].next) out.push_back(toPoint(tile->pool[i], tileKey(tx, ty)));
+  for (int32_t i = tile->first[local]; i >= 0; i = cluster(i).next) out.push_back(toPoint(cluster(i), tileKey(tx, ty)));
   std::sort(out.begin(), out.end(), [](const MapPoint& a, const MapPoint& b) { return a.xyz.z() < b.xyz.z(); });
   return out;
 }
 
 size_t CloudMap::memoryBytes() const {
-  size_t bytes = 0;
-  for (const auto& kv : tiles_) bytes += sizeof(Tile) + kv.second->pool.capacity() * sizeof(Cluster);
-  return bytes;
+  return tiles_.size() * sizeof(Tile) + blocks_.size() * (size_t{1} << kBlockBits) * sizeof(Cluster);
 }
 
 void CloudMap::clear() {
   tiles_.clear();
+  blocks_.clear();
   cache_.fill(CacheEntry());
   stats_ = CloudMapStats();
 }

@@ -166,8 +166,7 @@ OverlayImage OverlayCanvas::render(const cv::Mat& satellite_bgr, std::optional<c
   cv::Mat up;
   cv::resize(satellite_bgr(sat_roi), up, cv::Size(), factor_, factor_, cv::INTER_LINEAR);
   const cv::Rect in_up(roi.x - sat_roi.x * factor_, roi.y - sat_roi.y * factor_, roi.width, roi.height);
-  out.bgr = up(in_up).clone();
-  up.release();
+  out.bgr = up(in_up);  // a view: a copy would double the largest buffer of a long drive
   out.known = cv::Mat::zeros(roi.size(), CV_8UC1);
   const float a = static_cast<float>(params_.alpha);
   forEachKnown([&](int col, int row, const OverlayPixel& p) {
