@@ -11,8 +11,9 @@
 /// heights, and topview/image is at the satellite's resolution, not the overlay's finer one.
 /// Publishes, throttled to `~publish_period`:
 /// - `map/cloud` (PointCloud2 in the map frame: x, y, z, rgb, count; every merged cluster),
-/// - `map/overlay` (Image bgr8: the overlay in a window of `~overlay_window_m` around the vehicle,
-///   north up; its placement in map is the `frame_id`-less header plus the log line),
+/// - `map/overlay` (Image bgr8, frame_id the map frame: the overlay in a square of
+///   `~overlay_window_m` around the vehicle, north up, for viewing; the georeferenced overlay is
+///   what `~save` writes, with its world file),
 /// - `cloud_mapper/info` (DiagnosticArray: frames, clusters, cells, skipped points, ms).
 /// Service `~save` (std_srvs/Trigger): writes `~save_dir`/cloud.ply and overlay.png (with
 /// overlay.pgw and overlay.yaml), atomically.
