@@ -10,7 +10,7 @@ option(SATLOC_WERROR "Treat warnings in satloc's own code as errors" ON)
 
 set(SATLOC_ROS_DEPS roscpp nodelet std_msgs std_srvs sensor_msgs nav_msgs geometry_msgs
   stereo_msgs cv_bridge image_transport message_filters tf2 tf2_ros tf2_eigen tf2_geometry_msgs
-  diagnostic_msgs rosbag dynamic_reconfigure)
+  diagnostic_msgs rosbag tf2_msgs dynamic_reconfigure)
 find_package(catkin REQUIRED COMPONENTS ${SATLOC_ROS_DEPS})
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d video)
 find_package(Eigen3 REQUIRED)
@@ -97,6 +97,12 @@ satloc_add_node(topview_builder)
 satloc_add_node(pf_localizer)
 add_dependencies(satloc_pf_localizer ${PROJECT_NAME}_gencfg)
 target_include_directories(satloc_pf_localizer PRIVATE ${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_INCLUDE_DESTINATION})
+satloc_add_node(cloud_mapper)
+# build_map (DESIGN §5): the offline cloud + overlay of a dataset, a C++ tool reading the bag.
+add_executable(build_map src/ros/build_map_tool.cpp)
+target_link_libraries(build_map satloc_ros)
+target_compile_options(build_map PRIVATE ${SATLOC_WARNINGS})
+install(TARGETS build_map RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 target_link_libraries(satloc_topview_builder PUBLIC pluginlib::pluginlib)
 # Benchmark programs (DESIGN §9): plain core programs, run by bench/<name>.sh.
 function(satloc_add_bench target source)

@@ -33,6 +33,7 @@
   <depend>diagnostic_msgs</depend>
   <depend>rosbag</depend>
   <depend>dynamic_reconfigure</depend>
+  <depend>tf2_msgs</depend>
 
   <!-- ROS-free core -->
   <depend>libopencv-dev</depend>
@@ -50,7 +51,6 @@
   <exec_depend>python3-gdal</exec_depend>
 
   <test_depend>rosgraph_msgs</test_depend>
-  <test_depend>tf2_msgs</test_depend>
   <test_depend>rostest</test_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>gtest</test_depend>
