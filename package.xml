@@ -47,6 +47,9 @@
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-gdal</exec_depend>
   <exec_depend>rosbag</exec_depend>
+  <!-- launch files: rviz, and image_proc's nodelets for the live rectification -->
+  <exec_depend>rviz</exec_depend>
+  <exec_depend>image_proc</exec_depend>
 
   <test_depend>rosgraph_msgs</test_depend>
   <test_depend>tf2_msgs</test_depend>

@@ -34,8 +34,9 @@ def test_options_name_what_is_wrong(tmp_path):
     with pytest.raises(localize.LocalizeError, match='has no drive.bag'):
         localize.check_options(options(dataset=str(tmp_path)))
     (tmp_path / 'drive.bag').write_bytes(b'')
-    with pytest.raises(localize.LocalizeError, match='--rate'):
-        localize.check_options(options(dataset=str(tmp_path), rate=1.0))
+    for bad in (0.0, -1.0, float('nan')):
+        with pytest.raises(localize.LocalizeError, match='--rate .*must be a positive number'):
+            localize.check_options(options(dataset=str(tmp_path), rate=bad))
     with pytest.raises(localize.LocalizeError, match='has no map/map.yaml'):
         localize.check_options(options(dataset=str(tmp_path)))
     (tmp_path / 'map').mkdir()
@@ -80,9 +81,13 @@ def test_overrides_are_checked(tmp_path):
     for arg in ('name="map" value="/d/map"', 'name="resolution" value="0.5"', 'name="init" value="global"',
                 'name="output_dir" value="/o"'):
         assert '<arg %s/>' % arg in xml
-    assert '<param name="/visual_odometry/min_inliers" value="20" type="int"/>' in xml
-    assert '<param name="/visual_odometry/publish_tf" value="false" type="bool"/>' in xml
-    assert '<param name="/visual_odometry/inlier_threshold_px" value="1.2" type="double"/>' in xml
+    for arg in ('name="ns" value="satloc"', 'name="use_sim_time" value="false"', 'name="static_tf" value="false"',
+                'name="rviz" value="false"'):
+        assert '<arg %s/>' % arg in xml
+    assert '<param name="/satloc/visual_odometry/min_inliers" value="20" type="int"/>' in xml
+    assert '<param name="/satloc/visual_odometry/publish_tf" value="false" type="bool"/>' in xml
+    assert '<param name="/satloc/visual_odometry/inlier_threshold_px" value="1.2" type="double"/>' in xml
+    assert '<arg name="rviz" value="true"/>' in localize.launch_xml({}, rviz=True)
 
 
 def test_frames_are_grouped_by_stamp_and_incomplete_ones_dropped():
@@ -117,7 +122,47 @@ def test_timing_summary():
     t = localize.timing_summary(20.0, 30.0, {'visual_odometry': [10, 30, 20, 40, 50]})
     assert t['realtime_factor'] == pytest.approx(1.5)
     assert t['dropped_frames'] == 0
-    assert t['nodes']['visual_odometry'] == {'ms_median': 30.0, 'ms_p90': pytest.approx(46.0), 'frames': 5}
+    # numpy's linear percentile: 95 % of the way from the smallest to the largest of 5 = 40 + 0.8 * 10
+    assert t['nodes']['visual_odometry'] == {'ms_median': 30.0, 'ms_p95': pytest.approx(48.0), 'frames': 5}
+    t = localize.timing_summary(10.0, 20.0, {}, {'pf/pose': [100.0, 300.0]}, frames=7,
+                                dropped={'vo/odometry': 1, 'topview/features': 2, 'pf/pose': 3})
+    assert t['dropped_frames'] == 3 and t['frames'] == 7 and t['dropped_by_stage']['topview/features'] == 2
+    assert t['latency']['pf/pose'] == {'ms_median': 200.0, 'ms_p95': pytest.approx(290.0), 'frames': 2}
+
+
+def test_rate_schedule_and_dropped_frames():
+    # a 10 Hz drive at --rate 2 is published every 0.05 s of wall time from the first frame
+    np.testing.assert_allclose(localize.frame_schedule([100.0, 100.1, 100.3], 2.0, 50.0), [50.0, 50.05, 50.15])
+    np.testing.assert_allclose(localize.frame_schedule([100.0, 100.1], 0.5, 0.0), [0.0, 0.2])
+    answered = {'vo/odometry': lambda s: True, 'topview/features': lambda s: s % 2 == 0,
+                'pf/pose': lambda s: s % 3 == 0}
+    assert localize.dropped_by_stage(range(6), answered) == {'vo/odometry': 0, 'topview/features': 3, 'pf/pose': 4}
+
+
+def _odom(t, x):
+    pose = SimpleNamespace(position=SimpleNamespace(x=x, y=0.0, z=0.0),
+                           orientation=SimpleNamespace(x=0.0, y=0.0, z=0.0, w=1.0))
+    return SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(to_sec=lambda: t)),
+                           pose=SimpleNamespace(pose=pose))
+
+
+def test_outputs_are_written_atomically_and_say_when_interrupted(tmp_path, monkeypatch):
+    args = options(out=str(tmp_path), rate=2.0)
+    localize.write_outputs(args, [], [1.5], localize.timing_summary(1.0, 2.0, {}), True, 4, 10)
+    run = json.loads((tmp_path / 'run.json').read_text())
+    assert run['interrupted'] is True and run['mode'] == 'rate' and run['rate'] == 2.0
+    assert (run['frames_played'], run['frames_in_bag']) == (4, 10)
+    assert (tmp_path / 'vo_lost.txt').read_text().splitlines()[1] == '1.500000000'
+    # a write that fails half-way leaves the previous file whole, and no temporary behind
+    before = (tmp_path / 'trajectory_vo.tum').read_text()
+
+    def interrupted_rename(*a, **k):
+        raise KeyboardInterrupt  # Ctrl-C between writing the temporary file and renaming it
+    monkeypatch.setattr(os, 'replace', interrupted_rename)
+    with pytest.raises(KeyboardInterrupt):
+        localize.write_outputs(args, [_odom(10.0, 1.0)], [], {}, False)
+    assert (tmp_path / 'trajectory_vo.tum').read_text() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['run.json', 'timing.json', 'trajectory_vo.tum', 'vo_lost.txt']
 
 
 def _why_no_ros():

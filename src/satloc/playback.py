@@ -1,0 +1,260 @@
+"""localize's ROS I/O: it plays a drive.bag's stereo frames into the chain that
+launch/localize.launch brought up, in lockstep or at a rate, and collects what comes back.
+
+A Playback keeps everything it has received, so that an interrupted run (Ctrl-C, SIGTERM)
+still yields the trajectory and timing of the frames done so far (result()).
+"""
+import sys
+import time
+
+import numpy as np
+
+from satloc.localize import (LATENCY_TOPICS, MAP_LAYERS, STATIC_TOPICS, STEREO_TOPICS, LocalizeError,
+                             dropped_by_stage, frame_schedule, info_values, name, stream_frames)
+
+INIT_SIGMA_XY_M = 5.0
+INIT_SIGMA_YAW_RAD = 0.0873  # 5 deg
+
+
+def wait_for(condition, timeout_s, what):
+    import rospy
+    deadline = time.time() + timeout_s
+    while not condition():
+        if rospy.is_shutdown():
+            raise LocalizeError('ROS shut down while waiting for %s' % what)
+        if time.time() > deadline:
+            raise LocalizeError('no %s within %.0f s' % (what, timeout_s))
+        time.sleep(0.002)
+
+
+def _key(stamp):
+    """A stamp as whole microseconds: pf_localizer's stamps go through a double."""
+    return int(round(stamp.to_sec() * 1e6))
+
+
+class _Inbox:
+    """The messages of a topic by stamp key, with their wall time of arrival."""
+
+    def __init__(self, topic, msg_type):
+        import rospy
+        self.got, self.arrived = {}, {}
+        self.sub = rospy.Subscriber(name(topic), msg_type, self._on, queue_size=50)
+
+    def _on(self, msg):
+        k = _key(msg.header.stamp)
+        self.got[k] = msg
+        self.arrived.setdefault(k, time.time())
+
+    def has(self, stamp):
+        return _key(stamp) in self.got
+
+    def get(self, stamp):
+        return self.got[_key(stamp)]
+
+
+def read_static(bag_path):
+    """The bag's /tf_static transforms and its count of messages on the left image topic."""
+    import rosbag
+    with rosbag.Bag(bag_path) as bag:
+        static = [tf for _, m, _ in bag.read_messages(topics=list(STATIC_TOPICS)) for tf in m.transforms]
+        count = sum(bag.get_message_count(t) for t in (STEREO_TOPICS[0], '/' + STEREO_TOPICS[0]))
+    if not static:
+        raise LocalizeError('%s: no /tf_static (the base_link -> camera extrinsics)' % bag_path)
+    if count < 2:
+        raise LocalizeError('%s: fewer than 2 messages on %s' % (bag_path, STEREO_TOPICS[0]))
+    return static, count
+
+
+def bag_frames(bag_path):
+    """The bag's complete stereo frames, streamed in bag order."""
+    import rosbag
+    with rosbag.Bag(bag_path) as bag:
+        yield from stream_frames((t, m) for t, m, _ in bag.read_messages(
+            topics=list(STEREO_TOPICS) + ['/' + t for t in STEREO_TOPICS]))
+
+
+def wait_for_map(timeout_s):
+    """Waits for map_server's latched layers (raw, not decoded: they can be large)."""
+    import rospy
+    seen = set()
+    subs = [rospy.Subscriber(name(t), rospy.AnyMsg, lambda m, t=t: seen.add(t), queue_size=1) for t in MAP_LAYERS]
+    wait_for(lambda: len(seen) == len(MAP_LAYERS), timeout_s, 'map_server layers (%s)' % ', '.join(MAP_LAYERS))
+    for sub in subs:
+        sub.unregister()
+
+
+def initial_pose_msg(pose, stamp):
+    """initialpose in map at stamp: N((x, y, yaw), 5 m, 5 deg)."""
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    msg = PoseWithCovarianceStamped()
+    msg.header.stamp, msg.header.frame_id = stamp, 'map'
+    x, y, yaw = pose
+    msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+    msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = np.sin(yaw / 2.0), np.cos(yaw / 2.0)
+    cov = np.zeros(36)
+    cov[0] = cov[7] = INIT_SIGMA_XY_M ** 2
+    cov[35] = INIT_SIGMA_YAW_RAD ** 2
+    msg.pose.covariance = cov.tolist()
+    return msg
+
+
+def save_trajectories(timeout_s=60.0):
+    """Calls pf_localizer/save_trajectory; raises naming the reason when it fails."""
+    import rospy
+    from std_srvs.srv import Trigger
+    service = name('pf_localizer/save_trajectory')
+    try:
+        rospy.wait_for_service(service, timeout_s)
+        r = rospy.ServiceProxy(service, Trigger)()
+    except (rospy.ROSException, rospy.ServiceException) as e:
+        raise LocalizeError('%s: %s' % (service, e)) from None
+    if not r.success:
+        raise LocalizeError('%s failed: %s' % (service, r.message))
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def set_postfix_str(self, text):
+        pass
+
+    def close(self):
+        pass
+
+
+def progress_bar(total, enabled):
+    if not enabled:
+        return _NoBar()
+    try:
+        from tqdm import tqdm
+        return tqdm(total=total, unit='frame', desc='localize', file=sys.stderr)
+    except ImportError:
+        return _NoBar()
+
+
+class Playback:
+    """Plays a bag into the chain. rate None = lockstep; R > 0 = real time times R."""
+
+    def __init__(self, bag_path, ground_truth=None, rate=None, progress=True, frame_timeout_s=30.0):
+        import rospy  # noqa: F401
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PoseWithCovarianceStamped
+        from nav_msgs.msg import Odometry, OccupancyGrid
+        self.bag_path, self.ground_truth, self.rate = bag_path, ground_truth, rate
+        self.progress, self.timeout_s = progress, frame_timeout_s
+        self.inbox = {'vo': _Inbox('vo/odometry', Odometry), 'vo_info': _Inbox('vo/info', DiagnosticArray),
+                      'topview': _Inbox('topview/features', OccupancyGrid),
+                      'pf': _Inbox('pf/pose', PoseWithCovarianceStamped),
+                      'pf_info': _Inbox('pf/info', DiagnosticArray)}
+        self.stamps, self.sent = [], []  # published frames and their wall times
+        self.t0 = self.t_end = None
+        self._keep = None
+
+    def connect(self, map_timeout_s=300.0):
+        """Publishes the bag's /tf_static and waits for the chain's subscribers and the map."""
+        import rospy
+        import tf2_ros
+        from sensor_msgs.msg import CameraInfo, Image
+        static, self.count = read_static(self.bag_path)
+        self._broadcaster = tf2_ros.StaticTransformBroadcaster()
+        self._broadcaster.sendTransform(static)
+        self.pubs = {t: rospy.Publisher(name(t), t.endswith('camera_info') and CameraInfo or Image, queue_size=4)
+                     for t in STEREO_TOPICS}
+        wait_for(lambda: all(p.get_num_connections() >= 2 for p in self.pubs.values()), 60.0,
+                 'visual_odometry and stereo_depth subscribers on %s' % ', '.join(STEREO_TOPICS))
+        wait_for_map(map_timeout_s)
+
+    def _publish(self, frame, stamp):
+        for topic in STEREO_TOPICS:
+            self.pubs[topic].publish(frame[topic])
+        self.stamps.append(stamp)
+        self.sent.append(time.time())
+
+    def _initial_pose(self, stamp):
+        import rospy
+        from geometry_msgs.msg import PoseWithCovarianceStamped
+        from satloc.localize import start_pose
+        pub = rospy.Publisher(name('initialpose'), PoseWithCovarianceStamped, queue_size=1, latch=True)
+        wait_for(lambda: pub.get_num_connections() > 0, self.timeout_s, 'pf_localizer subscriber on initialpose')
+        pub.publish(initial_pose_msg(start_pose(self.ground_truth, stamp.to_sec()), stamp))
+        wait_for(lambda: self.inbox['pf'].has(stamp), self.timeout_s, 'pf/pose answering initialpose (pf_localizer)')
+        self._keep = pub
+
+    def _wait_stages(self, stamp):
+        """Lockstep: waits for each stage in turn, naming the one that is silent."""
+        t, box = stamp.to_sec(), self.inbox
+        wait_for(lambda: box['vo'].has(stamp) and box['vo_info'].has(stamp), self.timeout_s,
+                 'vo/odometry and vo/info (visual_odometry) for the frame at %.3f s' % t)
+        wait_for(lambda: box['topview'].has(stamp), self.timeout_s,
+                 'topview/features (stereo_depth -> topview_builder) for the frame at %.3f s' % t)
+        wait_for(lambda: box['pf'].has(stamp), self.timeout_s, 'pf/pose (pf_localizer) for the frame at %.3f s' % t)
+
+    def play(self):
+        """Plays every frame; returns when the chain has answered (or given up on) the last."""
+        bar = progress_bar(self.count, self.progress)
+        schedule = None
+        try:
+            for stamp, frame in bag_frames(self.bag_path):
+                if self.t0 is None:
+                    self.t0 = time.time()
+                    if self.ground_truth:
+                        self._initial_pose(stamp)
+                if self.rate is not None and self.stamps:
+                    if schedule is None:  # the clock starts at the first frame, once it is answered
+                        schedule = (self.stamps[0].to_sec(), self.sent[0])
+                    delay = frame_schedule([schedule[0], stamp.to_sec()], self.rate, schedule[1])[1] - time.time()
+                    if delay > 0:
+                        time.sleep(delay)
+                self._publish(frame, stamp)
+                if self.rate is None or len(self.stamps) == 1:
+                    self._wait_stages(stamp)
+                bar.update(1)
+                if self.rate is not None:
+                    bar.set_postfix_str('dropped %d' % self.dropped()['pf/pose'])
+            if len(self.stamps) < 2:
+                raise LocalizeError('%s: fewer than 2 complete stereo frames on %s'
+                                    % (self.bag_path, ', '.join(STEREO_TOPICS)))
+            self._drain()
+        finally:
+            self.t_end = time.time()
+            bar.close()
+
+    def _drain(self):
+        """Waits for the last frame's outputs: all of them in lockstep; at a rate, until the
+        pipeline has been quiet for a while (the frames it dropped never come)."""
+        last = self.stamps[-1]
+        if self.rate is None:
+            # pf/info may follow pf/pose: wait for the last frame's, so the timing counts every frame.
+            wait_for(lambda: self.inbox['pf_info'].has(last), self.timeout_s,
+                     'pf/info (pf_localizer) for the last frame at %.3f s' % last.to_sec())
+            return
+        quiet_s, deadline = 2.0, time.time() + self.timeout_s
+        while time.time() < deadline and not self.inbox['pf_info'].has(last):
+            newest = max(self.inbox['pf'].arrived.values(), default=0.0)
+            if time.time() - max(newest, self.sent[-1]) > quiet_s:
+                break
+            time.sleep(0.01)
+
+    def dropped(self):
+        box = {'vo/odometry': self.inbox['vo'], 'topview/features': self.inbox['topview'], 'pf/pose': self.inbox['pf']}
+        return dropped_by_stage(self.stamps, {t: box[t].has for t, _ in LATENCY_TOPICS})
+
+    def result(self):
+        """What came back so far: (odometry messages, lost stamps, {node: ms}, {topic: latency ms},
+        drive duration s, wall s, {topic: dropped frames})."""
+        box, stamps = self.inbox, self.stamps
+        done = [s for s in stamps if box['vo'].has(s)]
+        values = [info_values(box['vo_info'].get(s)) for s in done if box['vo_info'].has(s)]
+        lost = [s.to_sec() for s in done if box['vo_info'].has(s)
+                and info_values(box['vo_info'].get(s)).get('lost') == 'true']
+        pf_values = [info_values(box['pf_info'].get(s)) for s in stamps[1:] if box['pf_info'].has(s)]
+        ms = {'visual_odometry': [float(v['ms']) for v in values[1:] if 'ms' in v],  # the first has no motion
+              'pf_localizer': [float(v['ms']) for v in pf_values if 'ms' in v]}
+        latency = {}
+        for topic, key in LATENCY_TOPICS:
+            arrived = box[key].arrived
+            latency[topic] = [1e3 * (arrived[_key(s)] - t) for s, t in zip(stamps, self.sent) if _key(s) in arrived]
+        drive_s = (stamps[-1] - stamps[0]).to_sec() if len(stamps) > 1 else 0.0
+        wall_s = (self.t_end or time.time()) - (self.t0 or time.time())
+        return [box['vo'].get(s) for s in done], lost, ms, latency, drive_s, wall_s, self.dropped()
