@@ -88,5 +88,7 @@
 
     <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(arg rviz_config)"
           respawn="$(arg respawn)"/>
+    <!-- vo/path: the odometry alone, from the filter's start estimate (for rviz) -->
+    <node if="$(arg rviz)" pkg="satloc" type="vo_path" name="vo_path" respawn="$(arg respawn)"/>
   </group>
 </launch>

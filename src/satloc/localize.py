@@ -30,6 +30,7 @@ from satloc.tum import atomic_write_text
 STEREO_TOPICS = ('stereo/left/image_rect', 'stereo/right/image_rect',
                  'stereo/left/camera_info', 'stereo/right/camera_info')
 STATIC_TOPICS = ('/tf_static', 'tf_static')
+GROUND_TRUTH_TOPIC = 'ground_truth/odom'  # republished as it is, for rviz
 NODES = ('map_server', 'stereo_depth', 'visual_odometry', 'topview_builder', 'pf_localizer')
 NAMESPACE = '/satloc'  # of the nodes and topics that localize.launch brings up
 # The outputs whose arrival after a frame is published gives each stage's latency.
@@ -81,12 +82,15 @@ def read_overrides(path):
     return data
 
 
-def stream_frames(messages):
+def stream_frames(messages, other=None):
     """Yields complete stereo frames (stamp, {topic: msg}) from (topic, msg) pairs as soon as each
-    of STEREO_TOPICS has come for a stamp, so a long bag is never held in memory."""
+    of STEREO_TOPICS has come for a stamp, so a long bag is never held in memory. The other
+    messages go to other(topic, msg) when it is given."""
     pending = {}
     for topic, msg in messages:
         name = topic.lstrip('/')
+        if name not in STEREO_TOPICS and other is not None:
+            other(name, msg)
         if name in STEREO_TOPICS:
             frame = pending.setdefault(msg.header.stamp, {})
             frame[name] = msg
@@ -231,7 +235,8 @@ def run(args, evaluate_cmd):
     os.makedirs(args.out, exist_ok=True)
     bag = os.path.join(args.dataset, 'drive.bag')
     ground_truth = os.path.join(args.dataset, 'ground_truth.tum') if args.init == 'known' else None
-    port = free_port()
+    # SATLOC_LOCALIZE_PORT fixes the master's port, to look at a run from outside (rostopic, tests).
+    port = int(os.environ.get('SATLOC_LOCALIZE_PORT') or free_port())
     os.environ['ROS_MASTER_URI'] = 'http://127.0.0.1:%d' % port
     launch = bring_up(args, overrides, port)
     playback, interrupted = None, False

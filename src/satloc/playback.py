@@ -9,7 +9,8 @@ import time
 
 import numpy as np
 
-from satloc.localize import (LATENCY_TOPICS, MAP_LAYERS, STATIC_TOPICS, STEREO_TOPICS, LocalizeError,
+from satloc.localize import (GROUND_TRUTH_TOPIC, LATENCY_TOPICS, MAP_LAYERS, STATIC_TOPICS, STEREO_TOPICS,
+                             LocalizeError,
                              dropped_by_stage, frame_schedule, info_values, name, stream_frames)
 
 INIT_SIGMA_XY_M = 5.0
@@ -65,12 +66,13 @@ def read_static(bag_path):
     return static, count
 
 
-def bag_frames(bag_path):
-    """The bag's complete stereo frames, streamed in bag order."""
+def bag_frames(bag_path, other=None):
+    """The bag's complete stereo frames, streamed in bag order; its ground truth goes to other."""
     import rosbag
+    topics = list(STEREO_TOPICS) + ([GROUND_TRUTH_TOPIC] if other else [])
     with rosbag.Bag(bag_path) as bag:
-        yield from stream_frames((t, m) for t, m, _ in bag.read_messages(
-            topics=list(STEREO_TOPICS) + ['/' + t for t in STEREO_TOPICS]))
+        yield from stream_frames(((t, m) for t, m, _ in bag.read_messages(topics=topics + ['/' + t for t in topics])),
+                                 other)
 
 
 def wait_for_map(timeout_s):
@@ -159,8 +161,10 @@ class Playback:
         static, self.count = read_static(self.bag_path)
         self._broadcaster = tf2_ros.StaticTransformBroadcaster()
         self._broadcaster.sendTransform(static)
+        from nav_msgs.msg import Odometry
         self.pubs = {t: rospy.Publisher(name(t), t.endswith('camera_info') and CameraInfo or Image, queue_size=4)
                      for t in STEREO_TOPICS}
+        self.truth_pub = rospy.Publisher(name(GROUND_TRUTH_TOPIC), Odometry, queue_size=50)
         wait_for(lambda: all(p.get_num_connections() >= 2 for p in self.pubs.values()), 60.0,
                  'visual_odometry and stereo_depth subscribers on %s' % ', '.join(STEREO_TOPICS))
         wait_for_map(map_timeout_s)
@@ -195,7 +199,7 @@ class Playback:
         bar = progress_bar(self.count, self.progress)
         schedule = None
         try:
-            for stamp, frame in bag_frames(self.bag_path):
+            for stamp, frame in bag_frames(self.bag_path, lambda topic, msg: self.truth_pub.publish(msg)):
                 if self.t0 is None:
                     self.t0 = time.time()
                     if self.ground_truth:

@@ -88,7 +88,8 @@ def test_localize_launch_plays_a_bag_with_its_clock_and_starts_rviz():
     assert config.params['/use_sim_time'].value is True  # default with a bag
     rviz = n['/satloc/rviz']
     assert rviz.args.split()[0] == '-d' and rviz.args.split()[1].endswith('rviz/satloc.rviz')
-    assert os.path.isfile(os.path.join(REPO, 'rviz', 'satloc.rviz'))
+    assert os.path.isfile(rviz.args.split()[1])  # where $(find satloc) puts it, not only in the repo
+    assert '/satloc/vo_path' in n
     assert '/satloc/rviz' not in nodes(load('localize.launch'))
 
 
