@@ -116,12 +116,8 @@ install(TARGETS satloc_core
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(DIRECTORY include/satloc/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
-# rviz/ holds the rviz configurations once there are some (the end-to-end issue).
-foreach(share_dir launch config rviz)
-  if(EXISTS ${PROJECT_SOURCE_DIR}/${share_dir})
-    install(DIRECTORY ${share_dir} DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
-  endif()
-endforeach()
+# launch files, the nodes' YAML and rviz/satloc.rviz
+install(DIRECTORY launch config rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 file(GLOB SATLOC_SCRIPTS ${PROJECT_SOURCE_DIR}/scripts/*)
 catkin_install_python(PROGRAMS ${SATLOC_SCRIPTS} DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 

@@ -15,11 +15,9 @@ build: setup
 test: build
 	@tools/run_tests.sh
 
+# The demo drive (data/demo, made once), localized into results/demo/, and its summary.
 demo: build
-	@echo "make demo: the demo drive (simulate, localize, summary) comes with the end-to-end"
-	@echo "issue; it is not there yet. Today you can build, test and run map_server:"
-	@echo "  . build/env.sh && roslaunch satloc map_server.launch map:=<bundle folder>"
-	@exit 2
+	@tools/demo.sh
 
 # The benchmarks of DESIGN §9 (results/bench/*.json); BENCH="stereo vo" runs only those.
 bench: build

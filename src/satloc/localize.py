@@ -238,23 +238,23 @@ def run(args, evaluate_cmd):
     # SATLOC_LOCALIZE_PORT fixes the master's port, to look at a run from outside (rostopic, tests).
     port = int(os.environ.get('SATLOC_LOCALIZE_PORT') or free_port())
     os.environ['ROS_MASTER_URI'] = 'http://127.0.0.1:%d' % port
+    from satloc import playback as pb
     launch = bring_up(args, overrides, port)
     playback, interrupted = None, False
     try:
         import rospy
         import rosgraph
-        from satloc import playback as pb
         _wait_master(rosgraph, launch, 30.0)
         rospy.init_node('localize', anonymous=True, disable_signals=True)
         playback = pb.Playback(bag, ground_truth, args.rate, not args.quiet)
         playback.connect()
         try:
             playback.play()
-        except KeyboardInterrupt:
+        except pb.StopRequested:
             interrupted = True
         if len(playback.stamps) >= 1:
             pb.save_trajectories()
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, pb.StopRequested):
         interrupted = True
     finally:
         _stop(launch)

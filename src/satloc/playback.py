@@ -5,6 +5,7 @@ A Playback keeps everything it has received, so that an interrupted run (Ctrl-C,
 still yields the trajectory and timing of the frames done so far (result()).
 """
 import sys
+import threading
 import time
 
 import numpy as np
@@ -15,12 +16,21 @@ from satloc.localize import (GROUND_TRUTH_TOPIC, LATENCY_TOPICS, MAP_LAYERS, STA
 
 INIT_SIGMA_XY_M = 5.0
 INIT_SIGMA_YAW_RAD = 0.0873  # 5 deg
+# Set by the localize tool's SIGINT / SIGTERM handler. The playback stops at its next wait (a
+# well-defined point), never in the middle of a rospy call, so what it has is consistent.
+stop_requested = threading.Event()
+
+
+class StopRequested(Exception):
+    """The run was asked to stop (Ctrl-C, SIGTERM)."""
 
 
 def wait_for(condition, timeout_s, what):
     import rospy
     deadline = time.time() + timeout_s
     while not condition():
+        if stop_requested.is_set():
+            raise StopRequested()
         if rospy.is_shutdown():
             raise LocalizeError('ROS shut down while waiting for %s' % what)
         if time.time() > deadline:
@@ -200,6 +210,8 @@ class Playback:
         schedule = None
         try:
             for stamp, frame in bag_frames(self.bag_path, lambda topic, msg: self.truth_pub.publish(msg)):
+                if stop_requested.is_set():
+                    raise StopRequested()
                 if self.t0 is None:
                     self.t0 = time.time()
                     if self.ground_truth:
@@ -208,8 +220,8 @@ class Playback:
                     if schedule is None:  # the clock starts at the first frame, once it is answered
                         schedule = (self.stamps[0].to_sec(), self.sent[0])
                     delay = frame_schedule([schedule[0], stamp.to_sec()], self.rate, schedule[1])[1] - time.time()
-                    if delay > 0:
-                        time.sleep(delay)
+                    if delay > 0 and stop_requested.wait(delay):
+                        raise StopRequested()
                 self._publish(frame, stamp)
                 if self.rate is None or len(self.stamps) == 1:
                     self._wait_stages(stamp)

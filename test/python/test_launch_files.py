@@ -199,3 +199,22 @@ def test_bumblebee2_driver_without_camera1394stereo_says_what_to_install(tmp_pat
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 1, r.stderr
     assert 'stereo/left/image_raw' in r.stdout + r.stderr
+
+
+@needs_ros
+def test_vo_path_draws_odometry_through_the_start_transform():
+    """vo_path's compose(): map -> odom (yaw 90 deg, 10 m east) applied to an odom pose 1 m ahead."""
+    import importlib.machinery
+    import importlib.util
+    from geometry_msgs.msg import Pose, Transform
+    loader = importlib.machinery.SourceFileLoader('vo_path', os.path.join(REPO, 'scripts', 'vo_path'))
+    spec = importlib.util.spec_from_loader('vo_path', loader)
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    t = Transform()
+    t.translation.x, t.rotation.z, t.rotation.w = 10.0, math.sin(math.pi / 4), math.cos(math.pi / 4)
+    p = Pose()
+    p.position.x, p.position.y, p.orientation.w = 1.0, 0.5, 1.0
+    out = module.compose(t, p).pose
+    assert (out.position.x, out.position.y, out.position.z) == pytest.approx((9.5, 1.0, 0.0))
+    assert (out.orientation.z, out.orientation.w) == pytest.approx((math.sin(math.pi / 4), math.cos(math.pi / 4)))

@@ -59,3 +59,74 @@ def test_whole_chain_on_ci_small_known_init(tmp_path):
     timing = json.loads((out / 'timing.json').read_text())
     assert timing['nodes']['pf_localizer']['frames'] == frames - 1
     assert timing['nodes']['pf_localizer']['ms_median'] > 0
+
+
+def _localize(out, *extra):
+    return [sys.executable, os.path.join(REPO, 'scripts', 'localize'), '--dataset', CI_SMALL, '--out', str(out),
+            '--init', 'known'] + list(extra)
+
+
+def _lines(path):
+    return len(read_tum(str(path)).stamps)
+
+
+@pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
+def test_rate_1_keeps_the_bags_time_line_and_rate_20_drops_frames(tmp_path):
+    """--rate 1 on ci_small (20 s at 512x384) takes the drive's 20 s and drops nothing (the chain
+    needs about 70 ms of the 100 ms per frame); --rate 20 gives it 5 ms per frame, so it drops
+    many, and the files hold exactly the frames that were not dropped."""
+    drive_s = read_tum(os.path.join(CI_SMALL, 'ground_truth.tum'))
+    drive_s = drive_s.stamps[-1] - drive_s.stamps[0]
+    out = tmp_path / 'rate1'
+    r = subprocess.run(_localize(out, '--rate', '1', '--quiet'), capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    timing = json.loads((out / 'timing.json').read_text())
+    assert timing['frames'] == 201 and timing['dropped_frames'] == 0, timing['dropped_by_stage']
+    # paced by the bag's stamps: never faster than the drive, and at most 3 s to drain
+    assert drive_s <= timing['wall_s'] <= drive_s + 3.0, timing['wall_s']
+    assert json.loads((out / 'run.json').read_text())['mode'] == 'rate'
+    assert json.loads((out / 'metrics.json').read_text())['runtime']['dropped_frames'] == 0
+
+    out = tmp_path / 'rate20'
+    r = subprocess.run(_localize(out, '--rate', '20', '--quiet'), capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    timing = json.loads((out / 'timing.json').read_text())
+    dropped = timing['dropped_by_stage']
+    assert timing['frames'] == 201 and 20 <= timing['dropped_frames'] < 200, dropped
+    assert timing['wall_s'] < drive_s / 4
+    assert _lines(out / 'trajectory_pf_online.tum') == 201 - timing['dropped_frames']
+    assert _lines(out / 'trajectory_vo.tum') == 201 - dropped['vo/odometry']
+    assert json.loads((out / 'metrics.json').read_text())['runtime']['dropped_frames'] == timing['dropped_frames']
+
+
+@pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
+def test_sigterm_leaves_valid_partial_results(tmp_path):
+    """SIGTERM after about 60 frames: exit 130, and every file is whole and agrees on the frames."""
+    import re
+    import signal
+    import time
+    out = tmp_path / 'out'
+    run = subprocess.Popen(_localize(out, '--lockstep'), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen, deadline = '', time.time() + 300
+    while time.time() < deadline:
+        chunk = run.stderr.read(64)
+        seen += chunk
+        done = re.findall(r'(\d+)/201 \[', seen[-300:])
+        if (done and int(done[-1]) >= 60) or not chunk:
+            break
+    run.send_signal(signal.SIGTERM)
+    _, err = run.communicate(timeout=120)
+    assert run.returncode == 130, seen[-2000:] + err
+    assert 'interrupted after' in err and 'partial results in' in err
+    info = json.loads((out / 'run.json').read_text())
+    assert info['interrupted'] is True and info['frames_in_bag'] == 201
+    played = info['frames_played']
+    assert 60 <= played < 201
+    timing = json.loads((out / 'timing.json').read_text())
+    assert timing['frames'] == played and timing['dropped_frames'] == 0
+    assert _lines(out / 'trajectory_vo.tum') == played
+    assert _lines(out / 'trajectory_pf_online.tum') == played
+    assert _lines(out / 'trajectory_pf_smoothed.tum') == played
+    m = json.loads((out / 'metrics.json').read_text())  # evaluated on the frames done ('frames' is the truth's)
+    assert m['pf_online']['ate_rmse_m'] >= 0 and m['vo']['final_error_m'] >= 0
+    assert not [p.name for p in out.iterdir() if p.name.startswith('.tmp_')]
