@@ -28,7 +28,7 @@ def stamped(sec, topic):
     return SimpleNamespace(header=SimpleNamespace(stamp=sec), topic=topic)
 
 
-def test_options_name_what_is_wrong(tmp_path):
+def test_options_name_what_is_wrong(tmp_path, monkeypatch):
     with pytest.raises(localize.LocalizeError, match='no such folder'):
         localize.check_options(options(dataset=str(tmp_path / 'missing')))
     with pytest.raises(localize.LocalizeError, match='has no drive.bag'):
@@ -46,6 +46,11 @@ def test_options_name_what_is_wrong(tmp_path):
     localize.check_options(options(dataset=str(tmp_path), init='global'))  # global needs no ground truth
     (tmp_path / 'ground_truth.tum').write_text('0 0 0 0 0 0 0 1\n')
     localize.check_options(options(dataset=str(tmp_path)))  # a valid set passes
+    monkeypatch.delenv('DISPLAY', raising=False)
+    with pytest.raises(localize.LocalizeError, match='--rviz: no X display'):
+        localize.check_options(options(dataset=str(tmp_path), rviz=True))
+    monkeypatch.setenv('DISPLAY', ':99')
+    localize.check_options(options(dataset=str(tmp_path), rviz=True))
     assert localize.bundle_resolution(str(tmp_path / 'map')) == 0.5
     (tmp_path / 'map' / 'map.yaml').write_text('resolution: -1\n')
     with pytest.raises(localize.LocalizeError, match='resolution must be a positive number'):
