@@ -12,19 +12,19 @@ def fmt(value, digits=2):
 
 def table(metrics, timing, steps):
     vo, pf, sm, rt = metrics['vo'], metrics['pf_online'], metrics['pf_smoothed'], metrics['runtime']
-    rows = ['%-22s %s' % ('dataset', '%s: %d frames, %.0f m, init %s' % (
+    rows = ['%-26s %s' % ('dataset', '%s: %d frames, %.0f m, init %s' % (
                 metrics['dataset'], metrics['frames'], metrics['distance_m'], metrics['init'])),
-            '%-22s %10s %10s %10s' % ('error (m)', 'ATE rmse', 'max', 'final')]
+            '%-26s %10s %10s %10s' % ('error (m)', 'ATE rmse', 'max', 'final')]
     for name, block in (('vo', vo), ('pf_online', pf), ('pf_smoothed', sm)):
-        rows.append('%-22s %10s %10s %10s' % (name, fmt(block['ate_rmse_m']), fmt(block['max_error_m']),
+        rows.append('%-26s %10s %10s %10s' % (name, fmt(block['ate_rmse_m']), fmt(block['max_error_m']),
                                               fmt(block['final_error_m'])))
-    rows.append('%-22s %s %%, lost frames %s' % ('vo KITTI t_err', fmt(vo['kitti_t_err_pct']), vo['lost_frames']))
-    rows.append('%-22s %s s, realtime factor %s, dropped frames %s' % (
+    rows.append('%-26s %s %%, lost frames %s' % ('vo KITTI t_err', fmt(vo['kitti_t_err_pct']), vo['lost_frames']))
+    rows.append('%-26s %s s, realtime factor %s, dropped frames %s' % (
         'runtime', fmt(rt['wall_s'], 1), fmt(rt['realtime_factor']), rt['dropped_frames']))
     for node, stats in sorted(timing.get('nodes', {}).items()):
-        rows.append('%-22s median %s ms, p95 %s ms' % (node, fmt(stats['ms_median'], 1), fmt(stats['ms_p95'], 1)))
+        rows.append('%-26s median %s ms, p95 %s ms' % (node, fmt(stats['ms_median'], 1), fmt(stats['ms_p95'], 1)))
     for topic, stats in sorted(timing.get('latency', {}).items()):
-        rows.append('%-22s median %s ms, p95 %s ms' % ('latency ' + topic, fmt(stats['ms_median'], 1),
+        rows.append('%-26s median %s ms, p95 %s ms' % ('latency ' + topic, fmt(stats['ms_median'], 1),
                                                        fmt(stats['ms_p95'], 1)))
     rows += ['', 'steps'] + ['  ' + s for s in steps]
     return '\n'.join(rows)

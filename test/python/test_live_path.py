@@ -98,7 +98,8 @@ def test_raw_bag_through_rectification_feeds_the_chain(tmp_path):
         os.killpg(launch.pid, signal.SIGINT)
         launch.wait(60)
     assert grab.returncode == 0, grab.stderr
-    assert grab.stdout.split() == ['odometry', str(FRAMES)], (tmp_path / 'launch.log').read_text()[-3000:]
+    assert grab.stdout.strip().splitlines()[-1] == 'odometry %d' % FRAMES, \
+        grab.stdout + (tmp_path / 'launch.log').read_text()[-1500:]
     files = sorted(glob.glob(str(shots / '*.png')))
     assert len(files) == FRAMES
     stamps = [int(os.path.basename(f)[:-4]) for f in files]
