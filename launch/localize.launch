@@ -83,8 +83,11 @@
       <arg name="respawn" value="$(arg respawn)"/>
     </include>
 
+    <!-- rosbag play advertises a relative "clock": in the namespace it must go to /clock -->
     <node if="$(eval bag != '')" pkg="rosbag" type="play" name="player" output="screen"
-          args="--clock --rate=$(arg rate) --delay=$(arg bag_delay) $(arg bag)"/>
+          args="--clock --rate=$(arg rate) --delay=$(arg bag_delay) $(arg bag)">
+      <remap from="clock" to="/clock"/>
+    </node>
 
     <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(arg rviz_config)"
           respawn="$(arg respawn)"/>

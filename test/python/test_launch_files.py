@@ -85,6 +85,7 @@ def test_localize_launch_plays_a_bag_with_its_clock_and_starts_rviz():
     player = n['/satloc/player']
     assert (player.package, player.type) == ('rosbag', 'play')
     assert player.args.split() == ['--clock', '--rate=0.5', '--delay=5.0', '/data/drive.bag']
+    assert dict(player.remap_args) == {'clock': '/clock'}  # rosbag's clock is relative: not /satloc/clock
     assert config.params['/use_sim_time'].value is True  # default with a bag
     rviz = n['/satloc/rviz']
     assert rviz.args.split()[0] == '-d' and rviz.args.split()[1].endswith('rviz/satloc.rviz')
