@@ -3,14 +3,11 @@
        drive from stereo/points2, placed by tf map -> the cloud's frame (pf_localizer's
        map -> odom and visual_odometry's odom -> base_link), over map_server's map/satellite
        and map/satellite_image. Service ~save writes the PLY and the overlay PNG. -->
-  <arg name="ns" default="/" doc="namespace of the topics"/>
   <arg name="config" default="$(find satloc)/config/cloud_mapper.yaml" doc="parameter file"/>
   <arg name="save_dir" default="cloud_mapper" doc="folder ~save writes to (relative: to ROS_HOME)"/>
   <arg name="respawn" default="false"/>
-  <group ns="$(arg ns)">
-    <node pkg="satloc" type="cloud_mapper" name="cloud_mapper" output="screen" respawn="$(arg respawn)">
-      <rosparam command="load" file="$(arg config)"/>
-      <param name="save_dir" value="$(arg save_dir)"/>
-    </node>
-  </group>
+  <node pkg="satloc" type="cloud_mapper" name="cloud_mapper" output="screen" respawn="$(arg respawn)">
+    <rosparam command="load" file="$(arg config)"/>
+    <param name="save_dir" value="$(arg save_dir)"/>
+  </node>
 </launch>

@@ -33,8 +33,7 @@
   <arg name="calibration" default="$(find satloc)/config/bumblebee2.yaml" doc="live: driver parameters + calibration"/>
   <arg name="driver" default="true" doc="live: start the BumbleBee2 driver (false: another driver runs)"/>
   <arg name="rviz_config" default="$(find satloc)/rviz/satloc.rviz"/>
-  <!-- cloud_mapper (map/cloud, map/overlay) is pending: mapper:=true needs launch/cloud_mapper.launch. -->
-  <arg name="mapper" default="false" doc="start cloud_mapper (not there yet)"/>
+  <arg name="mapper" default="true" doc="start cloud_mapper (map/cloud, map/overlay; ~save into output_dir)"/>
 
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
 
@@ -74,6 +73,7 @@
     <rosparam if="$(eval init_pose != '')" param="pf_localizer/init_pose" subst_value="true">[$(arg init_pose)]</rosparam>
 
     <include if="$(arg mapper)" file="$(find satloc)/launch/cloud_mapper.launch">
+      <arg if="$(eval output_dir != '')" name="save_dir" value="$(arg output_dir)"/>
       <arg name="respawn" value="$(arg respawn)"/>
     </include>
 

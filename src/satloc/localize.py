@@ -254,6 +254,10 @@ def run(args, evaluate_cmd):
             interrupted = True
         if len(playback.stamps) >= 1:
             pb.save_trajectories()
+            try:
+                pb.save_map()
+            except LocalizeError as e:  # the trajectories are written: keep going
+                print('localize: the map was not saved: %s' % e, file=sys.stderr)
     except (KeyboardInterrupt, pb.StopRequested):
         interrupted = True
     finally:

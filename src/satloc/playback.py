@@ -124,6 +124,25 @@ def save_trajectories(timeout_s=60.0):
         raise LocalizeError('%s failed: %s' % (service, r.message))
 
 
+def save_map(timeout_s=60.0):
+    """Calls cloud_mapper/save (OUT/cloud.ply, OUT/overlay.png) when cloud_mapper runs; raises
+    naming the reason when the call fails."""
+    import rospy
+    from std_srvs.srv import Trigger
+    service = name('cloud_mapper/save')
+    try:
+        rospy.wait_for_service(service, 2.0)
+    except rospy.ROSException:
+        return False  # started with mapper:=false
+    try:
+        r = rospy.ServiceProxy(service, Trigger)()
+    except rospy.ServiceException as e:
+        raise LocalizeError('%s: %s' % (service, e)) from None
+    if not r.success:
+        raise LocalizeError('%s failed: %s' % (service, r.message))
+    return True
+
+
 class _NoBar:
     def update(self, n):
         pass

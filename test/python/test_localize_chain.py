@@ -48,7 +48,7 @@ def test_whole_chain_on_ci_small(tmp_path, init):
     log = out / 'nodes.log'
     assert r.returncode == 0, r.stderr + (log.read_text()[-3000:] if log.exists() else '')
     for name in ('trajectory_vo.tum', 'trajectory_pf_online.tum', 'trajectory_pf_smoothed.tum', 'timing.json',
-                 'run.json', 'metrics.json'):
+                 'run.json', 'metrics.json', 'cloud.ply', 'overlay.png'):
         assert (out / name).is_file(), name
     m = json.loads((out / 'metrics.json').read_text())
     frames = len(read_tum(str(out / 'trajectory_vo.tum')).stamps)

@@ -1,6 +1,6 @@
 """rviz/satloc.rviz shows the displays of DESIGN §7 and works headless: rviz under Xvfb
 (llvmpipe) during a ci_small lockstep run with --rviz subscribes to every display's topic,
-each of which has a publisher (but cloud_mapper's, pending), and a screenshot is not blank."""
+each of which has a publisher, and a screenshot is not blank."""
 import os
 import re
 import shutil
@@ -26,7 +26,7 @@ NS = '/satloc/'
 # merged cloud, overlay.
 EXPECTED = {'map/satellite', 'map/road_likelihood', 'pf/particles', 'pf/path', 'vo/path', 'ground_truth/odom',
             'topview/grid', 'topview/image', 'map/cloud', 'map/overlay'}
-PENDING = {'map/cloud', 'map/overlay'}  # cloud_mapper is not there yet
+PENDING = set()  # every display's topic has a publisher
 IMPORT = '/usr/bin/import'  # ImageMagick (/usr/local/bin/convert is something else)
 
 
