@@ -10,6 +10,8 @@
 /// the anti-aliasing of the renderer: it costs one sample per pixel, where supersampling
 /// would cost 4 to 16, and it keeps distant asphalt from shimmering between frames.
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 
 namespace satloc::sim {
@@ -32,28 +34,103 @@ inline float hash_unit(int32_t x, int32_t y, uint32_t seed) {
   return static_cast<float>(hash_lattice(x, y, seed) >> 8) * (1.0f / 16777216.0f);
 }
 
+namespace noise_detail {
+inline float smooth(float t) { return t * t * (3.0f - 2.0f * t); }
+inline float lerp(float a, float b, float t) { return a + (b - a) * t; }
+}  // namespace noise_detail
+
 /// Smooth value noise in [0, 1] with features of size `wavelength` metres.
-float value_noise(double x, double y, double wavelength, uint32_t seed);
+inline float value_noise(double x, double y, double wavelength, uint32_t seed) {
+  const double gx = x / wavelength;
+  const double gy = y / wavelength;
+  const double fx = std::floor(gx);
+  const double fy = std::floor(gy);
+  const auto ix = static_cast<int32_t>(fx);
+  const auto iy = static_cast<int32_t>(fy);
+  const float tx = noise_detail::smooth(static_cast<float>(gx - fx));
+  const float ty = noise_detail::smooth(static_cast<float>(gy - fy));
+  const float a = hash_unit(ix, iy, seed);
+  const float b = hash_unit(ix + 1, iy, seed);
+  const float c = hash_unit(ix, iy + 1, seed);
+  const float d = hash_unit(ix + 1, iy + 1, seed);
+  return noise_detail::lerp(noise_detail::lerp(a, b, tx), noise_detail::lerp(c, d, tx), ty);
+}
 
 /// Weight in [0, 1] of a detail of size `wavelength` seen through a pixel of size
 /// `footprint`: 1 when the detail spans two pixels or more, 0 below one pixel.
-float detail_weight(double wavelength, double footprint);
+inline float detail_weight(double wavelength, double footprint) {
+  if (footprint <= 0.0) return 1.0f;
+  const double r = wavelength / footprint;
+  return static_cast<float>(std::clamp(r - 1.0, 0.0, 1.0));
+}
 
 /// Fractal sum of `octaves` value-noise octaves, from `wavelength` down by halves, each
 /// faded out by detail_weight(). Zero mean, amplitude about +-0.5.
-float fbm(double x, double y, double wavelength, int octaves, double footprint, uint32_t seed);
+inline float fbm(double x, double y, double wavelength, int octaves, double footprint, uint32_t seed) {
+  float sum = 0.0f;
+  float amplitude = 0.5f;
+  float norm = 0.0f;
+  double w = wavelength;
+  for (int k = 0; k < octaves; ++k) {
+    norm += amplitude;
+    const float weight = detail_weight(w, footprint);
+    if (weight <= 0.0f) break;  // finer octaves are all below the footprint too
+    sum += amplitude * weight * (value_noise(x, y, w, seed + 7919u * static_cast<uint32_t>(k)) - 0.5f);
+    amplitude *= 0.5f;
+    w *= 0.5;
+  }
+  return norm > 0.0f ? sum / norm : 0.0f;
+}
 
 /// Sparse round speckles (stones, grit, grass blades) on a grid of `cell` metres: returns
 /// the covered fraction in [0, 1] of the pixel and the speckle's own brightness in [0, 1].
 /// `density` is the share of cells that hold a speckle.
-float speckles(double x, double y, double cell, double density, double footprint, uint32_t seed,
-               float* brightness);
+inline float speckles(double x, double y, double cell, double density, double footprint, uint32_t seed,
+                     float* brightness) {
+  const double gx = x / cell;
+  const double gy = y / cell;
+  const auto ix = static_cast<int32_t>(std::floor(gx));
+  const auto iy = static_cast<int32_t>(std::floor(gy));
+  const uint32_t h = hash_lattice(ix, iy, seed);
+  const float present = static_cast<float>(h & 0xFFFFu) / 65535.0f;
+  *brightness = static_cast<float>((h >> 16) & 0xFFu) / 255.0f;
+  // Radius 0.2-0.4 cells, centre jittered by at most 0.1 cell: the speckle never leaves
+  // its own cell, so one hash lookup suffices.
+  const double radius = cell * (0.2 + 0.2 * static_cast<double>((h >> 24) & 0xFu) / 15.0);
+  const double jx = 0.5 + 0.2 * (static_cast<double>((h >> 28) & 0x3u) / 3.0 - 0.5);
+  const double jy = 0.5 + 0.2 * (static_cast<double>((h >> 30) & 0x3u) / 3.0 - 0.5);
+  const double mean_cover = density * 3.14159 * radius * radius / (cell * cell);
+  if (footprint >= cell) return static_cast<float>(mean_cover);  // only the average survives
+  if (present > density) return 0.0f;
+  const double dx = (gx - ix - jx) * cell;
+  const double dy = (gy - iy - jy) * cell;
+  const double dist = std::sqrt(dx * dx + dy * dy);
+  const double edge = std::max(footprint, 1e-4);
+  const double cover = std::clamp((radius - dist) / edge + 0.5, 0.0, 1.0);
+  // Blend towards the mean as the footprint approaches the cell size.
+  const double t = footprint / cell;
+  return static_cast<float>(cover * (1.0 - t) + mean_cover * t);
+}
 
 /// Fraction of the pixel interval [p - footprint/2, p + footprint/2] covered by the band
 /// [a, b]: exact box-filtered coverage, used to draw anti-aliased lines and stripes.
-float band_coverage(double p, double a, double b, double footprint);
+inline float band_coverage(double p, double a, double b, double footprint) {
+  if (footprint <= 1e-6) return (p >= a && p < b) ? 1.0f : 0.0f;
+  const double lo = std::max(a, p - 0.5 * footprint);
+  const double hi = std::min(b, p + 0.5 * footprint);
+  return static_cast<float>(std::clamp((hi - lo) / footprint, 0.0, 1.0));
+}
 
 /// Thin dark crack lines where ridged noise crosses zero; returns the darkening in [0, 1].
-float cracks(double x, double y, double wavelength, double width, double footprint, uint32_t seed);
+inline float cracks(double x, double y, double wavelength, double width, double footprint, uint32_t seed) {
+  // The noise gradient is about 1/wavelength, so |n - 0.5| * wavelength approximates the
+  // distance in metres to the zero crossing; thin cracks fade with their pixel coverage.
+  const double n = value_noise(x, y, wavelength, seed) - 0.5;
+  const double n2 = value_noise(x + 17.3, y - 5.1, wavelength * 0.37, seed + 1u) - 0.5;
+  const double dist = std::abs(n + 0.35 * n2) * wavelength * 1.6;
+  const double w = std::max(width, footprint);
+  const double strength = width / w;
+  return static_cast<float>(strength * std::clamp(1.0 - dist / w, 0.0, 1.0));
+}
 
 }  // namespace satloc::sim
