@@ -81,8 +81,7 @@ std::unique_ptr<Scene> make_scene(const py::list& roads, double hill_amplitude, 
                                  primitives_from(statics, "statics"), seed, sun_azimuth, sun_elevation);
 }
 
-py::tuple render(const Scene& scene, const F64& dynamic, const py::dict& camera, const F64& pose, double gain,
-                 double noise_sigma, double vignetting, uint32_t noise_seed, int supersample) {
+CameraModel camera_from(const py::dict& camera) {
   CameraModel cam;
   cam.width = camera["width"].cast<int>();
   cam.height = camera["height"].cast<int>();
@@ -91,12 +90,26 @@ py::tuple render(const Scene& scene, const F64& dynamic, const py::dict& camera,
   cam.cx = camera["cx"].cast<double>();
   cam.cy = camera["cy"].cast<double>();
   if (cam.width <= 0 || cam.height <= 0) throw std::invalid_argument("camera: width and height must be positive");
+  return cam;
+}
+
+Eigen::Isometry3d pose_from(const F64& pose, const char* what) {
   if (pose.ndim() != 2 || pose.shape(0) != 4 || pose.shape(1) != 4)
-    throw std::invalid_argument("pose: expected a 4 x 4 map_T_optical matrix");
+    throw std::invalid_argument(std::string(what) + ": expected a 4 x 4 map_T_optical matrix");
   Eigen::Matrix4d m;
   for (int r = 0; r < 4; ++r)
     for (int c = 0; c < 4; ++c) m(r, c) = pose.at(r, c);
-  Eigen::Isometry3d T(m);
+  return Eigen::Isometry3d(m);
+}
+
+py::tuple view_tuple(const ViewImages& v) {
+  return py::make_tuple(to_numpy_u8(v.rgb), to_numpy_f32(v.depth), to_numpy_u8(v.label));
+}
+
+py::tuple render(const Scene& scene, const F64& dynamic, const py::dict& camera, const F64& pose, double gain,
+                 double noise_sigma, double vignetting, uint32_t noise_seed, int supersample) {
+  const CameraModel cam = camera_from(camera);
+  const Eigen::Isometry3d T = pose_from(pose, "pose");
   SensorModel sensor{gain, noise_sigma, vignetting, noise_seed};
   RenderSettings settings;
   settings.supersample = supersample;
@@ -106,7 +119,25 @@ py::tuple render(const Scene& scene, const F64& dynamic, const py::dict& camera,
     py::gil_scoped_release release;
     v = render_view(scene, dyn, cam, T, sensor, settings);
   }
-  return py::make_tuple(to_numpy_u8(v.rgb), to_numpy_f32(v.depth), to_numpy_u8(v.label));
+  return view_tuple(v);
+}
+
+/// Both cameras of a stereo pair: ((rgb, depth, label) of the left, the same of the right).
+py::tuple render_pair(const Scene& scene, const F64& dynamic, const py::dict& camera, const F64& left_pose,
+                      const F64& right_pose, double left_gain, double right_gain, double noise_sigma,
+                      double vignetting, uint32_t left_seed, uint32_t right_seed, int supersample) {
+  const CameraModel cam = camera_from(camera);
+  const Eigen::Isometry3d L = pose_from(left_pose, "left_pose"), R = pose_from(right_pose, "right_pose");
+  const SensorModel ls{left_gain, noise_sigma, vignetting, left_seed}, rs{right_gain, noise_sigma, vignetting, right_seed};
+  RenderSettings settings;
+  settings.supersample = supersample;
+  const std::vector<Primitive> dyn = primitives_from(dynamic, "dynamic");
+  std::array<ViewImages, 2> v;
+  {
+    py::gil_scoped_release release;
+    v = render_stereo(scene, dyn, cam, L, R, ls, rs, settings);
+  }
+  return py::make_tuple(view_tuple(v[0]), view_tuple(v[1]));
 }
 
 py::tuple ortho(const Scene& scene, const F64& extra, double x0, double y0, int width, int height,
@@ -201,6 +232,9 @@ PYBIND11_MODULE(_sim, m) {
       .def("render", &render, py::arg("dynamic"), py::arg("camera"), py::arg("map_T_optical"),
            py::arg("gain") = 1.0, py::arg("noise_sigma") = 1.2, py::arg("vignetting") = 0.25,
            py::arg("noise_seed") = 0, py::arg("supersample") = 1)
+      .def("render_pair", &render_pair, py::arg("dynamic"), py::arg("camera"), py::arg("left_pose"),
+           py::arg("right_pose"), py::arg("left_gain"), py::arg("right_gain"), py::arg("noise_sigma"),
+           py::arg("vignetting"), py::arg("left_seed"), py::arg("right_seed"), py::arg("supersample") = 1)
       .def("render_ortho", &ortho, py::arg("extra"), py::arg("x0"), py::arg("y0"), py::arg("width"),
            py::arg("height"), py::arg("resolution"), py::arg("supersample") = 2)
       .def("set_albedo_map", &set_albedo_map, py::arg("linear_rgb"), py::arg("valid"), py::arg("x0"),

@@ -53,4 +53,10 @@ struct SurfaceSample {
 SurfaceSample ground_albedo(const RoadNetwork& roads, double x, double y, double footprint,
                             uint32_t seed);
 
+/// ground_albedo() of `n` points at once: out[i] = ground_albedo(roads, x[i], y[i],
+/// footprint[i], seed), the same values. The texture noise of many points is evaluated in
+/// loops over them, which the compiler vectorizes (the renderer's hot path).
+void ground_albedo_batch(const RoadNetwork& roads, int n, const double* x, const double* y, const double* footprint,
+                         uint32_t seed, SurfaceSample* out);
+
 }  // namespace satloc::sim

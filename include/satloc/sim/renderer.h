@@ -5,6 +5,7 @@
 /// satellite image and the road mask.
 
 #include <Eigen/Geometry>
+#include <array>
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <vector>
@@ -52,17 +53,26 @@ class Scene {
   /// Ground albedo and label at (x, y), see ground_albedo(); inside an albedo map, the
   /// map's colour with procedural fine detail.
   SurfaceSample ground(double x, double y, double footprint) const;
+  /// ground() of `n` points at once (the renderer's hot path, see ground_albedo_batch()).
+  void ground_batch(int n, const double* x, const double* y, const double* footprint, SurfaceSample* out) const;
 
   /// Drapes an orthophoto as the ground albedo: `linear_rgb` CV_32FC3 (linear RGB, row 0
   /// north), `valid` CV_8U (0 = no data: the procedural ground shows), lower-left corner
   /// at map (x0, y0), `resolution` metres per pixel.
   void set_albedo_map(const cv::Mat& linear_rgb, const cv::Mat& valid, double x0, double y0, double resolution);
 
+  /// Lit colour of a surface of `albedo` and unit normal `n`: sun plus sky light, the sky
+  /// term weaker on faces turned away from the zenith.
+  Eigen::Vector3f shade(const Eigen::Vector3f& albedo, const Eigen::Vector3d& n) const;
+
   /// Indices of static primitives whose horizontal footprint may touch the square of
   /// half side `r` around (x, y).
   void statics_near(double x, double y, double r, std::vector<int>* out) const;
 
  private:
+  /// Replaces the procedural albedo of `s` by the orthophoto's where it has data.
+  void drape(double x, double y, double footprint, SurfaceSample* s) const;
+
   RoadNetwork roads_;
   Terrain terrain_;
   std::vector<Primitive> statics_;
@@ -88,6 +98,14 @@ struct ViewImages {
 ViewImages render_view(const Scene& scene, const std::vector<Primitive>& dynamic, const CameraModel& camera,
                        const Eigen::Isometry3d& map_T_optical, const SensorModel& sensor,
                        const RenderSettings& settings);
+
+/// Renders the two cameras of a stereo pair at one instant (what two render_view() calls
+/// give, in one parallel loop; the sky colours are computed once for both when the two
+/// cameras have the same orientation).
+std::array<ViewImages, 2> render_stereo(const Scene& scene, const std::vector<Primitive>& dynamic,
+                                        const CameraModel& camera, const Eigen::Isometry3d& map_T_left,
+                                        const Eigen::Isometry3d& map_T_right, const SensorModel& left_sensor,
+                                        const SensorModel& right_sensor, const RenderSettings& settings);
 
 /// An orthographic top view.
 struct OrthoImages {

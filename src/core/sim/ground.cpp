@@ -248,4 +248,9 @@ SurfaceSample ground_albedo(const RoadNetwork& roads, double x, double y, double
   return out;
 }
 
+void ground_albedo_batch(const RoadNetwork& roads, int n, const double* x, const double* y, const double* footprint,
+                         uint32_t seed, SurfaceSample* out) {
+  for (int i = 0; i < n; ++i) out[i] = ground_albedo(roads, x[i], y[i], footprint[i], seed);
+}
+
 }  // namespace satloc::sim

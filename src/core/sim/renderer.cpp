@@ -13,90 +13,7 @@ namespace satloc::sim {
 using Eigen::Vector3d;
 using Eigen::Vector3f;
 
-Scene::Scene(RoadNetwork roads, Terrain terrain, std::vector<Primitive> statics, uint32_t seed,
-             double sun_azimuth_rad, double sun_elevation_rad)
-    : roads_(std::move(roads)), terrain_(terrain), statics_(std::move(statics)), seed_(seed) {
-  sun_ = Vector3d(std::cos(sun_elevation_rad) * std::cos(sun_azimuth_rad),
-                  std::cos(sun_elevation_rad) * std::sin(sun_azimuth_rad), std::sin(sun_elevation_rad));
-  if (statics_.empty()) return;
-  Eigen::Vector2d lo(1e18, 1e18), hi(-1e18, -1e18);
-  for (const auto& p : statics_) {
-    lo = lo.cwiseMin(p.centre.head<2>());
-    hi = hi.cwiseMax(p.centre.head<2>());
-  }
-  min_ = lo - Eigen::Vector2d(cell_, cell_);
-  nx_ = static_cast<int>((hi.x() - min_.x()) / cell_) + 2;
-  ny_ = static_cast<int>((hi.y() - min_.y()) / cell_) + 2;
-  grid_.assign(static_cast<size_t>(nx_) * ny_, {});
-  for (size_t i = 0; i < statics_.size(); ++i) {
-    const Primitive& p = statics_[i];
-    const double r = horizontal_radius(p);
-    const int x0 = std::max(0, static_cast<int>((p.centre.x() - r - min_.x()) / cell_));
-    const int x1 = std::min(nx_ - 1, static_cast<int>((p.centre.x() + r - min_.x()) / cell_));
-    const int y0 = std::max(0, static_cast<int>((p.centre.y() - r - min_.y()) / cell_));
-    const int y1 = std::min(ny_ - 1, static_cast<int>((p.centre.y() + r - min_.y()) / cell_));
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) grid_[static_cast<size_t>(y) * nx_ + x].push_back(static_cast<int>(i));
-  }
-}
-
-void Scene::set_albedo_map(const cv::Mat& linear_rgb, const cv::Mat& valid, double x0, double y0,
-                           double resolution) {
-  CV_Assert(linear_rgb.type() == CV_32FC3 && valid.type() == CV_8U && valid.size() == linear_rgb.size());
-  albedo_map_ = linear_rgb.clone();
-  albedo_valid_ = valid.clone();
-  map_x0_ = x0;
-  map_y0_ = y0;
-  map_res_ = resolution;
-}
-
-SurfaceSample Scene::ground(double x, double y, double footprint) const {
-  SurfaceSample s = ground_albedo(roads_, x, y, footprint, seed_);
-  if (albedo_map_.empty()) return s;
-  // Bilinear lookup at continuous pixel coordinates (pixel centres at integer + 0.5).
-  const double u = (x - map_x0_) / map_res_ - 0.5;
-  const double v = (albedo_map_.rows - (y - map_y0_) / map_res_) - 0.5;
-  const int c0 = static_cast<int>(std::floor(u)), r0 = static_cast<int>(std::floor(v));
-  if (c0 < 0 || r0 < 0 || c0 + 1 >= albedo_map_.cols || r0 + 1 >= albedo_map_.rows) return s;
-  if (!albedo_valid_.at<uint8_t>(r0, c0) || !albedo_valid_.at<uint8_t>(r0 + 1, c0 + 1)) return s;
-  const float fu = static_cast<float>(u - c0), fv = static_cast<float>(v - r0);
-  auto px = [&](int r, int c) {
-    const cv::Vec3f& p = albedo_map_.at<cv::Vec3f>(r, c);
-    return Vector3f(p[0], p[1], p[2]);
-  };
-  const Vector3f base = (px(r0, c0) * (1 - fu) + px(r0, c0 + 1) * fu) * (1 - fv) +
-                        (px(r0 + 1, c0) * (1 - fu) + px(r0 + 1, c0 + 1) * fu) * fv;
-  // The photo has no detail below its pixel: add grain, grit and stones finer than it,
-  // so that stereo and feature detectors have the texture a real road has up close.
-  float bright = 0.f;
-  const float grit = speckles(x, y, 0.025, 0.5, footprint, seed_ + 201u, &bright);
-  const float grain = 0.6f * fbm(x, y, map_res_, 4, footprint, seed_ + 202u);
-  s.albedo = base * (1.0f + grain) * (1.0f + grit * (1.4f * bright - 0.6f));
-  return s;
-}
-
-void Scene::statics_near(double x, double y, double r, std::vector<int>* out) const {
-  out->clear();
-  if (grid_.empty()) return;
-  const int x0 = std::max(0, static_cast<int>(std::floor((x - r - min_.x()) / cell_)));
-  const int x1 = std::min(nx_ - 1, static_cast<int>(std::floor((x + r - min_.x()) / cell_)));
-  const int y0 = std::max(0, static_cast<int>(std::floor((y - r - min_.y()) / cell_)));
-  const int y1 = std::min(ny_ - 1, static_cast<int>(std::floor((y + r - min_.y()) / cell_)));
-  for (int cy = y0; cy <= y1; ++cy)
-    for (int cx = x0; cx <= x1; ++cx)
-      for (int i : grid_[static_cast<size_t>(cy) * nx_ + cx]) out->push_back(i);
-  std::sort(out->begin(), out->end());
-  out->erase(std::unique(out->begin(), out->end()), out->end());
-}
-
 namespace {
-
-/// Sun plus sky light; the sky term is weaker on faces turned away from the zenith.
-Vector3f shade(const Vector3f& albedo, const Vector3d& n, const Vector3d& sun) {
-  const double direct = std::max(0.0, n.dot(sun));
-  const double sky = 0.42 * (0.75 + 0.25 * n.z());
-  return albedo * static_cast<float>(sky + 0.78 * direct);
-}
 
 Vector3f sky_colour(const Vector3d& dir_unit, uint32_t seed) {
   const float up = static_cast<float>(std::clamp(dir_unit.z(), 0.0, 1.0));
@@ -156,11 +73,34 @@ struct Hit {
   double t = std::numeric_limits<double>::infinity();
   uint8_t label = kLabelSky;
   Vector3f colour{0, 0, 0};
+  bool ground_pending = false;  ///< a ground sample: its colour comes from the row's batch
 };
 
+/// A ground sample waiting for its albedo: the albedo of all ground samples of an image
+/// row is evaluated in one batch (Scene::ground_batch), then shaded here.
+struct GroundQueue {
+  std::vector<double> x, y, footprint;
+  std::vector<Vector3d> normal;
+  std::vector<float> haze;
+  std::vector<int> slot;  ///< where the colour goes in the row's sample buffer
+  std::vector<SurfaceSample> albedo;
+  void clear() {
+    x.clear(), y.clear(), footprint.clear(), normal.clear(), haze.clear(), slot.clear();
+  }
+};
+
+/// Culled objects per image band (kBand rows) and per tile of kTile columns, in the
+/// order of the culled list (which decides ties).
+constexpr int kBand = 8;
+constexpr int kTile = 32;
+
 /// One ray through the scene. `pixel_angle` (radians per pixel) sets the texture filter.
-Hit trace(const Scene& scene, const std::vector<Culled>& objects, int u, const Vector3d& o, const Vector3d& d,
-          double pixel_angle, const RenderSettings& settings, bool colour, double* t_ground) {
+/// With `colour`, a ground hit is queued in `queue` (slot `slot`) instead of shaded;
+/// without it, only the depth and the label are found. `sky` caches the sky colour of
+/// this sample (the same for both cameras of a stereo pair).
+Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, const Vector3d& o,
+          const Vector3d& d, double pixel_angle, const RenderSettings& settings, bool colour, double* t_ground,
+          GroundQueue* queue, int slot, Vector3f* sky, uint8_t* sky_known) {
   Hit hit;
   double tg = 0.0;
   Eigen::Vector2d g;
@@ -169,45 +109,65 @@ Hit trace(const Scene& scene, const std::vector<Culled>& objects, int u, const V
   double best = on_ground ? tg : settings.max_range;
   const Primitive* obj = nullptr;
   Vector3d obj_n;
-  for (const Culled& c : objects) {
-    if (u < c.u0 || u > c.u1) continue;
+  for (const Culled* c : objects) {
+    if (u < c->u0 || u > c->u1) continue;
     double t;
     Vector3d n;
-    if (intersect(*c.p, o, d, 1e-3, best, &t, &n)) {
+    if (intersect(*c->p, o, d, 1e-3, best, &t, &n)) {
       best = t;
-      obj = c.p;
+      obj = c->p;
       obj_n = n;
     }
   }
   if (!obj && !on_ground) {
-    if (colour) hit.colour = sky_colour(d.normalized(), scene.seed());
+    if (colour) {
+      if (!*sky_known) {
+        *sky = sky_colour(d.normalized(), scene.seed());
+        *sky_known = 1;
+      }
+      hit.colour = *sky;
+    }
     return hit;
   }
   hit.t = best;
   const Vector3d x = o + best * d;
   const double dist = best * d.norm();
-  Vector3d n;
-  Vector3f albedo;
+  const float haze = static_cast<float>(1.0 - std::exp(-dist / settings.haze_m));
   if (obj) {
-    n = obj_n;
     hit.label = obj->label;
     if (!colour) return hit;
-    const double cosine = std::max(0.05, std::abs(n.dot(d)) / d.norm());
-    albedo = primitive_albedo(*obj, x, n, dist * pixel_angle / std::sqrt(cosine));
-  } else {
-    n = Vector3d(-g.x(), -g.y(), 1.0).normalized();
-    const double cosine = std::max(0.02, std::abs(n.dot(d)) / d.norm());
-    // Geometric mean of the across and along (foreshortened) footprints.
-    const SurfaceSample s = scene.ground(x.x(), x.y(), dist * pixel_angle / std::sqrt(cosine));
-    hit.label = s.label;
-    if (!colour) return hit;
-    albedo = s.albedo;
+    const double cosine = std::max(0.05, std::abs(obj_n.dot(d)) / d.norm());
+    const Vector3f albedo = primitive_albedo(*obj, x, obj_n, dist * pixel_angle / std::sqrt(cosine));
+    const Vector3f c = scene.shade(albedo, obj_n);
+    hit.colour = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * haze;
+    return hit;
   }
-  Vector3f c = shade(albedo, n, scene.sun());
-  const float haze = static_cast<float>(1.0 - std::exp(-dist / settings.haze_m));
-  c = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * haze;
-  hit.colour = c;
+  if (!colour) {
+    hit.label = scene.roads().on_road(x.x(), x.y()) ? kLabelRoad : kLabelOther;
+    return hit;
+  }
+  const Vector3d n = Vector3d(-g.x(), -g.y(), 1.0).normalized();
+  const double cosine = std::max(0.02, std::abs(n.dot(d)) / d.norm());
+  queue->x.push_back(x.x());
+  queue->y.push_back(x.y());
+  // Geometric mean of the across and along (foreshortened) footprints.
+  queue->footprint.push_back(dist * pixel_angle / std::sqrt(cosine));
+  queue->normal.push_back(n);
+  queue->haze.push_back(haze);
+  queue->slot.push_back(slot);
+  hit.ground_pending = true;
   return hit;
+}
+
+/// Shades the queued ground samples into `colours`; returns their labels in queue->albedo.
+void shade_ground(const Scene& scene, GroundQueue* q, Vector3f* colours) {
+  const int n = static_cast<int>(q->x.size());
+  q->albedo.resize(static_cast<size_t>(n));
+  scene.ground_batch(n, q->x.data(), q->y.data(), q->footprint.data(), q->albedo.data());
+  for (int i = 0; i < n; ++i) {
+    const Vector3f c = scene.shade(q->albedo[i].albedo, q->normal[i]);
+    colours[q->slot[i]] = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * q->haze[i];
+  }
 }
 
 std::vector<Culled> cull(const Scene& scene, const std::vector<Primitive>& dynamic, const CameraModel& cam,
@@ -278,129 +238,142 @@ float pixel_noise(int u, int v, int channel, uint32_t seed) {
   return (s - 510.0f) * (1.0f / 147.2f);  // mean 4 * 127.5, sd sqrt(4 * (256^2 - 1) / 12)
 }
 
+/// The part of a view that does not change from row to row.
+struct ViewSetup {
+  const CameraModel* cam;
+  Eigen::Matrix3d R;
+  Vector3d o;
+  const SensorModel* sensor;
+  ViewImages* out;
+  std::vector<std::vector<const Culled*>> tiles;  ///< per band and column tile
+  std::vector<Culled> objects;
+  int tiles_per_row = 1;
+
+  ViewSetup(const Scene& scene, const std::vector<Primitive>& dynamic, const CameraModel& c,
+            const Eigen::Isometry3d& map_T_optical, const SensorModel& s, ViewImages* images)
+      : cam(&c), R(map_T_optical.linear()), o(map_T_optical.translation()), sensor(&s), out(images) {
+    out->rgb.create(c.height, c.width, CV_8UC3);
+    out->depth.create(c.height, c.width, CV_32F);
+    out->label.create(c.height, c.width, CV_8U);
+    objects = cull(scene, dynamic, c, map_T_optical, 250.0);
+    const int bands = (c.height + kBand - 1) / kBand;
+    tiles_per_row = (c.width + kTile - 1) / kTile;
+    tiles.assign(static_cast<size_t>(bands) * tiles_per_row, {});
+    for (const Culled& o : objects)
+      for (int b = o.v0 / kBand; b <= o.v1 / kBand; ++b)
+        for (int t = o.u0 / kTile; t <= o.u1 / kTile; ++t) tiles[static_cast<size_t>(b) * tiles_per_row + t].push_back(&o);
+  }
+};
+
+/// Per-thread buffers of one image row.
+struct RowBuffers {
+  std::vector<Vector3f> colours, sky;
+  std::vector<uint8_t> sky_known;
+  GroundQueue queue;
+};
+
+/// Renders row v of a view. `share_sky`: the sky colours in `buf` are those of this
+/// row's samples in another view with the same orientation (stereo pair).
+void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings& settings, int v, bool share_sky,
+                RowBuffers* buf) {
+  static const GammaTable gamma;
+  const CameraModel& cam = *view.cam;
+  const int ss = std::max(1, settings.supersample);
+  const int spp = ss * ss;
+  const double pixel_angle = 1.0 / (std::sqrt(cam.fx * cam.fy) * ss);
+  const double rmax2 = cam.cx * cam.cx + cam.cy * cam.cy;
+  const size_t samples = static_cast<size_t>(cam.width) * spp;
+  buf->colours.resize(samples);
+  buf->sky.resize(samples);
+  if (!share_sky) buf->sky_known.assign(samples, 0);
+  buf->queue.clear();
+  auto* rgb = view.out->rgb.ptr<uint8_t>(v);
+  auto* depth = view.out->depth.ptr<float>(v);
+  auto* label = view.out->label.ptr<uint8_t>(v);
+  const std::vector<const Culled*>* band_tiles = &view.tiles[static_cast<size_t>(v / kBand) * view.tiles_per_row];
+  std::vector<int> pending_label;  // pixels whose label is that of their queued ground sample (ss == 1)
+  double t_ground = -1.0, t_sample = -1.0;
+  for (int u = 0; u < cam.width; ++u) {
+    const std::vector<const Culled*>& objects = band_tiles[u / kTile];
+    const Vector3d centre = view.R * Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
+    const int s0 = u * spp;
+    Hit h;
+    if (ss == 1) {
+      h = trace(scene, objects, u, view.o, centre, pixel_angle, settings, true, &t_ground, &buf->queue, s0,
+                &buf->sky[s0], &buf->sky_known[s0]);
+      if (!h.ground_pending) buf->colours[s0] = h.colour;
+    } else {
+      h = trace(scene, objects, u, view.o, centre, pixel_angle, settings, false, &t_ground, nullptr, 0, nullptr,
+                nullptr);
+      for (int j = 0; j < ss; ++j)
+        for (int i = 0; i < ss; ++i) {
+          const double du = (i + 0.5) / ss - 0.5, dv = (j + 0.5) / ss - 0.5;
+          const Vector3d d = view.R * Vector3d((u + du - cam.cx) / cam.fx, (v + dv - cam.cy) / cam.fy, 1.0);
+          const int k = s0 + j * ss + i;
+          const Hit hs = trace(scene, objects, u, view.o, d, pixel_angle, settings, true, &t_sample, &buf->queue, k,
+                               &buf->sky[k], &buf->sky_known[k]);
+          if (!hs.ground_pending) buf->colours[k] = hs.colour;
+        }
+    }
+    depth[u] = std::isfinite(h.t) ? static_cast<float>(h.t) : 0.0f;
+    label[u] = h.label;
+    if (h.ground_pending) pending_label.push_back(u);
+  }
+  shade_ground(scene, &buf->queue, buf->colours.data());
+  for (size_t i = 0; i < pending_label.size(); ++i) label[pending_label[i]] = buf->queue.albedo[i].label;
+  const SensorModel& sensor = *view.sensor;
+  for (int u = 0; u < cam.width; ++u) {
+    Vector3f c(0, 0, 0);
+    if (ss == 1) {
+      c = buf->colours[u];
+    } else {
+      for (int k = 0; k < spp; ++k) c += buf->colours[u * spp + k];
+      c /= static_cast<float>(spp);
+    }
+    const double r2 = ((u - cam.cx) * (u - cam.cx) + (v - cam.cy) * (v - cam.cy)) / rmax2;
+    const float g = static_cast<float>(sensor.gain * (1.0 - sensor.vignetting * r2));
+    for (int ch = 0; ch < 3; ++ch) {
+      const float dn = gamma(c[ch] * g) + static_cast<float>(sensor.noise_sigma) * pixel_noise(u, v, ch, sensor.noise_seed);
+      rgb[3 * u + ch] = static_cast<uint8_t>(std::clamp(dn + 0.5f, 0.0f, 255.0f));
+    }
+  }
+}
+
+/// Renders several views of one instant in one parallel loop over their bands; views
+/// with the same orientation and camera share their sky colours row by row.
+void render_views(const Scene& scene, const std::vector<const ViewSetup*>& views, const RenderSettings& settings) {
+  const CameraModel& cam = *views[0]->cam;
+  const int bands = (cam.height + kBand - 1) / kBand;
+  std::vector<bool> shares(views.size(), false);
+  for (size_t i = 1; i < views.size(); ++i)
+    shares[i] = views[i]->R == views[i - 1]->R && views[i]->cam == views[i - 1]->cam;
+  cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
+    RowBuffers buf;
+    for (int b = range.start; b < range.end; ++b)
+      for (int v = b * kBand; v < std::min(cam.height, (b + 1) * kBand); ++v)
+        for (size_t i = 0; i < views.size(); ++i) render_row(scene, *views[i], settings, v, shares[i], &buf);
+  }, bands);
+}
+
 }  // namespace
 
 ViewImages render_view(const Scene& scene, const std::vector<Primitive>& dynamic, const CameraModel& cam,
                        const Eigen::Isometry3d& map_T_optical, const SensorModel& sensor,
                        const RenderSettings& settings) {
   ViewImages out;
-  out.rgb.create(cam.height, cam.width, CV_8UC3);
-  out.depth.create(cam.height, cam.width, CV_32F);
-  out.label.create(cam.height, cam.width, CV_8U);
-  const std::vector<Culled> objects = cull(scene, dynamic, cam, map_T_optical, 250.0);
-  constexpr int kBand = 8;
-  const int bands = (cam.height + kBand - 1) / kBand;
-  std::vector<std::vector<Culled>> per_band(bands);
-  for (const Culled& c : objects)
-    for (int b = c.v0 / kBand; b <= c.v1 / kBand; ++b) per_band[b].push_back(c);
-  static const GammaTable gamma;
-  const Eigen::Matrix3d R = map_T_optical.linear();
-  const Vector3d o = map_T_optical.translation();
-  const int ss = std::max(1, settings.supersample);
-  const double pixel_angle = 1.0 / (std::sqrt(cam.fx * cam.fy) * ss);
-  const double rmax2 = cam.cx * cam.cx + cam.cy * cam.cy;
-  cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
-    for (int b = range.start; b < range.end; ++b) {
-      for (int v = b * kBand; v < std::min(cam.height, (b + 1) * kBand); ++v) {
-        auto* rgb = out.rgb.ptr<uint8_t>(v);
-        auto* depth = out.depth.ptr<float>(v);
-        auto* label = out.label.ptr<uint8_t>(v);
-        double t_ground = -1.0, t_sample = -1.0;
-        for (int u = 0; u < cam.width; ++u) {
-          const Vector3d centre = R * Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
-          Vector3f c(0, 0, 0);
-          Hit h;
-          if (ss == 1) {
-            h = trace(scene, per_band[b], u, o, centre, pixel_angle, settings, true, &t_ground);
-            c = h.colour;
-          } else {
-            h = trace(scene, per_band[b], u, o, centre, pixel_angle, settings, false, &t_ground);
-            for (int j = 0; j < ss; ++j)
-              for (int i = 0; i < ss; ++i) {
-                const double du = (i + 0.5) / ss - 0.5, dv = (j + 0.5) / ss - 0.5;
-                const Vector3d d = R * Vector3d((u + du - cam.cx) / cam.fx, (v + dv - cam.cy) / cam.fy, 1.0);
-                c += trace(scene, per_band[b], u, o, d, pixel_angle, settings, true, &t_sample).colour;
-              }
-            c /= static_cast<float>(ss * ss);
-          }
-          depth[u] = std::isfinite(h.t) ? static_cast<float>(h.t) : 0.0f;
-          label[u] = h.label;
-          const double r2 = ((u - cam.cx) * (u - cam.cx) + (v - cam.cy) * (v - cam.cy)) / rmax2;
-          const float g = static_cast<float>(sensor.gain * (1.0 - sensor.vignetting * r2));
-          for (int ch = 0; ch < 3; ++ch) {
-            const float dn = gamma(c[ch] * g) +
-                             static_cast<float>(sensor.noise_sigma) * pixel_noise(u, v, ch, sensor.noise_seed);
-            rgb[3 * u + ch] = static_cast<uint8_t>(std::clamp(dn + 0.5f, 0.0f, 255.0f));
-          }
-        }
-      }
-    }
-  }, bands);
+  const ViewSetup view(scene, dynamic, cam, map_T_optical, sensor, &out);
+  render_views(scene, {&view}, settings);
   return out;
 }
 
-OrthoImages render_ortho(const Scene& scene, const std::vector<Primitive>& extra, double x0, double y0, int width,
-                         int height, double resolution, int supersample) {
-  OrthoImages out;
-  out.rgb.create(height, width, CV_32FC3);
-  out.road.create(height, width, CV_8U);
-  out.label.create(height, width, CV_8U);
-  // The extra objects are indexed by a scene of their own (no roads needed).
-  const Scene extras(RoadNetwork({}), Terrain(), extra, 0);
-  const int ss = std::max(1, supersample);
-  const double fp = resolution / ss;
-  const Vector3d down(0, 0, -1);
-  cv::parallel_for_(cv::Range(0, height), [&](const cv::Range& range) {
-    std::vector<int> near, near_extra;
-    for (int r = range.start; r < range.end; ++r) {
-      auto* rgb = out.rgb.ptr<float>(r);
-      for (int c = 0; c < width; ++c) {
-        Vector3f sum(0, 0, 0);
-        uint8_t centre_label = kLabelOther;
-        for (int j = 0; j < ss; ++j)
-          for (int i = 0; i < ss; ++i) {
-            const double x = x0 + (c + (i + 0.5) / ss) * resolution;
-            const double y = y0 + (height - r - 1 + (j + 0.5) / ss) * resolution;
-            const Vector3d o(x, y, scene.terrain().height(x, y) + 300.0);
-            double best = 300.0 + 1e-6;
-            const Primitive* obj = nullptr;
-            Vector3d n(0, 0, 1);
-            scene.statics_near(x, y, 0.0, &near);
-            extras.statics_near(x, y, 0.0, &near_extra);
-            auto test = [&](const Primitive& p) {
-              double t;
-              Vector3d nn;
-              if (intersect(p, o, down, 1e-3, best, &t, &nn)) {
-                best = t;
-                obj = &p;
-                n = nn;
-              }
-            };
-            for (int k : near) test(scene.statics()[k]);
-            for (int k : near_extra) test(extras.statics()[k]);
-            Vector3f albedo;
-            uint8_t label;
-            if (obj) {
-              albedo = primitive_albedo(*obj, o + best * down, n, fp);
-              label = obj->label;
-            } else {
-              const Eigen::Vector2d g = scene.terrain().gradient(x, y);
-              n = Vector3d(-g.x(), -g.y(), 1.0).normalized();
-              const SurfaceSample s = scene.ground(x, y, fp);
-              albedo = s.albedo;
-              label = s.label;
-            }
-            sum += shade(albedo, n, scene.sun());
-            if (j == ss / 2 && i == ss / 2) centre_label = label;
-          }
-        sum /= static_cast<float>(ss * ss);
-        for (int ch = 0; ch < 3; ++ch) rgb[3 * c + ch] = sum[ch];
-        out.label.at<uint8_t>(r, c) = centre_label;
-        const double xc = x0 + (c + 0.5) * resolution, yc = y0 + (height - r - 0.5) * resolution;
-        out.road.at<uint8_t>(r, c) = scene.roads().on_road(xc, yc) ? 1 : 0;
-      }
-    }
-  });
+std::array<ViewImages, 2> render_stereo(const Scene& scene, const std::vector<Primitive>& dynamic,
+                                        const CameraModel& cam, const Eigen::Isometry3d& map_T_left,
+                                        const Eigen::Isometry3d& map_T_right, const SensorModel& left_sensor,
+                                        const SensorModel& right_sensor, const RenderSettings& settings) {
+  std::array<ViewImages, 2> out;
+  const ViewSetup left(scene, dynamic, cam, map_T_left, left_sensor, &out[0]);
+  const ViewSetup right(scene, dynamic, cam, map_T_right, right_sensor, &out[1]);
+  render_views(scene, {&left, &right}, settings);
   return out;
 }
 

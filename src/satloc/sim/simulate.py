@@ -40,10 +40,9 @@ def render_pair(w, k, cam=None):
     gain = 1.35 * w.exposure[k]
     ss = int(sensor['supersample'])
     seed = int(w.world['seed']) * 100003 + 2 * k
-    left, depth, label = w.scene.render(dyn, cam, left_T, gain, sensor['noise_sigma'], sensor['vignetting'],
-                                        seed % 2**31, ss)
-    right, _, _ = w.scene.render(dyn, cam, right_T, gain * 1.01, sensor['noise_sigma'], sensor['vignetting'],
-                                 (seed + 1) % 2**31, ss)
+    (left, depth, label), (right, _, _) = w.scene.render_pair(
+        dyn, cam, left_T, right_T, gain, gain * 1.01, sensor['noise_sigma'], sensor['vignetting'],
+        seed % 2**31, (seed + 1) % 2**31, ss)
     return left, right, depth, label
 
 
