@@ -15,3 +15,9 @@ if(pybind11_FOUND)
 else()
   message(WARNING "satloc: pybind11 not found (Debian package pybind11-dev); the simulator is not built")
 endif()
+
+# The simulator's ground-texture loops (ground_albedo_batch) vectorize only when
+# floating-point operations may be evaluated speculatively (they never trap here) and
+# sqrt need not set errno; neither option changes a computed value.
+set_source_files_properties(${PROJECT_SOURCE_DIR}/src/core/sim/ground.cpp PROPERTIES
+  COMPILE_OPTIONS "-fno-trapping-math;-fno-math-errno")

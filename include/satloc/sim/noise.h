@@ -37,16 +37,22 @@ inline float hash_unit(int32_t x, int32_t y, uint32_t seed) {
 namespace noise_detail {
 inline float smooth(float t) { return t * t * (3.0f - 2.0f * t); }
 inline float lerp(float a, float b, float t) { return a + (b - a) * t; }
+/// floor() as an integer, without branches so that loops over points vectorize (equal
+/// to std::floor for |g| < 2^31, which world coordinates over texture cells are).
+inline int32_t floor_int(double g) {
+  const auto i = static_cast<int32_t>(g);
+  return i - (g < static_cast<double>(i) ? 1 : 0);
+}
 }  // namespace noise_detail
 
 /// Smooth value noise in [0, 1] with features of size `wavelength` metres.
 inline float value_noise(double x, double y, double wavelength, uint32_t seed) {
   const double gx = x / wavelength;
   const double gy = y / wavelength;
-  const double fx = std::floor(gx);
-  const double fy = std::floor(gy);
-  const auto ix = static_cast<int32_t>(fx);
-  const auto iy = static_cast<int32_t>(fy);
+  const int32_t ix = noise_detail::floor_int(gx);
+  const int32_t iy = noise_detail::floor_int(gy);
+  const auto fx = static_cast<double>(ix);
+  const auto fy = static_cast<double>(iy);
   const float tx = noise_detail::smooth(static_cast<float>(gx - fx));
   const float ty = noise_detail::smooth(static_cast<float>(gy - fy));
   const float a = hash_unit(ix, iy, seed);
@@ -59,27 +65,35 @@ inline float value_noise(double x, double y, double wavelength, uint32_t seed) {
 /// Weight in [0, 1] of a detail of size `wavelength` seen through a pixel of size
 /// `footprint`: 1 when the detail spans two pixels or more, 0 below one pixel.
 inline float detail_weight(double wavelength, double footprint) {
-  if (footprint <= 0.0) return 1.0f;
-  const double r = wavelength / footprint;
-  return static_cast<float>(std::clamp(r - 1.0, 0.0, 1.0));
+  // No branch (loops over points vectorize only without one): a footprint <= 0 divides
+  // by zero, which gives the weight 1.
+  const double r = wavelength / (footprint > 0.0 ? footprint : 0.0) - 1.0;
+  return static_cast<float>(std::min(std::max(r, 0.0), 1.0));
 }
 
 /// Fractal sum of `octaves` value-noise octaves, from `wavelength` down by halves, each
 /// faded out by detail_weight(). Zero mean, amplitude about +-0.5.
 inline float fbm(double x, double y, double wavelength, int octaves, double footprint, uint32_t seed) {
+  // The octaves end at the first one under the footprint (the finer ones are under it
+  // too). Written without a break so that loops over points vectorize: an octave under
+  // the footprint has weight 0 and adds nothing, and the norm counts the octaves up to
+  // the first of them (the weight falls with the octave, so the previous one tells).
+  if (octaves <= 0) return 0.0f;
   float sum = 0.0f;
   float amplitude = 0.5f;
   float norm = 0.0f;
+  float previous = 1.0f;
   double w = wavelength;
+#pragma GCC unroll 8
   for (int k = 0; k < octaves; ++k) {
-    norm += amplitude;
+    norm += previous > 0.0f ? amplitude : 0.0f;
     const float weight = detail_weight(w, footprint);
-    if (weight <= 0.0f) break;  // finer octaves are all below the footprint too
     sum += amplitude * weight * (value_noise(x, y, w, seed + 7919u * static_cast<uint32_t>(k)) - 0.5f);
+    previous = weight;
     amplitude *= 0.5f;
     w *= 0.5;
   }
-  return norm > 0.0f ? sum / norm : 0.0f;
+  return sum / norm;
 }
 
 /// Sparse round speckles (stones, grit, grass blades) on a grid of `cell` metres: returns
@@ -89,27 +103,28 @@ inline float speckles(double x, double y, double cell, double density, double fo
                      float* brightness) {
   const double gx = x / cell;
   const double gy = y / cell;
-  const auto ix = static_cast<int32_t>(std::floor(gx));
-  const auto iy = static_cast<int32_t>(std::floor(gy));
+  const int32_t ix = noise_detail::floor_int(gx);
+  const int32_t iy = noise_detail::floor_int(gy);
   const uint32_t h = hash_lattice(ix, iy, seed);
-  const float present = static_cast<float>(h & 0xFFFFu) / 65535.0f;
-  *brightness = static_cast<float>((h >> 16) & 0xFFu) / 255.0f;
+  // (small unsigned fields go through int32_t: the same value, and vectorizable)
+  const float present = static_cast<float>(static_cast<int32_t>(h & 0xFFFFu)) / 65535.0f;
+  *brightness = static_cast<float>(static_cast<int32_t>((h >> 16) & 0xFFu)) / 255.0f;
   // Radius 0.2-0.4 cells, centre jittered by at most 0.1 cell: the speckle never leaves
   // its own cell, so one hash lookup suffices.
-  const double radius = cell * (0.2 + 0.2 * static_cast<double>((h >> 24) & 0xFu) / 15.0);
-  const double jx = 0.5 + 0.2 * (static_cast<double>((h >> 28) & 0x3u) / 3.0 - 0.5);
-  const double jy = 0.5 + 0.2 * (static_cast<double>((h >> 30) & 0x3u) / 3.0 - 0.5);
+  const double radius = cell * (0.2 + 0.2 * static_cast<double>(static_cast<int32_t>((h >> 24) & 0xFu)) / 15.0);
+  const double jx = 0.5 + 0.2 * (static_cast<double>(static_cast<int32_t>((h >> 28) & 0x3u)) / 3.0 - 0.5);
+  const double jy = 0.5 + 0.2 * (static_cast<double>(static_cast<int32_t>((h >> 30) & 0x3u)) / 3.0 - 0.5);
   const double mean_cover = density * 3.14159 * radius * radius / (cell * cell);
-  if (footprint >= cell) return static_cast<float>(mean_cover);  // only the average survives
-  if (present > density) return 0.0f;
   const double dx = (gx - ix - jx) * cell;
   const double dy = (gy - iy - jy) * cell;
   const double dist = std::sqrt(dx * dx + dy * dy);
   const double edge = std::max(footprint, 1e-4);
   const double cover = std::clamp((radius - dist) / edge + 0.5, 0.0, 1.0);
-  // Blend towards the mean as the footprint approaches the cell size.
+  // Blend towards the mean as the footprint approaches the cell size; above it only the
+  // average survives. (Selects, not early returns, so that loops over points vectorize.)
   const double t = footprint / cell;
-  return static_cast<float>(cover * (1.0 - t) + mean_cover * t);
+  const double blended = present > density ? 0.0 : cover * (1.0 - t) + mean_cover * t;
+  return static_cast<float>(footprint >= cell ? mean_cover : blended);
 }
 
 /// Fraction of the pixel interval [p - footprint/2, p + footprint/2] covered by the band

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include "satloc/sim/noise.h"
 
@@ -74,12 +75,22 @@ namespace {
 
 using Vec3 = Eigen::Vector3f;
 
+// Texture functions are inlined into the vectorized loops of ground_albedo_batch().
+#define SATLOC_SIM_INLINE inline __attribute__((always_inline))
+
 Vec3 mix(const Vec3& a, const Vec3& b, float t) { return a + (b - a) * t; }
 
-/// Asphalt: tone patches, fine grain, light and dark grit, cracks, repair patches and
-/// tyre polish. Grit and cracks are what gives FAST/ORB corners on an unmarked road.
-Vec3 asphalt(const Road& road, const RoadHit& hit, double x, double y, double fp, uint32_t seed) {
-  const uint32_t s = seed ^ road.seed;
+/// The noise part of the asphalt at one point (the rest depends on the road coordinates).
+struct AsphaltNoise {
+  float tone = 0.f;        ///< grey level with tone patches, grain, grit and stones
+  float crack_zone = 0.f;  ///< cracks show where it exceeds 0.55
+  float crack = 0.f;       ///< crack darkening there
+};
+
+/// Asphalt noise: tone patches, fine grain, light and dark grit, cracks. Grit and cracks
+/// are what gives FAST/ORB corners on an unmarked road. `s` is the world seed ^ the road's.
+SATLOC_SIM_INLINE AsphaltNoise asphalt_noise(double x, double y, double fp, uint32_t s) {
+  AsphaltNoise a;
   float tone = 0.085f * (1.0f + 0.5f * fbm(x, y, 6.0, 2, fp, s + 11u));
   tone *= 1.0f + 0.8f * fbm(x, y, 0.16, 4, fp, s + 12u);
   float bright = 0.f;
@@ -87,7 +98,16 @@ Vec3 asphalt(const Road& road, const RoadHit& hit, double x, double y, double fp
   tone *= 1.0f + grit * (1.6f * bright - 0.6f);
   float bright2 = 0.f;
   const float stones = speckles(x + 0.011, y - 0.007, 0.05, 0.25, fp, s + 14u, &bright2);
-  tone *= 1.0f + stones * (2.2f * bright2 - 0.9f);
+  a.tone = tone * (1.0f + stones * (2.2f * bright2 - 0.9f));
+  a.crack_zone = value_noise(x, y, 9.0, s + 17u);
+  a.crack = cracks(x, y, 1.8, 0.012, fp, s + 18u);
+  return a;
+}
+
+/// Asphalt colour from its noise: repair patches, cracks and tyre polish added.
+Vec3 asphalt(const Road& road, const RoadHit& hit, const AsphaltNoise& noise, double fp, uint32_t seed) {
+  const uint32_t s = seed ^ road.seed;
+  float tone = noise.tone;
   // Repair patches: rectangles in road coordinates (darker, fresher asphalt).
   const double ps = std::floor(hit.s / 7.0);
   const float patch = hash_unit(static_cast<int32_t>(ps), road.lanes, s + 15u);
@@ -97,8 +117,7 @@ Vec3 asphalt(const Road& road, const RoadHit& hit, double x, double y, double fp
     const float cover = band_coverage(u, 1.0, 4.5, fp) * band_coverage(hit.offset, lo, lo + 2.2, fp);
     tone *= 1.0f - 0.35f * cover;
   }
-  const float crack_zone = value_noise(x, y, 9.0, s + 17u);
-  if (crack_zone > 0.55f) tone *= 1.0f - 0.7f * cracks(x, y, 1.8, 0.012, fp, s + 18u);
+  if (noise.crack_zone > 0.55f) tone *= 1.0f - 0.7f * noise.crack;
   // Tyre polish: slightly lighter bands where wheels run, 0.8 m either side of lane centres.
   const double lane_w = road.width / std::max(1, road.lanes);
   const double in_lane = std::fmod(hit.offset + 0.5 * road.width + 100.0 * lane_w, lane_w) - 0.5 * lane_w;
@@ -169,7 +188,7 @@ float paint(const Road& road, double length, const RoadHit& hit, double x, doubl
   return cover * keep;
 }
 
-Vec3 grass(double x, double y, double fp, uint32_t seed) {
+SATLOC_SIM_INLINE Vec3 grass(double x, double y, double fp, uint32_t seed) {
   const float field = value_noise(x, y, 25.0, seed + 41u);
   Vec3 c = mix(Vec3(0.045f, 0.085f, 0.025f), Vec3(0.09f, 0.11f, 0.04f), field);
   const float dirt = std::clamp((value_noise(x, y, 7.0, seed + 42u) - 0.62f) * 5.0f, 0.f, 1.f);
@@ -181,7 +200,7 @@ Vec3 grass(double x, double y, double fp, uint32_t seed) {
   return c;
 }
 
-Vec3 gravel(double x, double y, double fp, uint32_t seed) {
+SATLOC_SIM_INLINE Vec3 gravel(double x, double y, double fp, uint32_t seed) {
   Vec3 c(0.17f, 0.15f, 0.12f);
   c *= 1.0f + 0.6f * fbm(x, y, 0.3, 4, fp, seed + 51u);
   float b = 0.f;
@@ -190,24 +209,49 @@ Vec3 gravel(double x, double y, double fp, uint32_t seed) {
   return c;
 }
 
-Vec3 concrete(const RoadHit& hit, double across, double x, double y, double fp, uint32_t seed) {
+/// The noise part of concrete (slab joints come from the road coordinates).
+SATLOC_SIM_INLINE Vec3 concrete_noise(double x, double y, double fp, uint32_t seed) {
   Vec3 c(0.30f, 0.29f, 0.27f);
   c *= 1.0f + 0.5f * fbm(x, y, 0.4, 5, fp, seed + 61u);
   float b = 0.f;
   c *= 1.0f + 0.5f * speckles(x, y, 0.02, 0.4, fp, seed + 62u, &b) * (b - 0.5f);
+  return c;
+}
+
+Vec3 concrete(const RoadHit& hit, double across, const Vec3& noise, double fp) {
   // Slab joints every 1.5 m along the road and along the middle of the walk.
   const float joint = std::max(band_coverage(std::fmod(hit.s + 1000.0, 1.5), 0.0, 0.012, fp),
                                band_coverage(across, 0.99, 1.0, fp));
-  return c * (1.0f - 0.6f * joint);
+  return noise * (1.0f - 0.6f * joint);
 }
 
-}  // namespace
+/// Which textures a ground point needs (bits), and their values there.
+enum : uint8_t { kGrass = 1, kGravel = 2, kAsphalt = 4, kConcrete = 8 };
+struct Textures {
+  Vec3 grass, gravel, concrete;
+  AsphaltNoise asphalt;
+};
 
-SurfaceSample ground_albedo(const RoadNetwork& roads, double x, double y, double footprint, uint32_t seed) {
+uint8_t textures_needed(const RoadNetwork& roads, const RoadHit& hit) {
+  if (hit.road < 0) return kGrass;
+  const Road& road = roads.roads()[hit.road];
+  const double beyond = hit.distance - 0.5 * road.width;
+  if (beyond < 0.0) return kAsphalt;
+  if (road.side == RoadSide::kCurb) return beyond < 0.18 + road.sidewalk_m ? kConcrete : kGrass;
+  return beyond < road.shoulder_m ? kAsphalt | kGravel : kGravel | kGrass;
+}
+
+uint32_t asphalt_seed(const RoadNetwork& roads, const RoadHit& hit, uint32_t seed) {
+  return hit.road < 0 ? seed : seed ^ roads.roads()[hit.road].seed;
+}
+
+/// The albedo from the textures of the point: the layout of asphalt, paint, curb,
+/// sidewalk, shoulder and grass across the road.
+SurfaceSample compose(const RoadNetwork& roads, const RoadHit& hit, const Textures& tex, double x, double y,
+                      double footprint, uint32_t seed) {
   SurfaceSample out;
-  const RoadHit hit = roads.nearest(x, y);
   if (hit.road < 0) {
-    out.albedo = grass(x, y, footprint, seed);
+    out.albedo = tex.grass;
     return out;
   }
   const Road& road = roads.roads()[hit.road];
@@ -215,7 +259,7 @@ SurfaceSample ground_albedo(const RoadNetwork& roads, double x, double y, double
   const double beyond = hit.distance - half;  // metres beyond the asphalt edge
   if (beyond < 0.0) {
     out.label = kLabelRoad;
-    Vec3 c = asphalt(road, hit, x, y, footprint, seed);
+    Vec3 c = asphalt(road, hit, tex.asphalt, footprint, seed);
     if (hit.second_road < 0) {  // no paint where two roads overlap (junctions)
       bool yellow = false;
       const float p = paint(road, roads.length(hit.road), hit, x, y, footprint, seed, &yellow);
@@ -228,11 +272,11 @@ SurfaceSample ground_albedo(const RoadNetwork& roads, double x, double y, double
   if (road.side == RoadSide::kCurb) {
     if (beyond < 0.18) {
       const float gutter = band_coverage(beyond, 0.0, 0.03, footprint);
-      out.albedo = concrete(hit, beyond, x, y, footprint, seed) * (1.15f - 0.7f * gutter);
+      out.albedo = concrete(hit, beyond, tex.concrete, footprint) * (1.15f - 0.7f * gutter);
     } else if (beyond < 0.18 + road.sidewalk_m) {
-      out.albedo = concrete(hit, (beyond - 0.18) / std::max(0.1, road.sidewalk_m) * 2.0, x, y, footprint, seed);
+      out.albedo = concrete(hit, (beyond - 0.18) / std::max(0.1, road.sidewalk_m) * 2.0, tex.concrete, footprint);
     } else {
-      out.albedo = grass(x, y, footprint, seed);
+      out.albedo = tex.grass;
     }
     return out;
   }
@@ -240,17 +284,108 @@ SurfaceSample ground_albedo(const RoadNetwork& roads, double x, double y, double
     // Ragged asphalt edge blending into the gravel.
     const float ragged = value_noise(x, y, 0.25, seed + 71u);
     const float t = std::clamp(static_cast<float>(beyond / 0.25) - ragged, 0.f, 1.f);
-    out.albedo = mix(asphalt(road, hit, x, y, footprint, seed) * 0.9f, gravel(x, y, footprint, seed), t);
+    out.albedo = mix(asphalt(road, hit, tex.asphalt, footprint, seed) * 0.9f, tex.gravel, t);
     return out;
   }
   const float t = std::clamp(static_cast<float>((beyond - road.shoulder_m) / 0.8), 0.f, 1.f);
-  out.albedo = mix(gravel(x, y, footprint, seed), grass(x, y, footprint, seed), t);
+  out.albedo = mix(tex.gravel, tex.grass, t);
   return out;
+}
+
+// The texture noise of many points, in loops that the compiler vectorizes. The AVX2
+// clone is chosen at run time where the CPU has it (the same results: no FMA, IEEE
+// operations in the same order), so the build stays portable.
+#define SATLOC_SIM_CLONES __attribute__((target_clones("avx2", "default")))
+
+struct Points {
+  std::vector<int> index;
+  std::vector<double> x, y, fp;
+  std::vector<uint32_t> seed;
+  void clear() { index.clear(), x.clear(), y.clear(), fp.clear(), seed.clear(); }
+  void add(int i, double px, double py, double pf, uint32_t s) {
+    index.push_back(i), x.push_back(px), y.push_back(py), fp.push_back(pf), seed.push_back(s);
+  }
+  int size() const { return static_cast<int>(index.size()); }
+};
+
+SATLOC_SIM_CLONES void grass_kernel(int n, const double* x, const double* y, const double* fp, uint32_t seed,
+                                    float* rgb) {
+  for (int i = 0; i < n; ++i) {
+    const Vec3 c = grass(x[i], y[i], fp[i], seed);
+    rgb[3 * i] = c[0], rgb[3 * i + 1] = c[1], rgb[3 * i + 2] = c[2];
+  }
+}
+
+SATLOC_SIM_CLONES void gravel_kernel(int n, const double* x, const double* y, const double* fp, uint32_t seed,
+                                     float* rgb) {
+  for (int i = 0; i < n; ++i) {
+    const Vec3 c = gravel(x[i], y[i], fp[i], seed);
+    rgb[3 * i] = c[0], rgb[3 * i + 1] = c[1], rgb[3 * i + 2] = c[2];
+  }
+}
+
+SATLOC_SIM_CLONES void concrete_kernel(int n, const double* x, const double* y, const double* fp, uint32_t seed,
+                                       float* rgb) {
+  for (int i = 0; i < n; ++i) {
+    const Vec3 c = concrete_noise(x[i], y[i], fp[i], seed);
+    rgb[3 * i] = c[0], rgb[3 * i + 1] = c[1], rgb[3 * i + 2] = c[2];
+  }
+}
+
+SATLOC_SIM_CLONES void asphalt_kernel(int n, const double* x, const double* y, const double* fp,
+                                      const uint32_t* seed, float* out) {
+  for (int i = 0; i < n; ++i) {
+    const AsphaltNoise a = asphalt_noise(x[i], y[i], fp[i], seed[i]);
+    out[3 * i] = a.tone, out[3 * i + 1] = a.crack_zone, out[3 * i + 2] = a.crack;
+  }
+}
+
+}  // namespace
+
+SurfaceSample ground_albedo(const RoadNetwork& roads, double x, double y, double footprint, uint32_t seed) {
+  const RoadHit hit = roads.nearest(x, y);
+  const uint8_t need = textures_needed(roads, hit);
+  Textures tex;
+  if (need & kGrass) tex.grass = grass(x, y, footprint, seed);
+  if (need & kGravel) tex.gravel = gravel(x, y, footprint, seed);
+  if (need & kConcrete) tex.concrete = concrete_noise(x, y, footprint, seed);
+  if (need & kAsphalt) tex.asphalt = asphalt_noise(x, y, footprint, asphalt_seed(roads, hit, seed));
+  return compose(roads, hit, tex, x, y, footprint, seed);
 }
 
 void ground_albedo_batch(const RoadNetwork& roads, int n, const double* x, const double* y, const double* footprint,
                          uint32_t seed, SurfaceSample* out) {
-  for (int i = 0; i < n; ++i) out[i] = ground_albedo(roads, x[i], y[i], footprint[i], seed);
+  thread_local std::vector<RoadHit> hits;
+  thread_local std::vector<Textures> tex;
+  thread_local Points grass_pts, gravel_pts, concrete_pts, asphalt_pts;
+  thread_local std::vector<float> values;
+  hits.resize(static_cast<size_t>(n));
+  tex.resize(static_cast<size_t>(n));
+  for (Points* p : {&grass_pts, &gravel_pts, &concrete_pts, &asphalt_pts}) p->clear();
+  for (int i = 0; i < n; ++i) {
+    hits[i] = roads.nearest(x[i], y[i]);
+    const uint8_t need = textures_needed(roads, hits[i]);
+    if (need & kGrass) grass_pts.add(i, x[i], y[i], footprint[i], seed);
+    if (need & kGravel) gravel_pts.add(i, x[i], y[i], footprint[i], seed);
+    if (need & kConcrete) concrete_pts.add(i, x[i], y[i], footprint[i], seed);
+    if (need & kAsphalt) asphalt_pts.add(i, x[i], y[i], footprint[i], asphalt_seed(roads, hits[i], seed));
+  }
+  auto run = [&](const Points& p, auto kernel, auto store) {
+    values.resize(3 * static_cast<size_t>(p.size()));
+    kernel(p);
+    for (int k = 0; k < p.size(); ++k) store(&tex[p.index[k]], &values[3 * static_cast<size_t>(k)]);
+  };
+  run(grass_pts, [&](const Points& p) { grass_kernel(p.size(), p.x.data(), p.y.data(), p.fp.data(), seed, values.data()); },
+      [](Textures* t, const float* v) { t->grass = Vec3(v[0], v[1], v[2]); });
+  run(gravel_pts, [&](const Points& p) { gravel_kernel(p.size(), p.x.data(), p.y.data(), p.fp.data(), seed, values.data()); },
+      [](Textures* t, const float* v) { t->gravel = Vec3(v[0], v[1], v[2]); });
+  run(concrete_pts,
+      [&](const Points& p) { concrete_kernel(p.size(), p.x.data(), p.y.data(), p.fp.data(), seed, values.data()); },
+      [](Textures* t, const float* v) { t->concrete = Vec3(v[0], v[1], v[2]); });
+  run(asphalt_pts,
+      [&](const Points& p) { asphalt_kernel(p.size(), p.x.data(), p.y.data(), p.fp.data(), p.seed.data(), values.data()); },
+      [](Textures* t, const float* v) { t->asphalt = AsphaltNoise{v[0], v[1], v[2]}; });
+  for (int i = 0; i < n; ++i) out[i] = compose(roads, hits[i], tex[i], x[i], y[i], footprint[i], seed);
 }
 
 }  // namespace satloc::sim
