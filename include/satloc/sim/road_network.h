@@ -63,17 +63,23 @@ class RoadNetwork {
   double length(int road) const { return cum_[road].back(); }
 
  private:
+  /// A centre-line segment with what a query needs, stored contiguously.
   struct Segment {
+    double ax, ay;     ///< start point
+    double dx, dy;     ///< end point minus start point
+    double len2, len;  ///< squared length and length
+    double s0;         ///< arc length of the road at the start point
+    double half;       ///< half the road's width
     int road;
-    int index;  ///< segment from points[index] to points[index + 1]
   };
   std::vector<Road> roads_;
   std::vector<std::vector<double>> cum_;  ///< cumulative arc length per road point
-  double cell_ = 10.0;
+  double cell_ = 4.0;
   double reach_;
   Eigen::Vector2d min_;
   int nx_ = 0, ny_ = 0;
-  std::vector<std::vector<int>> grid_;  ///< segment ids per cell
+  std::vector<int> cell_start_;  ///< segments of cell c: cell_segments_[cell_start_[c] .. cell_start_[c + 1])
+  std::vector<int> cell_segments_;
   std::vector<Segment> segments_;
 };
 

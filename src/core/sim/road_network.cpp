@@ -20,8 +20,11 @@ RoadNetwork::RoadNetwork(std::vector<Road> roads, double reach_m)
       throw std::invalid_argument("road " + std::to_string(r) + " has a non-positive width");
     std::vector<double> cum(1, 0.0);
     for (size_t i = 0; i + 1 < road.points.size(); ++i) {
-      cum.push_back(cum.back() + (road.points[i + 1] - road.points[i]).norm());
-      segments_.push_back({static_cast<int>(r), static_cast<int>(i)});
+      const Eigen::Vector2d ab = road.points[i + 1] - road.points[i];
+      const double len2 = ab.squaredNorm();
+      segments_.push_back({road.points[i].x(), road.points[i].y(), ab.x(), ab.y(), len2, std::sqrt(len2), cum.back(),
+                           0.5 * road.width, static_cast<int>(r)});
+      cum.push_back(cum.back() + ab.norm());
     }
     cum_.push_back(std::move(cum));
     for (const auto& p : road.points) {
@@ -36,21 +39,28 @@ RoadNetwork::RoadNetwork(std::vector<Road> roads, double reach_m)
   max += Eigen::Vector2d(margin, margin);
   nx_ = static_cast<int>(std::ceil((max.x() - min_.x()) / cell_));
   ny_ = static_cast<int>(std::ceil((max.y() - min_.y()) / cell_));
-  grid_.assign(static_cast<size_t>(nx_) * ny_, {});
   // Each segment goes into every cell its expanded bounding box touches, so a query only
-  // looks at its own cell.
-  for (size_t k = 0; k < segments_.size(); ++k) {
-    const Road& road = roads_[segments_[k].road];
-    const Eigen::Vector2d& a = road.points[segments_[k].index];
-    const Eigen::Vector2d& b = road.points[segments_[k].index + 1];
-    const double grow = 0.5 * road.width + reach_;
-    const int x0 = static_cast<int>((std::min(a.x(), b.x()) - grow - min_.x()) / cell_);
-    const int x1 = static_cast<int>((std::max(a.x(), b.x()) + grow - min_.x()) / cell_);
-    const int y0 = static_cast<int>((std::min(a.y(), b.y()) - grow - min_.y()) / cell_);
-    const int y1 = static_cast<int>((std::max(a.y(), b.y()) + grow - min_.y()) / cell_);
-    for (int y = std::max(0, y0); y <= std::min(ny_ - 1, y1); ++y)
-      for (int x = std::max(0, x0); x <= std::min(nx_ - 1, x1); ++x)
-        grid_[static_cast<size_t>(y) * nx_ + x].push_back(static_cast<int>(k));
+  // looks at its own cell. Two passes: count per cell, then fill (one flat array).
+  cell_start_.assign(static_cast<size_t>(nx_) * ny_ + 1, 0);
+  for (int pass = 0; pass < 2; ++pass) {
+    std::vector<int> fill(cell_start_.begin(), cell_start_.end() - 1);
+    if (pass == 1) cell_segments_.resize(static_cast<size_t>(cell_start_.back()));
+    for (size_t k = 0; k < segments_.size(); ++k) {
+      const Segment& g = segments_[k];
+      const double grow = g.half + reach_;
+      const int x0 = static_cast<int>((std::min(g.ax, g.ax + g.dx) - grow - min_.x()) / cell_);
+      const int x1 = static_cast<int>((std::max(g.ax, g.ax + g.dx) + grow - min_.x()) / cell_);
+      const int y0 = static_cast<int>((std::min(g.ay, g.ay + g.dy) - grow - min_.y()) / cell_);
+      const int y1 = static_cast<int>((std::max(g.ay, g.ay + g.dy) + grow - min_.y()) / cell_);
+      for (int y = std::max(0, y0); y <= std::min(ny_ - 1, y1); ++y)
+        for (int x = std::max(0, x0); x <= std::min(nx_ - 1, x1); ++x) {
+          const size_t c = static_cast<size_t>(y) * nx_ + x;
+          if (pass == 0) ++cell_start_[c + 1];
+          else cell_segments_[static_cast<size_t>(fill[c]++)] = static_cast<int>(k);
+        }
+    }
+    if (pass == 0)
+      for (size_t c = 1; c < cell_start_.size(); ++c) cell_start_[c] += cell_start_[c - 1];
   }
 }
 
@@ -60,37 +70,33 @@ RoadHit RoadNetwork::nearest(double x, double y) const {
   const int cx = static_cast<int>(std::floor((x - min_.x()) / cell_));
   const int cy = static_cast<int>(std::floor((y - min_.y()) / cell_));
   if (cx < 0 || cy < 0 || cx >= nx_ || cy >= ny_) return hit;
-  const Eigen::Vector2d p(x, y);
   // Best distance per road so that the second road (junction overlap) can be found.
   double best = 1e18;
   double best_edge = 1e18;  // distance beyond the asphalt edge, to rank roads of other widths
   int second = -1;
   double second_edge = 1e18;
-  for (int k : grid_[static_cast<size_t>(cy) * nx_ + cx]) {
-    const Segment& seg = segments_[k];
-    const Road& road = roads_[seg.road];
-    const Eigen::Vector2d& a = road.points[seg.index];
-    const Eigen::Vector2d& b = road.points[seg.index + 1];
-    const Eigen::Vector2d ab = b - a;
-    const double len2 = ab.squaredNorm();
-    const double t = len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-    const Eigen::Vector2d q = a + t * ab;
-    const double dist = (p - q).norm();
-    const double edge = dist - 0.5 * road.width;
+  const size_t c = static_cast<size_t>(cy) * nx_ + cx;
+  for (int i = cell_start_[c]; i < cell_start_[c + 1]; ++i) {
+    const Segment& g = segments_[static_cast<size_t>(cell_segments_[i])];
+    const double px = x - g.ax, py = y - g.ay;
+    const double t = g.len2 > 0.0 ? std::clamp((px * g.dx + py * g.dy) / g.len2, 0.0, 1.0) : 0.0;
+    const double ex = x - (g.ax + t * g.dx), ey = y - (g.ay + t * g.dy);
+    const double dist = std::sqrt(ex * ex + ey * ey);
+    const double edge = dist - g.half;
     if (edge > reach_) continue;
     if (edge < best_edge) {
-      if (hit.road >= 0 && hit.road != seg.road) {
+      if (hit.road >= 0 && hit.road != g.road) {
         second = hit.road;
         second_edge = best_edge;
       }
       best_edge = edge;
       best = dist;
-      hit.road = seg.road;
-      const double cross = ab.x() * (p.y() - a.y()) - ab.y() * (p.x() - a.x());
+      hit.road = g.road;
+      const double cross = g.dx * py - g.dy * px;
       hit.offset = cross >= 0.0 ? dist : -dist;
-      hit.s = cum_[seg.road][seg.index] + t * std::sqrt(len2);
-    } else if (seg.road != hit.road && edge < second_edge) {
-      second = seg.road;
+      hit.s = g.s0 + t * g.len;
+    } else if (g.road != hit.road && edge < second_edge) {
+      second = g.road;
       second_edge = edge;
     }
   }
