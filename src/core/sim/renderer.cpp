@@ -43,7 +43,7 @@ bool ground_hit(const Terrain& terrain, const Vector3d& o, const Vector3d& d, do
     return *t > 0.0 && *t < t_max;
   }
   if (d.z() >= -1e-9) return false;  // an upward ray passes over gentle hills
-  // Start from the neighbouring pixel's hit when there is one (1-2 steps instead of 3-5).
+  // Start from the neighbouring pixels' hits when there are (1-2 steps instead of 3-5).
   double tt = t_guess;
   if (!(tt > 0.0)) {
     Eigen::Vector2d g0;
@@ -58,11 +58,33 @@ bool ground_hit(const Terrain& terrain, const Vector3d& o, const Vector3d& d, do
     }
     const double df = d.z() - g->dot(d.head<2>());
     if (df > -1e-9) return false;
-    tt -= f / df;
+    const double step = f / df;
+    tt -= step;
     if (tt <= 0.0 || tt > 4.0 * t_max) return false;
+    // After a step this small the next one would be below 1e-9 m (Newton's error goes
+    // with the step squared times the hills' small curvature): accept without another
+    // evaluation; the gradient, for the normal, is that of a point 0.1 mm away.
+    if (std::abs(step) < 1e-4) {
+      *t = tt;
+      return tt < t_max;
+    }
   }
   return false;
 }
+
+/// The ground hits of the previous two samples along an image row: their linear
+/// extrapolation starts Newton's method within micrometres of the next hit.
+struct GroundGuess {
+  double t1 = -1.0, t2 = -1.0;
+  double next() const {
+    const double e = 2.0 * t1 - t2;
+    return t1 > 0.0 && t2 > 0.0 && e > 0.0 ? e : t1;
+  }
+  void push(double t) {
+    t2 = t1;
+    t1 = t;
+  }
+};
 
 struct Culled {
   const Primitive* p;
@@ -99,13 +121,13 @@ constexpr int kTile = 32;
 /// without it, only the depth and the label are found. `sky` caches the sky colour of
 /// this sample (the same for both cameras of a stereo pair).
 Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, const Vector3d& o,
-          const Vector3d& d, double pixel_angle, const RenderSettings& settings, bool colour, double* t_ground,
+          const Vector3d& d, double pixel_angle, const RenderSettings& settings, bool colour, GroundGuess* guess,
           GroundQueue* queue, int slot, Vector3f* sky, uint8_t* sky_known) {
   Hit hit;
   double tg = 0.0;
   Eigen::Vector2d g;
-  const bool on_ground = ground_hit(scene.terrain(), o, d, settings.max_range, &tg, &g, *t_ground);
-  *t_ground = on_ground ? tg : -1.0;
+  const bool on_ground = ground_hit(scene.terrain(), o, d, settings.max_range, &tg, &g, guess->next());
+  guess->push(on_ground ? tg : -1.0);
   double best = on_ground ? tg : settings.max_range;
   const Primitive* obj = nullptr;
   Vector3d obj_n;
@@ -292,7 +314,8 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
   auto* label = view.out->label.ptr<uint8_t>(v);
   const std::vector<const Culled*>* band_tiles = &view.tiles[static_cast<size_t>(v / kBand) * view.tiles_per_row];
   std::vector<int> pending_label;  // pixels whose label is that of their queued ground sample (ss == 1)
-  double t_ground = -1.0, t_sample = -1.0;
+  GroundGuess t_ground;
+  std::vector<GroundGuess> t_sample(static_cast<size_t>(ss));  // one chain per sub-row
   for (int u = 0; u < cam.width; ++u) {
     const std::vector<const Culled*>& objects = band_tiles[u / kTile];
     const Vector3d centre = view.R * Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
@@ -310,7 +333,7 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
           const double du = (i + 0.5) / ss - 0.5, dv = (j + 0.5) / ss - 0.5;
           const Vector3d d = view.R * Vector3d((u + du - cam.cx) / cam.fx, (v + dv - cam.cy) / cam.fy, 1.0);
           const int k = s0 + j * ss + i;
-          const Hit hs = trace(scene, objects, u, view.o, d, pixel_angle, settings, true, &t_sample, &buf->queue, k,
+          const Hit hs = trace(scene, objects, u, view.o, d, pixel_angle, settings, true, &t_sample[j], &buf->queue, k,
                                &buf->sky[k], &buf->sky_known[k]);
           if (!hs.ground_pending) buf->colours[k] = hs.colour;
         }
