@@ -249,15 +249,24 @@ struct GammaTable {
   GammaTable() {
     for (size_t i = 0; i < v.size(); ++i) v[i] = 255.0f * std::pow(static_cast<float>(i) / 4096.0f, 1.0f / 2.2f);
   }
-  float operator()(float x) const { return v[static_cast<size_t>(std::clamp(x, 0.0f, 1.0f) * 4096.0f)]; }
 };
 
-/// Approximately Gaussian read noise from one hash per pixel and channel: the sum of its
-/// four bytes (Irwin-Hall), scaled to unit variance.
-float pixel_noise(int u, int v, int channel, uint32_t seed) {
-  const uint32_t h = hash_lattice(u * 3 + channel, v, seed);
-  const float s = static_cast<float>((h & 0xFF) + ((h >> 8) & 0xFF) + ((h >> 16) & 0xFF) + (h >> 24));
-  return (s - 510.0f) * (1.0f / 147.2f);  // mean 4 * 127.5, sd sqrt(4 * (256^2 - 1) / 12)
+/// 8-bit values of `n` linear sample values of image row v (pixel u, channel ch at
+/// 3 u + ch): the gamma table plus read noise, approximately Gaussian from one hash per
+/// pixel and channel (the sum of its four bytes, Irwin-Hall, scaled to unit variance). A loop that vectorizes (SSE2, and AVX2
+/// where the CPU has it: the same values).
+__attribute__((target_clones("avx2", "default"))) void expose_row(int n, const float* linear, const float* gamma,
+                                                                  float sigma, int v, uint32_t seed, float* noise,
+                                                                  int32_t* index, uint8_t* out) {
+  for (int i = 0; i < n; ++i) {
+    index[i] = static_cast<int32_t>(std::min(std::max(linear[i], 0.0f), 1.0f) * 4096.0f);
+    const uint32_t h = hash_lattice(i, v, seed);  // pixel_noise(u, v, ch) with i = 3 u + ch
+    const auto s = static_cast<float>(static_cast<int32_t>((h & 0xFF) + ((h >> 8) & 0xFF) + ((h >> 16) & 0xFF) +
+                                                           (h >> 24)));
+    noise[i] = sigma * ((s - 510.0f) * (1.0f / 147.2f));  // sd sqrt(4 (256^2 - 1) / 12)
+  }
+  for (int i = 0; i < n; ++i)
+    out[i] = static_cast<uint8_t>(std::min(std::max(gamma[index[i]] + noise[i] + 0.5f, 0.0f), 255.0f));
 }
 
 /// The part of a view that does not change from row to row.
@@ -290,6 +299,8 @@ struct ViewSetup {
 /// Per-thread buffers of one image row.
 struct RowBuffers {
   std::vector<Vector3f> colours, sky;
+  std::vector<float> linear, noise;
+  std::vector<int32_t> index;
   std::vector<uint8_t> sky_known;
   GroundQueue queue;
 };
@@ -345,6 +356,7 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
   shade_ground(scene, &buf->queue, buf->colours.data());
   for (size_t i = 0; i < pending_label.size(); ++i) label[pending_label[i]] = buf->queue.albedo[i].label;
   const SensorModel& sensor = *view.sensor;
+  buf->linear.resize(3 * static_cast<size_t>(cam.width));
   for (int u = 0; u < cam.width; ++u) {
     Vector3f c(0, 0, 0);
     if (ss == 1) {
@@ -355,11 +367,12 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
     }
     const double r2 = ((u - cam.cx) * (u - cam.cx) + (v - cam.cy) * (v - cam.cy)) / rmax2;
     const float g = static_cast<float>(sensor.gain * (1.0 - sensor.vignetting * r2));
-    for (int ch = 0; ch < 3; ++ch) {
-      const float dn = gamma(c[ch] * g) + static_cast<float>(sensor.noise_sigma) * pixel_noise(u, v, ch, sensor.noise_seed);
-      rgb[3 * u + ch] = static_cast<uint8_t>(std::clamp(dn + 0.5f, 0.0f, 255.0f));
-    }
+    for (int ch = 0; ch < 3; ++ch) buf->linear[3 * u + ch] = c[ch] * g;
   }
+  buf->noise.resize(buf->linear.size());
+  buf->index.resize(buf->linear.size());
+  expose_row(3 * cam.width, buf->linear.data(), gamma.v.data(), static_cast<float>(sensor.noise_sigma), v,
+             sensor.noise_seed, buf->noise.data(), buf->index.data(), rgb);
 }
 
 /// Renders several views of one instant in one parallel loop over their bands; views
