@@ -286,3 +286,68 @@ TEST(SimGround, LaneArrowBeforeTheStopLineOfTheArrivingLane) {
   EXPECT_FALSE(bright(80.0, -1.75));  // nothing before the tail
   EXPECT_FALSE(bright(89.5, -1.75));  // nor between the tip and the stop line
 }
+
+TEST(SimGround, BatchGivesTheAlbedoOfEachPoint) {
+  // A rural road (asphalt, gravel shoulder, grass) crossing a village street (curb,
+  // sidewalk), points across every zone, the junction and open grass, and footprints from
+  // none (0) to coarser than every texture: the batch (vectorized loops) must give
+  // exactly the point-by-point albedo and label.
+  Road rural = straight_road();
+  rural.edge_lines = false;
+  Road street;
+  street.points = {{20.0, -60.0}, {20.0, 60.0}};
+  street.width = 6.0;
+  street.side = RoadSide::kCurb;
+  street.sidewalk_m = 2.0;
+  street.crosswalk_end = true;
+  street.seed = 9;
+  const RoadNetwork net({rural, street});
+  std::vector<double> x, y, fp;
+  for (int i = 0; i < 4000; ++i) {
+    x.push_back(-30.0 + 0.0173 * i);
+    y.push_back(-14.0 + 0.0071 * i);  // from 14 m right of the rural road to 14 m left of it
+    fp.push_back(std::vector<double>{0.0, 0.004, 0.011, 0.03, 0.09, 0.4, 3.0}[i % 7]);
+  }
+  for (int i = 0; i < 3000; ++i) {  // along and across the street, through the junction
+    x.push_back(8.0 + 0.008 * i);
+    y.push_back(-10.0 + 0.0067 * i);
+    fp.push_back(0.002 + 0.0001 * (i % 50));
+  }
+  const int n = static_cast<int>(x.size());
+  std::vector<SurfaceSample> batch(n);
+  ground_albedo_batch(net, n, x.data(), y.data(), fp.data(), 7u, batch.data());
+  int road = 0, kerb_or_grass = 0, mismatches = 0;
+  for (int i = 0; i < n; ++i) {
+    const SurfaceSample one = ground_albedo(net, x[i], y[i], fp[i], 7u);
+    if (one.albedo != batch[i].albedo || one.label != batch[i].label) ++mismatches;
+    road += one.label == kLabelRoad;
+    kerb_or_grass += one.label == kLabelOther;
+  }
+  EXPECT_EQ(mismatches, 0);
+  EXPECT_GT(road, 1000);  // the points did cover both kinds of ground
+  EXPECT_GT(kerb_or_grass, 1000);
+}
+
+TEST(SimRender, StereoPairIsTheTwoSingleViews) {
+  // Hills (Newton's method along each row), a box that both cameras see, the sky that the
+  // pair computes once: render_stereo() must give exactly what two render_view() give.
+  const Scene scene(RoadNetwork({straight_road()}), Terrain(3.0, 200.0, 4), {box(25.0, 6.0, 3.0, 0.3)}, 3);
+  SensorModel left, right;
+  left.noise_seed = 11;
+  right.noise_seed = 12;
+  right.gain = 1.01;
+  const CameraModel cam = small_camera();
+  const Eigen::Isometry3d L = camera_pose(0, -1.75), R = camera_pose(0, -1.75, 0.0, kB);
+  for (int ss : {1, 2}) {
+    RenderSettings settings;
+    settings.supersample = ss;
+    const std::array<ViewImages, 2> pair = render_stereo(scene, {}, cam, L, R, left, right, settings);
+    const ViewImages a = render_view(scene, {}, cam, L, left, settings);
+    const ViewImages b = render_view(scene, {}, cam, R, right, settings);
+    EXPECT_EQ(cv::norm(pair[0].rgb, a.rgb, cv::NORM_INF), 0.0) << ss;
+    EXPECT_EQ(cv::norm(pair[1].rgb, b.rgb, cv::NORM_INF), 0.0) << ss;
+    EXPECT_EQ(cv::norm(pair[0].depth, a.depth, cv::NORM_INF), 0.0) << ss;
+    EXPECT_EQ(cv::norm(pair[1].label, b.label, cv::NORM_INF), 0.0) << ss;
+    EXPECT_GT(cv::norm(pair[0].rgb, pair[1].rgb, cv::NORM_L1), 0.0) << ss;  // two different views
+  }
+}

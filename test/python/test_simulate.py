@@ -266,6 +266,45 @@ def test_images_are_rich_enough_for_stereo_and_vo(preset):
     assert err < 2.0 and err1 > 1.8 * err
 
 
+REFERENCE_FRAMES = os.path.join(REPO, 'test', 'data', 'sim_reference_frames.npz')
+
+
+@needs_sim
+@pytest.mark.parametrize('preset,frame', [('paper_2km', 700), ('ci_small', 150)])
+def test_frames_match_the_reference_of_the_renderer_before_its_speed_ups(preset, frame):
+    """128x128 crops of the left image of a frame as the renderer drew it before the
+    speed-ups of issue 3 (commit 6c818f2; near road, far road and horizon, trees and sky):
+    the same images within the sensor noise (1.2 DN). Only the ground hit moved, by
+    micrometres, which flips a textured pixel now and then (0.003 % of paper_2km's pixels
+    by more than 3 DN), and on hilly ci_small (2x2 samples per pixel) rows at the horizon
+    find ground with samples that the old Newton start missed and drew as sky (0.5 % of
+    that crop's pixels by more than 3 DN). Depth and labels are unchanged."""
+    from satloc.sim.builder import World
+    from satloc.sim.config import load_world
+    from satloc.sim.simulate import render_pair
+    ref = np.load(REFERENCE_FRAMES)
+    w = World(load_world(preset=preset))
+    w.exposure = np.ones(len(w.poses))
+    left, _, depth, label = render_pair(w, frame)
+    crops = sorted({k.rsplit('_', 1)[0] for k in ref.files if k.startswith('%s_%d_' % (preset, frame))})
+    assert crops
+    for name in crops:
+        r, c = ref[name + '_origin']
+        rgb = left[r:r + 128, c:c + 128].astype(np.float64)
+        diff = np.abs(rgb - ref[name + '_rgb'])
+        d_ref, d_new = ref[name + '_depth4'], depth[r:r + 128:4, c:c + 128:4]
+        both = (d_ref > 0) & (d_new > 0)
+        rel = np.abs(d_new[both] - d_ref[both]) / d_ref[both]
+        agree = np.mean(label[r:r + 128, c:c + 128] == ref[name + '_label'])
+        print('%s: mean |diff| %.3f DN, %.3f %% over 3 DN, depth rel %.1e max, labels %.3f %%'
+              % (name, diff.mean(), 100 * np.mean(diff > 3), rel.max(), 100 * agree))
+        assert diff.mean() < 0.2
+        assert np.mean(diff > 3) < 0.01
+        assert np.mean((d_ref > 0) != (d_new > 0)) < 0.005
+        assert np.median(rel) < 1e-6 and np.mean(rel > 1e-4) < 0.005
+        assert agree > 0.995
+
+
 # ----------------------------------------------------------------------------- errors
 
 def _expect_error(tmp_path, doc, *words, raw=None):
