@@ -70,6 +70,8 @@ class RoadNetwork {
     double len2, len;  ///< squared length and length
     double s0;         ///< arc length of the road at the start point
     double half;       ///< half the road's width
+    double x0, x1, y0, y1;  ///< bounding box
+    double reach2;     ///< (half + reach)^2 with a margin for rounding: farther never counts
     int road;
   };
   std::vector<Road> roads_;

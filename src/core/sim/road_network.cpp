@@ -22,8 +22,12 @@ RoadNetwork::RoadNetwork(std::vector<Road> roads, double reach_m)
     for (size_t i = 0; i + 1 < road.points.size(); ++i) {
       const Eigen::Vector2d ab = road.points[i + 1] - road.points[i];
       const double len2 = ab.squaredNorm();
-      segments_.push_back({road.points[i].x(), road.points[i].y(), ab.x(), ab.y(), len2, std::sqrt(len2), cum.back(),
-                           0.5 * road.width, static_cast<int>(r)});
+      const Eigen::Vector2d& a = road.points[i];
+      const Eigen::Vector2d& b = road.points[i + 1];
+      const double lim = 0.5 * road.width + reach_;
+      segments_.push_back({a.x(), a.y(), ab.x(), ab.y(), len2, std::sqrt(len2), cum.back(), 0.5 * road.width,
+                           std::min(a.x(), b.x()), std::max(a.x(), b.x()), std::min(a.y(), b.y()),
+                           std::max(a.y(), b.y()), lim * lim * (1.0 + 1e-9), static_cast<int>(r)});
       cum.push_back(cum.back() + ab.norm());
     }
     cum_.push_back(std::move(cum));
@@ -78,6 +82,10 @@ RoadHit RoadNetwork::nearest(double x, double y) const {
   const size_t c = static_cast<size_t>(cy) * nx_ + cx;
   for (int i = cell_start_[c]; i < cell_start_[c + 1]; ++i) {
     const Segment& g = segments_[static_cast<size_t>(cell_segments_[i])];
+    // Skip, without a division or a square root, a segment whose bounding box is already
+    // beyond reach (the exact test below would reject it too).
+    const double bx = std::max(std::max(g.x0 - x, x - g.x1), 0.0), by = std::max(std::max(g.y0 - y, y - g.y1), 0.0);
+    if (bx * bx + by * by > g.reach2) continue;
     const double px = x - g.ax, py = y - g.ay;
     const double t = g.len2 > 0.0 ? std::clamp((px * g.dx + py * g.dy) / g.len2, 0.0, 1.0) : 0.0;
     const double ex = x - (g.ax + t * g.dx), ey = y - (g.ay + t * g.dy);
