@@ -75,6 +75,10 @@ def simulate(world, out, progress=True, max_frames=None, raw=False):
     bar = _progress(n, progress)
     render_s = 0.0
     tum = []
+    # The bag and the ground-truth files are written on a thread of their own while the
+    # next frame renders (the renderer releases the GIL): the writing no longer adds to
+    # the wall time. Jobs run in order, so the bag is the same.
+    writer = output.InOrderWorker()
     try:
         for k in range(n):
             t = float(w.times[k])
@@ -86,23 +90,25 @@ def simulate(world, out, progress=True, max_frames=None, raw=False):
                 depth, label = distorter.crop(depth), distorter.crop(label)
                 left, right = distorter.distort(left), distorter.distort(right)
             render_s += time.time() - r0
-            bag.write_frame(t, left, right)
             T = w.poses[k]
-            bag.write_odometry(t, T, (float(w.speed[k]), 0.0, 0.0), (0.0, 0.0, float(w.yaw_rate[k])))
+            writer.submit(bag.write_frame, t, left, right)
+            writer.submit(bag.write_odometry, t, T, (float(w.speed[k]), 0.0, 0.0), (0.0, 0.0, float(w.yaw_rate[k])))
             tum.append(output.tum_line(t, T))
             if k % int(world['gt_disparity_every']) == 0:
-                output.write_gt_disparity(os.path.join(out, 'gt_disparity'), k, depth, label, cam['fx'],
-                                          cam['baseline_m'])
+                writer.submit(output.write_gt_disparity, os.path.join(out, 'gt_disparity'), k, depth, label,
+                              cam['fx'], cam['baseline_m'])
             if gps['enabled'] and (k % max(1, int(round(world['route']['rate_hz'] / gps['rate_hz']))) == 0):
                 if t > outage_until and rng.random() < gps['outage_fraction'] * 0.05:
                     outage_until = t + rng.uniform(5, 30)
                 if t > outage_until:
                     e = rng.normal(0, gps['sigma_m'], 2)
                     lat, lon, alt = local.reverse(T[0, 3] + e[0], T[1, 3] + e[1], T[2, 3])
-                    bag.write_fix(t, float(lat), float(lon), float(alt), float(gps['sigma_m']))
+                    writer.submit(bag.write_fix, t, float(lat), float(lon), float(alt), float(gps['sigma_m']))
             if bar is not None:
                 bar.update(1)
+        writer.close()
     finally:
+        writer.close(check=False)
         bag.close()
         if bar is not None:
             bar.close()
