@@ -63,7 +63,9 @@ def main(argv=None):
     with open(os.path.join(HERE, '..', 'config', 'pf_localizer.yaml'), encoding='utf-8') as f:
         params = yaml.safe_load(f)
     for item in args.set:
-        name, _, value = item.partition('=')
+        name, sep, value = item.partition('=')
+        if not sep or not name:
+            ap.error('--set takes NAME=VALUE, not %r' % item)
         params[name] = parse_value(value)
     params.update(init_mode=args.init, bag=os.path.abspath(args.inputs), out=os.path.abspath(args.out))
     if args.init == 'known':

@@ -56,7 +56,7 @@ max_published_particles: 2000  # pf/particles is subsampled to about this many
 # output_dir: /path/to/OUT     # ~save_trajectory (and shutdown) write trajectory_pf_{online,smoothed}.tum here
 
 # --- Motion model (noise per nominal frame, scaled by sqrt(dt / nominal_dt_s)).
-sigma_theta_rad: 0.005
+sigma_theta_rad: 0.002
 sigma_v_mps: 0.3
 nominal_dt_s: 0.1
 vo_gain: 1.0                   # heading: 1 follows the VO yaw change; 0 the paper's random walk (then use vo_weight)
