@@ -19,7 +19,7 @@ from satloc import bumblebee2, vehicle  # noqa: E402
 
 LAUNCH = os.path.join(REPO, 'launch')
 FIXTURES = os.environ.get('SATLOC_FIXTURES', os.path.join(REPO, 'build', 'ws', 'build', 'satloc_fixtures'))
-CHAIN = ('map_server', 'stereo_depth', 'visual_odometry', 'topview_builder', 'pf_localizer')
+CHAIN = ('map_server', 'stereo_depth', 'visual_odometry', 'topview_builder', 'pf_localizer', 'cloud_mapper')
 # The required args of each file (the others have defaults).
 REQUIRED = {'localize.launch': ['map:=/tmp/bundle'], 'map_server.launch': ['map:=/tmp/bundle']}
 

@@ -81,7 +81,8 @@ class MapServerLayers(unittest.TestCase):
         distance = grid_image(self.layers['satellite_features_distance'])
         self.assertTrue(np.all(distance[on] == 0))
         truth = cv2.distanceTransform((~on).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-        expected = np.round(np.minimum(truth * self.meta['resolution'], 10.0) * 10.0)
+        dmax = rospy.get_param('/map_server/distance_max_m')
+        expected = np.round(np.minimum(truth * self.meta['resolution'], dmax) * 100.0 / dmax)
         known = distance >= 0
         self.assertLessEqual(np.abs(distance[known] - expected[known]).max(), 1.0)
         likelihood = grid_image(self.layers['road_likelihood'])

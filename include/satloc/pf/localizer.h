@@ -24,7 +24,9 @@ struct LocalizerParams {
   /// before the road's shape has told them apart (ci_small, 3 seeds: s_I 0.1 locked onto the
   /// opposite direction every time, 0.3 converged within 7 s every time). The tracking values
   /// of `pf` take over once the whole cloud's position std dev is below global_until_sigma_m.
-  double global_s_I = 0.3;
+  /// These defaults equal the core's own (WeightParams, MotionParams), tuned on the synthetic
+  /// worlds of the tests; config/pf_localizer.yaml holds the values tuned on simulated drives.
+  double global_s_I = 0.05;
   double global_sigma_theta_rad = 0.03;
   double global_sigma_v_mps = 2.5;
   double global_until_sigma_m = 2.0;
