@@ -2,10 +2,15 @@
 // offline checks and timing. The folder comes from bench/vo_frames.py.
 //
 //   satloc_vo_replay --frames DIR --out TRAJ.tum [--stats STATS.txt] [--set key=value]...
+//                    [--dump-matches DIR [--dump-frames A,B,...]]
 //
 // TRAJ.tum: the left camera in the first left camera frame (z forward), one line per pair.
-// STATS.txt: "index stamp lost features matches inliers rms_px ms cpu_ms" per pair (cpu_ms:
-// the process CPU time of the frame, all threads; on a loaded machine ms measures the load).
+// STATS.txt: "index stamp lost features matches inliers rms_px ms cpu_ms wide_retry" per pair
+// (cpu_ms: the process CPU time of the frame, all threads; on a loaded machine ms measures the
+// load; wide_retry: the wide search windows gave the fit).
+// --dump-matches writes DIR/NNNNNN_matches.txt for the listed frames (all without a list):
+// a header "# predicted wide_retry lost" and the prediction and the result increments (as
+// 12 numbers of [R|t], row-major), then "uL0 vL0 uR0 vR0 uL1 vL1 uR1 vR1 inlier" per match.
 // --set takes the keys of config/visual_odometry.yaml that tune the core.
 #include <cstdlib>
 #include <ctime>
@@ -15,7 +20,9 @@
 #include <iostream>
 #include <map>
 #include <stdexcept>
+#include <sstream>
 #include <string>
+#include <algorithm>
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
@@ -51,13 +58,17 @@ std::map<std::string, Setter> setters() {
   s["ransac_iterations"] = [](OdometryParams& p, const std::string& v) { p.motion.ransac_iterations = std::stoi(v); };
   s["min_inliers"] = [](OdometryParams& p, const std::string& v) { p.motion.min_inliers = std::stoi(v); };
   s["use_filtered_motion"] = [](OdometryParams& p, const std::string& v) { p.use_filtered_motion = v == "true"; };
+  s["retry_window_fraction"] = [](OdometryParams& p, const std::string& v) { p.retry_window_fraction = std::stod(v); };
+  s["predict_with_acceleration"] = [](OdometryParams& p, const std::string& v) { p.predict_with_acceleration = v == "true"; };
+  s["predicted_search_radius_px"] = [](OdometryParams& p, const std::string& v) { p.matching.predicted_search_radius_px = std::stod(v); };
   s["use_prediction"] = [](OdometryParams& p, const std::string& v) { p.use_prediction = v == "true"; };
   return s;
 }
 
 struct Options {
-  std::string frames, out, stats;
+  std::string frames, out, stats, dump;
   std::vector<std::string> sets;
+  std::vector<int> dump_frames;
 };
 
 Options parse(int argc, char** argv) {
@@ -72,6 +83,11 @@ Options parse(int argc, char** argv) {
     else if (a == "--out") o.out = next();
     else if (a == "--stats") o.stats = next();
     else if (a == "--set") o.sets.push_back(next());
+    else if (a == "--dump-matches") o.dump = next();
+    else if (a == "--dump-frames") {
+      std::stringstream list(next());
+      for (std::string item; std::getline(list, item, ',');) o.dump_frames.push_back(std::stoi(item));
+    }
     else throw std::invalid_argument("unknown option " + a);
   }
   if (o.frames.empty() || o.out.empty()) throw std::invalid_argument("--frames and --out are required");
@@ -87,6 +103,28 @@ StereoCamera read_camera(const std::string& path) {
   c.cy = y["cy"].as<double>();
   c.baseline = y["baseline"].as<double>();
   return c;
+}
+
+void write_rt(std::ostream& out, const Eigen::Isometry3d& T) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) out << ' ' << T.matrix()(r, c);
+}
+
+void dump_matches(const std::string& path, const FrameResult& r) {
+  std::ofstream out(path);
+  out << std::setprecision(9) << "# " << r.predicted << ' ' << r.wide_retry << ' ' << r.lost << "\n#";
+  write_rt(out, r.prediction);
+  out << "\n#";
+  write_rt(out, r.increment);
+  out << '\n' << std::setprecision(3) << std::fixed;
+  std::vector<char> inlier(r.fit_matches.size(), 0);
+  for (int i : r.fit_inliers) inlier[static_cast<std::size_t>(i)] = 1;
+  for (std::size_t i = 0; i < r.fit_matches.size(); ++i) {
+    const StereoMatch& m = r.fit_matches[i];
+    out << m.left_prev.x() << ' ' << m.left_prev.y() << ' ' << m.right_prev.x() << ' ' << m.right_prev.y() << ' '
+        << m.left_curr.x() << ' ' << m.left_curr.y() << ' ' << m.right_curr.x() << ' ' << m.right_curr.y() << ' '
+        << int(inlier[i]) << '\n';
+  }
 }
 
 void write_pose(std::ostream& out, double stamp, const Eigen::Isometry3d& T) {
@@ -105,6 +143,7 @@ int run(const Options& o) {
     if (it == known.end()) throw std::invalid_argument("--set " + kv + ": unknown key (or no '=')");
     it->second(params, kv.substr(eq + 1));
   }
+  params.keep_matches = !o.dump.empty();
   StereoOdometry vo(read_camera(o.frames + "/camera.yaml"), params);
   std::ifstream list(o.frames + "/frames.txt");
   if (!list) throw std::invalid_argument("cannot read " + o.frames + "/frames.txt");
@@ -122,11 +161,13 @@ int run(const Options& o) {
     const FrameResult r = vo.process(left, right, stamp);
     const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
     write_pose(traj, stamp, r.pose);
+    if (!o.dump.empty() && (o.dump_frames.empty() || std::count(o.dump_frames.begin(), o.dump_frames.end(), index)))
+      dump_matches(o.dump + name + "matches.txt", r);
     lost += r.lost ? 1 : 0;
     ++frames;
     if (stats.is_open())
       stats << index << ' ' << std::fixed << std::setprecision(6) << stamp << ' ' << r.lost << ' ' << r.features_left
-            << ' ' << r.matches << ' ' << r.inliers << ' ' << std::setprecision(3) << r.rms_px << ' ' << r.ms << ' ' << cpu_ms << '\n';
+            << ' ' << r.matches << ' ' << r.inliers << ' ' << std::setprecision(3) << r.rms_px << ' ' << r.ms << ' ' << cpu_ms << ' ' << r.wide_retry << '\n';
   }
   std::cerr << "satloc_vo_replay: " << frames << " pairs, " << lost << " lost -> " << o.out << '\n';
   return 0;

@@ -169,6 +169,47 @@ TEST(OdometryPipeline, BlankFrameIsLostPredictedAndRecovered) {
   EXPECT_LT((vo.pose().translation() - d.poses.back().translation()).norm(), 0.01 * (frames - 1));
 }
 
+// The urban drive's catastrophic steps (bench/vo_frames.py + satloc_vo_replay): a turn ends,
+// the constant-acceleration prediction keeps turning, the narrow windows miss the true
+// positions by more than their radius, and what matches inside them is a periodic facade one
+// window-spacing off: a false, self-consistent motion. Here: 3 degrees a frame for 5 frames
+// (43 px a frame), then straight on, towards a facade of 45-px windows.
+TEST(OdometryPipeline, WrongPredictionOnPeriodicFacadeFallsBackToWideWindows) {
+  const satloc_test::Scene scene = satloc_test::facade_scene();
+  const int frames = 8;
+  std::vector<Eigen::Isometry3d> poses{Eigen::Isometry3d::Identity()};
+  for (int k = 1; k < frames; ++k) poses.push_back(poses.back() * increment(0.5, 0.0, k <= 5 ? 3.0 : 0.0));
+  std::vector<std::pair<cv::Mat, cv::Mat>> pairs;
+  for (const auto& pose : poses) pairs.push_back(render_pair(scene, bumblebee2(), kSize, pose));
+
+  // worst translation error (m) over the frames after the turn, and whether any was retried
+  const auto run = [&](const odo::OdometryParams& params, bool& retried) {
+    odo::StereoOdometry vo(bumblebee2(), params);
+    double worst = 0.0;
+    retried = false;
+    for (int k = 0; k < frames; ++k) {
+      const odo::FrameResult r = vo.process(pairs[k].first, pairs[k].second, 0.1 * k);
+      EXPECT_FALSE(r.lost) << "frame " << k;
+      if (k < 6) continue;
+      const Eigen::Isometry3d truth = poses[k - 1].inverse() * poses[k];
+      worst = std::max(worst, (r.increment.translation() - truth.translation()).norm());
+      retried = retried || r.wide_retry;
+      if (params.retry_window_fraction < 1.0) {
+        EXPECT_NEAR(yaw_deg(r.increment), 0.0, 0.05) << "frame " << k;
+      }
+    }
+    return worst;
+  };
+  odo::OdometryParams params;
+  bool retried = false;
+  EXPECT_LT(run(params, retried), 0.02);
+  EXPECT_TRUE(retried) << "the predicted windows should have been distrusted";
+  // The control: trusting the predicted windows reproduces the failure (a metre-scale step).
+  params.retry_window_fraction = 1e9;
+  EXPECT_GT(run(params, retried), 0.5);
+  EXPECT_FALSE(retried);
+}
+
 TEST(OdometryPipeline, BadInputIsRejected) {
   odo::StereoCamera bad = bumblebee2();
   bad.baseline = 0.0;

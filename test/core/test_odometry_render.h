@@ -23,12 +23,13 @@ struct TexturedPlane {
   Eigen::Vector3d origin;
   Eigen::Vector3d axis_u;
   Eigen::Vector3d axis_v;
+  int texture = 0;  ///< Index into Scene::textures.
 };
 
-/** Planes plus one shared texture (grey, CV_32F) and its metres per texel. */
+/** Planes plus their textures (grey, CV_32F, square) and the metres per texel. */
 struct Scene {
   std::vector<TexturedPlane> planes;
-  cv::Mat texture;
+  std::vector<cv::Mat> textures;
   double texel_m = 0.02;
   double max_range_m = 60.0;  // beyond: uniform fog, so that aliasing cannot make features
 };
@@ -50,12 +51,44 @@ inline cv::Mat random_texture(int size, unsigned seed) {
 /** A road corridor: ground 1.7 m below the camera, walls at x = -6 and +7 m, a far wall. */
 inline Scene corridor_scene(unsigned seed = 7) {
   Scene s;
-  s.texture = random_texture(2048, seed);
+  s.textures = {random_texture(2048, seed)};
   const Eigen::Vector3d X = Eigen::Vector3d::UnitX(), Y = Eigen::Vector3d::UnitY(), Z = Eigen::Vector3d::UnitZ();
   s.planes.push_back({Y, 1.7, {0, 1.7, 0}, X, Z});     // ground (y down)
   s.planes.push_back({X, -6.0, {-6, 0, 0}, Z, Y});     // left wall
   s.planes.push_back({X, 7.0, {7, 0, 0}, Z, Y});       // right wall
   s.planes.push_back({Z, 90.0, {0, 0, 90}, X, Y});     // far wall
+  return s;
+}
+
+/**
+ * A facade: a light wall with a grid of identical dark windows every period texels, and a
+ * faint seeded grain, so that a window corner looks like its neighbours but for the grain
+ * (a periodic texture, as the buildings of the simulator's urban world).
+ */
+inline cv::Mat facade_texture(int size, int period, unsigned seed) {
+  cv::RNG rng(seed);
+  cv::Mat out(size, size, CV_32F);
+  rng.fill(out, cv::RNG::UNIFORM, 0.0, 12.0);
+  out += 150.0;
+  for (int v = period / 4; v + period / 2 <= size; v += period)
+    for (int u = period / 4; u + period / 2 <= size; u += period)
+    {
+      cv::Mat window = out(cv::Rect(u, v, period / 2, period / 2));
+      window -= 90.0;
+    }
+  return out;
+}
+
+/**
+ * A street ending at a facade: the ground of corridor_scene and, 25 m ahead, a wall of
+ * windows every 1.28 m (about 45 px at 23 m with f = 817 px).
+ */
+inline Scene facade_scene(unsigned seed = 7) {
+  Scene s;
+  s.textures = {random_texture(2048, seed), facade_texture(2048, 64, seed + 1)};
+  const Eigen::Vector3d X = Eigen::Vector3d::UnitX(), Y = Eigen::Vector3d::UnitY(), Z = Eigen::Vector3d::UnitZ();
+  s.planes.push_back({Y, 1.7, {0, 1.7, 0}, X, Z, 0});       // ground (y down)
+  s.planes.push_back({Z, 25.0, {0, 0, 25}, X, Y, 1});       // facade
   return s;
 }
 
@@ -109,7 +142,7 @@ inline cv::Mat render(const Scene& s, const satloc::odometry::StereoCamera& cam,
       float value = 170.f;  // sky / fog
       if (hit != nullptr && best * dir.norm() < s.max_range_m) {
         const Eigen::Vector3d q = o + best * dir - hit->origin;
-        value = 20.f + sample(s.texture, q.dot(hit->axis_u) / s.texel_m, q.dot(hit->axis_v) / s.texel_m);
+        value = 20.f + sample(s.textures[static_cast<std::size_t>(hit->texture)], q.dot(hit->axis_u) / s.texel_m, q.dot(hit->axis_v) / s.texel_m);
       }
       row[u] = cv::saturate_cast<unsigned char>(value);
     }

@@ -6,6 +6,8 @@
  */
 #pragma once
 
+#include <vector>
+
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
@@ -35,6 +37,23 @@ struct OdometryParams {
    * frame becomes the reference.
    */
   int max_frames_bridged = 3;
+  /**
+   * Centre the search windows on the Kalman velocity extrapolated by its acceleration (v + a dt)
+   * instead of the velocity alone. Off by default: on the urban drive the extrapolated angular
+   * rates miss by twice as much (median 9.4 px against 4.9 px; 27 frames beyond 32 px against 5),
+   * because the car's pitch and the ends of turns jolt from frame to frame.
+   */
+  bool predict_with_acceleration = false;
+  /**
+   * The fit from the predicted windows is distrusted, and the wide windows used instead, when
+   * more than a tenth of its matched points land farther than this fraction of
+   * predicted_search_radius_px from where the prediction put them: the narrow windows could not
+   * have held their true positions, so what matched there is suspect (on the urban drive: a
+   * periodic facade matched one window-spacing off, a false but self-consistent motion).
+   */
+  double retry_window_fraction = 0.75;
+  /** Keep each frame's matches and inliers in FrameResult (for offline inspection). */
+  bool keep_matches = false;
 };
 
 /** The result of one frame. */
@@ -61,6 +80,12 @@ struct FrameResult {
   double rms_px = 0.0;           ///< RMS reprojection error of the inliers (px).
   double row_disparity_px = -1;  ///< Median row difference of stereo matches (-1: unknown).
   double ms = 0.0;               ///< Processing time of the frame (ms).
+  /** The increment the search windows were centred on (identity without a prediction). */
+  Eigen::Isometry3d prediction = Eigen::Isometry3d::Identity();
+  bool predicted = false;        ///< The search windows were centred on the prediction.
+  bool wide_retry = false;       ///< The fit from the predicted windows was distrusted: wide windows were used.
+  std::vector<StereoMatch> fit_matches;  ///< The matches of the fit (only with keep_matches).
+  std::vector<int> fit_inliers;          ///< Their inliers (indices; only with keep_matches).
 };
 
 /**
@@ -109,7 +134,7 @@ class StereoOdometry {
   Matrix6d pose_covariance_ = Matrix6d::Zero();
 
   void set_reference(const StereoFrame& frame, double stamp);
-  MotionEstimate measure(const StereoFrame& curr, double dt_reference, FrameResult& result) const;
+  MotionEstimate measure(const StereoFrame& curr, const Eigen::Isometry3d* prediction, FrameResult& result) const;
 };
 
 /** The 6x6 adjoint of a pose, mapping (translation, rotation) perturbations. */

@@ -45,17 +45,51 @@ void StereoOdometry::set_reference(const StereoFrame& frame, double stamp) {
   has_reference_ = true;
 }
 
-// Matches the reference against the current frame and fits the motion; with a wrong
-// prediction (a sudden manoeuvre) the narrow windows miss, so it retries with wide ones.
-MotionEstimate StereoOdometry::measure(const StereoFrame& curr, double dt_reference, FrameResult& result) const {
-  const bool predict = params_.use_prediction && kf_.initialized();
-  const Eigen::Isometry3d guess =
-      predict ? velocity_to_increment(kf_.velocity(), dt_reference) : Eigen::Isometry3d::Identity();
-  CircularMatches cm = circular_match(reference_, curr, camera_, params_.matching, predict ? &guess : nullptr);
+namespace {
+
+// Fraction of the matches whose point (triangulated at t-1) the fitted increment puts, in the
+// left image at t, farther than max_px from where the predicted increment puts it.
+double fraction_beyond(const std::vector<StereoMatch>& matches, const StereoCamera& camera,
+                       const Eigen::Isometry3d& fit, const Eigen::Isometry3d& prediction, double max_px) {
+  if (matches.empty()) return 0.0;
+  const Eigen::Isometry3d to_fit = fit.inverse(), to_prediction = prediction.inverse();
+  int beyond = 0;
+  for (const StereoMatch& m : matches) {
+    const Eigen::Vector3d X = triangulate(camera, m.left_prev, m.right_prev);
+    const Eigen::Vector3d a = to_fit * X, b = to_prediction * X;
+    // A point that either motion puts behind the camera cannot have been matched in a window.
+    if (a.z() <= 0.0 || b.z() <= 0.0) {
+      ++beyond;
+      continue;
+    }
+    const Eigen::Vector4d pa = project(camera, a), pb = project(camera, b);
+    if ((pa.head<2>() - pb.head<2>()).norm() > max_px) ++beyond;
+  }
+  return static_cast<double>(beyond) / static_cast<double>(matches.size());
+}
+
+}  // namespace
+
+// Matches the reference against the current frame and fits the motion. The narrow windows
+// around the prediction are only a valid search if the fitted motion keeps the points inside
+// them; when it does not (or the fit fails), the wide windows are searched instead.
+MotionEstimate StereoOdometry::measure(const StereoFrame& curr, const Eigen::Isometry3d* prediction,
+                                       FrameResult& result) const {
+  const Eigen::Isometry3d guess = prediction ? *prediction : Eigen::Isometry3d::Identity();
+  CircularMatches cm = circular_match(reference_, curr, camera_, params_.matching, prediction);
   MotionEstimate est = estimate_motion(cm.matches, camera_, params_.motion, guess);
-  if (!est.ok && predict) {
+  result.prediction = guess;
+  result.predicted = prediction != nullptr;
+  if (prediction != nullptr &&
+      (!est.ok || fraction_beyond(cm.matches, camera_, est.increment, guess,
+                                  params_.retry_window_fraction * params_.matching.predicted_search_radius_px) > 0.1)) {
     cm = circular_match(reference_, curr, camera_, params_.matching, nullptr);
     est = estimate_motion(cm.matches, camera_, params_.motion, guess);
+    result.wide_retry = true;
+  }
+  if (params_.keep_matches) {
+    result.fit_matches = cm.matches;
+    result.fit_inliers = est.inliers;
   }
   result.circles_closed = cm.circles_closed;
   result.matches = static_cast<int>(cm.matches.size());
@@ -93,9 +127,13 @@ FrameResult StereoOdometry::process(const cv::Mat& left, const cv::Mat& right, d
     result.pose = pose_;
   } else {
     result.dt = stamp - last_stamp_;
+    const Vector6d velocity_before = kf_.velocity();
     kf_.predict(result.dt);
     const double dt_reference = stamp - reference_stamp_;
-    const MotionEstimate est = measure(curr, dt_reference, result);
+    const bool predict = params_.use_prediction && kf_.initialized();
+    const Eigen::Isometry3d prediction = velocity_to_increment(
+        params_.predict_with_acceleration ? kf_.velocity() : velocity_before, dt_reference);
+    const MotionEstimate est = measure(curr, predict ? &prediction : nullptr, result);
     const Eigen::Isometry3d previous = pose_;
     if (est.ok) {
       kf_.update(increment_to_velocity(est.increment, dt_reference), est.covariance / (dt_reference * dt_reference));
