@@ -48,5 +48,8 @@ kf_jerk_linear: 2.0           # (m/s^3)^2 s; spectral density of the linear jerk
 kf_jerk_angular: 0.5          # (rad/s^3)^2 s; spectral density of the angular jerk
 use_filtered_motion: false    # integrate the filtered velocity instead of the measured increment
 use_prediction: true          # centre the temporal search on the predicted motion
+predict_with_acceleration: false  # centre it on v + a dt instead of v (the extrapolated jolts of pitch and turn ends miss twice as far)
+retry_window_fraction: 0.75   # a fit that puts >10 % of its points beyond this fraction of predicted_search_radius_px from
+                              # their predicted positions is distrusted and the wide windows are searched (periodic facades)
 check_rectification: true     # measure the median row offset of stereo matches each frame
 max_frames_bridged: 3         # lost frames in a row matched against the last good frame before it is replaced

@@ -114,6 +114,9 @@ void VisualOdometry::readParameters() {
   pnh_.param("use_prediction", c.use_prediction, c.use_prediction);
   pnh_.param("check_rectification", c.check_rectification, c.check_rectification);
   pnh_.param("max_frames_bridged", c.max_frames_bridged, c.max_frames_bridged);
+  pnh_.param("predict_with_acceleration", c.predict_with_acceleration, c.predict_with_acceleration);
+  pnh_.param("retry_window_fraction", c.retry_window_fraction, c.retry_window_fraction);
+  if (!(c.retry_window_fraction > 0.0)) throw std::runtime_error("~retry_window_fraction must be > 0");
   if (p.odom_frame.empty() || p.base_frame.empty()) throw std::runtime_error("~odom_frame and ~base_frame must not be empty");
   if (p.queue_size < 1) throw std::runtime_error("~queue_size must be >= 1");
   if (p.max_time_jump <= 0.0) throw std::runtime_error("~max_time_jump must be > 0 s");
@@ -266,6 +269,7 @@ void VisualOdometry::publish(const odometry::FrameResult& result, const ros::Tim
                    kv("inliers", std::to_string(result.inliers)),
                    kv("ms", std::to_string(result.ms)),
                    kv("lost", result.lost ? "true" : "false"),
+                   kv("wide_retry", result.wide_retry ? "true" : "false"),
                    kv("features", std::to_string(result.features_left)),
                    kv("circles_closed", std::to_string(result.circles_closed)),
                    kv("rms_px", std::to_string(result.rms_px)),
