@@ -196,7 +196,18 @@ class Playback:
         self.truth_pub = rospy.Publisher(name(GROUND_TRUTH_TOPIC), Odometry, queue_size=50)
         wait_for(lambda: all(p.get_num_connections() >= 2 for p in self.pubs.values()), 60.0,
                  'visual_odometry and stereo_depth subscribers on %s' % ', '.join(STEREO_TOPICS))
+        # The links inside the chain too: a first frame sent before topview_builder had
+        # subscribed stereo/points2 was lost, and lockstep then waited in vain for its top view.
+        wait_for(self._chain_linked, 60.0, 'topview_builder on stereo/points2 and the chain\'s outputs')
+        time.sleep(0.5)  # registered is not yet connected: let the TCP links come up
         wait_for_map(map_timeout_s)
+
+    def _chain_linked(self):
+        import rosgraph
+        _, subscribers, _ = rosgraph.Master('/localize').getSystemState()
+        subscribers = dict(subscribers)
+        linked = name('topview_builder') in subscribers.get(name('stereo/points2'), [])
+        return linked and all(box.sub.get_num_connections() >= 1 for box in self.inbox.values())
 
     def _publish(self, frame, stamp):
         for topic in STEREO_TOPICS:
