@@ -15,19 +15,12 @@ import argparse
 import json
 import math
 import os
-import socket
 import subprocess
 import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..', 'src'))
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 def first_stamp(bag_path):
@@ -71,6 +64,7 @@ def main(argv=None):
     if args.init == 'known':
         params['init_pose'] = ground_truth_pose(args.dataset, first_stamp(args.inputs))
     os.makedirs(args.out, exist_ok=True)
+    from satloc.localize import free_port
     port = free_port()
     env = dict(os.environ, ROS_MASTER_URI='http://127.0.0.1:%d' % port)
     master = subprocess.Popen(['rosmaster', '--core', '-p', str(port)], stdout=subprocess.DEVNULL,

@@ -98,9 +98,10 @@ double Localizer::cloudSigma() const {
 }
 
 void Localizer::estimate(OdometryStep step) {
-  // The tracker's prediction moves a track by the particles' weighted mean speed: with a
-  // speed memory (vo_gain_v < 1) it carries the VO scale error the filter has learnt, where
-  // the raw VO step would make the online estimate lag behind the particles.
+  // The tracker's prediction moves a track by the particles' weighted mean speed, so that
+  // with a speed memory (vo_gain_v < 1) it follows the speed the filter has learnt rather
+  // than the raw VO step (on ci_small the two gave the same errors to 0.1 m: the mode
+  // updates dominate).
   const std::vector<double> w = filter_.weights();
   const Particles& P = filter_.particles();
   if (step.dt > 0.0 && !w.empty()) {
