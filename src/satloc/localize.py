@@ -21,6 +21,7 @@ import json
 import os
 import socket
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -31,7 +32,12 @@ STEREO_TOPICS = ('stereo/left/image_rect', 'stereo/right/image_rect',
                  'stereo/left/camera_info', 'stereo/right/camera_info')
 STATIC_TOPICS = ('/tf_static', 'tf_static')
 GROUND_TRUTH_TOPIC = 'ground_truth/odom'  # republished as it is, for rviz
-NODES = ('map_server', 'stereo_depth', 'visual_odometry', 'topview_builder', 'pf_localizer')
+NODES = ('map_server', 'stereo_depth', 'visual_odometry', 'topview_builder', 'pf_localizer', 'cloud_mapper')
+# Lockstep waits for the transforms a stage needs instead of giving up after the live
+# defaults (0.1-0.2 s): on a loaded machine visual_odometry's odom -> base_link can come later
+# than the cloud of the same frame, and a top view built without it would make the run depend
+# on timing. --config overrides these too.
+LOCKSTEP_PARAMS = {'topview_builder': {'tf_timeout': 30.0}, 'cloud_mapper': {'tf_timeout': 30.0}}
 NAMESPACE = '/satloc'  # of the nodes and topics that localize.launch brings up
 # The outputs whose arrival after a frame is published gives each stage's latency.
 LATENCY_TOPICS = (('vo/odometry', 'vo'), ('topview/features', 'topview'), ('pf/pose', 'pf'))
@@ -49,6 +55,8 @@ def check_options(args):
         raise LocalizeError('--dataset %s: no such folder' % args.dataset)
     if not os.path.isfile(bag):
         raise LocalizeError('--dataset %s: has no drive.bag' % args.dataset)
+    if getattr(args, 'window', 1) < 1:
+        raise LocalizeError('--window %s: must be at least 1 frame' % args.window)
     if args.rate is not None and not (args.rate > 0 and np.isfinite(args.rate)):
         raise LocalizeError('--rate %s: must be a positive number (1 = real time)' % args.rate)
     if not os.path.isfile(os.path.join(args.dataset, 'map', 'map.yaml')):
@@ -59,6 +67,14 @@ def check_options(args):
         raise LocalizeError('--rviz: no X display (DISPLAY is not set); run under a desktop or xvfb-run')
     if args.config is not None:
         read_overrides(args.config)
+
+
+def merge_overrides(base, overrides):
+    """{node: {param: value}} of base, with overrides' values winning."""
+    merged = {node: dict(params) for node, params in base.items()}
+    for node, params in overrides.items():
+        merged.setdefault(node, {}).update(params)
+    return merged
 
 
 def read_overrides(path):
@@ -232,6 +248,8 @@ def run(args, evaluate_cmd):
     Interrupted (after writing the partial results) on Ctrl-C or SIGTERM."""
     check_options(args)
     overrides = read_overrides(args.config) if args.config else {}
+    if args.rate is None:
+        overrides = merge_overrides(LOCKSTEP_PARAMS, overrides)
     os.makedirs(args.out, exist_ok=True)
     bag = os.path.join(args.dataset, 'drive.bag')
     ground_truth = os.path.join(args.dataset, 'ground_truth.tum') if args.init == 'known' else None
@@ -246,7 +264,7 @@ def run(args, evaluate_cmd):
         import rosgraph
         _wait_master(rosgraph, launch, 30.0)
         rospy.init_node('localize', anonymous=True, disable_signals=True)
-        playback = pb.Playback(bag, ground_truth, args.rate, not args.quiet)
+        playback = pb.Playback(bag, ground_truth, args.rate, not args.quiet, window=getattr(args, 'window', 1))
         playback.connect()
         try:
             playback.play()
@@ -293,6 +311,7 @@ def write_outputs(args, odometry, lost, timing, interrupted=False, frames_played
     mode = 'lockstep' if args.rate is None else 'rate'
     atomic_write_text(os.path.join(out, 'run.json'), json.dumps(
         {'dataset': os.path.abspath(args.dataset), 'init': args.init, 'mode': mode, 'rate': args.rate,
+         'window': getattr(args, 'window', 1) if args.rate is None else None,
          'nodes': list(NODES), 'config': args.config, 'interrupted': bool(interrupted),
          'frames_played': frames_played, 'frames_in_bag': frames_in_bag}, indent=1))
 

@@ -4,6 +4,7 @@ launch/localize.launch brought up, in lockstep or at a rate, and collects what c
 A Playback keeps everything it has received, so that an interrupted run (Ctrl-C, SIGTERM)
 still yields the trajectory and timing of the frames done so far (result()).
 """
+import collections
 import sys
 import threading
 import time
@@ -167,13 +168,21 @@ def progress_bar(total, enabled):
 class Playback:
     """Plays a bag into the chain. rate None = lockstep; R > 0 = real time times R."""
 
-    def __init__(self, bag_path, ground_truth=None, rate=None, progress=True, frame_timeout_s=30.0):
+    def __init__(self, bag_path, ground_truth=None, rate=None, progress=True, frame_timeout_s=30.0, window=1):
         import rospy  # noqa: F401
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseWithCovarianceStamped
         from nav_msgs.msg import Odometry, OccupancyGrid
         self.bag_path, self.ground_truth, self.rate = bag_path, ground_truth, rate
         self.progress, self.timeout_s = progress, frame_timeout_s
+        # Lockstep: at most this many frames in the chain at once. 1 waits for every stage
+        # before the next frame; 2 lets stereo_depth and visual_odometry start on a frame while
+        # topview_builder and pf_localizer finish the one before, which keeps both cores busy.
+        # Every node still gets every frame in order, so the run stays deterministic.
+        if window < 1:
+            raise LocalizeError('lockstep window %s: must be at least 1 frame' % window)
+        self.window = window
+        self._in_flight = collections.deque()
         self.inbox = {'vo': _Inbox('vo/odometry', Odometry), 'vo_info': _Inbox('vo/info', DiagnosticArray),
                       'topview': _Inbox('topview/features', OccupancyGrid),
                       'pf': _Inbox('pf/pose', PoseWithCovarianceStamped),
@@ -206,7 +215,10 @@ class Playback:
         import rosgraph
         _, subscribers, _ = rosgraph.Master('/localize').getSystemState()
         subscribers = dict(subscribers)
-        linked = name('topview_builder') in subscribers.get(name('stereo/points2'), [])
+        # As a nodelet, topview_builder's subscription is its manager's; it subscribes before it
+        # advertises topview/features, which the inbox's connection below then vouches for.
+        takers = {name('topview_builder'), name('nodelet_manager')}
+        linked = bool(takers & set(subscribers.get(name('stereo/points2'), [])))
         return linked and all(box.sub.get_num_connections() >= 1 for box in self.inbox.values())
 
     def _publish(self, frame, stamp):
@@ -253,7 +265,11 @@ class Playback:
                     if delay > 0 and stop_requested.wait(delay):
                         raise StopRequested()
                 self._publish(frame, stamp)
-                if self.rate is None or len(self.stamps) == 1:
+                if self.rate is None:
+                    self._in_flight.append(stamp)
+                    while self._in_flight and (len(self._in_flight) >= self.window or len(self.stamps) == 1):
+                        self._wait_stages(self._in_flight.popleft())
+                elif len(self.stamps) == 1:
                     self._wait_stages(stamp)
                 bar.update(1)
                 if self.rate is not None:
@@ -271,6 +287,8 @@ class Playback:
         pipeline has been quiet for a while (the frames it dropped never come)."""
         last = self.stamps[-1]
         if self.rate is None:
+            while self._in_flight:
+                self._wait_stages(self._in_flight.popleft())
             # pf/info may follow pf/pose: wait for the last frame's, so the timing counts every frame.
             wait_for(lambda: self.inbox['pf_info'].has(last), self.timeout_s,
                      'pf/info (pf_localizer) for the last frame at %.3f s' % last.to_sec())

@@ -46,6 +46,8 @@ def test_options_name_what_is_wrong(tmp_path, monkeypatch):
     localize.check_options(options(dataset=str(tmp_path), init='global'))  # global needs no ground truth
     (tmp_path / 'ground_truth.tum').write_text('0 0 0 0 0 0 0 1\n')
     localize.check_options(options(dataset=str(tmp_path)))  # a valid set passes
+    with pytest.raises(localize.LocalizeError, match='--window 0: must be at least 1 frame'):
+        localize.check_options(options(dataset=str(tmp_path), window=0))
     monkeypatch.delenv('DISPLAY', raising=False)
     with pytest.raises(localize.LocalizeError, match='--rviz: no X display'):
         localize.check_options(options(dataset=str(tmp_path), rviz=True))
@@ -93,6 +95,14 @@ def test_overrides_are_checked(tmp_path):
     assert '<param name="/satloc/visual_odometry/publish_tf" value="false" type="bool"/>' in xml
     assert '<param name="/satloc/visual_odometry/inlier_threshold_px" value="1.2" type="double"/>' in xml
     assert '<arg name="rviz" value="true"/>' in localize.launch_xml({}, rviz=True)
+
+
+def test_lockstep_waits_for_transforms_unless_the_user_says_otherwise():
+    merged = localize.merge_overrides(localize.LOCKSTEP_PARAMS, {'cloud_mapper': {'tf_timeout': 2.0},
+                                                                 'pf_localizer': {'particles': 10}})
+    assert merged['topview_builder']['tf_timeout'] == localize.LOCKSTEP_PARAMS['topview_builder']['tf_timeout']
+    assert merged['cloud_mapper']['tf_timeout'] == 2.0 and merged['pf_localizer'] == {'particles': 10}
+    assert localize.LOCKSTEP_PARAMS['cloud_mapper']['tf_timeout'] == 30.0  # the base is not modified
 
 
 def test_frames_are_grouped_by_stamp_and_incomplete_ones_dropped():
