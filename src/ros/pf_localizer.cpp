@@ -131,7 +131,7 @@ void PfLocalizer::onOdometry(const nav_msgs::OdometryConstPtr& msg) {
                        msg->header.stamp.toSec());
     return;
   }
-  pending_.push_back({msg->header.stamp.toSec(), {p.position.x, p.position.y, yawOf(p.orientation)}});
+  pending_.push_back({msg->header.stamp.toSec(), msg->header.stamp, {p.position.x, p.position.y, yawOf(p.orientation)}});
   processQueue();
 }
 
@@ -176,7 +176,7 @@ void PfLocalizer::processQueue() {
 void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGridConstPtr& features) {
   if (!last_frame_) {
     last_frame_ = frame;
-    if (!localizer_->initialized() && maybeInitialize(frame.stamp)) publish(frame.stamp);
+    if (!localizer_->initialized() && maybeInitialize(frame.stamp)) publish(frame.time);
     return;
   }
   const double dt = frame.stamp - last_frame_->stamp;
@@ -194,7 +194,7 @@ void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGrid
   in.step = stepBetween(last_frame_->odom, frame.odom, dt);
   last_frame_ = frame;
   if (!localizer_->initialized()) {
-    if (maybeInitialize(frame.stamp)) publish(frame.stamp);
+    if (maybeInitialize(frame.stamp)) publish(frame.time);
     return;
   }
   if (!have_map_) {
@@ -211,7 +211,7 @@ void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGrid
     return;
   }
   ++frames_;
-  publish(frame.stamp);
+  publish(frame.time);
 }
 
 void PfLocalizer::addObservations(pf::FrameInput* in, const nav_msgs::OccupancyGridConstPtr& features) {
@@ -270,7 +270,8 @@ void PfLocalizer::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedCo
              "~init_sigma_yaw %.3f rad", sxy, syaw);
     cov = Eigen::Vector3d(sxy * sxy, sxy * sxy, syaw * syaw).asDiagonal();
   }
-  const double stamp = last_frame_ ? last_frame_->stamp : msg->header.stamp.toSec();
+  const ros::Time time = last_frame_ ? last_frame_->time : msg->header.stamp;
+  const double stamp = time.toSec();
   try {
     localizer_->initKnown(stamp, {p.position.x, p.position.y, yawOf(p.orientation)}, cov, params_.init_speed_mps,
                           static_cast<std::size_t>(params_.particles_known));
@@ -283,7 +284,7 @@ void PfLocalizer::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedCo
   path_.poses.clear();
   ROS_INFO("pf_localizer: initialized at [%.2f, %.2f, %.3f rad] with %d particles", p.position.x, p.position.y,
            yawOf(p.orientation), params_.particles_known);
-  publish(stamp);
+  publish(time);
 }
 
 void PfLocalizer::onGps(const sensor_msgs::NavSatFixConstPtr& msg) {
@@ -305,8 +306,8 @@ void PfLocalizer::onGps(const sensor_msgs::NavSatFixConstPtr& msg) {
   gps_ = std::make_pair(msg->header.stamp.toSec(), Eigen::Vector3d(xyz.x(), xyz.y(), sigma));
 }
 
-void PfLocalizer::publish(double stamp) {
-  const ros::Time t(stamp);
+void PfLocalizer::publish(const ros::Time& t) {
+  const double stamp = t.toSec();
   const pf::Pose2 pose = localizer_->online();
   const Eigen::Matrix3d cov = localizer_->onlineCovariance();
   geometry_msgs::PoseWithCovarianceStamped out;
@@ -365,6 +366,15 @@ void PfLocalizer::publishTransform(const ros::Time& t, const pf::Pose2& pose) {
   tf.transform.translation.x = map_odom.x;
   tf.transform.translation.y = map_odom.y;
   tf.transform.rotation = yawQuaternion(map_odom.theta);
+  if (!transform_sent_) {
+    // The first one also at the frame's own stamp: future-dated only, the earliest map -> odom
+    // would lie after the first frame, and a lookup for that frame (cloud_mapper's) could never
+    // succeed.
+    tf.header.stamp = t;
+    tf_broadcaster_.sendTransform(tf);
+    transform_sent_ = true;
+    tf.header.stamp = t + ros::Duration(params_.transform_tolerance_s);
+  }
   tf_broadcaster_.sendTransform(tf);
 }
 
@@ -400,8 +410,8 @@ void PfLocalizer::publishDiagnostics(double stamp) {
 
 bool PfLocalizer::globalLocalization(std_srvs::Empty::Request&, std_srvs::Empty::Response&) {
   global_requested_ = true;
-  const double stamp = last_frame_ ? last_frame_->stamp : ros::Time::now().toSec();
-  if (maybeInitialize(stamp)) publish(stamp);
+  const ros::Time time = last_frame_ ? last_frame_->time : ros::Time::now();
+  if (maybeInitialize(time.toSec())) publish(time);
   else ROS_WARN("pf_localizer: global_localization requested; it starts once the map with its road is in");
   return true;
 }

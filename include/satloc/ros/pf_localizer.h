@@ -42,6 +42,7 @@ class PfLocalizer {
  private:
   struct Frame {
     double stamp;
+    ros::Time time;  ///< the same stamp, exact: what pf/pose and the tf carry
     pf::Pose2 odom;  ///< odom -> base_link, planar
   };
   void readParameters();
@@ -58,7 +59,7 @@ class PfLocalizer {
   /// Adds the frame's top-view points and a GPS fix close enough in time.
   void addObservations(pf::FrameInput* in, const nav_msgs::OccupancyGridConstPtr& features);
   bool maybeInitialize(double stamp);
-  void publish(double stamp);
+  void publish(const ros::Time& t);
   void publishParticles(const std_msgs::Header& header);
   void publishFix(const std_msgs::Header& header, const pf::Pose2& pose, const Eigen::Matrix3d& cov);
   void publishTransform(const ros::Time& t, const pf::Pose2& pose);
@@ -73,6 +74,7 @@ class PfLocalizer {
   std::unique_ptr<geo::LocalFrame> local_frame_;
   nav_msgs::OccupancyGridConstPtr layers_[3];  ///< road_likelihood, features distance, road
   bool have_map_ = false;
+  bool transform_sent_ = false;  ///< map -> odom sent at least once
   ros::Subscriber layer_subs_[3], odom_sub_, features_sub_, init_sub_, gps_sub_;
   ros::Publisher particles_pub_, pose_pub_, path_pub_, fix_pub_, info_pub_;
   ros::ServiceServer global_srv_, save_srv_;
