@@ -2,7 +2,9 @@
   <!-- localize: the bring-up (DESIGN §7). Under the namespace ns:
        map_server -> (map layers) -> pf_localizer; stereo_depth -> stereo/points2 ->
        topview_builder -> topview/features -> pf_localizer; visual_odometry -> vo/odometry and
-       tf odom -> base_link; vehicle_tf -> tf base_link -> stereo_{left,right}_optical.
+       tf odom -> base_link; vehicle_tf -> tf base_link -> stereo_{left,right}_optical;
+       cloud_mapper -> map/cloud, map/overlay. By default (nodelets:=true) stereo_depth,
+       visual_odometry, topview_builder and cloud_mapper are nodelets in ns/nodelet_manager.
        The stereo frames come from one of:
        - bag:=FILE  rosbag play (with clock) of a dataset's drive.bag;
        - live:=true a BumbleBee2 (launch/bumblebee2.launch: camera1394stereo when installed,
@@ -34,6 +36,11 @@
   <arg name="driver" default="true" doc="live: start the BumbleBee2 driver (false: another driver runs)"/>
   <arg name="rviz_config" default="$(find satloc)/rviz/satloc.rviz"/>
   <arg name="mapper" default="true" doc="start cloud_mapper (map/cloud, map/overlay; ~save into output_dir)"/>
+  <arg name="nodelets" default="true" doc="run stereo_depth, visual_odometry, topview_builder and cloud_mapper as
+       nodelets in one manager (ns/nodelet_manager), which hands images and clouds over without copies;
+       false = one process each (a crash then takes only that node down)"/>
+  <arg if="$(arg nodelets)" name="manager" value="nodelet_manager"/>
+  <arg unless="$(arg nodelets)" name="manager" value=""/>
 
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
 
@@ -49,15 +56,24 @@
     </include>
     <param name="map_server/distance_max_m" value="$(arg distance_max_m)" type="double"/>
 
+    <node if="$(arg nodelets)" pkg="nodelet" type="nodelet" name="nodelet_manager" args="manager" output="screen"
+          respawn="$(arg respawn)">
+      <!-- each nodelet's callbacks run one at a time; 4 threads let the four run side by side -->
+      <param name="num_worker_threads" value="4"/>
+    </node>
+
     <include file="$(find satloc)/launch/stereo_depth.launch">
+      <arg name="manager" value="$(arg manager)"/>
       <arg name="respawn" value="$(arg respawn)"/>
     </include>
 
     <include file="$(find satloc)/launch/visual_odometry.launch">
+      <arg name="manager" value="$(arg manager)"/>
       <arg name="respawn" value="$(arg respawn)"/>
     </include>
 
     <include file="$(find satloc)/launch/topview_builder.launch">
+      <arg name="manager" value="$(arg manager)"/>
       <arg name="resolution" value="$(arg resolution)"/>
       <arg name="respawn" value="$(arg respawn)"/>
     </include>
@@ -73,6 +89,7 @@
     <rosparam if="$(eval init_pose != '')" param="pf_localizer/init_pose" subst_value="true">[$(arg init_pose)]</rosparam>
 
     <include if="$(arg mapper)" file="$(find satloc)/launch/cloud_mapper.launch">
+      <arg name="manager" value="$(arg manager)"/>
       <arg if="$(eval output_dir != '')" name="save_dir" value="$(arg output_dir)"/>
       <arg name="respawn" value="$(arg respawn)"/>
     </include>

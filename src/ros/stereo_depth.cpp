@@ -215,7 +215,9 @@ void StereoDepth::process(const sensor_msgs::ImageConstPtr& left, const sensor_m
     }
     if (want_cloud) {
       const stereo::PointCloud cloud = stereo::reprojectToCloud(disparity, left_image, model, params_.cloud);
-      points_pub_.publish(toPointCloud2(cloud, left->header));
+      // As a shared pointer: a nodelet in the same manager (topview_builder, cloud_mapper)
+      // gets this message itself, without serialization.
+      points_pub_.publish(boost::make_shared<sensor_msgs::PointCloud2>(toPointCloud2(cloud, left->header)));
     }
   } catch (const std::exception& e) {  // cv_bridge, OpenCV or the core: skip the pair, keep running
     ROS_ERROR_THROTTLE(5.0, "stereo_depth: cannot process the pair at %.3f s from %s: %s",

@@ -1,29 +1,13 @@
-// The nodelet satloc/stereo_depth: the same StereoDepth class in a nodelet manager, so that
-// rectified images from stereo_image_proc arrive without a copy.
-#include <nodelet/nodelet.h>
+// The nodelet satloc/stereo_depth: the same StereoDepth class as the stereo_depth node, in a nodelet
+// manager: MR-SGBM disparity and the coloured point cloud; rectified images from stereo_image_proc arrive without a copy.
 #include <pluginlib/class_list_macros.hpp>
 
-#include <exception>
-#include <memory>
-
 #include "satloc/ros/stereo_depth.h"
+#include "satloc/ros/nodelet.h"
 
 namespace satloc {
-
-class StereoDepthNodelet : public nodelet::Nodelet {
- private:
-  void onInit() override {
-    try {
-      node_ = std::make_unique<StereoDepth>(getNodeHandle(), getPrivateNodeHandle());
-    } catch (const std::exception& e) {
-      // Other nodelets share the manager: report and stay inert rather than bring it down.
-      NODELET_FATAL("stereo_depth: %s", e.what());
-    }
-  }
-
-  std::unique_ptr<StereoDepth> node_;
-};
-
+constexpr char kStereoDepthName[] = "stereo_depth";
+using StereoDepthNodelet = NodeletOf<StereoDepth, kStereoDepthName>;
 }  // namespace satloc
 
 PLUGINLIB_EXPORT_CLASS(satloc::StereoDepthNodelet, nodelet::Nodelet)

@@ -19,11 +19,17 @@ TopviewBuilder::TopviewBuilder(ros::NodeHandle nh, ros::NodeHandle pnh)
     : nh_(nh), pnh_(pnh), tf_listener_(tf_buffer_) {
   readParameters();
   accumulator_ = std::make_unique<topview::TopViewAccumulator>(params_.topview);
-  grid_pub_ = nh_.advertise<nav_msgs::OccupancyGrid>("topview/grid", 2);
-  features_pub_ = nh_.advertise<nav_msgs::OccupancyGrid>("topview/features", 2);
-  image_pub_ = nh_.advertise<sensor_msgs::Image>("topview/image", 2);
-  cloud_sub_ = nh_.subscribe("stereo/points2", 2, &TopviewBuilder::onCloud, this);
-  map_sub_ = nh_.subscribe("map/satellite", 1, &TopviewBuilder::onMap, this);
+  {
+    // Subscribed before advertising, so that a connected topview/features means that the
+    // clouds are taken (localize waits for that); the lock holds back a cloud that comes
+    // before the publishers are made (a nodelet's callbacks run on the manager's threads).
+    std::lock_guard<std::mutex> lock(mutex_);
+    cloud_sub_ = nh_.subscribe("stereo/points2", 2, &TopviewBuilder::onCloud, this);
+    map_sub_ = nh_.subscribe("map/satellite", 1, &TopviewBuilder::onMap, this);
+    grid_pub_ = nh_.advertise<nav_msgs::OccupancyGrid>("topview/grid", 2);
+    features_pub_ = nh_.advertise<nav_msgs::OccupancyGrid>("topview/features", 2);
+    image_pub_ = nh_.advertise<sensor_msgs::Image>("topview/image", 2);
+  }
   const auto grid = topview::topViewGrid(params_.topview);
   ROS_INFO("topview_builder: %dx%d cells of %.3f m, %d frame(s), waiting for %s", grid.width, grid.height,
            grid.resolution, params_.accumulate ? params_.topview.frames : 1, cloud_sub_.getTopic().c_str());

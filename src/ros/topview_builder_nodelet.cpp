@@ -1,29 +1,13 @@
-// The nodelet satloc/topview_builder: the same TopviewBuilder class in a nodelet manager, so
-// that stereo_depth's clouds arrive without serialization.
-#include <nodelet/nodelet.h>
+// The nodelet satloc/topview_builder: the same TopviewBuilder class as the topview_builder node, in a nodelet
+// manager: the top views; stereo_depth's clouds arrive without serialization.
 #include <pluginlib/class_list_macros.hpp>
 
-#include <exception>
-#include <memory>
-
 #include "satloc/ros/topview_builder.h"
+#include "satloc/ros/nodelet.h"
 
 namespace satloc {
-
-class TopviewBuilderNodelet : public nodelet::Nodelet {
- private:
-  void onInit() override {
-    try {
-      node_ = std::make_unique<TopviewBuilder>(getNodeHandle(), getPrivateNodeHandle());
-    } catch (const std::exception& e) {
-      // Other nodelets share the manager: report and stay inert rather than bring it down.
-      NODELET_FATAL("topview_builder: %s", e.what());
-    }
-  }
-
-  std::unique_ptr<TopviewBuilder> node_;
-};
-
+constexpr char kTopviewBuilderName[] = "topview_builder";
+using TopviewBuilderNodelet = NodeletOf<TopviewBuilder, kTopviewBuilderName>;
 }  // namespace satloc
 
 PLUGINLIB_EXPORT_CLASS(satloc::TopviewBuilderNodelet, nodelet::Nodelet)

@@ -62,10 +62,17 @@ def test_every_launch_file_passes_roslaunch_check(path, monkeypatch):
 @needs_ros
 def test_localize_launch_runs_the_chain_in_its_namespace_with_respawn_as_an_arg():
     plain = nodes(load('localize.launch'))
-    assert sorted(plain) == sorted(['/satloc/' + n for n in CHAIN] + ['/satloc/vehicle_tf'])
+    assert sorted(plain) == sorted(['/satloc/' + n for n in CHAIN] + ['/satloc/vehicle_tf', '/satloc/nodelet_manager'])
     assert not any(n.respawn for n in plain.values())
+    # by default the image and cloud nodes are nodelets in one manager; nodelets:=false runs each alone
+    for name in ('stereo_depth', 'visual_odometry', 'topview_builder', 'cloud_mapper'):
+        assert (plain['/satloc/' + name].package, plain['/satloc/' + name].type) == ('nodelet', 'nodelet')
+        assert plain['/satloc/' + name].args.split() == ['load', 'satloc/' + name, 'nodelet_manager']
+    separate = nodes(load('localize.launch', 'nodelets:=false'))
+    assert sorted(separate) == sorted(['/satloc/' + n for n in CHAIN] + ['/satloc/vehicle_tf'])
+    assert all(n.package == 'satloc' for name, n in separate.items())
     respawning = nodes(load('localize.launch', 'respawn:=true', 'ns:=car1'))
-    assert sorted(respawning) == sorted(['/car1/' + n for n in CHAIN] + ['/car1/vehicle_tf'])
+    assert sorted(respawning) == sorted(['/car1/' + n for n in CHAIN] + ['/car1/vehicle_tf', '/car1/nodelet_manager'])
     assert all(n.respawn for n in respawning.values())
     config = load('localize.launch', 'init:=global', 'init_pose:=1.5, -2, 0.25', 'distance_max_m:=7.5')
     assert config.params['/satloc/pf_localizer/init_mode'].value == 'global'
