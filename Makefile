@@ -19,13 +19,15 @@ test: build
 demo: build
 	@tools/demo.sh
 
-# The benchmarks of DESIGN §9 (results/bench/*.json); BENCH="stereo vo" runs only those.
+# The benchmarks of DESIGN §9 (results/bench/*.json); BENCH="stereo vo" runs only those;
+# QUICK=1 skips every paper_2km run; SATLOC_DATA=DIR reads the drives from DIR/<preset>.
 bench: build
-	@tools/bench.sh $(BENCH)
+	@QUICK=$(QUICK) tools/bench.sh $(BENCH)
 
+# A simulated drive: make dataset PRESET=ci_small|demo|paper_2km|urban [OUT=folder]
+# (default data/<PRESET>, written through <OUT>.partial).
 dataset: build
-	@echo "make dataset: the simulator is not there yet."
-	@exit 2
+	@tools/dataset.sh "$(PRESET)" $(OUT)
 
 clean:
 	rm -rf build

@@ -10,9 +10,14 @@
 # scores the road surface against the simulator's terrain. ms_median is the median over
 # the drive's frames of the merge + overlay time of one frame (what cloud_mapper does per
 # cloud; the stereo is stereo_depth's); peak_rss_mb is build_map's own peak, stereo included.
-# MAPPING_MAX_FRAMES limits the drive to its first N frames (default: all).
+# MAPPING_MAX_FRAMES limits the drive to its first N frames (default: all). QUICK=1 maps the
+# demo drive instead of paper_2km (data/demo, made by make demo or make dataset PRESET=demo).
 set -euo pipefail
-DATASET=${MAPPING_DATASET:-data/paper_2km}
+if [ -n "${QUICK:-}" ]; then
+  DATASET=${MAPPING_DATASET:-data/demo}
+else
+  DATASET=${MAPPING_DATASET:-data/paper_2km}
+fi
 TRAJECTORY=${MAPPING_TRAJECTORY:-$DATASET/ground_truth.tum}
 if ! command -v rospack >/dev/null || ! rospack find satloc >/dev/null 2>&1; then
   echo "bench/mapping.sh: satloc is not on the ROS package path: run 'make build' and source build/env.sh" >&2
@@ -21,8 +26,10 @@ fi
 out=results/bench
 mkdir -p "$out" data
 if [ ! -f "$DATASET/drive.bag" ]; then
-  [ "$DATASET" = data/paper_2km ] || { echo "bench/mapping.sh: no $DATASET/drive.bag" >&2; exit 2; }
-  rosrun satloc simulate --preset paper_2km --out "$DATASET"
+  case $DATASET in
+    data/paper_2km|data/demo) tools/dataset.sh "${DATASET#data/}" "$DATASET" ;;
+    *) echo "bench/mapping.sh: no $DATASET/drive.bag" >&2; exit 2 ;;
+  esac
 fi
 run=$out/mapping_run
 rm -rf "$run"

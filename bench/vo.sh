@@ -9,10 +9,14 @@
 # ms_median is, per run, the median of visual_odometry's own per-frame time (vo/info "ms",
 # frames after the first), so it is measured on the machine that runs this, under its load.
 # traffic_ratio is kitti_t_err_pct on the drive of bench/worlds/traffic_on.yaml over the
-# same drive without cars (bench/worlds/traffic_off.yaml).
+# same drive without cars (bench/worlds/traffic_off.yaml). QUICK=1 leaves paper_2km out.
 set -euo pipefail
 RUNS=${RUNS:-3}
-DATASETS=${DATASETS:-"paper_2km urban traffic_on traffic_off"}
+if [ -n "${QUICK:-}" ]; then
+  DATASETS=${DATASETS:-"urban traffic_on traffic_off"}
+else
+  DATASETS=${DATASETS:-"paper_2km urban traffic_on traffic_off"}
+fi
 if ! command -v rospack >/dev/null || ! rospack find satloc >/dev/null 2>&1; then
   echo "bench/vo.sh: satloc is not on the ROS package path: run 'make build' and source build/env.sh" >&2
   exit 2

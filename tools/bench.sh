@@ -2,7 +2,10 @@
 # make bench: runs each module's benchmark script bench/<name>.sh (DESIGN §9), which writes
 # results/bench/<name>.json, then prints every JSON file. `tools/bench.sh stereo vo` runs
 # only those. Generated datasets go to data/ (made once, reused), results to results/.
-# Exits non-zero if a benchmark fails; the others still run.
+# QUICK=1 skips paper_2km in every benchmark that uses it (sim, stereo, vo, mapping, e2e);
+# SATLOC_DATA=DIR makes the benchmarks that honour it (e2e) read their drives from DIR/<preset>.
+# At the end, one table of every results/bench/*.json (tools/bench_table.py), with the bounds
+# the issues set. Exits non-zero if a benchmark fails; the others still run.
 set -uo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 cd "$repo" || exit 1
@@ -12,6 +15,10 @@ source "$repo/build/env.sh"
 set -u
 export SATLOC_SHARED_DATA=${SATLOC_SHARED_DATA:-$(cd "$repo/.." && pwd)/shared/data}
 mkdir -p results/bench data
+if [ -n "${QUICK:-}" ]; then
+  export QUICK=1 SIM_BENCH_QUICK=1
+  echo "satloc bench: QUICK: paper_2km is skipped"
+fi
 
 names=("$@")
 if [ ${#names[@]} -eq 0 ]; then
@@ -34,8 +41,8 @@ for name in "${names[@]}"; do
     failed+=("$name")
   fi
 done
-echo "satloc bench: $(date -u +%Y-%m-%dT%H:%MZ) on $(nproc) cores, $(uname -n)" > results/bench/machine.txt
-for name in "${names[@]}"; do
-  [ -s "results/bench/$name.json" ] && { echo "== results/bench/$name.json"; cat "results/bench/$name.json"; echo; }
-done
+echo "satloc bench: $(date -u +%Y-%m-%dT%H:%MZ) on $(nproc) cores, $(uname -n), load $(cut -d' ' -f1-3 /proc/loadavg)" \
+  > results/bench/machine.txt
+echo
+/usr/bin/python3 tools/bench_table.py results/bench || failed+=("(table)")
 [ ${#failed[@]} -eq 0 ] || { echo "satloc bench: FAILED: ${failed[*]}" >&2; exit 1; }

@@ -1,0 +1,135 @@
+"""The end-to-end benchmark's collector (bench/e2e_collect.py), the table of make bench
+(tools/bench_table.py) and make dataset (tools/dataset.sh), on cases with known answers."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.abspath(os.path.join(HERE, os.pardir, os.pardir))
+sys.path.insert(0, os.path.join(REPO, 'bench'))
+sys.path.insert(0, os.path.join(REPO, 'tools'))
+
+import bench_table  # noqa: E402
+import e2e_collect  # noqa: E402
+
+
+def _metrics(ate, runtime=None):
+    return {'dataset': 'd', 'frames': 1000, 'distance_m': 1000.0, 'init': 'known',
+            'vo': {'kitti_t_err_pct': 0.3, 'lost_frames': 0},
+            'pf_online': {'ate_rmse_m': ate, 'max_error_m': 2.0, 'heading_max_deg': 1.0, 'converged_after_s': 0.0},
+            'pf_smoothed': {'ate_rmse_m': 1.0},
+            'runtime': runtime if runtime is not None else {'wall_s': None, 'realtime_factor': None,
+                                                            'dropped_frames': None}}
+
+
+def _run(folder, metrics, timing):
+    folder.mkdir(parents=True)
+    (folder / 'metrics.json').write_text(json.dumps(metrics))
+    (folder / 'timing.json').write_text(json.dumps(timing))
+
+
+def test_collect_completes_the_runtime_from_timing_and_nulls_the_runs_not_made(tmp_path):
+    _run(tmp_path / 'demo', _metrics(0.5), {'wall_s': 200.0, 'realtime_factor': 0.5, 'dropped_frames': 0})
+    # a figure metrics.json has is kept, a null one is filled
+    _run(tmp_path / 'global_demo', _metrics(0.7, {'wall_s': 190.0, 'realtime_factor': None, 'dropped_frames': 0}),
+         {'wall_s': 999.0, 'realtime_factor': 0.52, 'dropped_frames': 3})
+    out = tmp_path / 'e2e.json'
+    assert e2e_collect.main(['--runs', str(tmp_path), '--out', str(out), 'demo', 'global_demo']) == 0
+    e2e = json.loads(out.read_text())
+    assert sorted(e2e) == sorted(e2e_collect.E2E_KEYS)
+    assert e2e['paper_2km_lockstep'] is None and e2e['paper_2km_rate1'] is None
+    assert e2e['demo']['runtime'] == {'wall_s': 200.0, 'realtime_factor': 0.5, 'dropped_frames': 0}
+    assert e2e['global_demo']['runtime'] == {'wall_s': 190.0, 'realtime_factor': 0.52, 'dropped_frames': 0}
+    assert e2e['demo']['pf_online']['ate_rmse_m'] == 0.5
+
+
+def test_collect_names_a_missing_file_and_an_unknown_key(tmp_path, capsys):
+    (tmp_path / 'demo').mkdir()
+    (tmp_path / 'demo' / 'metrics.json').write_text(json.dumps(_metrics(0.5)))
+    assert e2e_collect.main(['--runs', str(tmp_path), '--out', str(tmp_path / 'e.json'), 'demo']) == 2
+    assert 'timing.json: cannot read' in capsys.readouterr().err
+    assert e2e_collect.main(['--runs', str(tmp_path), '--out', str(tmp_path / 'e.json'), 'demo_fast']) == 2
+    assert "unknown run key(s) demo_fast" in capsys.readouterr().err
+    assert not (tmp_path / 'e.json').exists()
+
+
+def test_table_shows_every_file_with_its_bounds_and_the_derived_e2e_figures(tmp_path):
+    (tmp_path / 'pf.json').write_text(json.dumps({'ms_median_2000': 4.5, 'ms_median_global': 250.0,
+                                                  'particles_global': 50000}))
+    lockstep, rate1 = _metrics(1.0, {'realtime_factor': 1.3}), _metrics(1.5, {'dropped_frames': 10})
+    (tmp_path / 'e2e.json').write_text(json.dumps({'demo': _metrics(0.5), 'paper_2km_lockstep': lockstep,
+                                                   'paper_2km_rate1': rate1, 'global_demo': None}))
+    (tmp_path / 'broken.json').write_text('{')
+    rows = {}
+    for line in bench_table.table(str(tmp_path)).splitlines()[1:]:
+        parts = line.split()
+        rows[(parts[0], parts[1])] = line
+    assert rows[('pf.json', 'ms_median_2000')].rstrip().endswith('ok')
+    assert rows[('pf.json', 'ms_median_global')].rstrip().endswith('NOT MET')
+    assert '<= 200 (issue 8)' in rows[('pf.json', 'ms_median_global')]
+    assert rows[('pf.json', 'particles_global')].rstrip().endswith('ok')
+    # 10 of 1000 frames dropped = 1 % (<= 2 %); ATE 1.5 over 1.0 = 1.5x (> 1.2x)
+    dropped = rows[('e2e.json', 'paper_2km_rate1.runtime.dropped_pct')]
+    assert ' 1 ' in dropped and dropped.rstrip().endswith('ok')
+    ratio = rows[('e2e.json', 'paper_2km_rate1.pf_online.ate_rmse_over_lockstep')]
+    assert ' 1.5 ' in ratio and ratio.rstrip().endswith('NOT MET')
+    assert rows[('e2e.json', 'paper_2km_lockstep.runtime.realtime_factor')].rstrip().endswith('ok')
+    # a run not made (QUICK) is all "-", without a verdict
+    assert rows[('e2e.json', 'global_demo.pf_online.converged_after_s')].split()[2] == '-'
+    assert 'unreadable' in rows[('broken.json', '(unreadable:')]
+
+
+def _dataset(*args, **kwargs):
+    return subprocess.run([os.path.join(REPO, 'tools', 'dataset.sh')] + [str(a) for a in args],
+                          capture_output=True, text=True, timeout=kwargs.get('timeout', 60))
+
+
+def test_make_dataset_refuses_an_unknown_or_missing_preset(tmp_path):
+    r = _dataset('paper_3km', tmp_path / 'd')
+    assert r.returncode == 2
+    assert "unknown preset 'paper_3km' (presets: ci_small demo paper_2km urban)" in r.stderr
+    assert not (tmp_path / 'd').exists() and not (tmp_path / 'd.partial').exists()
+    r = _dataset('')
+    assert r.returncode == 2 and 'PRESET is required' in r.stderr
+
+
+def test_make_passes_preset_and_out_to_the_tool():
+    r = subprocess.run(['make', '-n', '-C', REPO, 'dataset', 'PRESET=ci_small', 'OUT=/tmp/x'],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert 'tools/dataset.sh "ci_small" /tmp/x' in r.stdout
+
+
+def _simulator_built():
+    sys.path.insert(0, os.path.join(REPO, 'src'))
+    try:
+        from satloc.sim import native
+        native.load()
+        return True
+    except ImportError:
+        return False
+
+
+@pytest.mark.skipif(not _simulator_built() and not os.environ.get('SATLOC_STRICT_TESTS'),
+                    reason='the simulator is not built (make build)')
+def test_make_dataset_writes_the_drive_through_a_partial_folder_and_keeps_it(tmp_path):
+    out = tmp_path / 'data' / 'ci_small'
+    r = _dataset('ci_small', out, '--max-frames', '3', '--quiet', timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert (out / 'drive.bag').is_file() and (out / 'map' / 'map.yaml').is_file()
+    assert (out / 'ground_truth.tum').is_file()
+    assert not (tmp_path / 'data' / 'ci_small.partial').exists()
+    made = (out / 'drive.bag').stat().st_mtime_ns
+    r = _dataset('ci_small', out)
+    assert r.returncode == 0 and 'already holds a drive' in r.stdout
+    assert (out / 'drive.bag').stat().st_mtime_ns == made
+    # a folder with something else in it is not a drive and is not written over
+    other = tmp_path / 'other'
+    other.mkdir()
+    (other / 'notes.txt').write_text('mine')
+    r = _dataset('ci_small', other)
+    assert r.returncode == 2 and 'holds no complete drive' in r.stderr
+    assert sorted(p.name for p in other.iterdir()) == ['notes.txt']
