@@ -3,8 +3,8 @@
 # Private parameters (~name). Metres, radians, seconds.
 
 # --- Frames (DESIGN §2). The node publishes only map -> odom.
-map_frame: map
-odom_frame: odom
+map_frame: map                 # global frame of pf/* and the parent of the map -> odom tf
+odom_frame: odom               # visual_odometry's frame; child of map -> odom
 base_frame: base_link          # topview/features must be in this frame
 
 # --- Initialization.
@@ -14,27 +14,27 @@ base_frame: base_link          # topview/features must be in this frame
 # global: uniform over the road mask once the map is in (also the global_localization service).
 init_mode: known
 # init_pose: [0.0, 0.0, 0.0]
-init_sigma_xy: 5.0             # m
-init_sigma_yaw: 0.0873         # rad (5 deg)
+init_sigma_xy: 5.0             # m; std dev of the known start's x and y (without an initialpose covariance)
+init_sigma_yaw: 0.0873         # rad (5 deg); std dev of the known start's heading
 init_speed: -1.0               # m/s, the particles' starting speed; < 0: that of the first VO step
-particles_known: 2000
-particles_global: 50000
+particles_known: 2000          # particles of a known start (fixed count unless kld)
+particles_global: 50000        # particles spread over the road for a global start
 # Global localization starts softer: the chamfer scale and noise below replace s_I, sigma_theta_rad
 # and sigma_v_mps, VO is the speed control (vo_gain_v 1) and the VO factor is off, until the whole
 # cloud's position std dev is under global_until_sigma (m).
 # Sharper values let lucky wrong particles win before the road's shape has told them apart.
-global_s_I: 0.3
-global_sigma_theta_rad: 0.03
-global_sigma_v_mps: 2.5
-global_until_sigma: 2.0
+global_s_I: 0.3                # the chamfer scale s_I of the global phase
+global_sigma_theta_rad: 0.03   # rad; heading noise of the global phase (for sigma_theta_rad)
+global_sigma_v_mps: 2.5        # m/s; speed noise of the global phase (for sigma_v_mps)
+global_until_sigma: 2.0        # m; the global phase ends when the cloud's position std dev is under this ...
 global_until_frames: 10        # ... for this many frames in a row
 global_kld: true               # KLD-sampling after the global phase, so the 50k particles shrink
 
 # --- Timing.
-transform_tolerance: 0.1       # map -> odom is future-dated by this, as amcl does
-max_vo_gap: 0.5                # a longer gap between VO messages is reported (the motion noise grows with it)
-features_timeout: 0.3          # VO time a frame waits for its top view before it is weighed without one
-stamp_tolerance: 0.005         # top view and VO stamps closer than this belong to one frame
+transform_tolerance: 0.1       # s; map -> odom is future-dated by this, as amcl does
+max_vo_gap: 0.5                # s; a longer gap between VO messages is reported (the motion noise grows with it)
+features_timeout: 0.3          # s of VO time that a frame waits for its top view before it is weighed without one
+stamp_tolerance: 0.005         # s; top view and VO stamps closer than this belong to one frame
 
 # --- Map layers (must match map_server's parameters of the same name).
 distance_max_m: 2.0            # full scale of map/satellite_features_distance (the chamfer's truncation)
@@ -56,9 +56,9 @@ max_published_particles: 2000  # pf/particles is subsampled to about this many
 # output_dir: /path/to/OUT     # ~save_trajectory (and shutdown) write trajectory_pf_{online,smoothed}.tum here
 
 # --- Motion model (noise per nominal frame, scaled by sqrt(dt / nominal_dt_s)).
-sigma_theta_rad: 0.002
-sigma_v_mps: 0.3
-nominal_dt_s: 0.1
+sigma_theta_rad: 0.002         # rad; std dev of the heading noise e_theta per nominal frame
+sigma_v_mps: 0.3               # m/s; std dev of the speed noise e_v per nominal frame
+nominal_dt_s: 0.1              # s; the frame interval the sigmas are given for
 vo_gain: 1.0                   # heading: 1 follows the VO yaw change; 0 the paper's random walk (then use vo_weight)
 vo_gain_v: 0.0                 # speed: 0 the paper's random walk, which keeps a speed per particle, so the
                                # filter learns the VO's scale error from the map (1: the VO speed each frame)
@@ -71,32 +71,32 @@ road_weight: 1.0               # road likelihood I_RD
 chamfer_weight: 1.0            # satellite chamfer exp(-C / (s_I C_max))
 s_I: 0.1                       # exp(-C / (s_I C_max)): 1 / (0.1 * 2 m) = 5 per metre of mean distance
 max_chamfer_points: 400        # top-view points per particle (evenly subsampled)
-gps_weight: 1.0
+gps_weight: 1.0                # exponent of the GPS factor (with gps/fix)
 outside_likelihood: 0.0001     # I_RD for particles off the map
 
 # --- Resampling.
 ess_fraction: 0.5              # resample when ESS < ess_fraction * count
 kld: false                     # KLD-sampling of the count (global localization always uses it: global_kld)
-kld_epsilon: 0.02
-kld_z: 2.33
-kld_cell_m: 1.0
-kld_cell_rad: 0.1745
-min_particles: 300
-max_particles: 50000
+kld_epsilon: 0.02              # KLD-sampling's error bound
+kld_z: 2.33                    # KLD-sampling's upper standard normal quantile (2.33: 99 %)
+kld_cell_m: 1.0                # m; KLD histogram bin in x and y
+kld_cell_rad: 0.1745           # rad; KLD histogram bin in heading
+min_particles: 300             # fewest particles KLD-sampling keeps
+max_particles: 50000           # most particles KLD-sampling draws
 alpha_slow: 0.0                # augmented MCL recovery (0: off)
-alpha_fast: 0.0
-recovery_min_share: 0.01
+alpha_fast: 0.0                # augmented MCL: fast average rate of the likelihood
+recovery_min_share: 0.01       # recovery particles only when their share 1 - w_fast / w_slow exceeds this
 
 # --- Estimate (mode tracking with hysteresis).
-max_modes: 3
-mode_cell_m: 4.0
-mode_radius_m: 6.0
-mode_gate_m: 8.0
-switch_ratio: 2.0
-switch_frames: 5
+max_modes: 3                   # modes extracted per frame for the online estimate
+mode_cell_m: 4.0               # m; coarse grid cell that finds the mode seeds
+mode_radius_m: 6.0             # m; particles within this of a seed form its mode
+mode_gate_m: 8.0               # m; a mode within this of a track updates it
+switch_ratio: 2.0              # another track must outweigh the output's by this factor ...
+switch_frames: 5               # ... for this many frames in a row before the output switches
 
 # --- Determinism.
-seed: 1
+seed: 1                        # RNG seed (runs are deterministic)
 threads_chunks: 16             # fixed chunking: results do not depend on the core count
 keep_ancestry: true            # needed for the smoothed trajectory
-prune_every: 50
+prune_every: 50                # frames between prunings of the ancestry (0 = never)
