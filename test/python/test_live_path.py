@@ -1,7 +1,8 @@
-"""The live path of localize.launch (live:=true driver:=false): a bag of distorted image_raw
-(simulate --raw) rectified by rectify.launch (image_proc) feeds the chain. The rectified left
-images match the simulator's own rectified render of the same frames (the ci_small fixture),
-and visual_odometry answers every frame."""
+"""The live path of localize.launch (live:=true driver:=false): the whole ci_small drive as a bag
+of distorted image_raw (simulate --raw), rectified by rectify.launch (image_proc), feeds the
+chain. The rectified left images match the simulator's own rectified render of the same frames
+(the ci_small fixture), and the filter's trajectory is the one of the rectified bag's lockstep
+run (conftest.py's known_chain_run) within 0.5 m RMS, frame by frame (DESIGN §7, issue 10)."""
 import glob
 import os
 import signal
@@ -17,28 +18,40 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.abspath(os.path.join(HERE, os.pardir, os.pardir))
 FIXTURES = os.environ.get('SATLOC_FIXTURES', os.path.join(REPO, 'build', 'ws', 'build', 'satloc_fixtures'))
 CI_SMALL = os.path.join(FIXTURES, 'ci_small')
-FRAMES = 8
 
-# Saves each rectified left image (PNG named by its stamp) and counts vo/odometry.
+# Keeps the first rectified left images (PNGs named by their stamps), counts vo/odometry until the
+# drive is over (every frame answered, or none for QUIET_S), then has pf_localizer save its
+# trajectories (~save_trajectory, into the launch's output_dir).
 GRAB = textwrap.dedent('''
     import sys, time, rospy, cv2
     from cv_bridge import CvBridge
     from sensor_msgs.msg import Image
     from nav_msgs.msg import Odometry
-    out, frames, timeout = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
+    from std_srvs.srv import Trigger
+    out, keep, total, timeout, quiet_s = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4]), 15.0
     rospy.init_node('grab', anonymous=True)
-    bridge, images, odometry = CvBridge(), {}, set()
-    rospy.Subscriber('/satloc/stereo/left/image_rect', Image,
-                     lambda m: images.setdefault(m.header.stamp.to_nsec(), m), queue_size=20)
-    rospy.Subscriber('/satloc/vo/odometry', Odometry, lambda m: odometry.add(m.header.stamp.to_nsec()),
-                     queue_size=20)
+    bridge, images, odometry = CvBridge(), {}, {}
+    def on_image(m):
+        if len(images) < keep:
+            images.setdefault(m.header.stamp.to_nsec(), m)
+    rospy.Subscriber('/satloc/stereo/left/image_rect', Image, on_image, queue_size=20)
+    rospy.Subscriber('/satloc/vo/odometry', Odometry, lambda m: odometry.setdefault(m.header.stamp.to_nsec(),
+                     time.time()), queue_size=50)
     deadline = time.time() + timeout
-    while time.time() < deadline and len(odometry) < frames and not rospy.is_shutdown():
+    while time.time() < deadline and len(odometry) < total and not rospy.is_shutdown():
+        if odometry and time.time() - max(odometry.values()) > quiet_s:
+            break
         time.sleep(0.1)
     for stamp, m in images.items():
         cv2.imwrite('%s/%d.png' % (out, stamp), bridge.imgmsg_to_cv2(m, 'bgr8'))
+    rospy.wait_for_service('/satloc/pf_localizer/save_trajectory', 30)
+    saved = rospy.ServiceProxy('/satloc/pf_localizer/save_trajectory', Trigger)()
+    print('saved %s %s' % (saved.success, saved.message))
     print('odometry %d' % len(odometry))
 ''')
+KEEP_IMAGES = 8
+# The issue's bound: the live path's pf_online within 0.5 m RMS of the rectified bag's.
+SAME_TRAJECTORY_RMS_M = 0.5
 
 
 def _why_not():
@@ -73,35 +86,72 @@ def _reference_images(stamps):
     return ref
 
 
+def rms_difference(a, b, tolerance_s=1e-3):
+    """(RMS of the horizontal distance between two trajectories at the stamps they share within
+    tolerance_s, count of those stamps)."""
+    j = np.clip(np.searchsorted(b.stamps, a.stamps), 1, max(len(b.stamps) - 1, 1))
+    nearer = np.where(np.abs(b.stamps[j - 1] - a.stamps) <= np.abs(b.stamps[j] - a.stamps), j - 1, j)
+    same = np.abs(b.stamps[nearer] - a.stamps) <= tolerance_s
+    d = a.positions[same, :2] - b.positions[nearer[same], :2]
+    return (float(np.sqrt(np.mean(np.sum(d * d, axis=1)))) if same.any() else float('inf')), int(same.sum())
+
+
+def test_rms_difference_associates_by_stamp():
+    """The helper itself, on a known answer: b has a frame that a lacks, is 3-4 m off at one
+    stamp, and a stamp 0.5 ms off still pairs."""
+    from satloc.tum import Trajectory
+    q = [[0, 0, 0, 1]] * 4
+    a = Trajectory([0.0, 0.1, 0.2, 0.3], [[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]], q)
+    b = Trajectory([0.0, 0.05, 0.1005, 0.3], [[0, 0, 0], [9, 9, 9], [4, 4, 0], [3, 0, 5]], q[:4])
+    rms, n = rms_difference(a, b)
+    assert n == 3 and abs(rms - np.sqrt(25.0 / 3)) < 1e-9
+
+
+def _start_pose(truth, stamp_s):
+    k = int(np.argmin(np.abs(truth.stamps - stamp_s)))
+    return truth.positions[k, 0], truth.positions[k, 1], truth.yaw[k]
+
+
 @pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
-def test_raw_bag_through_rectification_feeds_the_chain(tmp_path):
+def test_raw_bag_through_rectification_gives_the_rectified_trajectory(tmp_path, known_chain_run):
     import cv2
+    from satloc.tum import read_tum
     raw = tmp_path / 'raw'
     sim = subprocess.run([sys.executable, os.path.join(REPO, 'scripts', 'simulate'), '--preset', 'ci_small', '--raw',
-                          '--max-frames', str(FRAMES), '--out', str(raw), '--quiet'],
-                         capture_output=True, text=True, timeout=600)
+                          '--out', str(raw), '--quiet'], capture_output=True, text=True, timeout=900)
     assert sim.returncode == 0, sim.stderr
+    truth = read_tum(str(raw / 'ground_truth.tum'))
+    total = len(truth.stamps)
     port = _free_port()
     env = dict(os.environ, ROS_MASTER_URI='http://127.0.0.1:%d' % port)
     log = open(tmp_path / 'launch.log', 'w')
-    # a quarter of real time, so that nothing is dropped on a busy machine
+    live = tmp_path / 'live'
+    live.mkdir()
+    # the known start, as the lockstep run has it (its first ground-truth pose); a quarter of real
+    # time, so that a busy machine drops (almost) nothing
+    pose = ', '.join('%.6f' % v for v in _start_pose(truth, truth.stamps[0]))
     launch = subprocess.Popen(['roslaunch', '-p', str(port), 'satloc', 'localize.launch', 'live:=true',
                                'driver:=false', 'map:=%s' % (raw / 'map'), 'bag:=%s' % (raw / 'drive.bag'),
-                               'rate:=0.25', 'bag_delay:=5'], env=env, stdout=log, stderr=subprocess.STDOUT,
+                               'rate:=0.25', 'bag_delay:=5', 'init_pose:=%s' % pose, 'output_dir:=%s' % live,
+                               'mapper:=false'], env=env, stdout=log, stderr=subprocess.STDOUT,
                               start_new_session=True)
     shots = tmp_path / 'rect'
     shots.mkdir()
     try:
-        grab = subprocess.run(['/usr/bin/python3', '-c', GRAB, str(shots), str(FRAMES), '180'], env=env,
-                              capture_output=True, text=True, timeout=300)
+        grab = subprocess.run(['/usr/bin/python3', '-c', GRAB, str(shots), str(KEEP_IMAGES), str(total), '600'],
+                              env=env, capture_output=True, text=True, timeout=700)
     finally:
         os.killpg(launch.pid, signal.SIGINT)
         launch.wait(60)
-    assert grab.returncode == 0, grab.stderr
-    assert grab.stdout.strip().splitlines()[-1] == 'odometry %d' % FRAMES, \
-        grab.stdout + (tmp_path / 'launch.log').read_text()[-1500:]
+    launch_log = (tmp_path / 'launch.log').read_text()[-1500:]
+    assert grab.returncode == 0, grab.stderr + launch_log
+    lines = grab.stdout.strip().splitlines()
+    assert lines[-2].startswith('saved True'), grab.stdout + launch_log
+    answered = int(lines[-1].split()[1])
+    assert answered >= 0.95 * total, grab.stdout + launch_log  # at most 5 % dropped
+
     files = sorted(glob.glob(str(shots / '*.png')))
-    assert len(files) == FRAMES
+    assert len(files) == KEEP_IMAGES
     stamps = [int(os.path.basename(f)[:-4]) for f in files]
     ref = _reference_images(set(stamps))
     assert sorted(ref) == stamps
@@ -114,3 +164,10 @@ def test_raw_bag_through_rectification_feeds_the_chain(tmp_path):
         assert same < 6.0, 'frame %d: rectified raw differs by %.1f from the rectified render' % (stamp, same)
         if stamp != stamps[-1]:
             assert same < np.abs(image - last).mean()
+
+    assert known_chain_run.returncode == 0, known_chain_run.log_tail()
+    reference = read_tum(str(known_chain_run.out / 'trajectory_pf_online.tum'))
+    online = read_tum(str(live / 'trajectory_pf_online.tum'))
+    rms, shared = rms_difference(online, reference)
+    assert shared >= 0.95 * total, (shared, total)
+    assert rms <= SAME_TRAJECTORY_RMS_M, 'live pf_online is %.2f m RMS from the rectified run\'s' % rms

@@ -1,5 +1,6 @@
 """localize with the whole chain (map_server, stereo_depth, visual_odometry, topview_builder,
-pf_localizer) on the ci_small fixture, --init known and global, against its ground truth."""
+pf_localizer, cloud_mapper) on the ci_small fixture, --init known and global, against its ground
+truth; and every topic of DESIGN §3 published in its frame during the --init known run."""
 import json
 import os
 import subprocess
@@ -13,12 +14,15 @@ sys.path.insert(0, os.path.join(REPO, 'src'))
 
 from satloc.tum import read_tum  # noqa: E402
 
+sys.path.insert(0, HERE)
+from chain_topics import EXPECTED, EXPECTED_CHILD, EXPECTED_TF  # noqa: E402
+
 FIXTURES = os.environ.get('SATLOC_FIXTURES', os.path.join(REPO, 'build', 'ws', 'build', 'satloc_fixtures'))
 CI_SMALL = os.path.join(FIXTURES, 'ci_small')
 
-# The issue's bound for ci_small, --init known: a final error under 3 m; and under 5 m at every
-# frame. Measured with the default config (lockstep, deterministic): final 1.03 m, max 1.25 m,
-# ATE 0.71 m (VO alone ends 10.2 m off).
+# The issue's bound for ci_small, --init known: a final error under 3 m; and at most 5 m at every
+# frame (pf_online.max_error_m <= 5). Measured with the default config (lockstep,
+# deterministic): final 1.03 m, max 1.25 m, ATE 0.71 m (VO alone ends 10.2 m off).
 FINAL_ERROR_BOUND_M = 3.0
 MAX_ERROR_BOUND_M = 5.0
 # --init global: measured converged after 4.8 s, then max 1.47 m and final 1.21 m.
@@ -37,20 +41,10 @@ def _why_not():
     return None
 
 
-# Under `make test` (SATLOC_STRICT_TESTS=1) the workspace and fixtures are built: a missing piece fails.
-@pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
-@pytest.mark.parametrize('init', ['known', 'global'])
-def test_whole_chain_on_ci_small(tmp_path, init):
-    out = tmp_path / 'out'
-    r = subprocess.run([sys.executable, os.path.join(REPO, 'scripts', 'localize'), '--dataset', CI_SMALL,
-                        '--out', str(out), '--init', init, '--lockstep', '--quiet'],
-                       capture_output=True, text=True, timeout=600)
-    log = out / 'nodes.log'
-    assert r.returncode == 0, r.stderr + (log.read_text()[-3000:] if log.exists() else '')
+def _check_run(out, m, init):
     for name in ('trajectory_vo.tum', 'trajectory_pf_online.tum', 'trajectory_pf_smoothed.tum', 'timing.json',
                  'run.json', 'metrics.json', 'cloud.ply', 'overlay.png'):
         assert (out / name).is_file(), name
-    m = json.loads((out / 'metrics.json').read_text())
     frames = len(read_tum(str(out / 'trajectory_vo.tum')).stamps)
     assert len(read_tum(str(out / 'trajectory_pf_online.tum')).stamps) == frames
     assert m['init'] == init and m['frames'] == frames
@@ -58,10 +52,52 @@ def test_whole_chain_on_ci_small(tmp_path, init):
     if init == 'global':
         assert pf['converged_after_s'] is not None and pf['converged_after_s'] < CONVERGED_BOUND_S, pf
     assert pf['final_error_m'] < FINAL_ERROR_BOUND_M, pf
-    assert pf['max_error_m'] < MAX_ERROR_BOUND_M, pf
+    assert pf['max_error_m'] <= MAX_ERROR_BOUND_M, pf
     timing = json.loads((out / 'timing.json').read_text())
     assert timing['nodes']['pf_localizer']['frames'] == frames - 1
     assert timing['nodes']['pf_localizer']['ms_median'] > 0
+
+
+# Under `make test` (SATLOC_STRICT_TESTS=1) the workspace and fixtures are built: a missing piece fails.
+@pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
+def test_whole_chain_on_ci_small_known_init(known_chain_run):
+    """The session's shared run (conftest.py): --init known, lockstep."""
+    run = known_chain_run
+    assert run.returncode == 0, run.log_tail()
+    _check_run(run.out, json.loads((run.out / 'metrics.json').read_text()), 'known')
+
+
+@pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
+def test_every_published_topic_of_the_chain_comes_in_its_frame(known_chain_run):
+    """DESIGN §3: every topic that the six nodes publish (services aside) came at least once
+    during the shared run, with its frame: stereo/* in the left optical frame, topview/* in
+    base_link, map/* and pf/* in map, vo/odometry in odom with child base_link; and tf carried
+    map -> odom (pf_localizer) and odom -> base_link (visual_odometry)."""
+    assert known_chain_run.returncode == 0, known_chain_run.log_tail()
+    report = known_chain_run.topics
+    assert 'error' not in report, report
+    seen = report['topics']
+    assert not report['missing'], 'never published: %s' % ', '.join(report['missing'])
+    assert sorted(seen) == sorted(EXPECTED)
+    wrong = {topic: seen[topic]['frame_id'] for topic, (_, frame) in EXPECTED.items()
+             if frame is not None and seen[topic]['frame_id'] != frame}
+    assert not wrong, 'wrong frame_id (topic: got): %s' % wrong
+    for topic, child in EXPECTED_CHILD.items():
+        assert seen[topic]['child_frame_id'] == child, (topic, seen[topic])
+    for parent, child in EXPECTED_TF:
+        assert '%s -> %s' % (parent, child) in report['tf'], 'tf %s -> %s never came: %s' % (
+            parent, child, sorted(report['tf']))
+
+
+@pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
+def test_whole_chain_on_ci_small_global_init(tmp_path):
+    out = tmp_path / 'out'
+    r = subprocess.run([sys.executable, os.path.join(REPO, 'scripts', 'localize'), '--dataset', CI_SMALL,
+                        '--out', str(out), '--init', 'global', '--lockstep', '--quiet'],
+                       capture_output=True, text=True, timeout=600)
+    log = out / 'nodes.log'
+    assert r.returncode == 0, r.stderr + (log.read_text()[-3000:] if log.exists() else '')
+    _check_run(out, json.loads((out / 'metrics.json').read_text()), 'global')
 
 
 def _localize(out, *extra):
