@@ -12,6 +12,8 @@
 #   SATLOC_DATA=DIR bench/e2e.sh  the drives are DIR/demo and DIR/paper_2km, used as they are
 #                                 (never made there); without it data/<preset>, made once with
 #                                 simulate when missing (into a .partial folder, then renamed)
+#   E2E_DEMO_PRESET=ci_small      the "demo" runs on another drive (a smoke test of this script in
+#                                 minutes; each entry's "dataset" says which drive it was)
 # The runs are kept in results/bench/e2e_runs/<key>/ (trajectories, plots, timing.json).
 set -euo pipefail
 if ! command -v rospack >/dev/null || ! rospack find satloc >/dev/null 2>&1; then
@@ -59,8 +61,9 @@ run() {  # key preset localize-options...
 }
 
 keys=(demo global_demo)
-run demo demo --init known --lockstep
-run global_demo demo --init global --lockstep
+demo=${E2E_DEMO_PRESET:-demo}
+run demo "$demo" --init known --lockstep
+run global_demo "$demo" --init global --lockstep
 if [ -z "${QUICK:-}" ]; then
   keys+=(paper_2km_lockstep paper_2km_rate1)
   run paper_2km_lockstep paper_2km --init known --lockstep

@@ -7,7 +7,8 @@ OUT/vegas/ is the SpaceNet Vegas tile imported at 0.25 m/px (maps import-geotiff
 its GeoJSON road centre-lines rasterized into road.png (maps rasterize-roads). The same
 library functions as the CLI are called, so building the fixtures tests the tools too.
 OUT/ci_small/ is the simulator's ci_small drive (simulate --preset ci_small), made once
-here so that the rostests that play it do not race to make it; it needs the compiled
+here so that the rostests that play it do not race to make it, and OUT/ci_small_raw/ the same
+drive as distorted image_raw (--raw), for the live path's test; it needs the compiled
 simulator (satloc._sim); without it, making the fixtures fails with a message.
 A fixture is remade only when an input (data or tool source) is newer than it. If the
 shared data is missing, the Vegas bundle is skipped with a message (`make test` then
@@ -60,24 +61,25 @@ def make_vegas(shared, out):
           % (folder, summary["width"], summary["height"], VEGAS_RESOLUTION, summary["road_pct"]))
 
 
-def make_ci_small(out):
-    """The ci_small drive, through the simulate tool itself (so this also tests the tool)."""
+def make_ci_small(out, name="ci_small", raw=False):
+    """The ci_small drive, through the simulate tool itself (so this also tests the tool);
+    raw: its distorted image_raw version (simulate --raw), for the live path's test."""
     from satloc.sim import native
     try:
         _sim = native.load()  # the compiled renderer, in the devel space
     except ImportError as e:
         raise OSError("ci_small needs the simulator, which is not built (%s)" % e)
-    folder = os.path.join(out, "ci_small")
+    folder = os.path.join(out, name)
     sim_sources = (glob.glob(os.path.join(HERE, "..", "src", "satloc", "sim", "**", "*"), recursive=True)
                    + [_sim.__file__, __file__])
     outputs = [os.path.join(folder, n) for n in ("drive.bag", "ground_truth.tum", "map/map.yaml")]
     if up_to_date(outputs, [p for p in sim_sources if os.path.isfile(p)]):
-        print("make_fixtures: ci_small up to date in %s" % folder)
+        print("make_fixtures: %s up to date in %s" % (name, folder))
         return
     tool = os.path.join(HERE, "..", "scripts", "simulate")
-    subprocess.run([sys.executable, tool, "--preset", "ci_small", "--out", folder, "--quiet"],
-                   check=True)
-    print("make_fixtures: ci_small -> %s" % folder)
+    subprocess.run([sys.executable, tool, "--preset", "ci_small", "--out", folder, "--quiet"]
+                   + (["--raw"] if raw else []), check=True)
+    print("make_fixtures: %s -> %s" % (name, folder))
 
 
 def main():
@@ -93,6 +95,7 @@ def main():
             print("make_fixtures: skipping the Vegas bundle: shared data folder %s missing"
                   % args.shared)
         make_ci_small(args.out)
+        make_ci_small(args.out, "ci_small_raw", raw=True)
     except (BundleError, roads.RoadsError, OSError, subprocess.CalledProcessError) as e:
         print("make_fixtures: error: %s" % e, file=sys.stderr)
         return 1

@@ -18,6 +18,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.abspath(os.path.join(HERE, os.pardir, os.pardir))
 FIXTURES = os.environ.get('SATLOC_FIXTURES', os.path.join(REPO, 'build', 'ws', 'build', 'satloc_fixtures'))
 CI_SMALL = os.path.join(FIXTURES, 'ci_small')
+CI_SMALL_RAW = os.path.join(FIXTURES, 'ci_small_raw')  # the same drive, simulate --raw (test/make_fixtures.py)
 
 # Keeps the first rectified left images (PNGs named by their stamps), counts vo/odometry until the
 # drive is over (every frame answered, or none for QUIET_S), then has pf_localizer save its
@@ -62,8 +63,9 @@ def _why_not():
         return str(e)
     if subprocess.run(['rospack', 'find', 'image_proc'], capture_output=True).returncode != 0:
         return 'image_proc is not installed (tools/setup.sh)'
-    if not os.path.isfile(os.path.join(CI_SMALL, 'drive.bag')):
-        return 'no ci_small fixture in %s: build the tests (catkin_make tests)' % FIXTURES
+    for fixture in (CI_SMALL, CI_SMALL_RAW):
+        if not os.path.isfile(os.path.join(fixture, 'drive.bag')):
+            return 'no %s fixture in %s: build the tests (catkin_make tests)' % (os.path.basename(fixture), FIXTURES)
     return None
 
 
@@ -116,10 +118,8 @@ def _start_pose(truth, stamp_s):
 def test_raw_bag_through_rectification_gives_the_rectified_trajectory(tmp_path, known_chain_run):
     import cv2
     from satloc.tum import read_tum
-    raw = tmp_path / 'raw'
-    sim = subprocess.run([sys.executable, os.path.join(REPO, 'scripts', 'simulate'), '--preset', 'ci_small', '--raw',
-                          '--out', str(raw), '--quiet'], capture_output=True, text=True, timeout=900)
-    assert sim.returncode == 0, sim.stderr
+    import pathlib
+    raw = pathlib.Path(CI_SMALL_RAW)
     truth = read_tum(str(raw / 'ground_truth.tum'))
     total = len(truth.stamps)
     port = _free_port()
