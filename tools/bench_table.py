@@ -7,7 +7,8 @@ an issue sets for a figure beside it and whether the figure meets it.
 Every numeric figure of a file is a row (nested keys joined with dots), but for e2e.json,
 whose entries are whole metrics.json files, where only KEY_FIGURES are shown, plus two derived
 rows: paper_2km_rate1's dropped frames as a share of its frames, and its ATE over lockstep's.
-A figure that is null (not measured, or skipped with QUICK) shows as "-". A file that is not
+A figure that is null (not measured) shows as "-", an e2e run that was not made (QUICK) as one
+"(not run)" row. A file that is not
 valid JSON is named in its row. Exits 0: the table reports, it does not judge the run.
 """
 import fnmatch
@@ -83,8 +84,11 @@ def e2e_rows(data):
     """The key figures of each run of e2e.json, and the two derived ones."""
     rows = []
     for run, metrics in data.items():
+        if not metrics:
+            rows.append(('%s (not run)' % run, None))  # QUICK, or a run left out
+            continue
         for figure in KEY_FIGURES:
-            rows.append(('%s.%s' % (run, figure), _get(metrics, figure) if metrics else None))
+            rows.append(('%s.%s' % (run, figure), _get(metrics, figure)))
     rate1, lockstep = data.get('paper_2km_rate1'), data.get('paper_2km_lockstep')
     dropped, frames = _get(rate1, 'runtime.dropped_frames'), _get(rate1, 'frames')
     rows.append(('paper_2km_rate1.runtime.dropped_pct', 100.0 * dropped / frames if dropped is not None and frames

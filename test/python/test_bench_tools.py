@@ -77,8 +77,9 @@ def test_table_shows_every_file_with_its_bounds_and_the_derived_e2e_figures(tmp_
     ratio = rows[('e2e.json', 'paper_2km_rate1.pf_online.ate_rmse_over_lockstep')]
     assert ' 1.5 ' in ratio and ratio.rstrip().endswith('NOT MET')
     assert rows[('e2e.json', 'paper_2km_lockstep.runtime.realtime_factor')].rstrip().endswith('ok')
-    # a run not made (QUICK) is all "-", without a verdict
-    assert rows[('e2e.json', 'global_demo.pf_online.converged_after_s')].split()[2] == '-'
+    # a run not made (QUICK) is one row, without a verdict
+    assert rows[('e2e.json', 'global_demo')].split()[2:] == ['(not', 'run)', '-']
+    assert not [k for k in rows if k[1].startswith('global_demo.')]
     assert 'unreadable' in rows[('broken.json', '(unreadable:')]
 
 
