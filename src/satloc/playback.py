@@ -203,13 +203,25 @@ class Playback:
         self.pubs = {t: rospy.Publisher(name(t), t.endswith('camera_info') and CameraInfo or Image, queue_size=4)
                      for t in STEREO_TOPICS}
         self.truth_pub = rospy.Publisher(name(GROUND_TRUTH_TOPIC), Odometry, queue_size=50)
-        wait_for(lambda: all(p.get_num_connections() >= 2 for p in self.pubs.values()), 60.0,
-                 'visual_odometry and stereo_depth subscribers on %s' % ', '.join(STEREO_TOPICS))
+        wait_for(self._stereo_taken, 60.0, 'visual_odometry and stereo_depth subscribers on %s' % ', '.join(STEREO_TOPICS))
         # The links inside the chain too: a first frame sent before topview_builder had
         # subscribed stereo/points2 was lost, and lockstep then waited in vain for its top view.
         wait_for(self._chain_linked, 60.0, 'topview_builder on stereo/points2 and the chain\'s outputs')
         time.sleep(0.5)  # registered is not yet connected: let the TCP links come up
         wait_for_map(map_timeout_s)
+
+    def _stereo_taken(self):
+        """Both visual_odometry and stereo_depth take the stereo topics: as two nodes, each has its
+        connection; as nodelets, their manager has one for both."""
+        import rosgraph
+        _, subscribers, _ = rosgraph.Master('/localize').getSystemState()
+        subscribers = {topic: set(nodes) for topic, nodes in subscribers}
+        nodes, manager = {name('visual_odometry'), name('stereo_depth')}, name('nodelet_manager')
+        for topic, pub in self.pubs.items():
+            takers = subscribers.get(name(topic), set())
+            if not (nodes <= takers or manager in takers) or pub.get_num_connections() < len(takers & (nodes | {manager})):
+                return False
+        return True
 
     def _chain_linked(self):
         import rosgraph
