@@ -176,7 +176,10 @@ void PfLocalizer::processQueue() {
 void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGridConstPtr& features) {
   if (!last_frame_) {
     last_frame_ = frame;
-    if (!localizer_->initialized() && maybeInitialize(frame.stamp)) publish(frame.time);
+    // Initialized before the first frame (initialpose): the estimate at this frame is the start
+    // pose, and publishing it puts map -> odom at the first frame's stamp, where tf users
+    // (cloud_mapper) look it up.
+    if (localizer_->initialized() || maybeInitialize(frame.stamp)) publish(frame.time);
     return;
   }
   const double dt = frame.stamp - last_frame_->stamp;
@@ -322,6 +325,7 @@ void PfLocalizer::publish(const ros::Time& t) {
   geometry_msgs::PoseStamped stamped;
   stamped.header = out.header;
   stamped.pose = out.pose.pose;
+  if (!path_.poses.empty() && path_.poses.back().header.stamp == t) path_.poses.pop_back();  // re-estimated
   path_.poses.push_back(stamped);
   path_.header.stamp = t;
   path_pub_.publish(path_);
