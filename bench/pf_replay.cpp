@@ -14,6 +14,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -37,12 +38,22 @@ struct Recording {
   std::vector<nav_msgs::OccupancyGrid::ConstPtr> features;
 };
 
+// The topic without the namespace localize runs the chain in ("/satloc/vo/odometry" -> "/vo/odometry"),
+// so a recording from the root namespace and one from localize read the same.
+std::string withoutNamespace(const std::string& topic) {
+  for (const char* name : {"/vo/odometry", "/topview/features", "/map/"}) {
+    const std::size_t at = topic.find(name);
+    if (at != std::string::npos) return topic.substr(at);
+  }
+  return topic;
+}
+
 Recording readBag(const std::string& path) {
   const char* layer_topics[3] = {"/map/road_likelihood", "/map/satellite_features_distance", "/map/road"};
   Recording rec;
   rosbag::Bag bag(path, rosbag::bagmode::Read);
   for (const rosbag::MessageInstance& m : rosbag::View(bag)) {
-    const std::string& topic = m.getTopic();
+    const std::string topic = withoutNamespace(m.getTopic());
     if (topic == "/vo/odometry") {
       if (auto o = m.instantiate<nav_msgs::Odometry>()) rec.odometry.push_back(o);
     } else if (topic == "/topview/features") {
@@ -87,7 +98,31 @@ void writeFrame(std::ostream& csv, const pf::FrameInput& in, const pf::Localizer
   for (std::size_t i = 0; i < P.size(); ++i) mx += w[i] * P.x[i], my += w[i] * P.y[i];
   const pf::Pose2 o = loc.online(), h = P.pose(f.heaviest());
   csv << std::fixed << in.stamp << "," << o.x << "," << o.y << "," << o.theta << "," << mx << "," << my << "," << h.x
-      << "," << h.y << "," << f.stats().ess << "," << P.size() << "," << in.top_view.size() << "\n";
+      << "," << h.y << "," << f.stats().ess << "," << P.size() << "," << in.top_view.size() << ","
+      << f.stats().hypotheses << "," << (loc.globalPhase() ? 1 : 0) << "\n";
+}
+
+// hypotheses.csv: every `every` frames, the ten heaviest hypotheses of the particle set (as the
+// hypothesis-keeping resampling groups them), for judging a global localization against the truth.
+void writeHypotheses(std::ostream& csv, double stamp, const pf::Localizer& loc) {
+  const pf::Particles& P = loc.filter().particles();
+  const std::vector<double> w = loc.filter().weights();
+  int count = 0;
+  const std::vector<int32_t> label = pf::labelHypotheses(P, 5.0, 0.7854, &count);
+  struct Sum { double w = 0, x = 0, y = 0, c = 0, s = 0; std::size_t n = 0; };
+  std::vector<Sum> sums(count);
+  for (std::size_t i = 0; i < P.size(); ++i) {
+    Sum& h = sums[label[i]];
+    h.w += w[i], h.x += w[i] * P.x[i], h.y += w[i] * P.y[i], ++h.n;
+    h.c += w[i] * std::cos(P.theta[i]), h.s += w[i] * std::sin(P.theta[i]);
+  }
+  std::sort(sums.begin(), sums.end(), [](const Sum& a, const Sum& b) { return a.w > b.w; });
+  for (std::size_t k = 0; k < std::min<std::size_t>(10, sums.size()); ++k) {
+    const Sum& h = sums[k];
+    if (h.w <= 0.0) break;
+    csv << std::fixed << stamp << "," << k << "," << std::scientific << h.w << std::fixed << "," << h.n << ","
+        << h.x / h.w << "," << h.y / h.w << "," << std::atan2(h.s, h.c) << "\n";
+  }
 }
 
 int run(const ros::NodeHandle& pnh) {
@@ -122,9 +157,16 @@ int run(const ros::NodeHandle& pnh) {
   }
   std::vector<double> ms;
   std::size_t cursor = 0;
+  int dump_every = 0;  // ~dump_hypotheses: write hypotheses.csv every this many frames (0: never)
+  pnh.param("dump_hypotheses", dump_every, 0);
+  std::ofstream hyp_csv;
+  if (dump_every > 0) {
+    hyp_csv.open(out + "/hypotheses.csv");
+    hyp_csv << "stamp,rank,share,count,x,y,theta\n";
+  }
   // frames.csv: per frame, the online estimate, the weighted mean and the heaviest particle.
   std::ofstream csv(out + "/frames.csv");
-  csv << "stamp,online_x,online_y,online_theta,mean_x,mean_y,heavy_x,heavy_y,ess,count,points\n";
+  csv << "stamp,online_x,online_y,online_theta,mean_x,mean_y,heavy_x,heavy_y,ess,count,points,hypotheses,global\n";
   for (std::size_t k = 1; k < rec.odometry.size(); ++k) {
     pf::FrameInput in;
     in.stamp = rec.odometry[k]->header.stamp.toSec();
@@ -136,6 +178,7 @@ int run(const ros::NodeHandle& pnh) {
     loc.update(in);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
     writeFrame(csv, in, loc);
+    if (dump_every > 0 && ms.size() % static_cast<std::size_t>(dump_every) == 0) writeHypotheses(hyp_csv, in.stamp, loc);
   }
   loc.writeTrajectories(out + "/trajectory_pf_online.tum", out + "/trajectory_pf_smoothed.tum");
   std::ofstream(out + "/replay.json") << "{\"frames\": " << ms.size() << ", \"ms_median\": " << percentile(ms, 0.5)

@@ -26,8 +26,9 @@ sys.path.insert(0, os.path.join(HERE, '..', 'src'))
 def first_stamp(bag_path):
     import rosbag
     with rosbag.Bag(bag_path) as bag:
-        for _, msg, _ in bag.read_messages(topics=['/vo/odometry']):
-            return msg.header.stamp.to_sec()
+        for topic, msg, _ in bag.read_messages():
+            if topic.endswith('/vo/odometry'):  # /vo/odometry, or /satloc/vo/odometry from localize
+                return msg.header.stamp.to_sec()
     raise SystemExit('pf_replay: %s has no /vo/odometry' % bag_path)
 
 

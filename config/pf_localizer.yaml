@@ -29,6 +29,20 @@ global_sigma_v_mps: 2.5
 global_until_sigma: 2.0
 global_until_frames: 10        # ... for this many frames in a row
 global_kld: true               # KLD-sampling after the global phase, so the 50k particles shrink
+# During the global phase, resampling can keep several hypotheses alive: the particles are grouped
+# into hypotheses (blobs linked through cells of hypothesis_cell_m x hypothesis_cell_m x
+# hypothesis_cell_rad); each keeps its total weight and at least hypothesis_min_particles, until its
+# share falls below hypothesis_min_share of the heaviest (at most max_hypotheses, the heaviest, kept).
+# Poses drawn on the road (global init, recovery) take the road's direction, either way, with this
+# probability (noise road_heading_sigma_rad) where the road map shows one; others a uniform heading.
+road_heading_share: 0.0
+road_heading_sigma_rad: 0.1    # rad
+global_hypotheses: false
+hypothesis_cell_m: 5.0         # m
+hypothesis_cell_rad: 0.7854    # rad (45 deg)
+hypothesis_min_particles: 100
+hypothesis_min_share: 1.0e-6
+max_hypotheses: 100
 
 # --- Timing.
 transform_tolerance: 0.1       # map -> odom is future-dated by this, as amcl does

@@ -36,6 +36,9 @@ struct LocalizerParams {
   /// Once the global phase is over, KLD-sampling is on for the rest of the run, so the 50k
   /// particles shrink to what the converged cloud needs.
   bool global_kld = true;
+  /// The global phase's resampling keeps each hypothesis alive (see hypotheses.h) when
+  /// global_hypotheses.enabled; tracking then resamples as `pf` says.
+  HypothesisParams global_hypotheses;
 };
 
 /// The observations of one frame.

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "satloc/pf/ancestry.h"
+#include "satloc/pf/hypotheses.h"
 #include "satloc/pf/motion.h"
 #include "satloc/pf/pf_map.h"
 
@@ -50,12 +51,20 @@ struct ResampleParams {
   /// Recovery particles are injected (and resampling forced) only when their share
   /// 1 - w_fast / w_slow exceeds this, so tiny dips of the likelihood do not resample.
   double recovery_min_share = 0.01;
+  /// Resampling that keeps each hypothesis' weight and a floor of particles (global
+  /// localization); used instead of KLD and recovery particles while enabled.
+  HypothesisParams hypotheses;
 };
 
 struct PfParams {
   MotionParams motion;
   WeightParams weight;
   ResampleParams resample;
+  /// Poses drawn on the road (global initialization, recovery particles): this share takes the
+  /// road's direction (either way, plus N(0, road_heading_sigma_rad)) where the map has one
+  /// (PfMap::road_direction); the rest, and every pose at an intersection, a uniform heading.
+  double road_heading_share = 0.0;
+  double road_heading_sigma_rad = 0.1;
   uint64_t seed = 1;
   int threads_chunks = 16;       ///< parallel chunks (fixed, so results do not depend on the core count)
   bool keep_ancestry = true;
@@ -74,6 +83,7 @@ struct FrameStats {
   std::size_t off_map = 0;           ///< particles outside the map's grid
   double log_mean_likelihood = 0.0;  ///< log of the weighted mean likelihood of this frame
   double w_slow = 0.0, w_fast = 0.0;
+  int hypotheses = 0;                ///< hypotheses kept by the last hypothesis resampling (0: not used)
 };
 
 class ParticleFilter {
@@ -132,6 +142,7 @@ class ParticleFilter {
 
  private:
   void resample(double recovery_share);
+  void resampleKeepingHypotheses(const std::vector<double>& w);
   std::vector<int32_t> kldChildren(const std::vector<double>& w);
   void startFrom(double stamp);
   Pose2 randomRoadPose(std::mt19937_64& rng) const;

@@ -23,14 +23,23 @@ struct PfMap {
   cv::Mat road;                         ///< CV_8UC1, nonzero on the road
   double distance_max_m = 10.0;         ///< the clip of I_MDT; also C_max of the chamfer cost
   std::vector<int32_t> road_cells;      ///< pixel indices (row * width + col) of the road, for sampling
+  /// The road's direction on a coarse grid of road_direction_step pixels per cell (about 1 m):
+  /// CV_32FC1 yaw in [0, pi) in `map` where the road has one clear direction, NaN elsewhere
+  /// (intersections, wide open areas, off the road). Made by indexRoad.
+  cv::Mat road_direction;
+  int road_direction_step = 1;
 
   /// Sets satellite_features_distance from I_MDT in metres (CV_32FC1), rounding to the
   /// nearest step; distances beyond distance_max_m clip.
   void setFeatureDistance(const cv::Mat& metres);
   /// Metres per step of satellite_features_distance.
   double featureDistanceStep() const { return distance_max_m / 255.0; }
-  /// Fills road_cells from `road`.
-  void indexRoad();
+  /// Fills road_cells and road_direction from `road`. The direction is that of the structure
+  /// tensor of the road mask's edges smoothed over `direction_scale_m`, kept where its
+  /// coherence (0 isotropic .. 1 one direction) is at least `min_coherence`.
+  void indexRoad(double direction_scale_m = 6.0, double min_coherence = 0.6);
+  /// The road's direction (yaw in [0, pi)) at pixel (u, v) of the grid, NaN if none.
+  float roadDirection(double u, double v) const;
   /// True if map position (x, y) lies on the grid.
   bool contains(double x, double y) const;
   /// @throws std::invalid_argument naming the layer whose size or type disagrees with `grid`.

@@ -79,6 +79,7 @@ PfParams Localizer::phaseParams() const {
     // onto a wrong heading in pf_localizer.test).
     p.motion.vo_gain_v = 1.0;
     p.weight.vo_weight = 0.0;
+    p.resample.hypotheses = params_.global_hypotheses;
   }
   return p;
 }

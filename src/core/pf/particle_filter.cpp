@@ -82,6 +82,9 @@ void validate(const PfParams& p) {
           "resample.min_particles must be >= 1 and <= max_particles");
   require(r.alpha_slow >= 0.0 && r.alpha_fast >= 0.0 && r.alpha_slow <= 1.0 && r.alpha_fast <= 1.0,
           "resample.alpha_slow and alpha_fast must be in [0, 1]");
+  validate(r.hypotheses);
+  require(p.road_heading_share >= 0.0 && p.road_heading_share <= 1.0, "road_heading_share must be in [0, 1]");
+  require(p.road_heading_sigma_rad >= 0.0, "road_heading_sigma_rad must be >= 0");
   require(p.threads_chunks >= 1, "threads_chunks must be >= 1");
   require(p.prune_every >= 0, "prune_every must be >= 0");
 }
@@ -144,7 +147,14 @@ Pose2 ParticleFilter::randomRoadPose(std::mt19937_64& rng) const {
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   const Eigen::Vector2d uv(cell % m.road.cols - 0.5 + unit(rng), cell / m.road.cols - 0.5 + unit(rng));
   const Eigen::Vector2d xy = m.grid.pixelToMap(uv);
-  return {xy.x(), xy.y(), kPi * (2.0 * unit(rng) - 1.0)};
+  double theta = kPi * (2.0 * unit(rng) - 1.0);
+  // Cars drive along the road: most poses take its direction (the uniform draw above picks
+  // which way round), the others keep the uniform heading in case the map's direction is wrong.
+  const float along = params_.road_heading_share > 0.0 ? m.roadDirection(uv.x(), uv.y()) : NAN;
+  if (std::isfinite(along) && unit(rng) < params_.road_heading_share) {
+    theta = along + (theta < 0.0 ? kPi : 0.0) + params_.road_heading_sigma_rad * std::normal_distribution<double>()(rng);
+  }
+  return {xy.x(), xy.y(), wrapAngle(theta)};
 }
 
 void ParticleFilter::initGlobal(double stamp, double v, std::size_t count) {
@@ -321,6 +331,10 @@ std::vector<int32_t> ParticleFilter::kldChildren(const std::vector<double>& w) {
 
 void ParticleFilter::resample(double recovery_share) {
   const std::vector<double> w = normalizedWeights(particles_.log_weight);
+  if (params_.resample.hypotheses.enabled) {
+    resampleKeepingHypotheses(w);
+    return;
+  }
   std::vector<int32_t> chosen = params_.resample.kld ? kldChildren(w) : lowVarianceResample(w, w.size(), rng_);
   const std::size_t count = chosen.size();
   Particles next;
@@ -351,6 +365,26 @@ void ParticleFilter::resample(double recovery_share) {
   parents_ = std::move(chosen);
   stats_.resampled = true;
   stats_.count = count;
+}
+
+void ParticleFilter::resampleKeepingHypotheses(const std::vector<double>& w) {
+  HypothesisResample r = resampleHypotheses(particles_, w, w.size(), params_.resample.hypotheses, rng_);
+  const std::size_t count = r.parents.size();
+  Particles next;
+  next.resize(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    const int32_t j = r.parents[k];
+    next.x[k] = particles_.x[j];
+    next.y[k] = particles_.y[j];
+    next.theta[k] = particles_.theta[j];
+    next.v[k] = particles_.v[j];
+  }
+  next.log_weight = std::move(r.log_weight);
+  particles_ = std::move(next);
+  parents_ = std::move(r.parents);
+  stats_.resampled = true;
+  stats_.count = count;
+  stats_.hypotheses = r.hypotheses;
 }
 
 std::vector<double> ParticleFilter::weights() const { return normalizedWeights(particles_.log_weight); }

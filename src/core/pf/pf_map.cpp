@@ -1,6 +1,10 @@
 #include "satloc/pf/pf_map.h"
 
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -19,8 +23,9 @@ void checkLayer(const cv::Mat& layer, int type, const geo::GridGeometry& grid, c
 
 }  // namespace
 
-void PfMap::indexRoad() {
+void PfMap::indexRoad(double direction_scale_m, double min_coherence) {
   road_cells.clear();
+  road_direction.release();
   if (road.empty()) return;
   for (int r = 0; r < road.rows; ++r) {
     const uint8_t* row = road.ptr<uint8_t>(r);
@@ -28,6 +33,46 @@ void PfMap::indexRoad() {
       if (row[c]) road_cells.push_back(r * road.cols + c);
     }
   }
+  // The structure tensor of the road mask on a grid of about 1 m: the smoothed gradients of
+  // the road's edges point across the road, so the road runs perpendicular to the dominant one.
+  road_direction_step = std::max(1, static_cast<int>(std::lround(1.0 / grid.resolution)));
+  const double cell_m = road_direction_step * grid.resolution;
+  cv::Mat mask, small, gx, gy;
+  road.convertTo(mask, CV_32F, 1.0 / 255.0);
+  cv::resize(mask, small, cv::Size(std::max(1, road.cols / road_direction_step), std::max(1, road.rows / road_direction_step)),
+             0.0, 0.0, cv::INTER_AREA);
+  cv::Sobel(small, gx, CV_32F, 1, 0, 3);
+  cv::Sobel(small, gy, CV_32F, 0, 1, 3);
+  cv::Mat jxx = gx.mul(gx), jyy = gy.mul(gy), jxy = gx.mul(gy);
+  const double sigma = std::max(0.5, direction_scale_m / cell_m);
+  for (cv::Mat* j : {&jxx, &jyy, &jxy}) cv::GaussianBlur(*j, *j, cv::Size(0, 0), sigma);
+  road_direction.create(small.size(), CV_32FC1);
+  constexpr double kPi = 3.14159265358979323846;
+  for (int r = 0; r < small.rows; ++r) {
+    for (int c = 0; c < small.cols; ++c) {
+      const double a = jxx.at<float>(r, c), b = jyy.at<float>(r, c), d = jxy.at<float>(r, c);
+      const double trace = a + b, aniso = std::sqrt((a - b) * (a - b) + 4.0 * d * d);
+      float& out = road_direction.at<float>(r, c);
+      if (!(trace > 1e-6) || aniso < min_coherence * trace) {
+        out = std::numeric_limits<float>::quiet_NaN();
+        continue;
+      }
+      // Gradient angle in image axes (u east, v south); the road is perpendicular. In `map`
+      // (y north) an image angle phi is the yaw -phi.
+      const double road_image = 0.5 * std::atan2(2.0 * d, a - b) + 0.5 * kPi;
+      double yaw = std::fmod(-road_image, kPi);
+      if (yaw < 0.0) yaw += kPi;
+      out = static_cast<float>(yaw);
+    }
+  }
+}
+
+float PfMap::roadDirection(double u, double v) const {
+  if (road_direction.empty()) return std::numeric_limits<float>::quiet_NaN();
+  const int c = static_cast<int>(std::floor((u + 0.5) / road_direction_step));
+  const int r = static_cast<int>(std::floor((v + 0.5) / road_direction_step));
+  if (c < 0 || r < 0 || c >= road_direction.cols || r >= road_direction.rows) return std::numeric_limits<float>::quiet_NaN();
+  return road_direction.at<float>(r, c);
 }
 
 void PfMap::setFeatureDistance(const cv::Mat& metres) {

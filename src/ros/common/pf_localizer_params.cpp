@@ -43,6 +43,8 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("alpha_slow", r.alpha_slow, r.alpha_slow);
   pnh.param("alpha_fast", r.alpha_fast, r.alpha_fast);
   pnh.param("recovery_min_share", r.recovery_min_share, r.recovery_min_share);
+  pnh.param("road_heading_share", core->pf.road_heading_share, core->pf.road_heading_share);
+  pnh.param("road_heading_sigma_rad", core->pf.road_heading_sigma_rad, core->pf.road_heading_sigma_rad);
   int seed = static_cast<int>(core->pf.seed);
   pnh.param("seed", seed, seed);
   require(seed >= 0, "seed must be >= 0");
@@ -57,6 +59,18 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("global_kld", core->global_kld, core->global_kld);
   pnh.param("global_until_frames", core->global_until_frames, core->global_until_frames);
   require(core->global_until_frames >= 1, "global_until_frames must be >= 1");
+  pf::HypothesisParams& h = core->global_hypotheses;
+  pnh.param("global_hypotheses", h.enabled, h.enabled);
+  pnh.param("hypothesis_cell_m", h.cell_m, h.cell_m);
+  pnh.param("hypothesis_cell_rad", h.cell_rad, h.cell_rad);
+  pnh.param("hypothesis_min_particles", h.min_particles, h.min_particles);
+  pnh.param("hypothesis_min_share", h.min_share, h.min_share);
+  pnh.param("max_hypotheses", h.max_hypotheses, h.max_hypotheses);
+  try {
+    pf::validate(h);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(std::string("parameter ~") + e.what());
+  }
   require(core->global_s_I > 0.0 && core->global_sigma_theta_rad >= 0.0 && core->global_sigma_v_mps >= 0.0 && core->global_until_sigma_m > 0.0,
           "global_s_I and global_until_sigma must be > 0, global_sigma_theta_rad and global_sigma_v_mps >= 0");
   pf::ModeParams& md = core->modes;
