@@ -90,7 +90,7 @@ double percentile(std::vector<double> v, double q) {
   return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5)];
 }
 
-void writeFrame(std::ostream& csv, const pf::FrameInput& in, const pf::Localizer& loc) {
+void writeFrame(std::ostream& csv, const pf::FrameInput& in, const pf::Localizer& loc, double ms) {
   const pf::ParticleFilter& f = loc.filter();
   const pf::Particles& P = f.particles();
   const std::vector<double> w = f.weights();
@@ -99,7 +99,7 @@ void writeFrame(std::ostream& csv, const pf::FrameInput& in, const pf::Localizer
   const pf::Pose2 o = loc.online(), h = P.pose(f.heaviest());
   csv << std::fixed << in.stamp << "," << o.x << "," << o.y << "," << o.theta << "," << mx << "," << my << "," << h.x
       << "," << h.y << "," << f.stats().ess << "," << P.size() << "," << in.top_view.size() << ","
-      << f.stats().hypotheses << "," << (loc.globalPhase() ? 1 : 0) << "\n";
+      << f.stats().hypotheses << "," << (loc.globalPhase() ? 1 : 0) << "," << ms << "\n";
 }
 
 // hypotheses.csv: every `every` frames, the ten heaviest hypotheses of the particle set (as the
@@ -166,7 +166,7 @@ int run(const ros::NodeHandle& pnh) {
   }
   // frames.csv: per frame, the online estimate, the weighted mean and the heaviest particle.
   std::ofstream csv(out + "/frames.csv");
-  csv << "stamp,online_x,online_y,online_theta,mean_x,mean_y,heavy_x,heavy_y,ess,count,points,hypotheses,global\n";
+  csv << "stamp,online_x,online_y,online_theta,mean_x,mean_y,heavy_x,heavy_y,ess,count,points,hypotheses,global,ms\n";
   for (std::size_t k = 1; k < rec.odometry.size(); ++k) {
     pf::FrameInput in;
     in.stamp = rec.odometry[k]->header.stamp.toSec();
@@ -177,7 +177,7 @@ int run(const ros::NodeHandle& pnh) {
     const auto start = std::chrono::steady_clock::now();
     loc.update(in);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
-    writeFrame(csv, in, loc);
+    writeFrame(csv, in, loc, ms.back());
     if (dump_every > 0 && ms.size() % static_cast<std::size_t>(dump_every) == 0) writeHypotheses(hyp_csv, in.stamp, loc);
   }
   loc.writeTrajectories(out + "/trajectory_pf_online.tum", out + "/trajectory_pf_smoothed.tum");

@@ -23,11 +23,11 @@ particles_global: 50000
 # and sigma_v_mps, VO is the speed control (vo_gain_v 1) and the VO factor is off, until the whole
 # cloud's position std dev is under global_until_sigma (m).
 # Sharper values let lucky wrong particles win before the road's shape has told them apart.
-global_s_I: 0.3
+global_s_I: 1.0                # urban (synthetic inputs on the urban map): 0.3 and 0.6 locked onto a block 130 m off, 1.0 converged
 global_sigma_theta_rad: 0.03
 global_sigma_v_mps: 2.5
 global_until_sigma: 2.0
-global_until_frames: 10        # ... for this many frames in a row
+global_until_frames: 100       # ... for this many frames in a row (10 s at 10 Hz: the urban grid needs the time)
 global_kld: true               # KLD-sampling after the global phase, so the 50k particles shrink
 # During the global phase, resampling can keep several hypotheses alive: the particles are grouped
 # into hypotheses (blobs linked through cells of hypothesis_cell_m x hypothesis_cell_m x
@@ -35,9 +35,9 @@ global_kld: true               # KLD-sampling after the global phase, so the 50k
 # share falls below hypothesis_min_share of the heaviest (at most max_hypotheses, the heaviest, kept).
 # Poses drawn on the road (global init, recovery) take the road's direction, either way, with this
 # probability (noise road_heading_sigma_rad) where the road map shows one; others a uniform heading.
-road_heading_share: 0.0
+road_heading_share: 0.8        # urban: 0 never put a particle near the truth with its heading among 50k
 road_heading_sigma_rad: 0.1    # rad
-global_hypotheses: false
+global_hypotheses: true
 hypothesis_cell_m: 5.0         # m
 hypothesis_cell_rad: 0.7854    # rad (45 deg)
 hypothesis_min_particles: 100
