@@ -29,6 +29,18 @@ global_sigma_v_mps: 2.5        # m/s; speed noise of the global phase (for sigma
 global_until_sigma: 2.0        # m; the global phase ends when the cloud's position std dev is under this ...
 global_until_frames: 10        # ... for this many frames in a row
 global_kld: true               # KLD-sampling after the global phase, so the 50k particles shrink
+# Two aids for self-similar maps (an urban grid), off until checked on the real drives: on
+# synthetic filter inputs of the urban map, road_heading_share 0.8 + global_hypotheses true +
+# global_s_I 1.0 + global_until_frames 100 found the right block with one seed out of two, where
+# these defaults lock onto a wrong block.
+road_heading_share: 0.0        # share of the poses drawn on the road (global start, recovery) that take the road's direction, either way
+road_heading_sigma_rad: 0.1    # rad; heading noise about the road's direction
+global_hypotheses: false       # in the global phase, resample each hypothesis with its own total weight (a lighter right one survives)
+hypothesis_cell_m: 5.0         # m; particles in linked cells of this size (and hypothesis_cell_rad) form one hypothesis
+hypothesis_cell_rad: 0.7854    # rad (45 deg); the heading size of those cells
+hypothesis_min_particles: 100  # particles each hypothesis keeps at resampling, whatever its weight
+hypothesis_min_share: 1.0e-6   # a hypothesis lighter than this share of the heaviest is dropped
+max_hypotheses: 100            # at most this many hypotheses (the heaviest) are kept
 
 # --- Timing.
 transform_tolerance: 0.1       # s; map -> odom is future-dated by this, as amcl does
