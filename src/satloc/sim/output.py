@@ -1,8 +1,6 @@
 """Writes the dataset folder of DESIGN §4: drive.bag, ground_truth.tum, gt_disparity/."""
 import math
 import os
-import queue
-import threading
 
 import cv2
 import numpy as np
@@ -117,41 +115,6 @@ class BagWriter:
 
     def close(self):
         self.bag.close()
-
-
-class InOrderWorker:
-    """Runs submitted calls one after the other on a thread of its own; the first error
-    is raised again in the submitting thread (at the next submit, or at close)."""
-
-    def __init__(self, depth=8):
-        self._jobs = queue.Queue(depth)
-        self._error = None
-        self._thread = threading.Thread(target=self._run, name='satloc-sim-writer', daemon=True)
-        self._thread.start()
-
-    def _run(self):
-        while True:
-            job = self._jobs.get()
-            if job is None:
-                return
-            if self._error is None:
-                try:
-                    job[0](*job[1])
-                except BaseException as e:  # noqa: B902 (re-raised in the caller's thread)
-                    self._error = e
-
-    def submit(self, fn, *args):
-        if self._error is not None:
-            raise self._error
-        self._jobs.put((fn, args))
-
-    def close(self, check=True):
-        """Waits for the submitted calls; with `check`, raises the first error."""
-        if self._thread.is_alive():
-            self._jobs.put(None)
-            self._thread.join()
-        if check and self._error is not None:
-            raise self._error
 
 
 def tum_line(t, T):

@@ -3,6 +3,7 @@ import copy
 import math
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import yaml
@@ -11,6 +12,7 @@ from satloc.geo import LocalCartesian
 from satloc.mapbundle import write_bundle
 from satloc.sim import output, satellite
 from satloc.sim.builder import World
+from satloc.sim.writer import WriterProcess
 
 
 def _progress(total, enabled):
@@ -46,6 +48,40 @@ def render_pair(w, k, cam=None):
     return left, right, depth, label
 
 
+def _write_map(w, world, out, rng):
+    """The satellite image and road mask (map bundle), and the satellite patches if asked
+    for; returns (satellite image, misregistration)."""
+    sat, road, _, mis = satellite.render_satellite(w, rng)
+    geo = (w.geo_origin['lat'], w.geo_origin['lon'], 0.0)
+    res = float(world['satellite']['resolution_m'])
+    write_bundle(os.path.join(out, 'map'), sat, res, (w.sat_origin[0], w.sat_origin[1], 0.0), geo, road=road)
+    if world['satellite']['patches']:
+        satellite.write_patches(os.path.join(out, 'satellite_patches'), sat, w.sat_origin, res, geo, rng)
+    return sat, mis
+
+
+def _rendered_frames(w, n, distorter):
+    """(left, right, depth, label, render seconds) of frames 0 .. n-1. Frame k + 1 renders
+    on a thread of its own while the caller hands frame k to the writers (the renderer
+    releases the GIL), so the cores do not wait for the Python between two frames."""
+    def render(k):
+        r0 = time.perf_counter()
+        if distorter is None:
+            left, right, depth, label = render_pair(w, k)
+        else:
+            left, right, depth, label = render_pair(w, k, distorter.big)
+            depth, label = distorter.crop(depth), distorter.crop(label)
+            left, right = distorter.distort(left), distorter.distort(right)
+        return left, right, depth, label, time.perf_counter() - r0
+    with ThreadPoolExecutor(1, thread_name_prefix='satloc-sim-render') as pool:
+        ahead = pool.submit(render, 0)
+        for k in range(n):
+            frame = ahead.result()
+            if k + 1 < n:
+                ahead = pool.submit(render, k + 1)
+            yield frame
+
+
 def simulate(world, out, progress=True, max_frames=None, raw=False):
     """Writes the dataset; returns a summary dict (frames, distance, timings)."""
     t0 = time.time()
@@ -56,46 +92,31 @@ def simulate(world, out, progress=True, max_frames=None, raw=False):
     from satloc.sim import route
     w.exposure = 1.0 + world['sensor']['exposure_variation'] * route.smooth_noise(rng, n, 1.0, 0.97)
     t_world = time.time() - t0
-
-    sat, road, _, mis = satellite.render_satellite(w, rng)
-    geo = (w.geo_origin['lat'], w.geo_origin['lon'], 0.0)
-    res = float(world['satellite']['resolution_m'])
-    write_bundle(os.path.join(out, 'map'), sat, res, (w.sat_origin[0], w.sat_origin[1], 0.0), geo, road=road)
-    if world['satellite']['patches']:
-        satellite.write_patches(os.path.join(out, 'satellite_patches'), sat, w.sat_origin, res, geo, rng)
-    t_sat = time.time() - t0 - t_world
-
     cam = world['camera']
-    distorter = output.Distorter(cam, world['sensor']['raw_distortion']) if raw else None
-    bag = output.BagWriter(os.path.join(out, 'drive.bag'), cam, w.mount_left, w.mount_right,
-                           distortion=world['sensor']['raw_distortion'] if raw else None)
-    gps = world['gps']
-    local = LocalCartesian(geo[0], geo[1], 0.0)
-    outage_until = -1.0
-    bar = _progress(n, progress)
-    render_s = 0.0
-    tum = []
-    # The bag and the ground-truth files are written on a thread of their own while the
-    # next frame renders (the renderer releases the GIL): the writing no longer adds to
-    # the wall time. Jobs run in order, so the bag is the same.
-    writer = output.InOrderWorker()
+    # The bag and the gt_disparity files are written by a process of their own (see
+    # satloc.sim.writer); started here, its start-up overlaps the satellite render.
+    writer = WriterProcess((os.path.join(out, 'drive.bag'), cam, w.mount_left, w.mount_right),
+                           {'distortion': world['sensor']['raw_distortion'] if raw else None})
+    bar = None
     try:
-        for k in range(n):
+        sat, mis = _write_map(w, world, out, rng)
+        t_sat = time.time() - t0 - t_world
+        distorter = output.Distorter(cam, world['sensor']['raw_distortion']) if raw else None
+        gps = world['gps']
+        local = LocalCartesian(w.geo_origin['lat'], w.geo_origin['lon'], 0.0)
+        outage_until = -1.0
+        bar = _progress(n, progress)
+        render_s = 0.0
+        tum = []
+        for k, (left, right, depth, label, seconds) in enumerate(_rendered_frames(w, n, distorter)):
+            render_s += seconds
             t = float(w.times[k])
-            r0 = time.time()
-            if distorter is None:
-                left, right, depth, label = render_pair(w, k)
-            else:
-                left, right, depth, label = render_pair(w, k, distorter.big)
-                depth, label = distorter.crop(depth), distorter.crop(label)
-                left, right = distorter.distort(left), distorter.distort(right)
-            render_s += time.time() - r0
             T = w.poses[k]
-            writer.submit(bag.write_frame, t, left, right)
-            writer.submit(bag.write_odometry, t, T, (float(w.speed[k]), 0.0, 0.0), (0.0, 0.0, float(w.yaw_rate[k])))
+            writer.submit('write_frame', t, left, right)
+            writer.submit('write_odometry', t, T, (float(w.speed[k]), 0.0, 0.0), (0.0, 0.0, float(w.yaw_rate[k])))
             tum.append(output.tum_line(t, T))
             if k % int(world['gt_disparity_every']) == 0:
-                writer.submit(output.write_gt_disparity, os.path.join(out, 'gt_disparity'), k, depth, label,
+                writer.submit('gt_disparity', os.path.join(out, 'gt_disparity'), k, depth, label,
                               cam['fx'], cam['baseline_m'])
             if gps['enabled'] and (k % max(1, int(round(world['route']['rate_hz'] / gps['rate_hz']))) == 0):
                 if t > outage_until and rng.random() < gps['outage_fraction'] * 0.05:
@@ -103,13 +124,12 @@ def simulate(world, out, progress=True, max_frames=None, raw=False):
                 if t > outage_until:
                     e = rng.normal(0, gps['sigma_m'], 2)
                     lat, lon, alt = local.reverse(T[0, 3] + e[0], T[1, 3] + e[1], T[2, 3])
-                    writer.submit(bag.write_fix, t, float(lat), float(lon), float(alt), float(gps['sigma_m']))
+                    writer.submit('write_fix', t, float(lat), float(lon), float(alt), float(gps['sigma_m']))
             if bar is not None:
                 bar.update(1)
         writer.close()
     finally:
         writer.close(check=False)
-        bag.close()
         if bar is not None:
             bar.close()
     with open(os.path.join(out, 'ground_truth.tum'), 'w') as f:
