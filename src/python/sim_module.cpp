@@ -122,6 +122,17 @@ py::tuple render(const Scene& scene, const F64& dynamic, const py::dict& camera,
   return view_tuple(v);
 }
 
+/// An H x W (x C) numpy array and a cv::Mat header over its memory: the renderer writes
+/// straight into the array that Python receives (no copy of the images after rendering).
+template <typename T>
+py::array_t<T> numpy_image(int rows, int cols, int channels, int cv_type, cv::Mat* view) {
+  std::vector<py::ssize_t> shape{rows, cols};
+  if (channels > 1) shape.push_back(channels);
+  py::array_t<T> a(shape);
+  *view = cv::Mat(rows, cols, cv_type, a.mutable_data());
+  return a;
+}
+
 /// Both cameras of a stereo pair: ((rgb, depth, label) of the left, the same of the right).
 py::tuple render_pair(const Scene& scene, const F64& dynamic, const py::dict& camera, const F64& left_pose,
                       const F64& right_pose, double left_gain, double right_gain, double noise_sigma,
@@ -133,11 +144,16 @@ py::tuple render_pair(const Scene& scene, const F64& dynamic, const py::dict& ca
   settings.supersample = supersample;
   const std::vector<Primitive> dyn = primitives_from(dynamic, "dynamic");
   std::array<ViewImages, 2> v;
+  py::tuple views(2);
+  for (size_t i = 0; i < 2; ++i)
+    views[i] = py::make_tuple(numpy_image<uint8_t>(cam.height, cam.width, 3, CV_8UC3, &v[i].rgb),
+                              numpy_image<float>(cam.height, cam.width, 1, CV_32F, &v[i].depth),
+                              numpy_image<uint8_t>(cam.height, cam.width, 1, CV_8U, &v[i].label));
   {
     py::gil_scoped_release release;
-    v = render_stereo(scene, dyn, cam, L, R, ls, rs, settings);
+    render_stereo(scene, dyn, cam, L, R, ls, rs, settings, &v);
   }
-  return py::make_tuple(view_tuple(v[0]), view_tuple(v[1]));
+  return views;
 }
 
 py::tuple ortho(const Scene& scene, const F64& extra, double x0, double y0, int width, int height,

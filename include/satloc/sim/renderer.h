@@ -107,6 +107,14 @@ std::array<ViewImages, 2> render_stereo(const Scene& scene, const std::vector<Pr
                                         const Eigen::Isometry3d& map_T_right, const SensorModel& left_sensor,
                                         const SensorModel& right_sensor, const RenderSettings& settings);
 
+/// render_stereo() into `out`: images that already have the camera's size and type are
+/// drawn into in place (no allocation, e.g. buffers reused across frames, or memory that
+/// the caller owns); the others are allocated.
+void render_stereo(const Scene& scene, const std::vector<Primitive>& dynamic, const CameraModel& camera,
+                   const Eigen::Isometry3d& map_T_left, const Eigen::Isometry3d& map_T_right,
+                   const SensorModel& left_sensor, const SensorModel& right_sensor, const RenderSettings& settings,
+                   std::array<ViewImages, 2>* out);
+
 /// An orthographic top view.
 struct OrthoImages {
   cv::Mat rgb;   ///< CV_32FC3, linear RGB (the caller applies the satellite capture effects)

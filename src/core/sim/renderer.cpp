@@ -302,6 +302,7 @@ struct RowBuffers {
   std::vector<float> linear, noise;
   std::vector<int32_t> index;
   std::vector<uint8_t> sky_known;
+  std::vector<int> pending_label;  ///< pixels whose label is that of their queued ground sample (ss == 1)
   GroundQueue queue;
 };
 
@@ -324,7 +325,8 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
   auto* depth = view.out->depth.ptr<float>(v);
   auto* label = view.out->label.ptr<uint8_t>(v);
   const std::vector<const Culled*>* band_tiles = &view.tiles[static_cast<size_t>(v / kBand) * view.tiles_per_row];
-  std::vector<int> pending_label;  // pixels whose label is that of their queued ground sample (ss == 1)
+  std::vector<int>& pending_label = buf->pending_label;
+  pending_label.clear();
   GroundGuess t_ground;
   std::vector<GroundGuess> t_sample(static_cast<size_t>(ss));  // one chain per sub-row
   for (int u = 0; u < cam.width; ++u) {
@@ -384,7 +386,7 @@ void render_views(const Scene& scene, const std::vector<const ViewSetup*>& views
   for (size_t i = 1; i < views.size(); ++i)
     shares[i] = views[i]->R == views[i - 1]->R && views[i]->cam == views[i - 1]->cam;
   cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
-    RowBuffers buf;
+    thread_local RowBuffers buf;  // kept by each thread across bands and frames (no reallocation)
     for (int b = range.start; b < range.end; ++b)
       for (int v = b * kBand; v < std::min(cam.height, (b + 1) * kBand); ++v)
         for (size_t i = 0; i < views.size(); ++i) render_row(scene, *views[i], settings, v, shares[i], &buf);
@@ -407,10 +409,17 @@ std::array<ViewImages, 2> render_stereo(const Scene& scene, const std::vector<Pr
                                         const Eigen::Isometry3d& map_T_right, const SensorModel& left_sensor,
                                         const SensorModel& right_sensor, const RenderSettings& settings) {
   std::array<ViewImages, 2> out;
-  const ViewSetup left(scene, dynamic, cam, map_T_left, left_sensor, &out[0]);
-  const ViewSetup right(scene, dynamic, cam, map_T_right, right_sensor, &out[1]);
-  render_views(scene, {&left, &right}, settings);
+  render_stereo(scene, dynamic, cam, map_T_left, map_T_right, left_sensor, right_sensor, settings, &out);
   return out;
+}
+
+void render_stereo(const Scene& scene, const std::vector<Primitive>& dynamic, const CameraModel& cam,
+                   const Eigen::Isometry3d& map_T_left, const Eigen::Isometry3d& map_T_right,
+                   const SensorModel& left_sensor, const SensorModel& right_sensor, const RenderSettings& settings,
+                   std::array<ViewImages, 2>* out) {
+  const ViewSetup left(scene, dynamic, cam, map_T_left, left_sensor, &(*out)[0]);
+  const ViewSetup right(scene, dynamic, cam, map_T_right, right_sensor, &(*out)[1]);
+  render_views(scene, {&left, &right}, settings);
 }
 
 }  // namespace satloc::sim
