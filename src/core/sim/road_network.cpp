@@ -87,9 +87,22 @@ RoadHit RoadNetwork::nearest(double x, double y) const {
     const double bx = std::max(std::max(g.x0 - x, x - g.x1), 0.0), by = std::max(std::max(g.y0 - y, y - g.y1), 0.0);
     if (bx * bx + by * by > g.reach2) continue;
     const double px = x - g.ax, py = y - g.ay;
-    const double t = g.len2 > 0.0 ? std::clamp((px * g.dx + py * g.dy) / g.len2, 0.0, 1.0) : 0.0;
+    // clamp(dot / len2, 0, 1) without the division where the clamp decides (the same t:
+    // the division is monotonic), which is most candidates: the neighbours of the
+    // nearest segment along its road.
+    const double dot = px * g.dx + py * g.dy;
+    const double t = g.len2 > 0.0 && dot > 0.0 ? (dot >= g.len2 ? 1.0 : dot / g.len2) : 0.0;
     const double ex = x - (g.ax + t * g.dx), ey = y - (g.ay + t * g.dy);
-    const double dist = std::sqrt(ex * ex + ey * ey);
+    const double d2 = ex * ex + ey * ey;
+    // Once a road is found, a segment farther than its half width plus max(best edge
+    // distance, 0) can neither be the nearest nor a second road covering the point (only
+    // a second one on its asphalt, edge < 0, counts): skip its square root. The margin
+    // is far above rounding, so the result is that of the full test.
+    if (hit.road >= 0) {
+      const double limit = g.half + std::max(best_edge, 0.0);
+      if (d2 > limit * limit * (1.0 + 1e-9)) continue;
+    }
+    const double dist = std::sqrt(d2);
     const double edge = dist - g.half;
     if (edge > reach_) continue;
     if (edge < best_edge) {
