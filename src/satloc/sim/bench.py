@@ -8,10 +8,13 @@ over `generate_runs` generations (none with quick=True).
 
 The machine is shared, so a second file (`*_detail.json` beside the first) records the
 conditions: the load average before and after, the CPU seconds per pair (which does not
-depend on how many cores the benchmark got) and every run's figure.
+depend on how many cores the benchmark got) with the rate it gives on free cores, and for
+each generation its frames per second and CPU seconds (user and system, the writer
+process included).
 """
 import json
 import os
+import resource
 import shutil
 import tempfile
 import time
@@ -42,8 +45,14 @@ def _generate(world, keep):
         shutil.rmtree(keep)
     try:
         t = time.perf_counter()
+        c0 = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
         summary = simulate(world, out, progress=False)
-        return time.perf_counter() - t, summary
+        wall = time.perf_counter() - t
+        c1 = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        # CPU seconds of this process and of the writer process (a child that has ended).
+        summary['cpu_user_s'] = sum(b.ru_utime - a.ru_utime for a, b in zip(c0, c1))
+        summary['cpu_sys_s'] = sum(b.ru_stime - a.ru_stime for a, b in zip(c0, c1))
+        return wall, summary
     finally:
         if not keep:
             shutil.rmtree(out, ignore_errors=True)
@@ -65,13 +74,19 @@ def run_bench(json_path, quick=False, frames=15, runs=3, generate_runs=1, keep=N
             wall, summary = _generate(load_world(preset='paper_2km'), keep)
             generated.append({'wall_s': round(wall, 1), 'frames': summary['frames'],
                               'distance_m': round(summary['distance_m'], 1),
-                              'render_pairs_per_s': round(summary['pairs_per_s'], 2)})
+                              'frames_per_s': round(summary['frames'] / wall, 2),
+                              'render_pairs_per_s': round(summary['pairs_per_s'], 2),
+                              'world_s': round(summary['world_s'], 1), 'satellite_s': round(summary['satellite_s'], 1),
+                              'cpu_user_s': round(summary['cpu_user_s'], 1),
+                              'cpu_sys_s': round(summary['cpu_sys_s'], 1)})
         result['paper_2km_generate_s'] = round(float(np.median([g['wall_s'] for g in generated])), 1)
     detail = {'date_utc': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()), 'cpus': os.cpu_count(),
               'load_avg_1_5_15_before': [round(v, 2) for v in load_before],
               'load_avg_1_5_15_after': [round(v, 2) for v in os.getloadavg()],
               'frames_per_run': frames, 'render_runs_pairs_per_s': [round(r, 2) for r in rates],
               'cpu_s_per_pair_median': round(float(np.median(cpus)), 3),
+              # what the CPU time per pair gives on this machine's cores when nothing else runs
+              'pairs_per_s_on_free_cores': round(os.cpu_count() / float(np.median(cpus)), 2),
               'paper_2km_generations': generated}
     os.makedirs(os.path.dirname(os.path.abspath(json_path)), exist_ok=True)
     with open(json_path, 'w') as f:
