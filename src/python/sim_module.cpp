@@ -6,10 +6,13 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <cstring>
 #include <memory>
 #include <stdexcept>
 #include <string>
+
+#include <opencv2/core/utility.hpp>
 
 #include "satloc/geo/local_frame.h"
 #include "satloc/sim/renderer.h"
@@ -183,17 +186,28 @@ void set_albedo_map(Scene& scene, const py::array_t<float, py::array::c_style | 
 }
 
 /// Nearest-road query for N points: (road index or -1, signed offset, arc length, distance).
+/// The points are independent, so both cores share them (the satellite's road mask asks
+/// for every pixel of the map).
 py::tuple road_query(const Scene& scene, const F64& xy) {
   if (xy.ndim() != 2 || xy.shape(1) != 2) throw std::invalid_argument("road_query: expected an N x 2 array");
   const py::ssize_t n = xy.shape(0);
   py::array_t<int> road(n);
   py::array_t<double> offset(n), s(n), dist(n);
-  for (py::ssize_t i = 0; i < n; ++i) {
-    const RoadHit h = scene.roads().nearest(xy.at(i, 0), xy.at(i, 1));
-    road.mutable_at(i) = h.road;
-    offset.mutable_at(i) = h.offset;
-    s.mutable_at(i) = h.s;
-    dist.mutable_at(i) = h.road >= 0 ? h.distance : 1e9;
+  const double* p = xy.data();
+  int* r = road.mutable_data();
+  double *o = offset.mutable_data(), *a = s.mutable_data(), *d = dist.mutable_data();
+  {
+    py::gil_scoped_release release;
+    constexpr py::ssize_t kChunk = 1 << 14;
+    cv::parallel_for_(cv::Range(0, static_cast<int>((n + kChunk - 1) / kChunk)), [&](const cv::Range& range) {
+      for (py::ssize_t i = range.start * kChunk; i < std::min(n, range.end * kChunk); ++i) {
+        const RoadHit h = scene.roads().nearest(p[2 * i], p[2 * i + 1]);
+        r[i] = h.road;
+        o[i] = h.offset;
+        a[i] = h.s;
+        d[i] = h.road >= 0 ? h.distance : 1e9;
+      }
+    });
   }
   return py::make_tuple(road, offset, s, dist);
 }
