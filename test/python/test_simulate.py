@@ -334,6 +334,18 @@ def test_missing_road_file_is_named(tmp_path):
 
 
 @needs_sim
+def test_a_bag_that_cannot_be_written_is_named(tmp_path):
+    """The bag is written by a process of its own (satloc.sim.writer): its error still
+    reaches the command line as a message naming the file, with no traceback."""
+    out = tmp_path / 'out'
+    (out / 'drive.bag').mkdir(parents=True)   # a folder where the bag should go
+    r = run_simulate('--world', write_world(str(tmp_path), TINY), '--out', str(out), '--max-frames', '3')
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert 'Traceback' not in r.stderr
+    assert r.stderr.startswith('simulate: error: ') and 'drive.bag' in r.stderr, r.stderr
+
+
+@needs_sim
 def test_osm_without_drivable_road_is_an_error(tmp_path):
     osm = tmp_path / 'paths.osm'
     osm.write_text('<?xml version="1.0"?>\n<osm version="0.6">\n'
