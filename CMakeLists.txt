@@ -16,6 +16,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2
 find_package(Eigen3 REQUIRED)
 find_package(GDAL REQUIRED)
 find_package(yaml-cpp REQUIRED)
+find_package(PNG REQUIRED)
 # GeographicLib ships a Find module outside CMake's default path on Debian and Ubuntu.
 find_path(GeographicLib_INCLUDE_DIR GeographicLib/LocalCartesian.hpp REQUIRED)
 find_library(GeographicLib_LIBRARY NAMES GeographicLib Geographic REQUIRED)
@@ -51,7 +52,7 @@ target_include_directories(satloc_core PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_include_directories(satloc_core SYSTEM PUBLIC
   ${OpenCV_INCLUDE_DIRS} ${GeographicLib_INCLUDE_DIR} ${YAML_CPP_INCLUDE_DIR})
 target_link_libraries(satloc_core PUBLIC
-  ${OpenCV_LIBS} Eigen3::Eigen GDAL::GDAL ${YAML_CPP_LIBRARIES} ${GeographicLib_LIBRARY})
+  ${OpenCV_LIBS} Eigen3::Eigen GDAL::GDAL PNG::PNG ${YAML_CPP_LIBRARIES} ${GeographicLib_LIBRARY})
 target_compile_options(satloc_core PRIVATE ${SATLOC_WARNINGS})
 
 # ---------------------------------------------------------------------------

@@ -40,6 +40,7 @@
   <depend>eigen</depend>
   <depend>yaml-cpp</depend>
   <depend>libgdal-dev</depend>
+  <depend>libpng-dev</depend>
   <depend>geographiclib</depend>
 
   <!-- Python tools -->

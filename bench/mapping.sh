@@ -10,7 +10,9 @@
 # scores the road surface against the simulator's terrain. ms_median is the median over
 # the drive's frames of the merge + overlay time of one frame (what cloud_mapper does per
 # cloud; the stereo is stereo_depth's); peak_rss_mb is build_map's own peak, stereo included.
-# MAPPING_MAX_FRAMES limits the drive to its first N frames (default: all).
+# MAPPING_MAX_FRAMES limits the drive to its first N frames (default: all). MAPPING_BLOCK=NAME
+# puts the figures under that key of mapping.json, beside the others (e.g. pf_smoothed with
+# MAPPING_TRAJECTORY=OUT/trajectory_pf_smoothed.tum after the ground truth's run).
 set -euo pipefail
 DATASET=${MAPPING_DATASET:-data/paper_2km}
 TRAJECTORY=${MAPPING_TRAJECTORY:-$DATASET/ground_truth.tum}
@@ -24,9 +26,11 @@ if [ ! -f "$DATASET/drive.bag" ]; then
   [ "$DATASET" = data/paper_2km ] || { echo "bench/mapping.sh: no $DATASET/drive.bag" >&2; exit 2; }
   rosrun satloc simulate --preset paper_2km --out "$DATASET"
 fi
-run=$out/mapping_run
+run=$out/mapping_run${MAPPING_BLOCK:+_$MAPPING_BLOCK}
 rm -rf "$run"
 args=(--dataset "$DATASET" --trajectory "$TRAJECTORY" --out "$run" --labels)
 [ -n "${MAPPING_MAX_FRAMES:-}" ] && args+=(--max-frames "$MAPPING_MAX_FRAMES")
 nice -n 10 rosrun satloc build_map "${args[@]}"
-/usr/bin/python3 bench/mapping_score.py --dataset "$DATASET" --run "$run" --out "$out/mapping.json"
+score=(--dataset "$DATASET" --run "$run" --out "$out/mapping.json")
+[ -n "${MAPPING_BLOCK:-}" ] && score+=(--block "$MAPPING_BLOCK")
+/usr/bin/python3 bench/mapping_score.py "${score[@]}"

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Scores a build_map run for mapping.json (DESIGN §9).
 
-  mapping_score.py --dataset DATASET --run RUN_DIR --out results/bench/mapping.json
+  mapping_score.py --dataset DATASET --run RUN_DIR --out results/bench/mapping.json [--block NAME]
 
 Takes size_ratio_pct, occupied_kept_pct, overlay_dynamic_pct, peak_rss_mb and ms_median
 from RUN_DIR/build_map.json, and computes ground_rms_m: the RMS height of the merged road
@@ -9,8 +9,15 @@ points above the simulator's true ground surface (the world's terrain, rebuilt f
 DATASET/world.yaml). The road points are, in each cell on the bundle's road mask within
 ROAD_HALF_WIDTH_M of the driven path (the trajectory used: the road driven on), the cluster
 with the most points: the surface, seen by every frame that passed, where a car that
-passed or a sign above makes a lighter cluster. mapping_detail.json beside OUT also gives
-the figures for the lowest cluster per cell and for the road mask at any distance.
+passed or a sign above makes a lighter cluster.
+
+Cells whose road surface the cameras cannot see are not road points: those under the
+footprint of a static object of the world (a parked car half on the road, a pole, a trunk;
+FOOTPRINT_MARGIN_M around it for stereo's fattened edges) hold the object's clusters
+only. They are left out of ground_rms_m and counted; mapping_detail.json gives the RMS
+with them (rms_with_covered_cells_m), for the lowest cluster per cell, and for the road
+mask at any distance. With --block NAME the figures go into OUT under that key (e.g. the
+smoothed PF trajectory's run beside the ground truth's), the other blocks kept.
 """
 import argparse
 import json
@@ -36,6 +43,38 @@ def read_ply(path):
 
 
 ROAD_HALF_WIDTH_M = 5.0
+FOOTPRINT_MARGIN_M = 0.25
+# Primitive shapes and materials of satloc.sim.scenery.
+BOX, CYL, ELL = 0, 1, 2
+LEAVES = 1
+
+
+def covered_by_statics(xy, statics):
+    """True where (x, y) lies under the footprint of a static object (canopies excepted:
+    the road under a tree's crown is seen from the car), with FOOTPRINT_MARGIN_M."""
+    from scipy.spatial import cKDTree
+    covered = np.zeros(len(xy), bool)
+    if len(xy) == 0 or len(statics) == 0:
+        return covered
+    tree = cKDTree(xy)
+    for row in statics:
+        shape, cx, cy, _, yaw, hx, hy = row[:7]
+        if int(row[11]) == LEAVES:
+            continue
+        reach = float(np.hypot(hx, hy)) + FOOTPRINT_MARGIN_M
+        idx = np.array(tree.query_ball_point([cx, cy], reach), dtype=np.int64)
+        if len(idx) == 0:
+            continue
+        d = xy[idx] - [cx, cy]
+        c, s = np.cos(yaw), np.sin(yaw)
+        u, v = d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c
+        m = FOOTPRINT_MARGIN_M
+        if int(shape) == BOX:
+            inside = (np.abs(u) <= hx + m) & (np.abs(v) <= hy + m)
+        else:
+            inside = (u / (hx + m)) ** 2 + (v / (hy + m)) ** 2 <= 1.0
+        covered[idx[inside]] = True
+    return covered
 
 
 def road_surface(points, bundle_dir, cell, path_xy=None, pick='heaviest'):
@@ -66,6 +105,7 @@ def main():
     ap.add_argument('--dataset', required=True)
     ap.add_argument('--run', required=True, help='the OUT folder of build_map')
     ap.add_argument('--out', required=True)
+    ap.add_argument('--block', help='write the figures under this key of OUT, keeping its other keys')
     a = ap.parse_args()
     stats = json.load(open(os.path.join(a.run, 'build_map.json')))
     from satloc.sim.builder import World
@@ -84,21 +124,36 @@ def main():
     def rms(e):
         return float(np.sqrt(np.mean(e ** 2)))
 
-    err = height_error(road_surface(points, bundle, cell, path_xy))
+    surface = road_surface(points, bundle, cell, path_xy)
+    err_all = height_error(surface)
+    covered = covered_by_statics(np.c_[surface['x'], surface['y']].astype(float), world.statics)
+    err = err_all[~covered]
+    lowest = road_surface(points, bundle, cell, path_xy, 'lowest')
+    lowest_err = height_error(lowest)[~covered_by_statics(np.c_[lowest['x'], lowest['y']].astype(float), world.statics)]
     result = {'size_ratio_pct': stats['size_ratio_pct'], 'occupied_kept_pct': stats['occupied_kept_pct'],
               'ground_rms_m': rms(err),
               'overlay_dynamic_pct': stats['overlay']['dynamic_pct'], 'peak_rss_mb': stats['peak_rss_mb'],
-              'ms_median': stats['ms_median']}
+              'ms_median': stats['ms_median'], 'cpu_ms_median': stats.get('cpu_ms_median'),
+              'ply_size_ratio_pct': stats.get('ply_size_ratio_pct'), 'filters': stats.get('filters'),
+              'trajectory': stats['trajectory']}
     detail = {'build_map': stats, 'ground': {
-        'road_cells': int(len(err)), 'bias_m': float(np.mean(err)), 'median_abs_m': float(np.median(np.abs(err))),
-        'p95_abs_m': float(np.percentile(np.abs(err), 95)), 'within_10cm_pct': float(100 * np.mean(np.abs(err) < 0.1)),
-        'road_half_width_m': ROAD_HALF_WIDTH_M,
-        'rms_lowest_cluster_m': rms(height_error(road_surface(points, bundle, cell, path_xy, 'lowest'))),
+        'road_cells': int(len(err)), 'covered_cells': int(np.sum(covered)), 'bias_m': float(np.mean(err)),
+        'median_abs_m': float(np.median(np.abs(err))), 'p95_abs_m': float(np.percentile(np.abs(err), 95)),
+        'p99_abs_m': float(np.percentile(np.abs(err), 99)), 'within_10cm_pct': float(100 * np.mean(np.abs(err) < 0.1)),
+        'road_half_width_m': ROAD_HALF_WIDTH_M, 'footprint_margin_m': FOOTPRINT_MARGIN_M,
+        'rms_with_covered_cells_m': rms(err_all),
+        'rms_covered_cells_m': rms(err_all[covered]) if np.any(covered) else None,
+        'rms_lowest_cluster_m': rms(lowest_err),
         'rms_whole_road_mask_m': rms(height_error(road_surface(points, bundle, cell)))}}
+    if a.block:
+        previous = json.load(open(a.out)) if os.path.isfile(a.out) else {}
+        previous[a.block] = result
+        result = previous
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     with open(a.out, 'w') as f:
         json.dump(result, f, indent=1)
-    with open(os.path.join(os.path.dirname(os.path.abspath(a.out)), 'mapping_detail.json'), 'w') as f:
+    detail_name = 'mapping_detail%s.json' % ('_' + a.block if a.block else '')
+    with open(os.path.join(os.path.dirname(os.path.abspath(a.out)), detail_name), 'w') as f:
         json.dump(detail, f, indent=1)
     print(json.dumps(result))
 

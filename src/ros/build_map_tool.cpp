@@ -6,6 +6,7 @@
 // and converted without a copy through Python (the 2 km drive is a 7 GB bag).
 // Writes OUT/cloud.ply (and cloud.pcd with --pcd), OUT/overlay.png with overlay.pgw and
 // overlay.yaml, and OUT/build_map.json: the figures of DESIGN §9's mapping.json and more.
+#include <malloc.h>
 #include <sys/resource.h>
 #include <time.h>
 #include <yaml-cpp/yaml.h>
@@ -19,6 +20,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <unordered_map>
 
 #include "satloc/mapping/cloud_io.h"
@@ -102,6 +104,8 @@ void readConfig(const std::string& path, mapping::CloudMapParams* c, mapping::Ov
   get("z_tolerance", &c->z_tolerance);
   get("max_clusters_per_cell", &c->max_clusters_per_cell);
   get("max_clusters", &c->max_clusters);
+  get("max_range_m", &c->max_range_m);
+  get("min_cluster_points", &c->min_cluster_points);
   get("overlay_resolution", &o->resolution);
   get("overlay_max_range_m", &o->max_range_m);
   get("overlay_max_height_m", &o->max_height_m);
@@ -114,9 +118,13 @@ void readConfig(const std::string& path, mapping::CloudMapParams* c, mapping::Ov
 class CellCounter {
  public:
   explicit CellCounter(double cell) : cell_(cell) {}
-  void add(const stereo::PointCloud& cloud, const Eigen::Isometry3d& T) {
+  /// Counts the cells of the points of `cloud` (placed by T) within `max_range` of its origin.
+  void add(const stereo::PointCloud& cloud, const Eigen::Isometry3d& T,
+           float max_range = std::numeric_limits<float>::infinity()) {
     const Eigen::Affine3f Tf = T.cast<float>();
+    const float r2 = max_range * max_range;
     for (const auto& q : cloud.xyz) {
+      if (q.x * q.x + q.y * q.y + q.z * q.z > r2) continue;
       const Eigen::Vector3f p = Tf * Eigen::Vector3f(q.x, q.y, q.z);
       if (!p.allFinite() || p.cwiseAbs().maxCoeff() > 1e6f) continue;
       const int64_t cx = static_cast<int64_t>(std::floor(p.x() / cell_));
@@ -202,9 +210,13 @@ int run(const Options& o) {
   mapping::CloudMap map(map_params);
   mapping::OverlayCanvas canvas(bundle.grid, overlay_params);
   CellCounter raw_cells(map_params.cell_size);
+  // The raw cells that points within each range see: what a range limit would keep.
+  const std::vector<float> ranges = {10.f, 15.f, 20.f, 25.f, 30.f};
+  std::vector<CellCounter> raw_cells_within(ranges.size(), CellCounter(map_params.cell_size));
   fs::create_directories(o.out);
 
-  std::vector<double> map_ms, map_cpu_ms, stereo_ms;
+  std::vector<double> map_ms, map_cpu_ms, insert_cpu_ms, paste_cpu_ms, stereo_ms;
+  double peak_map_mb = 0.0;
   size_t used = 0, no_pose = 0, labelled_frames = 0, raw_points = 0;
   double first_stamp = 0.0, last_stamp = 0.0;
   StereoPair pair;
@@ -235,10 +247,16 @@ int run(const Options& o) {
     const double cpu0 = threadCpuMs();
     const auto t2 = std::chrono::steady_clock::now();
     map.insert(cloud, map_T_cloud);
+    const double cpu1 = threadCpuMs();
     canvas.paste(cloud, map_T_cloud, *map_T_base, labels.empty() ? nullptr : &labels);
     const auto t3 = std::chrono::steady_clock::now();
-    map_cpu_ms.push_back(threadCpuMs() - cpu0);
+    const double cpu2 = threadCpuMs();
+    map_cpu_ms.push_back(cpu2 - cpu0);
+    insert_cpu_ms.push_back(cpu1 - cpu0);
+    paste_cpu_ms.push_back(cpu2 - cpu1);
+    peak_map_mb = std::max(peak_map_mb, map.memoryBytes() / 1e6);
     raw_cells.add(cloud, map_T_cloud);
+    for (size_t k = 0; k < ranges.size(); ++k) raw_cells_within[k].add(cloud, map_T_cloud, ranges[k]);
     raw_points += cloud.size();
     stereo_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
     map_ms.push_back(std::chrono::duration<double, std::milli>(t3 - t2).count());
@@ -250,38 +268,62 @@ int run(const Options& o) {
   if (used == 0) throw std::runtime_error(o.trajectory + ": no stereo pair of the bag has a pose in the trajectory");
 
   const size_t cloud_bytes = mapping::writePly((fs::path(o.out) / "cloud.ply").string(), map);
+  const mapping::GridFileStats grid = mapping::writeGridPly((fs::path(o.out) / "cloud_grid.ply").string(), map);
   if (o.pcd) mapping::writePcd((fs::path(o.out) / "cloud.pcd").string(), map);
   const mapping::CloudMapStats s = map.stats();
-  map.clear();  // the rendered overlay is large too: keep the peak memory the larger of the two
-  const auto image = canvas.render(bundle.satellite);
-  mapping::writeOverlay((fs::path(o.out) / "overlay.png").string(), image, bundle.geo_origin);
+  const mapping::ExportStats kept = map.exportStats();
+  map.clear();  // the overlay's strips need little, but give the map's memory back first
+  malloc_trim(0);
+  const geo::GridGeometry image = mapping::writeOverlay((fs::path(o.out) / "overlay.png").string(), canvas,
+                                                        bundle.satellite, bundle.geo_origin);
   const OverlayCount road = countRoadPixels(canvas, bundle);
 
-  const double raw_bytes = 16.0 * raw_points;  // stereo/points2: float32 x, y, z, rgb
+  // A raw point is what stereo_depth publishes: a PointCloud2 of float32 x, y, z, rgb
+  // (point_step 16). The merged map is compared in its compact grid file (8 bytes a
+  // cluster) and in the float PLY (19 bytes) for viewers.
+  const double raw_bytes = 16.0 * raw_points;
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  char json[2048];
+  std::string within = "{";
+  for (size_t k = 0; k < ranges.size(); ++k)
+    within += (k ? ", \"" : "\"") + std::to_string(static_cast<int>(ranges[k])) + "\": " +
+              std::to_string(100.0 * raw_cells_within[k].count() / std::max<size_t>(raw_cells.count(), 1));
+  within += "}";
+  char json[4096];
   std::snprintf(json, sizeof(json),
       "{\"dataset\": \"%s\", \"trajectory\": \"%s\", \"first_stamp\": %.6f, \"last_stamp\": %.6f,\n"
       " \"pairs_in_bag\": %zu, \"pairs_used\": %zu, \"every\": %ld,\n"
-      " \"pairs_without_pose\": %zu, \"raw_points\": %zu, \"raw_bytes\": %.0f, \"cloud_points\": %zu,\n"
-      " \"cloud_bytes\": %zu, \"size_ratio_pct\": %.4f, \"raw_cells\": %zu, \"kept_cells\": %zu,\n"
-      " \"occupied_kept_pct\": %.4f, \"invalid_points\": %zu, \"dropped_points\": %zu, \"cell_size_m\": %g,\n"
+      " \"pairs_without_pose\": %zu, \"raw_points\": %zu, \"raw_point_bytes\": 16, \"raw_bytes\": %.0f,\n"
+      " \"cloud_points\": %zu, \"cloud_bytes\": %zu, \"ply_size_ratio_pct\": %.4f,\n"
+      " \"grid_bytes\": %zu, \"grid_tiles\": %zu, \"grid_clamped_z\": %zu, \"size_ratio_pct\": %.4f,\n"
+      " \"raw_cells\": %zu, \"kept_cells\": %zu, \"occupied_kept_pct\": %.4f, \"cell_size_m\": %g,\n"
+      " \"raw_cells_pct_seen_within_m\": %s,\n"
+      " \"filters\": {\"invalid_points\": %zu, \"max_range_m\": %g, \"out_of_range_points\": %zu,\n"
+      "   \"max_clusters\": %zu, \"dropped_points\": %zu, \"min_cluster_points\": %u,\n"
+      "   \"outlier_clusters\": %zu, \"outlier_points\": %zu, \"merged_clusters\": %zu},\n"
       " \"overlay\": {\"resolution_m\": %g, \"width\": %d, \"height\": %d, \"known_px\": %zu, \"tiles\": %zu,\n"
       "   \"road_px\": %zu, \"road_labelled_px\": %zu, \"road_moving_px\": %zu, \"labelled_pairs\": %zu,\n"
       "   \"dynamic_pct\": %.4f},\n"
-      " \"ms_median\": %.3f, \"cpu_ms_median\": %.3f, \"stereo_ms_median\": %.3f, \"peak_rss_mb\": %.1f, \"wall_s\": %.1f}\n",
-      o.dataset.c_str(), o.trajectory.c_str(), first_stamp, last_stamp, bag.pairCount(), used, o.every, no_pose, raw_points, raw_bytes, s.clusters,
-      cloud_bytes, 100.0 * cloud_bytes / std::max(raw_bytes, 1.0), raw_cells.count(), s.cells,
-      100.0 * s.cells / std::max<size_t>(raw_cells.count(), 1), s.invalid, s.dropped, map_params.cell_size,
-      overlay_params.resolution, image.bgr.cols, image.bgr.rows, canvas.knownPixels(), canvas.tiles(), road.road,
-      road.labelled, road.moving, labelled_frames, road.labelled ? 100.0 * road.moving / road.labelled : 0.0,
-      median(map_ms), median(map_cpu_ms), median(stereo_ms), peakRssMb(), wall_s);
+      " \"ms_median\": %.3f, \"cpu_ms_median\": %.3f, \"insert_cpu_ms_median\": %.3f, \"paste_cpu_ms_median\": %.3f,\n"
+      " \"stereo_ms_median\": %.3f, \"peak_rss_mb\": %.1f, \"peak_map_mb\": %.1f, \"overlay_tiles_mb\": %.1f,\n"
+      " \"wall_s\": %.1f}\n",
+      o.dataset.c_str(), o.trajectory.c_str(), first_stamp, last_stamp, bag.pairCount(), used, o.every, no_pose,
+      raw_points, raw_bytes, kept.clusters, cloud_bytes, 100.0 * cloud_bytes / std::max(raw_bytes, 1.0), grid.bytes,
+      grid.tiles, grid.clamped, 100.0 * grid.bytes / std::max(raw_bytes, 1.0), raw_cells.count(), kept.cells,
+      100.0 * kept.cells / std::max<size_t>(raw_cells.count(), 1), map_params.cell_size, within.c_str(), s.invalid,
+      map_params.max_range_m, s.out_of_range, map_params.max_clusters, s.dropped, map_params.min_cluster_points,
+      kept.outlier_clusters, kept.outlier_points, s.clusters, overlay_params.resolution, image.width, image.height,
+      canvas.knownPixels(), canvas.tiles(), road.road, road.labelled, road.moving, labelled_frames,
+      road.labelled ? 100.0 * road.moving / road.labelled : 0.0, median(map_ms), median(map_cpu_ms),
+      median(insert_cpu_ms), median(paste_cpu_ms), median(stereo_ms), peakRssMb(), peak_map_mb,
+      canvas.tiles() * 256.0 * 256.0 * 8 / 1e6, wall_s);
   mapping::writeAtomically((fs::path(o.out) / "build_map.json").string(), [&](const std::string& tmp) {
     std::ofstream(tmp) << json;
   });
-  std::printf("build_map: %zu pairs -> %s/cloud.ply (%zu points, %.1f MB, %.2f %% of the raw %.0f MB), "
-              "overlay.png %dx%d px at %g m\n", used, o.out.c_str(), s.clusters, cloud_bytes / 1e6,
-              100.0 * cloud_bytes / std::max(raw_bytes, 1.0), raw_bytes / 1e6, image.bgr.cols, image.bgr.rows,
+  std::printf("build_map: %zu pairs -> %s/cloud.ply (%zu points, %.1f MB, %.2f %% of the raw %.0f MB), cloud_grid.ply "
+              "(%.1f MB, %.2f %%), %.2f %% of the raw cells kept; overlay.png %dx%d px at %g m\n",
+              used, o.out.c_str(), kept.clusters, cloud_bytes / 1e6, 100.0 * cloud_bytes / std::max(raw_bytes, 1.0),
+              raw_bytes / 1e6, grid.bytes / 1e6, 100.0 * grid.bytes / std::max(raw_bytes, 1.0),
+              100.0 * kept.cells / std::max<size_t>(raw_cells.count(), 1), image.width, image.height,
               overlay_params.resolution);
   std::printf("build_map: merge + overlay %.2f ms per pair (median; %.2f ms of CPU), stereo %.0f ms, peak memory %.0f MB, "
               "%.0f s\n", median(map_ms), median(map_cpu_ms), median(stereo_ms), peakRssMb(), wall_s);

@@ -42,6 +42,12 @@ void CloudMapper::readParameters() {
   pnh_.param("max_clusters", max_clusters, max_clusters);
   if (max_clusters < 1) throw std::runtime_error("parameter " + pnh_.resolveName("max_clusters") + " must be >= 1");
   m.max_clusters = static_cast<size_t>(max_clusters);
+  pnh_.param("max_range_m", m.max_range_m, m.max_range_m);
+  int min_points = static_cast<int>(m.min_cluster_points);
+  pnh_.param("min_cluster_points", min_points, min_points);
+  if (min_points < 1)
+    throw std::runtime_error("parameter " + pnh_.resolveName("min_cluster_points") + " must be >= 1");
+  m.min_cluster_points = static_cast<uint32_t>(min_points);
   pnh_.param("overlay_resolution", o.resolution, o.resolution);
   pnh_.param("overlay_max_range_m", o.max_range_m, o.max_range_m);
   pnh_.param("overlay_max_height_m", o.max_height_m, o.max_height_m);
@@ -180,7 +186,9 @@ void CloudMapper::publishCloud(const ros::Time& stamp) {
   modifier.setPointCloud2Fields(5, "x", 1, sensor_msgs::PointField::FLOAT32, "y", 1, sensor_msgs::PointField::FLOAT32,
                                 "z", 1, sensor_msgs::PointField::FLOAT32, "rgb", 1, sensor_msgs::PointField::FLOAT32,
                                 "count", 1, sensor_msgs::PointField::UINT32);
-  modifier.resize(map_.stats().clusters);
+  size_t n = 0;  // the exported clusters (the export filter leaves out outliers)
+  map_.forEachCell([&n](int64_t, int64_t, const mapping::MapPoint*, int k) { n += static_cast<size_t>(k); });
+  modifier.resize(n);
   msg.is_dense = true;
   sensor_msgs::PointCloud2Iterator<float> x(msg, "x"), rgb(msg, "rgb");
   sensor_msgs::PointCloud2Iterator<uint32_t> count(msg, "count");
@@ -238,10 +246,13 @@ bool CloudMapper::save(std_srvs::Trigger::Request&, std_srvs::Trigger::Response&
     fs::create_directories(params_.save_dir);
     const std::string ply = (fs::path(params_.save_dir) / "cloud.ply").string();
     const size_t bytes = mapping::writePly(ply, map_);
-    response.message = ply + " (" + std::to_string(map_.stats().clusters) + " points, " + std::to_string(bytes) + " bytes)";
+    const std::string grid = (fs::path(params_.save_dir) / "cloud_grid.ply").string();
+    const mapping::GridFileStats g = mapping::writeGridPly(grid, map_);
+    response.message = ply + " (" + std::to_string(g.clusters) + " points, " + std::to_string(bytes) + " bytes), " + grid +
+                       " (" + std::to_string(g.bytes) + " bytes)";
     if (canvas_ && canvas_->knownPixels() > 0) {
       const std::string png = (fs::path(params_.save_dir) / "overlay.png").string();
-      mapping::writeOverlay(png, canvas_->render(satelliteOrBlack()));
+      mapping::writeOverlay(png, *canvas_, satelliteOrBlack());
       response.message += ", " + png;
     } else {
       response.message += "; no overlay (no " + grid_sub_.getTopic() + " or nothing pasted yet)";

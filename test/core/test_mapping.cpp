@@ -4,6 +4,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -137,7 +138,9 @@ TEST(CloudMap, BadParametersAreNamed) {
 }
 
 TEST_F(TempDir, PlySurvivesAWriteAndReadRoundTrip) {
-  CloudMap map;
+  CloudMapParams keep_all;
+  keep_all.min_cluster_points = 1;  // the single-point cluster at z 4 beside the pair is kept
+  CloudMap map(keep_all);
   map.insert(cloudOf({{1.01f, 1.01f, 0.5f}, {1.02f, 1.01f, 4.0f}, {-7.3f, 2.2f, -1.0f}}, {1, 2, 3}), kIdentity);
   map.insert(cloudOf({{1.01f, 1.02f, 0.52f}}, {201, 202, 203}), kIdentity);
   const auto written = map.points();
@@ -191,6 +194,137 @@ TEST_F(TempDir, BadPlyFilesAreNamed) {
     EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos);
   }
   EXPECT_THROW(satloc::mapping::readPly((dir_ / "missing.ply").string()), MappingError);
+}
+
+TEST(CloudMap, ARunOfPointsMergesAsThePointsOneByOne) {
+  // The same points, consecutive (one run per cell) or interleaved across cells (runs of
+  // one), give the same clusters: the run is a weighted point.
+  const std::vector<cv::Point3f> a = {{0.01f, 0.01f, 1.00f}, {0.02f, 0.03f, 1.04f}, {0.04f, 0.02f, 1.02f}};
+  const std::vector<cv::Point3f> b = {{0.11f, 0.01f, 2.00f}, {0.12f, 0.02f, 2.06f}};
+  CloudMap runs, single;
+  PointCloud consecutive = cloudOf({a[0], a[1], a[2], b[0], b[1]});
+  PointCloud interleaved = cloudOf({a[0], b[0], a[1], b[1], a[2]});
+  const cv::Vec3b k0(0, 0, 0), k1(30, 60, 90), k2(60, 120, 180), g1(10, 10, 10), g2(20, 20, 20);
+  consecutive.rgb = std::vector<cv::Vec3b>{k0, k1, k2, g1, g2};
+  interleaved.rgb = std::vector<cv::Vec3b>{k0, g1, k1, g2, k2};
+  const auto c1 = runs.insert(consecutive, kIdentity);
+  const auto c2 = single.insert(interleaved, kIdentity);
+  EXPECT_EQ(c1.created, 2u);
+  EXPECT_EQ(c1.merged, 3u);
+  EXPECT_EQ(c2.created, 2u);
+  EXPECT_EQ(c2.merged, 3u);
+  for (double x : {0.02, 0.12}) {
+    const auto r = runs.cell(x, 0.02), s = single.cell(x, 0.02);
+    ASSERT_EQ(r.size(), 1u);
+    ASSERT_EQ(s.size(), 1u);
+    EXPECT_EQ(r[0].count, s[0].count);
+    EXPECT_NEAR(r[0].xyz.x(), s[0].xyz.x(), 1e-5);
+    EXPECT_NEAR(r[0].xyz.y(), s[0].xyz.y(), 1e-5);
+    EXPECT_NEAR(r[0].xyz.z(), s[0].xyz.z(), 1e-5);
+    EXPECT_EQ(r[0].rgb, s[0].rgb);
+  }
+  EXPECT_NEAR(runs.cell(0.02, 0.02)[0].xyz.z(), 1.02, 1e-5);
+  EXPECT_EQ(runs.cell(0.02, 0.02)[0].rgb, cv::Vec3b(30, 60, 90));
+  EXPECT_NEAR(runs.cell(0.12, 0.02)[0].xyz.x(), 0.115, 1e-5);
+  // A run breaks where z jumps beyond the tolerance, so a canopy over a trunk in one run of
+  // pixels still makes two clusters.
+  CloudMap trunk;
+  trunk.insert(cloudOf({{1.01f, 1.01f, 0.5f}, {1.02f, 1.02f, 0.52f}, {1.03f, 1.01f, 4.0f}, {1.01f, 1.03f, 4.02f}}),
+               kIdentity);
+  ASSERT_EQ(trunk.cell(1.02, 1.02).size(), 2u);
+  EXPECT_EQ(trunk.cell(1.02, 1.02)[0].count, 2u);
+}
+
+TEST(CloudMap, PointsBeyondMaxRangeAreCountedNotMerged) {
+  CloudMapParams p;
+  p.max_range_m = 10.0;
+  CloudMap map(p);
+  Eigen::Isometry3d map_T_cam = kIdentity;
+  map_T_cam.translation() = Eigen::Vector3d(100.0, 0.0, 1.7);  // the range is measured in the cloud's frame
+  const auto counts = map.insert(cloudOf({{0.0f, 1.7f, 9.8f}, {0.0f, 1.7f, 9.85f}, {0.0f, 1.7f, 10.5f}}), map_T_cam);
+  EXPECT_EQ(counts.out_of_range, 1u);  // |(0, 1.7, 10.5)| = 10.64 m; the others 9.95 and 9.99 m
+  EXPECT_EQ(map.stats().out_of_range, 1u);
+  EXPECT_EQ(map.stats().clusters, 1u);
+  p.max_range_m = -1.0;
+  EXPECT_THROW(CloudMap{p}, MappingError);
+}
+
+TEST(CloudMap, ExportFilterDropsLoneOutliersButNoCell) {
+  CloudMap map;  // min_cluster_points 2
+  // Cell A: the road seen 3 times and a lone stereo outlier 40 cm above it.
+  map.insert(cloudOf({{0.01f, 0.01f, 0.0f}, {0.02f, 0.02f, 0.01f}, {0.03f, 0.01f, 0.0f}, {0.02f, 0.02f, 0.4f}}),
+             kIdentity);
+  // Cell B: a single point, far away: the cell's only cluster, so it stays.
+  map.insert(cloudOf({{5.01f, 5.01f, 0.0f}}), kIdentity);
+  // Cell C: two lone points (no cluster reaches 2): both stay.
+  map.insert(cloudOf({{9.01f, 9.01f, 0.0f}, {9.02f, 9.02f, 1.0f}}), kIdentity);
+  EXPECT_EQ(map.stats().clusters, 5u);
+  const auto points = map.points();
+  EXPECT_EQ(points.size(), 4u);
+  EXPECT_EQ(std::count_if(points.begin(), points.end(), [](const MapPoint& m) { return m.xyz.z() > 0.3f && m.xyz.x() < 1; }),
+            0);
+  const auto e = map.exportStats();
+  EXPECT_EQ(e.cells, 3u);
+  EXPECT_EQ(e.clusters, 4u);
+  EXPECT_EQ(e.outlier_clusters, 1u);
+  EXPECT_EQ(e.outlier_points, 1u);
+  EXPECT_EQ(e.tiles, 3u);
+  EXPECT_EQ(map.cell(0.02, 0.02).size(), 2u);  // the map itself keeps it (a later frame may confirm it)
+  CloudMapParams p;
+  p.min_cluster_points = 0;
+  EXPECT_THROW(CloudMap{p}, MappingError);
+}
+
+TEST_F(TempDir, GridFileSurvivesAWriteAndReadRoundTrip) {
+  CloudMapParams keep_all;
+  keep_all.min_cluster_points = 1;
+  CloudMap map(keep_all);
+  PointCloud c = cloudOf({{1.01f, 1.01f, 0.5f}, {1.02f, 1.01f, 4.0f}, {-7.33f, 2.21f, -1.0f}, {-7.31f, 2.22f, -0.9801f}},
+                         {1, 2, 3});
+  c.rgb[1] = cv::Vec3b(200, 100, 50);
+  map.insert(c, kIdentity);
+  for (int i = 0; i < 300; ++i) map.insert(cloudOf({{1.03f, 1.04f, 0.5f}}, {1, 2, 3}), kIdentity);  // count 301
+  const std::string path = (dir_ / "cloud_grid.ply").string();
+  const auto stats = satloc::mapping::writeGridPly(path, map);
+  EXPECT_EQ(stats.bytes, fs::file_size(path));
+  EXPECT_EQ(stats.clusters, 3u);
+  EXPECT_EQ(stats.tiles, 2u);  // (1, 1) and (-7.3, 2.2) lie in different 1.6 m tiles
+  double cell = 0.0;
+  auto read = satloc::mapping::readGridPly(path, &cell);
+  EXPECT_DOUBLE_EQ(cell, 0.05);
+  ASSERT_EQ(read.size(), 3u);
+  std::sort(read.begin(), read.end(), [](const MapPoint& a, const MapPoint& b) { return a.xyz.z() < b.xyz.z(); });
+  // Cell centres; z to the millimetre; counts saturate at 255.
+  EXPECT_NEAR(read[0].xyz.x(), -7.325, 1e-5);
+  EXPECT_NEAR(read[0].xyz.y(), 2.225, 1e-5);
+  EXPECT_NEAR(read[0].xyz.z(), -0.99005, 5e-4);
+  EXPECT_EQ(read[0].count, 2u);
+  EXPECT_NEAR(read[1].xyz.x(), 1.025, 1e-5);
+  EXPECT_NEAR(read[1].xyz.y(), 1.025, 1e-5);
+  EXPECT_NEAR(read[1].xyz.z(), 0.5, 5e-4);
+  EXPECT_EQ(read[1].count, 255u);
+  EXPECT_EQ(read[1].rgb, cv::Vec3b(1, 2, 3));
+  EXPECT_NEAR(read[2].xyz.z(), 4.0, 5e-4);
+  EXPECT_EQ(read[2].rgb, cv::Vec3b(200, 100, 50));
+  // The header plus 16 bytes a tile and 8 a cluster.
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  size_t header = 0;
+  while (std::getline(in, line)) {
+    header += line.size() + 1;
+    if (line == "end_header") break;
+  }
+  EXPECT_EQ(stats.bytes, header + 2 * 16 + 3 * satloc::mapping::kGridClusterBytes);
+  // A float PLY is not a grid map; a truncated grid map is named.
+  satloc::mapping::writePly((dir_ / "float.ply").string(), map);
+  EXPECT_THROW(satloc::mapping::readGridPly((dir_ / "float.ply").string()), MappingError);
+  fs::resize_file(path, stats.bytes - 4);
+  try {
+    satloc::mapping::readGridPly(path);
+    FAIL();
+  } catch (const MappingError& e) {
+    EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos);
+  }
 }
 
 /// A 4 x 4 satellite grid at 0.25 m with its lower-left corner at (0, 0): a 20 x 20 canvas.
@@ -282,6 +416,41 @@ TEST_F(TempDir, RenderBlendsOverTheSatelliteAndIsGeoreferenced) {
   EXPECT_TRUE(fs::exists(dir_ / "overlay.yaml"));
   EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 3);
   EXPECT_THROW(satloc::mapping::writeOverlay(png, satloc::mapping::OverlayImage()), MappingError);
+}
+
+TEST_F(TempDir, StreamedOverlayEqualsTheRenderInAnyStrips) {
+  satloc::geo::GridGeometry g = satelliteGrid();
+  g.width = g.height = 80;  // 20 m: a 400 x 400 canvas over 2 x 2 tiles
+  OverlayParams p;
+  p.max_range_m = 100.0;
+  p.margin_m = 0.5;
+  OverlayCanvas canvas(g, p);
+  canvas.paste(cloudOf({{3.02f, 4.02f, 0.0f}, {14.01f, 13.99f, 0.0f}, {12.81f, 12.79f, 0.0f}}, {0, 0, 255}), kIdentity,
+               kIdentity);
+  cv::Mat satellite(80, 80, CV_8UC3);
+  cv::randu(satellite, 0, 255);
+  const auto image = canvas.render(satellite);
+  for (int strip : {1, 7, 256, 5000}) {
+    const std::string png = (dir_ / ("overlay_" + std::to_string(strip) + ".png")).string();
+    const auto grid = satloc::mapping::writeOverlay(png, canvas, satellite, std::nullopt, std::nullopt, strip);
+    const cv::Mat back = cv::imread(png, cv::IMREAD_COLOR);
+    ASSERT_EQ(back.size(), image.bgr.size()) << strip;
+    EXPECT_EQ(cv::norm(back, image.bgr, cv::NORM_INF), 0.0) << strip;
+    EXPECT_EQ(grid.width, image.grid.width);
+    EXPECT_EQ(grid.height, image.grid.height);
+    EXPECT_NEAR(grid.origin.x(), image.grid.origin.x(), 1e-9);
+    EXPECT_NEAR(grid.origin.y(), image.grid.origin.y(), 1e-9);
+    std::ifstream world(fs::path(png).replace_extension(".pgw").string());
+    double a, d, b, e, c, f;
+    world >> a >> d >> b >> e >> c >> f;
+    EXPECT_NEAR(c, image.grid.origin.x() + 0.025, 1e-9);
+    EXPECT_NEAR(f, image.grid.origin.y() + (image.grid.height - 0.5) * 0.05, 1e-9);
+  }
+  // The corridor: columns 60..280 and rows 120..319 (across the tile borders at 256), plus
+  // 10 px of margin; (3.02, 4.02) is column 60, row 319.
+  EXPECT_EQ(image.bgr.size(), cv::Size(241, 220));
+  EXPECT_EQ(image.bgr.at<cv::Vec3b>(209, 10), cv::Vec3b(255, 0, 0));
+  EXPECT_THROW(satloc::mapping::writeOverlay((dir_ / "x.png").string(), OverlayCanvas(g, p), satellite), MappingError);
 }
 
 TEST_F(TempDir, TrajectoryInterpolatesAndNamesBadRows) {

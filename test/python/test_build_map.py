@@ -65,11 +65,23 @@ def test_cloud_file_and_counts(built):
     assert 'format binary_little_endian 1.0' in header and 'property uint count' in header
     assert n == len(points) == stats['cloud_points'] > 0
     assert stats['pairs_used'] == 101 and stats['pairs_without_pose'] == 0  # every 2nd of 201 pairs
-    # Every valid point merged into exactly one cluster: the counts add up to the points offered.
-    assert int(points['count'].sum()) == stats['raw_points'] - stats['invalid_points'] - stats['dropped_points']
+    # Every valid point merged into exactly one cluster: the counts add up to the points offered,
+    # less those each filter reports.
+    f = stats['filters']
+    assert int(points['count'].sum()) == (stats['raw_points'] - f['invalid_points'] - f['out_of_range_points'] -
+                                          f['dropped_points'] - f['outlier_points'])
+    assert f['merged_clusters'] == stats['cloud_points'] + f['outlier_clusters']
     assert np.isfinite(points['x']).all() and (points['count'] >= 1).all()
-    assert stats['kept_cells'] == stats['raw_cells']  # nothing dropped: the memory bound was not reached
+    if f['max_range_m'] == 0:  # no range limit and the memory bound not reached: every raw cell is kept
+        assert stats['kept_cells'] == stats['raw_cells']
+    assert stats['occupied_kept_pct'] == pytest.approx(100.0 * stats['kept_cells'] / stats['raw_cells'])
     assert (out / 'cloud.pcd').stat().st_size > 0
+    # The compact grid file: 8 bytes a cluster (the same clusters) and 16 a tile, plus its header.
+    assert stats['grid_bytes'] == (out / 'cloud_grid.ply').stat().st_size
+    header = (out / 'cloud_grid.ply').read_bytes().split(b'end_header\n')[0]
+    assert b'element cluster %d' % stats['cloud_points'] in header
+    assert stats['grid_bytes'] == len(header) + 11 + 16 * stats['grid_tiles'] + 8 * stats['cloud_points']
+    assert stats['size_ratio_pct'] == pytest.approx(100.0 * stats['grid_bytes'] / (16 * stats['raw_points']), rel=1e-3)
 
 
 @needs_build

@@ -158,6 +158,7 @@ class TestCloudMapper(unittest.TestCase):
         self.assertEqual(pixel(4.02, 2.02), (90, 90, 90))    # the far road point
         self.assertEqual(pixel(3.5, 0.0), (0, 100, 0))       # elsewhere the satellite's green
         self.assertTrue(os.path.isfile(os.path.join(self.save_dir, 'overlay.pgw')))
+        self.assertGreater(os.path.getsize(os.path.join(self.save_dir, 'cloud_grid.ply')), 0)
 
     def test_3_bad_clouds_are_named_and_survived(self):
         stamp = self.stamps[1] + rospy.Duration(0.1)

@@ -29,6 +29,31 @@ size_t writePly(const std::string& path, const std::vector<MapPoint>& points);
 /// Writes `map` as binary PCD (v0.7) to `path`; returns the file's size in bytes.
 size_t writePcd(const std::string& path, const CloudMap& map);
 
+/// What writeGridPly() wrote.
+struct GridFileStats {
+  size_t bytes = 0;     ///< the file's size
+  size_t tiles = 0;     ///< tile records (16 bytes each)
+  size_t clusters = 0;  ///< cluster records (kGridClusterBytes each)
+  size_t clamped = 0;   ///< clusters more than 65.535 m above their tile's lowest: z clamped
+};
+
+/// Bytes of one cluster in the grid file: cell index in its tile (2), z above the tile's
+/// lowest in mm (2), colour (3), count saturated at 255 (1).
+constexpr size_t kGridClusterBytes = 8;
+
+/// Writes the map's exported clusters as a compact "grid map": a PLY file (binary little
+/// endian, so any PLY parser reads it) with an element `tile` (int tx, ty; float z0; uint
+/// clusters) and an element `cluster` (ushort cell, ushort dz, uchar red, green, blue,
+/// count), the cell size in `obj_info cell_size`. A cluster stands at its cell's centre:
+/// the merge grid is the map's resolution, so x and y need no float, and z is kept to the
+/// millimetre. 8 bytes a cluster against 19 in writePly's float file. Throws MappingError
+/// naming the file.
+GridFileStats writeGridPly(const std::string& path, const CloudMap& map);
+
+/// Reads a file of writeGridPly(): clusters at their cell centres, z to the mm; the cell
+/// size into `cell_size` if given. Throws MappingError naming the file and what is wrong.
+std::vector<MapPoint> readGridPly(const std::string& path, double* cell_size = nullptr);
+
 /// Reads a binary little-endian PLY with float x, y, z vertex properties and optional
 /// uchar red, green, blue and uint/int count (other scalar properties are skipped).
 /// Throws MappingError naming the file and what is wrong.

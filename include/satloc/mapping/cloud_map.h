@@ -36,6 +36,14 @@ struct CloudMapParams {
   /// at 5 cm makes about 40 million; 50 million is about 1.3 GB.
   size_t max_clusters = 50'000'000;
   double max_abs_coordinate_m = 1e6;  ///< points farther from the map origin are invalid (m)
+  /// Points farther than this from the cloud frame's origin (the camera for stereo/points2)
+  /// are not merged (m; 0 = no limit). Stereo's height error grows with the range
+  /// (about Z h sigma_d / (f B): 4 cm at 10 m for the BumbleBee2 at sigma_d 0.25 px).
+  double max_range_m = 0.0;
+  /// Export filter (forEach, the PLY / PCD files, map/cloud): a cluster of fewer points than
+  /// this is left out when its cell has a cluster of at least this many; a cell's clusters
+  /// are all kept when none reaches it, so no occupied cell is lost. 1 = keep every cluster.
+  uint32_t min_cluster_points = 2;
 
   /// Throws MappingError naming the first bad field.
   void validate() const;
@@ -54,6 +62,7 @@ struct InsertCounts {
   size_t created = 0;   ///< opened a new cluster
   size_t invalid = 0;   ///< NaN, infinite or beyond max_abs_coordinate_m: skipped
   size_t dropped = 0;   ///< would have opened a cluster beyond max_clusters: skipped
+  size_t out_of_range = 0;  ///< beyond max_range_m from the cloud frame's origin: skipped
 };
 
 /// Totals over every insert() since construction or clear().
@@ -63,28 +72,51 @@ struct CloudMapStats {
   size_t points_in = 0;     ///< points offered, valid or not
   size_t invalid = 0;
   size_t dropped = 0;
+  size_t out_of_range = 0;
   size_t cells = 0;         ///< occupied x-y cells
   size_t clusters = 0;      ///< z clusters over all cells (points of the merged cloud)
+};
+
+/// What the export filter (CloudMapParams::min_cluster_points) keeps: exportStats().
+struct ExportStats {
+  size_t cells = 0;            ///< occupied cells (all of the map's: the filter keeps every cell)
+  size_t clusters = 0;         ///< clusters exported
+  size_t outlier_clusters = 0; ///< left out: lighter than min_cluster_points beside a heavier one
+  size_t outlier_points = 0;   ///< the points of those clusters
+  size_t tiles = 0;            ///< tiles with an exported cluster
 };
 
 /// The x-y grid of z clusters. Cells are stored in 32 x 32 tiles created on demand, so the
 /// memory follows the driven corridor, not the map's bounding box.
 class CloudMap {
  public:
+  /// Cells per tile side: a tile is kTileSide x kTileSide cells.
+  static constexpr int kTileSide = 32;
+
   /// Throws MappingError on bad parameters.
   explicit CloudMap(const CloudMapParams& params = CloudMapParams());
 
-  /// Merges `cloud` (any frame) placed by `map_T_cloud`. Non-finite points are skipped and
-  /// counted; an empty cloud only counts. Throws MappingError on a non-finite pose.
+  /// Merges `cloud` (any frame; max_range_m is measured from its origin) placed by
+  /// `map_T_cloud`. Non-finite and out-of-range points are skipped and counted; an empty
+  /// cloud only counts. Throws MappingError on a non-finite pose.
   InsertCounts insert(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud);
 
-  /// Calls `visit` once per cluster, in no particular but repeatable order.
+  /// Calls `visit` once per exported cluster (the export filter applied), tile by tile in
+  /// a repeatable order, cells in row-major order within a tile.
   void forEach(const std::function<void(const MapPoint&)>& visit) const;
 
-  /// Every cluster (copies; prefer forEach for large maps).
+  /// Calls `visit(cx, cy, clusters, n)` once per occupied cell with its exported clusters,
+  /// in forEach's order; (cx, cy) is the cell index: x in [cx, cx + 1) * cell_size.
+  void forEachCell(const std::function<void(int64_t, int64_t, const MapPoint*, int)>& visit) const;
+
+  /// The export filter's counts (one pass over the map).
+  ExportStats exportStats() const;
+
+  /// Every exported cluster (copies; prefer forEach for large maps).
   std::vector<MapPoint> points() const;
 
-  /// The clusters of the cell holding map point (x, y), lowest z first.
+  /// Every cluster of the cell holding map point (x, y), the export filter not applied,
+  /// lowest z first.
   std::vector<MapPoint> cell(double x, double y) const;
 
   const CloudMapStats& stats() const { return stats_; }
@@ -94,7 +126,7 @@ class CloudMap {
   void clear();
 
  private:
-  static constexpr int kTileSide = 32;
+
   // 24 bytes: the position within its cell in 1/65536ths of the cell (0.8 um at 5 cm), z as
   // float, the colour in 1/256ths of a level; so that a 2 km drive's tens of millions of
   // clusters fit in about 1 GB.
@@ -123,7 +155,10 @@ class CloudMap {
   Tile* tileAt(int64_t tx, int64_t ty, bool create);
   const Tile* findTile(int64_t tx, int64_t ty) const;
   MapPoint toPoint(const Cluster& c, uint64_t tile_key) const;
-  void add(const Eigen::Vector3f& p, const cv::Vec3b& rgb, InsertCounts* counts);
+  /// Merges `n` points of cell (cx, cy), of mean `mean` (x, y offset within the cell in
+  /// cells, z in m) and mean colour `rgb`, as one weighted point.
+  void add(int64_t cx, int64_t cy, const Eigen::Vector3d& mean, const Eigen::Vector3d& rgb, uint32_t n,
+           InsertCounts* counts);
 
   CloudMapParams params_;
   CloudMapStats stats_;

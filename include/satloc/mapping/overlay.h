@@ -133,4 +133,12 @@ class OverlayCanvas {
 void writeOverlay(const std::string& png_path, const OverlayImage& image,
                   const std::optional<geo::GeoPoint>& geo_origin = std::nullopt);
 
+/// The same for `canvas` rendered over `satellite_bgr` inside `region` (canvas pixels;
+/// default the corridor), strip_rows rows at a time, so that the memory stays one strip
+/// however long the drive. Returns the written image's grid. Throws MappingError naming the
+/// file (and on an empty region).
+geo::GridGeometry writeOverlay(const std::string& png_path, const OverlayCanvas& canvas, const cv::Mat& satellite_bgr,
+                               const std::optional<geo::GeoPoint>& geo_origin = std::nullopt,
+                               std::optional<cv::Rect> region = std::nullopt, int strip_rows = 256);
+
 }  // namespace satloc::mapping

@@ -2,7 +2,12 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <limits>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -50,6 +55,12 @@ size_t plyTypeSize(const std::string& t) {
   return 0;
 }
 
+size_t exportedCount(const CloudMap& map) {
+  size_t n = 0;
+  map.forEachCell([&n](int64_t, int64_t, const MapPoint*, int k) { n += static_cast<size_t>(k); });
+  return n;
+}
+
 struct PlyProperty {
   std::string name, type;
   size_t offset = 0;
@@ -71,7 +82,7 @@ void writeAtomically(const std::string& path, const std::function<void(const std
 
 size_t writePly(const std::string& path, const CloudMap& map) {
   return writeStream(path, [&map](std::ostream& out) {
-    writePlyBody(out, map.stats().clusters, [&map](const auto& f) { map.forEach(f); });
+    writePlyBody(out, exportedCount(map), [&map](const auto& f) { map.forEach(f); });
   });
 }
 
@@ -85,7 +96,7 @@ size_t writePly(const std::string& path, const std::vector<MapPoint>& points) {
 
 size_t writePcd(const std::string& path, const CloudMap& map) {
   return writeStream(path, [&map](std::ostream& out) {
-    const size_t n = map.stats().clusters;
+    const size_t n = exportedCount(map);
     out << "# .PCD v0.7 - satloc merged map (frame: map, metres)\nVERSION 0.7\n"
         << "FIELDS x y z rgb count\nSIZE 4 4 4 4 4\nTYPE F F F U U\nCOUNT 1 1 1 1 1\n"
         << "WIDTH " << n << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << n << "\nDATA binary\n";
@@ -97,6 +108,136 @@ size_t writePcd(const std::string& path, const CloudMap& map) {
       put(out, p.count);
     });
   });
+}
+
+GridFileStats writeGridPly(const std::string& path, const CloudMap& map) {
+  constexpr int kSide = CloudMap::kTileSide;
+  struct TileRecord {
+    int32_t tx, ty;
+    float z0;
+    uint32_t clusters;
+  };
+  // Pass 1: the tiles, in forEachCell's order (each tile's cells come together).
+  std::vector<TileRecord> tiles;
+  map.forEachCell([&tiles](int64_t cx, int64_t cy, const MapPoint* c, int n) {
+    const int32_t tx = static_cast<int32_t>(std::floor(static_cast<double>(cx) / kSide));
+    const int32_t ty = static_cast<int32_t>(std::floor(static_cast<double>(cy) / kSide));
+    if (tiles.empty() || tiles.back().tx != tx || tiles.back().ty != ty)
+      tiles.push_back({tx, ty, std::numeric_limits<float>::infinity(), 0});
+    for (int i = 0; i < n; ++i) tiles.back().z0 = std::min(tiles.back().z0, c[i].xyz.z());
+    tiles.back().clusters += static_cast<uint32_t>(n);
+  });
+  GridFileStats stats;
+  stats.tiles = tiles.size();
+  for (const TileRecord& t : tiles) stats.clusters += t.clusters;
+  stats.bytes = writeStream(path, [&](std::ostream& out) {
+    char cell[64];
+    std::snprintf(cell, sizeof(cell), "%.9g", map.params().cell_size);
+    out << "ply\nformat binary_little_endian 1.0\n"
+        << "comment satloc grid map (frame: map, metres): cells of cell_size m in tiles of " << kSide << " x " << kSide << "\n"
+        << "comment cluster: cell c of its tile (tx, ty) is column tx*" << kSide << " + c%" << kSide << ", row ty*" << kSide
+        << " + c/" << kSide << "; x, y = (column, row + 0.5) * cell_size\n"
+        << "comment z = the tile's z0 + dz / 1000; count saturates at 255; a tile's clusters follow in tile order\n"
+        << "obj_info cell_size " << cell << "\n"
+        << "element tile " << tiles.size() << "\nproperty int tx\nproperty int ty\nproperty float z0\nproperty uint clusters\n"
+        << "element cluster " << stats.clusters << "\nproperty ushort cell\nproperty ushort dz\n"
+        << "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar count\nend_header\n";
+    for (const TileRecord& t : tiles) {
+      put(out, t.tx);
+      put(out, t.ty);
+      put(out, t.z0);
+      put(out, t.clusters);
+    }
+    size_t tile = 0;
+    uint32_t left = tiles.empty() ? 0 : tiles[0].clusters;
+    map.forEachCell([&](int64_t cx, int64_t cy, const MapPoint* c, int n) {
+      if (n == 0) return;
+      while (left == 0) left = tiles[++tile].clusters;
+      const TileRecord& t = tiles[tile];
+      const uint16_t local = static_cast<uint16_t>((cy - int64_t{t.ty} * kSide) * kSide + (cx - int64_t{t.tx} * kSide));
+      for (int i = 0; i < n; ++i) {
+        const double dz = std::round((c[i].xyz.z() - t.z0) * 1000.0);
+        if (dz > 65535.0) ++stats.clamped;
+        put(out, local);
+        put(out, static_cast<uint16_t>(std::min(dz, 65535.0)));
+        out.write(reinterpret_cast<const char*>(&c[i].rgb[0]), 3);
+        put(out, static_cast<uint8_t>(std::min<uint32_t>(c[i].count, 255)));
+      }
+      left -= static_cast<uint32_t>(n);
+    });
+  });
+  return stats;
+}
+
+std::vector<MapPoint> readGridPly(const std::string& path, double* cell_size) {
+  constexpr int kSide = CloudMap::kTileSide;
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw MappingError(path + ": cannot open");
+  std::string line, expected_header;
+  size_t n_tiles = 0, n_clusters = 0;
+  double cell = 0.0;
+  bool have_tiles = false, have_clusters = false;
+  if (!std::getline(in, line) || line != "ply") throw MappingError(path + ": not a PLY file");
+  while (std::getline(in, line) && line != "end_header") {
+    std::istringstream words(line);
+    std::string key, name;
+    words >> key;
+    if (key == "format" && line != "format binary_little_endian 1.0")
+      throw MappingError(path + ": only binary_little_endian PLY is supported");
+    if (key == "obj_info") {
+      words >> name;
+      if (name == "cell_size") words >> cell;
+    } else if (key == "element") {
+      words >> name;
+      if (name == "tile") words >> n_tiles, have_tiles = true;
+      else if (name == "cluster") words >> n_clusters, have_clusters = true;
+      else throw MappingError(path + ": unexpected element '" + name + "' (not a satloc grid map)");
+    } else if (key == "property") {
+      expected_header += line + "\n";
+    }
+  }
+  const std::string layout =
+      "property int tx\nproperty int ty\nproperty float z0\nproperty uint clusters\nproperty ushort cell\n"
+      "property ushort dz\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar count\n";
+  if (line != "end_header") throw MappingError(path + ": no end_header");
+  if (!have_tiles || !have_clusters || expected_header != layout)
+    throw MappingError(path + ": not a satloc grid map (tile and cluster elements with the grid layout)");
+  if (!(cell > 0.0)) throw MappingError(path + ": no positive 'obj_info cell_size'");
+  std::vector<std::array<char, 16>> tiles(n_tiles);
+  for (size_t i = 0; i < n_tiles; ++i)
+    if (!in.read(tiles[i].data(), 16)) throw MappingError(path + ": truncated in tile " + std::to_string(i));
+  std::vector<MapPoint> points;
+  points.reserve(n_clusters);
+  char record[8];
+  for (size_t t = 0; t < n_tiles; ++t) {
+    int32_t tx, ty;
+    float z0;
+    uint32_t k;
+    std::memcpy(&tx, &tiles[t][0], 4);
+    std::memcpy(&ty, &tiles[t][4], 4);
+    std::memcpy(&z0, &tiles[t][8], 4);
+    std::memcpy(&k, &tiles[t][12], 4);
+    if (points.size() + k > n_clusters) throw MappingError(path + ": the tiles hold more clusters than declared");
+    for (uint32_t j = 0; j < k; ++j) {
+      if (!in.read(record, 8))
+        throw MappingError(path + ": truncated after " + std::to_string(points.size()) + " of " +
+                           std::to_string(n_clusters) + " clusters");
+      uint16_t local, dz;
+      std::memcpy(&local, record, 2);
+      std::memcpy(&dz, record + 2, 2);
+      if (local >= kSide * kSide) throw MappingError(path + ": a cell index beyond its tile");
+      MapPoint p;
+      p.xyz = Eigen::Vector3f(static_cast<float>((int64_t{tx} * kSide + local % kSide + 0.5) * cell),
+                              static_cast<float>((int64_t{ty} * kSide + local / kSide + 0.5) * cell),
+                              static_cast<float>(z0 + dz / 1000.0));
+      p.rgb = cv::Vec3b(uchar(record[4]), uchar(record[5]), uchar(record[6]));
+      p.count = uchar(record[7]);
+      points.push_back(p);
+    }
+  }
+  if (points.size() != n_clusters) throw MappingError(path + ": the tiles hold fewer clusters than declared");
+  if (cell_size) *cell_size = cell;
+  return points;
 }
 
 std::vector<MapPoint> readPly(const std::string& path) {

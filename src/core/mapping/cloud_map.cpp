@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 namespace satloc::mapping {
@@ -13,6 +14,8 @@ uint64_t tileKey(int64_t tx, int64_t ty) {
 
 int64_t floorDiv(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
+const cv::Vec3b kWhite(255, 255, 255);
+
 }  // namespace
 
 void CloudMapParams::validate() const {
@@ -22,6 +25,8 @@ void CloudMapParams::validate() const {
   if (max_clusters < 1 || max_clusters > size_t{2'000'000'000})
     throw MappingError("max_clusters must be in 1..2e9 (clusters are indexed by int32)");
   if (!(max_abs_coordinate_m > 0.0)) throw MappingError("max_abs_coordinate_m must be > 0 m");
+  if (!(max_range_m >= 0.0)) throw MappingError("max_range_m must be >= 0 m (0 = no limit)");
+  if (min_cluster_points < 1) throw MappingError("min_cluster_points must be >= 1");
   // Cell indices must fit the tile key's 32-bit halves with room to spare.
   if (max_abs_coordinate_m / cell_size > 1e9)
     throw MappingError("max_abs_coordinate_m / cell_size must be <= 1e9 (cell indices are 32-bit)");
@@ -54,47 +59,48 @@ uint16_t toColour(double c) { return static_cast<uint16_t>(std::clamp(c * 256.0,
 
 }  // namespace
 
-void CloudMap::add(const Eigen::Vector3f& p, const cv::Vec3b& rgb, InsertCounts* counts) {
-  const double gx = p.x() / params_.cell_size, gy = p.y() / params_.cell_size;
-  const int64_t cx = static_cast<int64_t>(std::floor(gx)), cy = static_cast<int64_t>(std::floor(gy));
+void CloudMap::add(int64_t cx, int64_t cy, const Eigen::Vector3d& mean, const Eigen::Vector3d& rgb, uint32_t n,
+                   InsertCounts* counts) {
+  // mean = (x, y offset within the cell in cells, z in m).
   const int64_t tx = floorDiv(cx, kTileSide), ty = floorDiv(cy, kTileSide);
   const int local = static_cast<int>((cy - ty * kTileSide) * kTileSide + (cx - tx * kTileSide));
   Tile* tile = tileAt(tx, ty, stats_.clusters < params_.max_clusters);
   if (tile == nullptr) {
-    ++counts->dropped;
+    counts->dropped += n;
     return;
   }
   // The cluster nearest in z, if within tolerance (or the nearest at all if the cell is full).
   int32_t best = -1, n_in_cell = 0;
   float best_dz = 0.f;
+  const float z = static_cast<float>(mean.z());
   for (int32_t i = tile->first[local]; i >= 0; i = cluster(i).next, ++n_in_cell) {
-    const float dz = std::abs(cluster(i).z - p.z());
+    const float dz = std::abs(cluster(i).z - z);
     if (best < 0 || dz < best_dz) best = i, best_dz = dz;
   }
-  const double fx = gx - cx, fy = gy - cy;
   const bool cell_full = n_in_cell >= params_.max_clusters_per_cell;
   if (best >= 0 && (best_dz <= params_.z_tolerance || cell_full)) {
     Cluster& c = cluster(best);
-    c.count += 1;
-    const double w = 1.0 / c.count;
-    c.ox = toFraction((c.ox / 65536.0) + (fx - c.ox / 65536.0) * w);
-    c.oy = toFraction((c.oy / 65536.0) + (fy - c.oy / 65536.0) * w);
-    c.z += static_cast<float>((p.z() - c.z) * w);
+    c.count += n;
+    const double w = static_cast<double>(n) / c.count;  // n points at once: the running mean's step
+    c.ox = toFraction((c.ox / 65536.0) + (mean.x() - c.ox / 65536.0) * w);
+    c.oy = toFraction((c.oy / 65536.0) + (mean.y() - c.oy / 65536.0) * w);
+    c.z += static_cast<float>((mean.z() - c.z) * w);
     c.r = toColour(c.r / 256.0 + (rgb[0] - c.r / 256.0) * w);
     c.g = toColour(c.g / 256.0 + (rgb[1] - c.g / 256.0) * w);
     c.b = toColour(c.b / 256.0 + (rgb[2] - c.b / 256.0) * w);
-    ++counts->merged;
+    counts->merged += n;
     return;
   }
   if (stats_.clusters >= params_.max_clusters) {
-    ++counts->dropped;
+    counts->dropped += n;
     return;
   }
   if (n_in_cell == 0) ++stats_.cells;
-  tile->first[local] = newCluster({toFraction(fx), toFraction(fy), p.z(), toColour(rgb[0]), toColour(rgb[1]),
-                                   toColour(rgb[2]), static_cast<uint16_t>(local), 1u, tile->first[local]});
+  tile->first[local] = newCluster({toFraction(mean.x()), toFraction(mean.y()), z, toColour(rgb[0]), toColour(rgb[1]),
+                                   toColour(rgb[2]), static_cast<uint16_t>(local), n, tile->first[local]});
   ++stats_.clusters;
   ++counts->created;
+  counts->merged += n - 1;
 }
 
 int32_t CloudMap::newCluster(const Cluster& c) {
@@ -128,7 +134,22 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
   if (cloud.size() == 0) ++stats_.empty_frames;
   const Eigen::Affine3f T = map_T_cloud.cast<float>();
   const float limit = static_cast<float>(params_.max_abs_coordinate_m);
-  const cv::Vec3b white(255, 255, 255);
+  const float range2 = params_.max_range_m > 0.0 ? static_cast<float>(params_.max_range_m * params_.max_range_m)
+                                                 : std::numeric_limits<float>::infinity();
+  const double tol = params_.z_tolerance;
+  // Consecutive points of a stereo cloud are neighbouring pixels, which near the camera fall
+  // in the same cell: a run of them within the z tolerance of its mean merges as one
+  // weighted point, so the grid is looked up once per run rather than once per point.
+  struct Run {
+    int64_t cx = 0, cy = 0;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero(), rgb = Eigen::Vector3d::Zero();
+    uint32_t n = 0;
+  } run;
+  auto flush = [&]() {
+    if (run.n == 0) return;
+    add(run.cx, run.cy, run.sum / run.n, run.rgb / run.n, run.n, &counts);
+    run.n = 0;
+  };
   for (size_t i = 0; i < cloud.size(); ++i) {
     const cv::Point3f& q = cloud.xyz[i];
     const Eigen::Vector3f p = T * Eigen::Vector3f(q.x, q.y, q.z);
@@ -136,23 +157,79 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
       ++counts.invalid;
       continue;
     }
-    add(p, cloud.rgb.empty() ? white : cloud.rgb[i], &counts);
+    if (q.x * q.x + q.y * q.y + q.z * q.z > range2) {
+      ++counts.out_of_range;
+      continue;
+    }
+    // Divided in double, as every user of the grid does, so that points on a cell border
+    // fall in the same cell for all of them.
+    const double gx = p.x() / params_.cell_size, gy = p.y() / params_.cell_size;
+    const int64_t cx = static_cast<int64_t>(std::floor(gx)), cy = static_cast<int64_t>(std::floor(gy));
+    const cv::Vec3b& c = cloud.rgb.empty() ? kWhite : cloud.rgb[i];
+    const bool joins = run.n > 0 && cx == run.cx && cy == run.cy && std::abs(p.z() - run.sum.z() / run.n) <= tol;
+    if (!joins) {
+      flush();
+      run.cx = cx, run.cy = cy;
+      run.sum.setZero(), run.rgb.setZero();
+    }
+    run.sum += Eigen::Vector3d(gx - static_cast<double>(cx), gy - static_cast<double>(cy), p.z());
+    run.rgb += Eigen::Vector3d(c[0], c[1], c[2]);
+    ++run.n;
   }
+  flush();
   stats_.invalid += counts.invalid;
   stats_.dropped += counts.dropped;
+  stats_.out_of_range += counts.out_of_range;
   return counts;
 }
 
-void CloudMap::forEach(const std::function<void(const MapPoint&)>& visit) const {
+void CloudMap::forEachCell(const std::function<void(int64_t, int64_t, const MapPoint*, int)>& visit) const {
   std::vector<uint64_t> keys;  // sorted so that the export order is repeatable
   keys.reserve(tiles_.size());
   for (const auto& kv : tiles_) keys.push_back(kv.first);
   std::sort(keys.begin(), keys.end());
+  const uint32_t min_points = params_.min_cluster_points;
+  std::vector<MapPoint> cell;
   for (uint64_t key : keys) {
     const Tile& tile = *tiles_.at(key);
-    for (int32_t head : tile.first)
-      for (int32_t i = head; i >= 0; i = cluster(i).next) visit(toPoint(cluster(i), key));
+    const int64_t tx = static_cast<int32_t>(key >> 32), ty = static_cast<int32_t>(key & 0xffffffffu);
+    for (int local = 0; local < kTileSide * kTileSide; ++local) {
+      if (tile.first[local] < 0) continue;
+      uint32_t heaviest = 0;
+      for (int32_t i = tile.first[local]; i >= 0; i = cluster(i).next) heaviest = std::max(heaviest, cluster(i).count);
+      cell.clear();
+      for (int32_t i = tile.first[local]; i >= 0; i = cluster(i).next)
+        if (cluster(i).count >= min_points || heaviest < min_points) cell.push_back(toPoint(cluster(i), key));
+      visit(tx * kTileSide + local % kTileSide, ty * kTileSide + local / kTileSide, cell.data(),
+            static_cast<int>(cell.size()));
+    }
   }
+}
+
+void CloudMap::forEach(const std::function<void(const MapPoint&)>& visit) const {
+  forEachCell([&visit](int64_t, int64_t, const MapPoint* c, int n) {
+    for (int i = 0; i < n; ++i) visit(c[i]);
+  });
+}
+
+ExportStats CloudMap::exportStats() const {
+  ExportStats e;
+  uint64_t last_tile = ~uint64_t{0};
+  forEachCell([&](int64_t cx, int64_t cy, const MapPoint*, int n) {
+    ++e.cells;
+    e.clusters += n;
+    const uint64_t tile = tileKey(floorDiv(cx, kTileSide), floorDiv(cy, kTileSide));
+    if (tile != last_tile) ++e.tiles, last_tile = tile;
+  });
+  e.outlier_clusters = stats_.clusters - e.clusters;
+  size_t kept_points = 0;
+  forEach([&kept_points](const MapPoint& p) { kept_points += p.count; });
+  size_t all_points = 0;
+  for (const auto& kv : tiles_)
+    for (int32_t head : kv.second->first)
+      for (int32_t i = head; i >= 0; i = cluster(i).next) all_points += cluster(i).count;
+  e.outlier_points = all_points - kept_points;
+  return e;
 }
 
 std::vector<MapPoint> CloudMap::points() const {

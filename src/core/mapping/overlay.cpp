@@ -2,6 +2,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <png.h>
 
 #include <algorithm>
 #include <cmath>
@@ -13,9 +14,6 @@
 #include "satloc/mapping/cloud_io.h"
 
 namespace satloc::mapping {
-namespace {
-
-}  // namespace
 
 void OverlayParams::validate() const {
   if (!(resolution > 0.0)) throw MappingError("overlay resolution must be > 0 m per pixel");
@@ -169,12 +167,26 @@ OverlayImage OverlayCanvas::render(const cv::Mat& satellite_bgr, std::optional<c
   out.bgr = up(in_up);  // a view: a copy would double the largest buffer of a long drive
   out.known = cv::Mat::zeros(roi.size(), CV_8UC1);
   const float a = static_cast<float>(params_.alpha);
-  forEachKnown([&](int col, int row, const OverlayPixel& p) {
-    if (!roi.contains(cv::Point(col, row))) return;
-    cv::Vec3b& dst = out.bgr.at<cv::Vec3b>(row - roi.y, col - roi.x);
-    for (int c = 0; c < 3; ++c) dst[c] = cv::saturate_cast<uchar>(a * p.bgr[c] + (1.0f - a) * dst[c]);
-    out.known.at<uchar>(row - roi.y, col - roi.x) = 255;
-  });
+  // Only the tiles under the region: a strip of a long drive's overlay touches a few.
+  for (int tr = roi.y / kTileSide; tr <= (roi.br().y - 1) / kTileSide; ++tr) {
+    for (int tc = roi.x / kTileSide; tc <= (roi.br().x - 1) / kTileSide; ++tc) {
+      const Tile* t = tiles_[size_t(tr) * tiles_x_ + tc].get();
+      if (t == nullptr) continue;
+      const int r0 = std::max(tr * kTileSide, roi.y), r1 = std::min((tr + 1) * kTileSide, roi.br().y);
+      const int c0 = std::max(tc * kTileSide, roi.x), c1 = std::min((tc + 1) * kTileSide, roi.br().x);
+      for (int row = r0; row < r1; ++row) {
+        const int base = (row - tr * kTileSide) * kTileSide - tc * kTileSide;
+        cv::Vec3b* dst = out.bgr.ptr<cv::Vec3b>(row - roi.y) - roi.x;
+        uchar* known = out.known.ptr<uchar>(row - roi.y) - roi.x;
+        for (int col = c0; col < c1; ++col) {
+          const int k = base + col;
+          if (std::isinf(t->z[k])) continue;
+          for (int c = 0; c < 3; ++c) dst[col][c] = cv::saturate_cast<uchar>(a * t->bgr[k][c] + (1.0f - a) * dst[col][c]);
+          known[col] = 255;
+        }
+      }
+    }
+  }
   out.grid = grid_;
   out.grid.width = roi.width;
   out.grid.height = roi.height;
@@ -190,18 +202,14 @@ void OverlayCanvas::clear() {
   max_col_ = max_row_ = -1;
 }
 
-void writeOverlay(const std::string& png_path, const OverlayImage& image, const std::optional<geo::GeoPoint>& geo_origin) {
-  if (image.bgr.empty()) throw MappingError("cannot write " + png_path + ": the overlay is empty (no frame pasted)");
-  const std::filesystem::path png(png_path);
-  writeAtomically(png_path, [&](const std::string& tmp) {
-    // The temporary name must keep the .png extension for OpenCV to pick the encoder.
-    const std::string tmp_png = tmp + ".png";
-    if (!cv::imwrite(tmp_png, image.bgr)) throw MappingError("PNG encoding failed");
-    std::filesystem::rename(tmp_png, tmp);
-  });
-  const double res = image.grid.resolution;
-  const double x_ul = image.grid.origin.x() + 0.5 * res;
-  const double y_ul = image.grid.origin.y() + (image.grid.height - 0.5) * res;
+namespace {
+
+/// The world file (.pgw) and the bundle YAML (.yaml) beside `png` for an image on `grid`.
+void writeGeoreference(const std::filesystem::path& png, const geo::GridGeometry& grid,
+                       const std::optional<geo::GeoPoint>& geo_origin) {
+  const double res = grid.resolution;
+  const double x_ul = grid.origin.x() + 0.5 * res;
+  const double y_ul = grid.origin.y() + (grid.height - 0.5) * res;
   auto text = [](const std::string& path, const std::string& body) {
     writeAtomically(path, [&](const std::string& tmp) {
       std::ofstream f(tmp);
@@ -215,7 +223,7 @@ void writeOverlay(const std::string& png_path, const OverlayImage& image, const 
   std::string yaml = "# satloc overlay (DESIGN §4 bundle layout): top views on the satellite map. Row 0 = north.\n";
   yaml += "satellite: " + png.filename().string() + "\n";
   std::snprintf(buf, sizeof(buf), "resolution: %.10g          # metres per pixel\norigin: [%.6f, %.6f, 0.0]   # map x, y (m) of the lower-left pixel's lower-left corner\n",
-                res, image.grid.origin.x(), image.grid.origin.y());
+                res, grid.origin.x(), grid.origin.y());
   yaml += buf;
   if (geo_origin) {
     std::snprintf(buf, sizeof(buf), "geo_origin: {lat: %.9f, lon: %.9f, alt: %.3f}   # WGS84 point of map (0, 0)\n",
@@ -223,6 +231,82 @@ void writeOverlay(const std::string& png_path, const OverlayImage& image, const 
     yaml += buf;
   }
   text(std::filesystem::path(png).replace_extension(".yaml").string(), yaml);
+}
+
+// libpng reports errors by longjmp: each call below sits in a function with only trivial
+// locals, which returns false on an error instead of unwinding C++ frames.
+bool pngBegin(png_structp png, png_infop info, FILE* f, int width, int height) {
+  if (setjmp(png_jmpbuf(png))) return false;
+  png_init_io(png, f);
+  png_set_compression_level(png, 3);  // the corridor's flat satellite areas compress well even so
+  png_set_IHDR(png, info, static_cast<png_uint_32>(width), static_cast<png_uint_32>(height), 8, PNG_COLOR_TYPE_RGB,
+               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_write_info(png, info);
+  png_set_bgr(png);
+  return true;
+}
+
+bool pngRow(png_structp png, const unsigned char* row) {
+  if (setjmp(png_jmpbuf(png))) return false;
+  png_write_row(png, row);
+  return true;
+}
+
+bool pngEnd(png_structp png, png_infop info) {
+  if (setjmp(png_jmpbuf(png))) return false;
+  png_write_end(png, info);
+  return true;
+}
+
+}  // namespace
+
+void writeOverlay(const std::string& png_path, const OverlayImage& image, const std::optional<geo::GeoPoint>& geo_origin) {
+  if (image.bgr.empty()) throw MappingError("cannot write " + png_path + ": the overlay is empty (no frame pasted)");
+  const std::filesystem::path png(png_path);
+  writeAtomically(png_path, [&](const std::string& tmp) {
+    // The temporary name must keep the .png extension for OpenCV to pick the encoder.
+    const std::string tmp_png = tmp + ".png";
+    if (!cv::imwrite(tmp_png, image.bgr)) throw MappingError("PNG encoding failed");
+    std::filesystem::rename(tmp_png, tmp);
+  });
+  writeGeoreference(png, image.grid, geo_origin);
+}
+
+geo::GridGeometry writeOverlay(const std::string& png_path, const OverlayCanvas& canvas, const cv::Mat& satellite_bgr,
+                               const std::optional<geo::GeoPoint>& geo_origin, std::optional<cv::Rect> region,
+                               int strip_rows) {
+  const cv::Rect roi = region.value_or(canvas.corridor()) & cv::Rect(0, 0, canvas.grid().width, canvas.grid().height);
+  if (roi.empty()) throw MappingError("cannot write " + png_path + ": the overlay is empty (no frame pasted)");
+  if (strip_rows < 1) throw MappingError("cannot write " + png_path + ": strip_rows must be >= 1");
+  geo::GridGeometry grid;
+  writeAtomically(png_path, [&](const std::string& tmp) {
+    FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (f == nullptr) throw MappingError("cannot open " + tmp + " for writing");
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+    png_infop info = png ? png_create_info_struct(png) : nullptr;
+    bool ok = info != nullptr && pngBegin(png, info, f, roi.width, roi.height);
+    try {
+      // One strip of rows at a time: the whole corridor of a 2 km drive at 5 cm is ~1 GB.
+      for (int y = roi.y; ok && y < roi.br().y; y += strip_rows) {
+        const cv::Rect strip(roi.x, y, roi.width, std::min(strip_rows, roi.br().y - y));
+        const OverlayImage part = canvas.render(satellite_bgr, strip);
+        if (y == roi.y) grid = part.grid;
+        for (int r = 0; ok && r < part.bgr.rows; ++r) ok = pngRow(png, part.bgr.ptr<unsigned char>(r));
+      }
+    } catch (...) {
+      png_destroy_write_struct(&png, &info);
+      std::fclose(f);
+      throw;
+    }
+    ok = ok && pngEnd(png, info);
+    png_destroy_write_struct(&png, &info);
+    const bool closed = std::fclose(f) == 0;
+    if (!ok || !closed) throw MappingError("PNG encoding or writing failed (disk full?)");
+  });
+  grid.height = roi.height;
+  grid.origin.y() = canvas.grid().origin.y() + (canvas.grid().height - roi.y - roi.height) * canvas.grid().resolution;
+  writeGeoreference(png_path, grid, geo_origin);
+  return grid;
 }
 
 }  // namespace satloc::mapping
