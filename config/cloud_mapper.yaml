@@ -7,7 +7,7 @@
 cell_size: 0.05              # m; x-y cell side
 z_tolerance: 0.10            # m; a point within this of a cluster's mean z merges into it (mean position, colour, count)
 max_clusters_per_cell: 8     # beyond this many z clusters in a cell, a point merges into the nearest one
-max_clusters: 50000000       # memory bound: 24 bytes a cluster (+4 KB per 1.6 x 1.6 m tile); beyond it, new clusters are dropped
+max_clusters: 50000000       # memory bound: 16 bytes a cluster (+4 KB per 1.6 x 1.6 m tile); beyond it, new clusters are dropped
 max_range_m: 0.0             # m from the camera (the cloud frame's origin); farther points are not merged (0 = no limit)
 min_cluster_points: 2        # export filter: a cluster of fewer points beside a heavier one in its cell is left out of
                              # map/cloud and the files (an outlier); a cell whose clusters are all lighter keeps them all

@@ -73,8 +73,9 @@ TEST(CloudMap, ClosePointsMergeToTheirMean) {
   EXPECT_EQ(counts.merged, 2u);
   const auto cell = map.cell(0.0, 0.0);
   ASSERT_EQ(cell.size(), 1u);
-  EXPECT_NEAR(cell[0].xyz.x(), 0.07f / 3, 1e-6);
-  EXPECT_NEAR(cell[0].xyz.y(), 0.02, 1e-6);
+  // Positions are kept to 1/256 of the cell (0.2 mm).
+  EXPECT_NEAR(cell[0].xyz.x(), 0.07f / 3, 2e-4);
+  EXPECT_NEAR(cell[0].xyz.y(), 0.02, 2e-4);
   EXPECT_NEAR(cell[0].xyz.z(), 1.0433333, 1e-5);
   EXPECT_EQ(cell[0].rgb, cv::Vec3b(30, 60, 90));
   EXPECT_EQ(cell[0].count, 3u);
@@ -91,8 +92,8 @@ TEST(CloudMap, PlacesCloudsByThePose) {
   map.insert(cloudOf({{1.0f, 0.0f, 0.0f}}), map_T_cloud);  // forward 1 m, rotated to +y
   const auto points = map.points();
   ASSERT_EQ(points.size(), 1u);
-  EXPECT_NEAR(points[0].xyz.x(), 10.0, 1e-5);
-  EXPECT_NEAR(points[0].xyz.y(), 21.0, 1e-5);
+  EXPECT_NEAR(points[0].xyz.x(), 10.0, 2e-4);  // to 1/256 of the cell
+  EXPECT_NEAR(points[0].xyz.y(), 21.0, 2e-4);
   EXPECT_NEAR(points[0].xyz.z(), 0.5, 1e-5);
 }
 
@@ -196,38 +197,42 @@ TEST_F(TempDir, BadPlyFilesAreNamed) {
   EXPECT_THROW(satloc::mapping::readPly((dir_ / "missing.ply").string()), MappingError);
 }
 
-TEST(CloudMap, ARunOfPointsMergesAsThePointsOneByOne) {
-  // The same points, consecutive (one run per cell) or interleaved across cells (runs of
-  // one), give the same clusters: the run is a weighted point.
+TEST(CloudMap, AFramesPointsOfACellMergeAsThePointsOneByOne) {
+  // The same points in one cloud, consecutive or interleaved across two cells (the frame's
+  // pending cells merge as weighted points), or one cloud per point: the same clusters.
   const std::vector<cv::Point3f> a = {{0.01f, 0.01f, 1.00f}, {0.02f, 0.03f, 1.04f}, {0.04f, 0.02f, 1.02f}};
   const std::vector<cv::Point3f> b = {{0.11f, 0.01f, 2.00f}, {0.12f, 0.02f, 2.06f}};
-  CloudMap runs, single;
+  const cv::Vec3b k0(0, 0, 0), k1(30, 60, 90), k2(60, 120, 180), g1(10, 10, 10), g2(20, 20, 20);
+  CloudMap runs, interleaved_map, single;
   PointCloud consecutive = cloudOf({a[0], a[1], a[2], b[0], b[1]});
   PointCloud interleaved = cloudOf({a[0], b[0], a[1], b[1], a[2]});
-  const cv::Vec3b k0(0, 0, 0), k1(30, 60, 90), k2(60, 120, 180), g1(10, 10, 10), g2(20, 20, 20);
   consecutive.rgb = std::vector<cv::Vec3b>{k0, k1, k2, g1, g2};
   interleaved.rgb = std::vector<cv::Vec3b>{k0, g1, k1, g2, k2};
   const auto c1 = runs.insert(consecutive, kIdentity);
-  const auto c2 = single.insert(interleaved, kIdentity);
+  const auto c2 = interleaved_map.insert(interleaved, kIdentity);
   EXPECT_EQ(c1.created, 2u);
   EXPECT_EQ(c1.merged, 3u);
   EXPECT_EQ(c2.created, 2u);
   EXPECT_EQ(c2.merged, 3u);
-  for (double x : {0.02, 0.12}) {
-    const auto r = runs.cell(x, 0.02), s = single.cell(x, 0.02);
-    ASSERT_EQ(r.size(), 1u);
-    ASSERT_EQ(s.size(), 1u);
-    EXPECT_EQ(r[0].count, s[0].count);
-    EXPECT_NEAR(r[0].xyz.x(), s[0].xyz.x(), 1e-5);
-    EXPECT_NEAR(r[0].xyz.y(), s[0].xyz.y(), 1e-5);
-    EXPECT_NEAR(r[0].xyz.z(), s[0].xyz.z(), 1e-5);
-    EXPECT_EQ(r[0].rgb, s[0].rgb);
+  for (size_t i = 0; i < interleaved.size(); ++i) single.insert(cloudOf({interleaved.xyz[i]}, interleaved.rgb[i]), kIdentity);
+  EXPECT_EQ(single.stats().clusters, 2u);
+  for (const CloudMap* other : {&interleaved_map, &single}) {
+    for (double x : {0.02, 0.12}) {
+      const auto r = runs.cell(x, 0.02), s = other->cell(x, 0.02);
+      ASSERT_EQ(r.size(), 1u);
+      ASSERT_EQ(s.size(), 1u);
+      EXPECT_EQ(r[0].count, s[0].count);
+      EXPECT_NEAR(r[0].xyz.x(), s[0].xyz.x(), 4e-4);  // one by one, each step rounds to 1/256 of the cell
+      EXPECT_NEAR(r[0].xyz.y(), s[0].xyz.y(), 4e-4);
+      EXPECT_NEAR(r[0].xyz.z(), s[0].xyz.z(), 1e-5);
+      EXPECT_EQ(r[0].rgb, s[0].rgb);
+    }
   }
   EXPECT_NEAR(runs.cell(0.02, 0.02)[0].xyz.z(), 1.02, 1e-5);
   EXPECT_EQ(runs.cell(0.02, 0.02)[0].rgb, cv::Vec3b(30, 60, 90));
-  EXPECT_NEAR(runs.cell(0.12, 0.02)[0].xyz.x(), 0.115, 1e-5);
-  // A run breaks where z jumps beyond the tolerance, so a canopy over a trunk in one run of
-  // pixels still makes two clusters.
+  EXPECT_NEAR(runs.cell(0.12, 0.02)[0].xyz.x(), 0.115, 2e-4);
+  // A pending cell is flushed where z jumps beyond the tolerance, so a canopy over a trunk
+  // in one frame still makes two clusters.
   CloudMap trunk;
   trunk.insert(cloudOf({{1.01f, 1.01f, 0.5f}, {1.02f, 1.02f, 0.52f}, {1.03f, 1.01f, 4.0f}, {1.01f, 1.03f, 4.02f}}),
                kIdentity);

@@ -122,10 +122,11 @@ class TestCloudMapper(unittest.TestCase):
         xyz, count = xyz[order], count[order]
         self.assertEqual(len(xyz), 4, xyz)
         road, roof, canopy, far = xyz
-        np.testing.assert_allclose(road, [1.025, 2.015, 0.01], atol=1e-4)
-        np.testing.assert_allclose(roof, [1.021, 2.021, 1.0], atol=1e-4)
-        np.testing.assert_allclose(canopy, [1.02, 2.03, 2.0], atol=1e-4)
-        np.testing.assert_allclose(far, [4.02, 2.02, 0.0], atol=1e-4)
+        # x and y are kept to 1/256 of the 5 cm cell (0.2 mm)
+        np.testing.assert_allclose(road, [1.025, 2.015, 0.01], atol=3e-4)
+        np.testing.assert_allclose(roof, [1.021, 2.021, 1.0], atol=3e-4)
+        np.testing.assert_allclose(canopy, [1.02, 2.03, 2.0], atol=3e-4)
+        np.testing.assert_allclose(far, [4.02, 2.02, 0.0], atol=3e-4)
         self.assertEqual(list(count), [2, 1, 1, 1])
 
     def test_1_map_cloud_is_in_map_and_merged(self):

@@ -31,9 +31,9 @@ struct CloudMapParams {
   double cell_size = 0.05;         ///< x-y cell side (m)
   double z_tolerance = 0.10;       ///< a point within this of a cluster's mean z merges into it (m)
   int max_clusters_per_cell = 8;   ///< beyond this, a point merges into its nearest cluster
-  /// Memory bound: once this many clusters exist (24 bytes each, plus 4 KB per 32 x 32-cell
+  /// Memory bound: once this many clusters exist (16 bytes each, plus 4 KB per 32 x 32-cell
   /// tile), points that would open a new cluster are dropped and counted. The 2 km drive
-  /// at 5 cm makes about 40 million; 50 million is about 1.3 GB.
+  /// at 5 cm makes about 40 million; 50 million is about 0.8 GB.
   size_t max_clusters = 50'000'000;
   double max_abs_coordinate_m = 1e6;  ///< points farther from the map origin are invalid (m)
   /// Points farther than this from the cloud frame's origin (the camera for stereo/points2)
@@ -127,26 +127,27 @@ class CloudMap {
 
  private:
 
-  // 24 bytes: the position within its cell in 1/65536ths of the cell (0.8 um at 5 cm), z as
-  // float, the colour in 1/256ths of a level; so that a 2 km drive's tens of millions of
-  // clusters fit in about 1 GB.
+  // 16 bytes, so that a 2 km drive's ~40 million clusters take ~0.65 GB: the position within
+  // its cell in 1/256ths of the cell (0.2 mm at 5 cm), z as float, the colour in 8 bits, the
+  // count saturating at 65535 (a weight that large no longer moves the means). The cell
+  // index is not stored: clusters are reached from their cell's list.
   struct Cluster {
-    uint16_t ox, oy;        // x, y offset within the cell
     float z;
-    uint16_t r, g, b;       // colour * 256
-    uint16_t cell;          // index of the cell in its tile
-    uint32_t count;
     int32_t next;           // next cluster of the same cell in the arena, -1 = none
+    uint16_t count;
+    uint8_t ox, oy;         // x, y offset within the cell
+    uint8_t r, g, b;
+    uint8_t unused;
   };
-  static_assert(sizeof(Cluster) == 24, "Cluster is meant to pack into 24 bytes");
+  static_assert(sizeof(Cluster) == 16, "Cluster is meant to pack into 16 bytes");
   struct Tile {
     std::array<int32_t, kTileSide * kTileSide> first;  // first cluster of each cell, -1 = empty
     Tile() { first.fill(-1); }
   };
-  // Clusters live in one arena of fixed 1M-cluster blocks (24 MB), indexed by a global
+  // Clusters live in one arena of fixed 1M-cluster blocks (16 MB), indexed by a global
   // int32: no per-tile vectors, so no reallocation copies and no heap fragmentation, which
   // had the 2 km drive's resident memory at twice its clusters' size.
-  static constexpr int kBlockBits = 20;
+  static constexpr int kBlockBits = 20;  // 16 MB blocks
   Cluster& cluster(int32_t i) { return blocks_[static_cast<size_t>(i) >> kBlockBits][i & ((1 << kBlockBits) - 1)]; }
   const Cluster& cluster(int32_t i) const {
     return blocks_[static_cast<size_t>(i) >> kBlockBits][i & ((1 << kBlockBits) - 1)];
@@ -154,7 +155,7 @@ class CloudMap {
   int32_t newCluster(const Cluster& c);
   Tile* tileAt(int64_t tx, int64_t ty, bool create);
   const Tile* findTile(int64_t tx, int64_t ty) const;
-  MapPoint toPoint(const Cluster& c, uint64_t tile_key) const;
+  MapPoint toPoint(const Cluster& c, uint64_t tile_key, int local) const;
   /// Merges `n` points of cell (cx, cy), of mean `mean` (x, y offset within the cell in
   /// cells, z in m) and mean colour `rgb`, as one weighted point.
   void add(int64_t cx, int64_t cy, const Eigen::Vector3d& mean, const Eigen::Vector3d& rgb, uint32_t n,
@@ -172,6 +173,15 @@ class CloudMap {
     Tile* tile = nullptr;
   };
   std::array<CacheEntry, kCacheSize> cache_{};
+  // insert()'s table of the frame's pending cells (see there); empty between inserts.
+  struct Pending {
+    int64_t cx = 0, cy = 0;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();  // cell offsets (cells) and z (m)
+    Eigen::Vector3d rgb = Eigen::Vector3d::Zero();
+    uint32_t n = 0;
+  };
+  static constexpr size_t kPendingSlots = size_t{1} << 14;
+  std::vector<Pending> pending_;
 };
 
 }  // namespace satloc::mapping

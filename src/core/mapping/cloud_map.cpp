@@ -54,8 +54,10 @@ const CloudMap::Tile* CloudMap::findTile(int64_t tx, int64_t ty) const {
 
 namespace {
 
-uint16_t toFraction(double f) { return static_cast<uint16_t>(std::clamp(f * 65536.0, 0.0, 65535.0)); }
-uint16_t toColour(double c) { return static_cast<uint16_t>(std::clamp(c * 256.0, 0.0, 65535.0)); }
+// Offsets within the cell in 1/256ths, read back at the middle of their step.
+uint8_t toFraction(double f) { return static_cast<uint8_t>(std::clamp(f * 256.0, 0.0, 255.0)); }
+double fromFraction(uint8_t f) { return (f + 0.5) / 256.0; }
+uint8_t toColour(double c) { return static_cast<uint8_t>(std::clamp(std::lround(c), 0L, 255L)); }
 
 }  // namespace
 
@@ -80,14 +82,15 @@ void CloudMap::add(int64_t cx, int64_t cy, const Eigen::Vector3d& mean, const Ei
   const bool cell_full = n_in_cell >= params_.max_clusters_per_cell;
   if (best >= 0 && (best_dz <= params_.z_tolerance || cell_full)) {
     Cluster& c = cluster(best);
-    c.count += n;
-    const double w = static_cast<double>(n) / c.count;  // n points at once: the running mean's step
-    c.ox = toFraction((c.ox / 65536.0) + (mean.x() - c.ox / 65536.0) * w);
-    c.oy = toFraction((c.oy / 65536.0) + (mean.y() - c.oy / 65536.0) * w);
+    const uint32_t total = std::min<uint32_t>(uint32_t{c.count} + n, 65535);
+    const double w = static_cast<double>(n) / (c.count + n);  // n points at once: the running mean's step
+    c.count = static_cast<uint16_t>(total);
+    c.ox = toFraction(fromFraction(c.ox) + (mean.x() - fromFraction(c.ox)) * w);
+    c.oy = toFraction(fromFraction(c.oy) + (mean.y() - fromFraction(c.oy)) * w);
     c.z += static_cast<float>((mean.z() - c.z) * w);
-    c.r = toColour(c.r / 256.0 + (rgb[0] - c.r / 256.0) * w);
-    c.g = toColour(c.g / 256.0 + (rgb[1] - c.g / 256.0) * w);
-    c.b = toColour(c.b / 256.0 + (rgb[2] - c.b / 256.0) * w);
+    c.r = toColour(c.r + (rgb[0] - c.r) * w);
+    c.g = toColour(c.g + (rgb[1] - c.g) * w);
+    c.b = toColour(c.b + (rgb[2] - c.b) * w);
     counts->merged += n;
     return;
   }
@@ -96,8 +99,9 @@ void CloudMap::add(int64_t cx, int64_t cy, const Eigen::Vector3d& mean, const Ei
     return;
   }
   if (n_in_cell == 0) ++stats_.cells;
-  tile->first[local] = newCluster({toFraction(mean.x()), toFraction(mean.y()), z, toColour(rgb[0]), toColour(rgb[1]),
-                                   toColour(rgb[2]), static_cast<uint16_t>(local), n, tile->first[local]});
+  tile->first[local] = newCluster({z, tile->first[local], static_cast<uint16_t>(std::min<uint32_t>(n, 65535)),
+                                   toFraction(mean.x()), toFraction(mean.y()), toColour(rgb[0]), toColour(rgb[1]),
+                                   toColour(rgb[2]), 0});
   ++stats_.clusters;
   ++counts->created;
   counts->merged += n - 1;
@@ -111,14 +115,13 @@ int32_t CloudMap::newCluster(const Cluster& c) {
   return index;
 }
 
-MapPoint CloudMap::toPoint(const Cluster& c, uint64_t tile_key) const {
+MapPoint CloudMap::toPoint(const Cluster& c, uint64_t tile_key, int local) const {
   const int64_t tx = static_cast<int32_t>(tile_key >> 32), ty = static_cast<int32_t>(tile_key & 0xffffffffu);
-  const double cx = tx * kTileSide + c.cell % kTileSide + (c.ox + 0.5) / 65536.0;
-  const double cy = ty * kTileSide + c.cell / kTileSide + (c.oy + 0.5) / 65536.0;
+  const double cx = tx * kTileSide + local % kTileSide + fromFraction(c.ox);
+  const double cy = ty * kTileSide + local / kTileSide + fromFraction(c.oy);
   MapPoint m;
   m.xyz = Eigen::Vector3f(static_cast<float>(cx * params_.cell_size), static_cast<float>(cy * params_.cell_size), c.z);
-  m.rgb = cv::Vec3b(cv::saturate_cast<uchar>(c.r / 256.0), cv::saturate_cast<uchar>(c.g / 256.0),
-                    cv::saturate_cast<uchar>(c.b / 256.0));
+  m.rgb = cv::Vec3b(c.r, c.g, c.b);
   m.count = c.count;
   return m;
 }
@@ -137,18 +140,16 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
   const float range2 = params_.max_range_m > 0.0 ? static_cast<float>(params_.max_range_m * params_.max_range_m)
                                                  : std::numeric_limits<float>::infinity();
   const double tol = params_.z_tolerance;
-  // Consecutive points of a stereo cloud are neighbouring pixels, which near the camera fall
-  // in the same cell: a run of them within the z tolerance of its mean merges as one
-  // weighted point, so the grid is looked up once per run rather than once per point.
-  struct Run {
-    int64_t cx = 0, cy = 0;
-    Eigen::Vector3d sum = Eigen::Vector3d::Zero(), rgb = Eigen::Vector3d::Zero();
-    uint32_t n = 0;
-  } run;
-  auto flush = [&]() {
-    if (run.n == 0) return;
-    add(run.cx, run.cy, run.sum / run.n, run.rgb / run.n, run.n, &counts);
-    run.n = 0;
+  // Before a point reaches the grid it is accumulated into a small direct-mapped table of
+  // this frame's cells: near the camera a 5 cm cell holds dozens of the frame's pixels, so
+  // a cell's points (within the z tolerance of their running mean) reach the grid as one
+  // weighted point, and the grid's large arena is touched once per cell and frame rather
+  // than once per point. A slot taken by another cell or z is first flushed to the grid.
+  if (pending_.empty()) pending_.resize(kPendingSlots);
+  auto flush = [&](Pending& slot) {
+    if (slot.n == 0) return;
+    add(slot.cx, slot.cy, slot.sum / slot.n, slot.rgb / slot.n, slot.n, &counts);
+    slot.n = 0;
   };
   for (size_t i = 0; i < cloud.size(); ++i) {
     const cv::Point3f& q = cloud.xyz[i];
@@ -166,17 +167,19 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
     const double gx = p.x() / params_.cell_size, gy = p.y() / params_.cell_size;
     const int64_t cx = static_cast<int64_t>(std::floor(gx)), cy = static_cast<int64_t>(std::floor(gy));
     const cv::Vec3b& c = cloud.rgb.empty() ? kWhite : cloud.rgb[i];
-    const bool joins = run.n > 0 && cx == run.cx && cy == run.cy && std::abs(p.z() - run.sum.z() / run.n) <= tol;
+    const uint64_t h = (static_cast<uint64_t>(cx) * 0x9E3779B97F4A7C15ull) ^ (static_cast<uint64_t>(cy) * 0xC2B2AE3D27D4EB4Full);
+    Pending& slot = pending_[(h >> 40) & (kPendingSlots - 1)];
+    const bool joins = slot.n > 0 && cx == slot.cx && cy == slot.cy && std::abs(p.z() - slot.sum.z() / slot.n) <= tol;
     if (!joins) {
-      flush();
-      run.cx = cx, run.cy = cy;
-      run.sum.setZero(), run.rgb.setZero();
+      flush(slot);
+      slot.cx = cx, slot.cy = cy;
+      slot.sum.setZero(), slot.rgb.setZero();
     }
-    run.sum += Eigen::Vector3d(gx - static_cast<double>(cx), gy - static_cast<double>(cy), p.z());
-    run.rgb += Eigen::Vector3d(c[0], c[1], c[2]);
-    ++run.n;
+    slot.sum += Eigen::Vector3d(gx - static_cast<double>(cx), gy - static_cast<double>(cy), p.z());
+    slot.rgb += Eigen::Vector3d(c[0], c[1], c[2]);
+    ++slot.n;
   }
-  flush();
+  for (Pending& slot : pending_) flush(slot);  // in slot order: repeatable
   stats_.invalid += counts.invalid;
   stats_.dropped += counts.dropped;
   stats_.out_of_range += counts.out_of_range;
@@ -196,10 +199,11 @@ void CloudMap::forEachCell(const std::function<void(int64_t, int64_t, const MapP
     for (int local = 0; local < kTileSide * kTileSide; ++local) {
       if (tile.first[local] < 0) continue;
       uint32_t heaviest = 0;
-      for (int32_t i = tile.first[local]; i >= 0; i = cluster(i).next) heaviest = std::max(heaviest, cluster(i).count);
+      for (int32_t i = tile.first[local]; i >= 0; i = cluster(i).next)
+        heaviest = std::max<uint32_t>(heaviest, cluster(i).count);
       cell.clear();
       for (int32_t i = tile.first[local]; i >= 0; i = cluster(i).next)
-        if (cluster(i).count >= min_points || heaviest < min_points) cell.push_back(toPoint(cluster(i), key));
+        if (cluster(i).count >= min_points || heaviest < min_points) cell.push_back(toPoint(cluster(i), key, local));
       visit(tx * kTileSide + local % kTileSide, ty * kTileSide + local / kTileSide, cell.data(),
             static_cast<int>(cell.size()));
     }
@@ -247,7 +251,8 @@ std::vector<MapPoint> CloudMap::cell(double x, double y) const {
   const Tile* tile = findTile(tx, ty);
   if (tile == nullptr) return out;
   const int local = static_cast<int>((cy - ty * kTileSide) * kTileSide + (cx - tx * kTileSide));
-  for (int32_t i = tile->first[local]; i >= 0; i = cluster(i).next) out.push_back(toPoint(cluster(i), tileKey(tx, ty)));
+  for (int32_t i = tile->first[local]; i >= 0; i = cluster(i).next)
+    out.push_back(toPoint(cluster(i), tileKey(tx, ty), local));
   std::sort(out.begin(), out.end(), [](const MapPoint& a, const MapPoint& b) { return a.xyz.z() < b.xyz.z(); });
   return out;
 }
