@@ -198,8 +198,8 @@ TEST_F(TempDir, BadPlyFilesAreNamed) {
 }
 
 TEST(CloudMap, AFramesPointsOfACellMergeAsThePointsOneByOne) {
-  // The same points in one cloud, consecutive or interleaved across two cells (the frame's
-  // pending cells merge as weighted points), or one cloud per point: the same clusters.
+  // The same points in one cloud, consecutive (a run per cell merges as one weighted point)
+  // or interleaved across two cells, or one cloud per point: the same clusters.
   const std::vector<cv::Point3f> a = {{0.01f, 0.01f, 1.00f}, {0.02f, 0.03f, 1.04f}, {0.04f, 0.02f, 1.02f}};
   const std::vector<cv::Point3f> b = {{0.11f, 0.01f, 2.00f}, {0.12f, 0.02f, 2.06f}};
   const cv::Vec3b k0(0, 0, 0), k1(30, 60, 90), k2(60, 120, 180), g1(10, 10, 10), g2(20, 20, 20);
@@ -231,8 +231,8 @@ TEST(CloudMap, AFramesPointsOfACellMergeAsThePointsOneByOne) {
   EXPECT_NEAR(runs.cell(0.02, 0.02)[0].xyz.z(), 1.02, 1e-5);
   EXPECT_EQ(runs.cell(0.02, 0.02)[0].rgb, cv::Vec3b(30, 60, 90));
   EXPECT_NEAR(runs.cell(0.12, 0.02)[0].xyz.x(), 0.115, 2e-4);
-  // A pending cell is flushed where z jumps beyond the tolerance, so a canopy over a trunk
-  // in one frame still makes two clusters.
+  // A run breaks where z jumps beyond the tolerance, so a canopy over a trunk in one run of
+  // pixels still makes two clusters.
   CloudMap trunk;
   trunk.insert(cloudOf({{1.01f, 1.01f, 0.5f}, {1.02f, 1.02f, 0.52f}, {1.03f, 1.01f, 4.0f}, {1.01f, 1.03f, 4.02f}}),
                kIdentity);

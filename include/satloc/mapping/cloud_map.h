@@ -173,15 +173,6 @@ class CloudMap {
     Tile* tile = nullptr;
   };
   std::array<CacheEntry, kCacheSize> cache_{};
-  // insert()'s table of the frame's pending cells (see there); empty between inserts.
-  struct Pending {
-    int64_t cx = 0, cy = 0;
-    Eigen::Vector3d sum = Eigen::Vector3d::Zero();  // cell offsets (cells) and z (m)
-    Eigen::Vector3d rgb = Eigen::Vector3d::Zero();
-    uint32_t n = 0;
-  };
-  static constexpr size_t kPendingSlots = size_t{1} << 14;
-  std::vector<Pending> pending_;
 };
 
 }  // namespace satloc::mapping

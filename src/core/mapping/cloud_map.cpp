@@ -140,16 +140,20 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
   const float range2 = params_.max_range_m > 0.0 ? static_cast<float>(params_.max_range_m * params_.max_range_m)
                                                  : std::numeric_limits<float>::infinity();
   const double tol = params_.z_tolerance;
-  // Before a point reaches the grid it is accumulated into a small direct-mapped table of
-  // this frame's cells: near the camera a 5 cm cell holds dozens of the frame's pixels, so
-  // a cell's points (within the z tolerance of their running mean) reach the grid as one
-  // weighted point, and the grid's large arena is touched once per cell and frame rather
-  // than once per point. A slot taken by another cell or z is first flushed to the grid.
-  if (pending_.empty()) pending_.resize(kPendingSlots);
-  auto flush = [&](Pending& slot) {
-    if (slot.n == 0) return;
-    add(slot.cx, slot.cy, slot.sum / slot.n, slot.rgb / slot.n, slot.n, &counts);
-    slot.n = 0;
+  // Consecutive points of a stereo cloud are neighbouring pixels, which near the camera fall
+  // in the same cell: a run of them within the z tolerance of its mean merges as one
+  // weighted point, so the grid is looked up once per run rather than once per point. (A
+  // hashed table of the frame's cells instead, to merge across image rows too, measured
+  // slower on paper_2km: 57 against 31 ms of CPU a frame; it loses the runs' locality.)
+  struct Run {
+    int64_t cx = 0, cy = 0;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero(), rgb = Eigen::Vector3d::Zero();
+    uint32_t n = 0;
+  } run;
+  auto flush = [&]() {
+    if (run.n == 0) return;
+    add(run.cx, run.cy, run.sum / run.n, run.rgb / run.n, run.n, &counts);
+    run.n = 0;
   };
   for (size_t i = 0; i < cloud.size(); ++i) {
     const cv::Point3f& q = cloud.xyz[i];
@@ -167,19 +171,17 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
     const double gx = p.x() / params_.cell_size, gy = p.y() / params_.cell_size;
     const int64_t cx = static_cast<int64_t>(std::floor(gx)), cy = static_cast<int64_t>(std::floor(gy));
     const cv::Vec3b& c = cloud.rgb.empty() ? kWhite : cloud.rgb[i];
-    const uint64_t h = (static_cast<uint64_t>(cx) * 0x9E3779B97F4A7C15ull) ^ (static_cast<uint64_t>(cy) * 0xC2B2AE3D27D4EB4Full);
-    Pending& slot = pending_[(h >> 40) & (kPendingSlots - 1)];
-    const bool joins = slot.n > 0 && cx == slot.cx && cy == slot.cy && std::abs(p.z() - slot.sum.z() / slot.n) <= tol;
+    const bool joins = run.n > 0 && cx == run.cx && cy == run.cy && std::abs(p.z() - run.sum.z() / run.n) <= tol;
     if (!joins) {
-      flush(slot);
-      slot.cx = cx, slot.cy = cy;
-      slot.sum.setZero(), slot.rgb.setZero();
+      flush();
+      run.cx = cx, run.cy = cy;
+      run.sum.setZero(), run.rgb.setZero();
     }
-    slot.sum += Eigen::Vector3d(gx - static_cast<double>(cx), gy - static_cast<double>(cy), p.z());
-    slot.rgb += Eigen::Vector3d(c[0], c[1], c[2]);
-    ++slot.n;
+    run.sum += Eigen::Vector3d(gx - static_cast<double>(cx), gy - static_cast<double>(cy), p.z());
+    run.rgb += Eigen::Vector3d(c[0], c[1], c[2]);
+    ++run.n;
   }
-  for (Pending& slot : pending_) flush(slot);  // in slot order: repeatable
+  flush();
   stats_.invalid += counts.invalid;
   stats_.dropped += counts.dropped;
   stats_.out_of_range += counts.out_of_range;
