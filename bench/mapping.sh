@@ -12,6 +12,8 @@
 # cloud; the stereo is stereo_depth's); peak_rss_mb is build_map's own peak, stereo included.
 # MAPPING_MAX_FRAMES limits the drive to its first N frames (default: all). QUICK=1 maps the
 # demo drive instead of paper_2km (data/demo, made by make demo or make dataset PRESET=demo).
+# MAPPING_BLOCK=NAME puts the figures under that key of mapping.json, beside the others (e.g.
+# pf_smoothed with MAPPING_TRAJECTORY=OUT/trajectory_pf_smoothed.tum after the ground truth's run).
 set -euo pipefail
 if [ -n "${QUICK:-}" ]; then
   DATASET=${MAPPING_DATASET:-data/demo}
@@ -31,9 +33,11 @@ if [ ! -f "$DATASET/drive.bag" ]; then
     *) echo "bench/mapping.sh: no $DATASET/drive.bag" >&2; exit 2 ;;
   esac
 fi
-run=$out/mapping_run
+run=$out/mapping_run${MAPPING_BLOCK:+_$MAPPING_BLOCK}
 rm -rf "$run"
 args=(--dataset "$DATASET" --trajectory "$TRAJECTORY" --out "$run" --labels)
 [ -n "${MAPPING_MAX_FRAMES:-}" ] && args+=(--max-frames "$MAPPING_MAX_FRAMES")
 nice -n 10 rosrun satloc build_map "${args[@]}"
-/usr/bin/python3 bench/mapping_score.py --dataset "$DATASET" --run "$run" --out "$out/mapping.json"
+score=(--dataset "$DATASET" --run "$run" --out "$out/mapping.json")
+[ -n "${MAPPING_BLOCK:-}" ] && score+=(--block "$MAPPING_BLOCK")
+/usr/bin/python3 bench/mapping_score.py "${score[@]}"

@@ -122,10 +122,11 @@ class TestCloudMapper(unittest.TestCase):
         xyz, count = xyz[order], count[order]
         self.assertEqual(len(xyz), 4, xyz)
         road, roof, canopy, far = xyz
-        np.testing.assert_allclose(road, [1.025, 2.015, 0.01], atol=1e-4)
-        np.testing.assert_allclose(roof, [1.021, 2.021, 1.0], atol=1e-4)
-        np.testing.assert_allclose(canopy, [1.02, 2.03, 2.0], atol=1e-4)
-        np.testing.assert_allclose(far, [4.02, 2.02, 0.0], atol=1e-4)
+        # x and y are kept to 1/256 of the 5 cm cell (0.2 mm)
+        np.testing.assert_allclose(road, [1.025, 2.015, 0.01], atol=3e-4)
+        np.testing.assert_allclose(roof, [1.021, 2.021, 1.0], atol=3e-4)
+        np.testing.assert_allclose(canopy, [1.02, 2.03, 2.0], atol=3e-4)
+        np.testing.assert_allclose(far, [4.02, 2.02, 0.0], atol=3e-4)
         self.assertEqual(list(count), [2, 1, 1, 1])
 
     def test_1_map_cloud_is_in_map_and_merged(self):
@@ -158,6 +159,7 @@ class TestCloudMapper(unittest.TestCase):
         self.assertEqual(pixel(4.02, 2.02), (90, 90, 90))    # the far road point
         self.assertEqual(pixel(3.5, 0.0), (0, 100, 0))       # elsewhere the satellite's green
         self.assertTrue(os.path.isfile(os.path.join(self.save_dir, 'overlay.pgw')))
+        self.assertGreater(os.path.getsize(os.path.join(self.save_dir, 'cloud_grid.ply')), 0)
 
     def test_3_bad_clouds_are_named_and_survived(self):
         stamp = self.stamps[1] + rospy.Duration(0.1)
