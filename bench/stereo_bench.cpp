@@ -137,6 +137,7 @@ Json benchMiddlebury(const fs::path& dir, int runs) {
   const cv::Mat gt = readImage(dir / "aloeGT.png", cv::IMREAD_GRAYSCALE);
   StereoParams p;
   p.num_disparities = 224;
+  p.fine_disparities = 0;  // not a road scene: the full-resolution level searches it all
   p.roi_top_fraction = 0.0;
   Json out;
   for (const Variant& v : kVariants) {
@@ -174,6 +175,7 @@ Json benchKitti(const fs::path& dir, int runs) {
   }
   StereoParams p;
   p.num_disparities = 128;  // KITTI's 0.54 m baseline: the road 5 m ahead is at 76 px
+  p.fine_disparities = 0;  // the road itself needs the whole range at KITTI's baseline
   MrSgbm m(p);
   double ms = 0;
   const cv::Mat d = timed(m, l, r, runs, &ms);

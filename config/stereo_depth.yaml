@@ -10,6 +10,12 @@ levels: 4
 # BumbleBee2 (f 817 px, B 0.12 m) 64 px reaches down to 1.5 m; a coarser level k searches
 # num_disparities / 2^k (at least 16).
 num_disparities: 64
+# Range the full-resolution level itself searches (px, rounded up to a multiple of 16; 0 =
+# num_disparities). The coarser levels cover num_disparities for a fraction of the cost; the
+# nearest ground the BumbleBee2 sees (its image's bottom row, 1.7 m up) is 3.6 m ahead, at 27 px,
+# so 32 px cover the whole road at full resolution and halve the time of that level. Single-level
+# SGBM (levels: 1) always searches num_disparities.
+fine_disparities: 32
 # Matching block side (px, odd, 1..11).
 block_size: 5
 # SGM smoothness penalties for disparity changes of 1 px (p1) and more (p2), in cost units;

@@ -89,10 +89,10 @@ StereoDepth::StereoDepth(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   points_pub_ = nh_.advertise<sensor_msgs::PointCloud2>("stereo/points2", 1, connect, connect);
   arrival_timer_ = nh_.createWallTimer(ros::WallDuration(params_.input_check_s),
                                        &StereoDepth::checkArrivals, this);
-  ROS_INFO("stereo_depth: %s, %d level(s), %d disparities, rows %.2f-%.2f of the image, %s sync; "
+  ROS_INFO("stereo_depth: %s, %d level(s), %d disparities (%d at full resolution), rows %.2f-%.2f of the image, %s sync; "
            "waiting for subscribers on %s and %s",
            params_.stereo.levels > 1 ? "MR-SGBM" : "SGBM", params_.stereo.levels,
-           params_.stereo.num_disparities, params_.stereo.roi_top_fraction,
+           params_.stereo.num_disparities, matcher_->levelDisparities().front(), params_.stereo.roi_top_fraction,
            params_.stereo.roi_bottom_fraction, params_.approximate_sync ? "approximate" : "exact",
            disparity_pub_.getTopic().c_str(), points_pub_.getTopic().c_str());
 }
@@ -101,6 +101,7 @@ void StereoDepth::readParameters() {
   stereo::StereoParams& s = params_.stereo;
   pnh_.param("levels", s.levels, s.levels);
   pnh_.param("num_disparities", s.num_disparities, s.num_disparities);
+  pnh_.param("fine_disparities", s.fine_disparities, s.fine_disparities);
   pnh_.param("block_size", s.block_size, s.block_size);
   pnh_.param("p1", s.p1, s.p1);
   pnh_.param("p2", s.p2, s.p2);

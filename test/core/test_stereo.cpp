@@ -250,6 +250,33 @@ TEST(MrSgbm, RejectsBadInputAndParameters) {
   EXPECT_THROW(sgbmModeFromString("SGBM"), StereoError);
 }
 
+TEST(MrSgbm, FineRangeAppliesToTheFullResolutionLevelOnly) {
+  StereoParams p = fullFrame(4);
+  p.num_disparities = 64;
+  p.fine_disparities = 20;  // rounded up to 32
+  MrSgbm mr(p);
+  EXPECT_EQ(mr.levelDisparities(), (std::vector<int>{32, 32, 16, 16}));
+  EXPECT_EQ(mr.maxDisparity(), 63);  // the range the pyramid covers
+  p.fine_disparities = 0;
+  EXPECT_EQ(MrSgbm(p).levelDisparities().front(), 64);
+  p.fine_disparities = 200;  // never more than num_disparities
+  EXPECT_EQ(MrSgbm(p).levelDisparities().front(), 64);
+  p = fullFrame(1);
+  p.num_disparities = 64;
+  p.fine_disparities = 32;  // single-level SGBM searches the whole range
+  EXPECT_EQ(MrSgbm(p).levelDisparities(), (std::vector<int>{64}));
+  p.fine_disparities = -1;
+  EXPECT_THROW(MrSgbm{p}, StereoError);
+  // A plane within the fine range is recovered as with the full search.
+  const Pair pair = renderPlane({320, 240}, 12.25, 0.0, 0.0, 3);
+  p = fullFrame(4);
+  p.num_disparities = 64;
+  p.fine_disparities = 32;
+  const PlaneErrors e = scorePlane(MrSgbm(p).compute(pair.left, pair.right), 12.25, 0.0, 0.0, 8);
+  EXPECT_GT(e.density, 0.98);
+  EXPECT_LT(e.median_abs, 0.25);
+}
+
 TEST(MrSgbm, RegionOfInterestLeavesTheRowsAboveInvalid) {
   const Pair pair = renderPlane({320, 240}, 12.25, 0.0, 0.0, 3);
   StereoParams p = fullFrame(4);

@@ -36,6 +36,7 @@ TEST(StereoReal, MiddleburyAloeMrSgbmIsDenserThanSgbmAtSimilarError) {
   ASSERT_FALSE(left.empty() || right.empty() || gt.empty());
   StereoParams p;
   p.num_disparities = 224;  // the full-size pair's ground truth reaches 211 px
+  p.fine_disparities = 0;  // not a road scene: the full-resolution level searches it all
   p.roi_top_fraction = 0.0;
   p.levels = 1;
   MrSgbm sgbm(p);
@@ -74,6 +75,7 @@ TEST(StereoReal, KittiRoadPlaneLiesAtTheCameraHeight) {
   EXPECT_NEAR(model.baseline, 0.537, 0.001);
   StereoParams p;
   p.num_disparities = 128;  // the road 5 m ahead is at 76 px with KITTI's 0.54 m baseline
+  p.fine_disparities = 0;  // the road itself needs the whole range at KITTI's baseline
   MrSgbm matcher(p);
   const cv::Mat disp = matcher.compute(left, right);
   const PointCloud cloud = reprojectToCloud(disp, left, model);

@@ -42,6 +42,13 @@ struct StereoParams {
   /// Disparity search range at full resolution (px); rounded up to a multiple of 16.
   /// Each coarser level searches num_disparities / 2^k (at least 16).
   int num_disparities = 64;
+  /// Range the full-resolution level itself searches (px, rounded up to a multiple of 16;
+  /// 0 = num_disparities) when there are coarser levels: they cover num_disparities at a
+  /// fraction of the cost, and level 0 refines the range the road needs. With the
+  /// BumbleBee2 1.7 m up, the nearest ground the image sees (its bottom row) is 3.6 m ahead,
+  /// at 27 px, so 32 px cover the road; the closer obstacles come from the coarser levels.
+  /// Single-level SGBM (levels = 1) always searches num_disparities.
+  int fine_disparities = 32;
   int block_size = 5;          ///< matching block side (px, odd, 1..11)
   int p1 = 0;                  ///< SGM small-jump penalty; 0 = 8 * block_size^2
   int p2 = 0;                  ///< SGM large-jump penalty; 0 = 32 * block_size^2
@@ -101,7 +108,10 @@ class MrSgbm {
 
   /// The largest disparity compute() returns (px): num_disparities rounded up to a multiple
   /// of 16, minus 1. Scaled coarse values beyond it are dropped.
-  int maxDisparity() const { return level_disparities_.front() - 1; }
+  int maxDisparity() const { return max_disparity_; }
+
+  /// The disparity range each pyramid level searches, in that level's pixels.
+  const std::vector<int>& levelDisparities() const { return level_disparities_; }
 
   const StereoParams& params() const { return params_; }
 
@@ -121,6 +131,7 @@ class MrSgbm {
   int stripes_ = 1;                                                // level-0 stripes
   std::vector<std::vector<cv::Ptr<cv::StereoMatcher>>> matchers_;  // [level][stripe]
   std::vector<int> level_disparities_;
+  int max_disparity_ = 0;
 };
 
 /// Fills the invalid pixels of `fine` (CV_32FC1) with 2 x the nearest-neighbour upsampled

@@ -45,6 +45,7 @@ void StereoParams::validate() const {
   auto fail = [](const std::string& what) { throw StereoError("stereo: parameter " + what); };
   if (levels < 1 || levels > 6) fail("levels must be in 1..6");
   if (num_disparities < 1 || num_disparities > 1024) fail("num_disparities must be in 1..1024");
+  if (fine_disparities < 0 || fine_disparities > 1024) fail("fine_disparities must be in 0..1024 (0 = num_disparities)");
   if (block_size < 1 || block_size > 11 || block_size % 2 == 0)
     fail("block_size must be odd and in 1..11");
   if (p1 < 0 || p2 < 0) fail("p1 and p2 must be >= 0 (0 = automatic)");
@@ -65,8 +66,12 @@ MrSgbm::MrSgbm(const StereoParams& params) : params_(params) {
   const int p1 = params_.p1 > 0 ? params_.p1 : 8 * area;
   const int p2 = params_.p2 > 0 ? params_.p2 : std::max(32 * area, p1 + 1);
   stripes_ = std::max(1, cv::getNumThreads());
+  max_disparity_ = roundUp16(params_.num_disparities) - 1;
+  const int fine = params_.levels > 1 && params_.fine_disparities > 0
+                       ? std::min(params_.fine_disparities, params_.num_disparities)
+                       : params_.num_disparities;
   for (int k = 0; k < params_.levels; ++k) {
-    const int nd = roundUp16(static_cast<int>(std::ceil(params_.num_disparities / std::pow(2.0, k))));
+    const int nd = roundUp16(k == 0 ? fine : static_cast<int>(std::ceil(params_.num_disparities / std::pow(2.0, k))));
     level_disparities_.push_back(nd);
     matchers_.emplace_back();
     // One matcher per task: a cv::StereoSGBM keeps buffers and must not run twice at once.
