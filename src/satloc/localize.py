@@ -203,7 +203,7 @@ def start_pose(ground_truth, stamp_s):
     return float(gt.positions[k, 0]), float(gt.positions[k, 1]), float(yaw)
 
 
-def launch_xml(overrides, bundle='', out='', init='known', resolution=0.25, rviz=False):
+def launch_xml(overrides, bundle='', out='', init='known', resolution=0.25, rviz=False, nodelets=True):
     """The bring-up of the whole chain (launch/localize.launch) under NAMESPACE, with the overrides
     as rosparams. localize plays the frames and the bag's own /tf_static itself, without a clock."""
     esc = lambda v: str(v).replace('&', '&amp;').replace('"', '&quot;')  # noqa: E731
@@ -211,7 +211,7 @@ def launch_xml(overrides, bundle='', out='', init='known', resolution=0.25, rviz
     for key, value in (('map', os.path.abspath(bundle) if bundle else ''), ('resolution', repr(resolution)),
                        ('init', init), ('output_dir', os.path.abspath(out) if out else ''),
                        ('ns', NAMESPACE.strip('/')), ('use_sim_time', 'false'), ('static_tf', 'false'),
-                       ('rviz', 'true' if rviz else 'false')):
+                       ('rviz', 'true' if rviz else 'false'), ('nodelets', 'true' if nodelets else 'false')):
         lines.append('    <arg name="%s" value="%s"/>' % (key, esc(value)))
     lines.append('  </include>')
     for node, params in overrides.items():
@@ -232,7 +232,8 @@ def bring_up(args, overrides, port):
     """Starts a master and the nodes with roslaunch; returns the process."""
     path = os.path.join(args.out, 'localize.launch')
     bundle = os.path.join(args.dataset, 'map')
-    atomic_write_text(path, launch_xml(overrides, bundle, args.out, args.init, bundle_resolution(bundle), args.rviz))
+    atomic_write_text(path, launch_xml(overrides, bundle, args.out, args.init, bundle_resolution(bundle), args.rviz,
+                                       getattr(args, 'nodelets', True)))
     log = open(os.path.join(args.out, 'nodes.log'), 'w', encoding='utf-8')
     env = dict(os.environ, ROS_MASTER_URI='http://127.0.0.1:%d' % port)
     return subprocess.Popen(['roslaunch', '-p', str(port), path], stdout=log, stderr=subprocess.STDOUT, env=env,
@@ -259,6 +260,8 @@ def run(args, evaluate_cmd):
     from satloc import playback as pb
     launch = bring_up(args, overrides, port)
     playback, interrupted = None, False
+    from satloc.node_cpu import CpuMeter
+    cpu = CpuMeter(NAMESPACE)
     try:
         import rospy
         import rosgraph
@@ -266,10 +269,13 @@ def run(args, evaluate_cmd):
         rospy.init_node('localize', anonymous=True, disable_signals=True)
         playback = pb.Playback(bag, ground_truth, args.rate, not args.quiet, window=getattr(args, 'window', 1))
         playback.connect()
+        cpu.start()
         try:
             playback.play()
         except pb.StopRequested:
             interrupted = True
+        finally:
+            cpu.stop()
         if len(playback.stamps) >= 1:
             pb.save_trajectories()
             try:
@@ -286,6 +292,7 @@ def run(args, evaluate_cmd):
         raise LocalizeError('%s: no frame was played' % bag)
     odometry, lost, ms, latency, drive_s, wall_s, dropped = playback.result()
     timing = timing_summary(wall_s, drive_s, ms, latency, len(playback.stamps), dropped)
+    timing['cpu'] = cpu.summary(len(playback.stamps))
     write_outputs(args, odometry, lost, timing, interrupted, len(playback.stamps), playback.count)
     metrics = evaluate(args, evaluate_cmd)
     if interrupted:
@@ -312,6 +319,7 @@ def write_outputs(args, odometry, lost, timing, interrupted=False, frames_played
     atomic_write_text(os.path.join(out, 'run.json'), json.dumps(
         {'dataset': os.path.abspath(args.dataset), 'init': args.init, 'mode': mode, 'rate': args.rate,
          'window': getattr(args, 'window', 1) if args.rate is None else None,
+         'nodelets': bool(getattr(args, 'nodelets', True)),
          'nodes': list(NODES), 'config': args.config, 'interrupted': bool(interrupted),
          'frames_played': frames_played, 'frames_in_bag': frames_in_bag}, indent=1))
 

@@ -95,6 +95,8 @@ def test_overrides_are_checked(tmp_path):
     assert '<param name="/satloc/visual_odometry/publish_tf" value="false" type="bool"/>' in xml
     assert '<param name="/satloc/visual_odometry/inlier_threshold_px" value="1.2" type="double"/>' in xml
     assert '<arg name="rviz" value="true"/>' in localize.launch_xml({}, rviz=True)
+    assert '<arg name="nodelets" value="true"/>' in localize.launch_xml({})
+    assert '<arg name="nodelets" value="false"/>' in localize.launch_xml({}, nodelets=False)
 
 
 def test_lockstep_waits_for_transforms_unless_the_user_says_otherwise():
@@ -219,6 +221,12 @@ def test_end_to_end_on_a_short_drive(tmp_path):
     timing = json.loads((out / 'timing.json').read_text())
     assert timing['nodes']['visual_odometry']['frames'] == frames - 1
     assert timing['nodes']['visual_odometry']['ms_median'] > 0
+    # the CPU of the chain's processes: as nodelets, the manager does the image and cloud work
+    cpu = timing['cpu']
+    assert cpu['frames'] == frames
+    assert cpu['processes']['nodelet_manager']['ms_per_frame'] > 0
+    assert cpu['processes']['pf_localizer']['cpu_s'] > 0
+    assert cpu['total_ms_per_frame'] >= max(p['ms_per_frame'] for p in cpu['processes'].values())
 
 
 def test_cli_error_is_clear(tmp_path):
