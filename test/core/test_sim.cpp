@@ -85,6 +85,77 @@ TEST(SimRoadNetwork, NearestGivesOffsetAndArcLength) {
   EXPECT_THROW(RoadNetwork({Road{}}), std::invalid_argument);
 }
 
+namespace {
+
+/// nearest() by a scan of every segment of every road, with nothing skipped.
+RoadHit nearest_by_scan(const std::vector<Road>& roads, double reach, double x, double y) {
+  RoadHit hit;
+  double best_edge = 1e18, second_edge = 1e18;
+  int second = -1;
+  for (size_t r = 0; r < roads.size(); ++r) {
+    double s0 = 0.0;
+    const double half = 0.5 * roads[r].width;
+    for (size_t i = 0; i + 1 < roads[r].points.size(); ++i) {
+      const Eigen::Vector2d a = roads[r].points[i], ab = roads[r].points[i + 1] - a;
+      const double len2 = ab.squaredNorm(), px = x - a.x(), py = y - a.y();
+      const double dot = px * ab.x() + py * ab.y();
+      const double t = len2 > 0.0 && dot > 0.0 ? (dot >= len2 ? 1.0 : dot / len2) : 0.0;
+      const double ex = x - (a.x() + t * ab.x()), ey = y - (a.y() + t * ab.y());
+      const double dist = std::sqrt(ex * ex + ey * ey), edge = dist - half;
+      const int road = static_cast<int>(r);
+      if (edge <= reach && edge < best_edge) {
+        if (hit.road >= 0 && hit.road != road) second = hit.road, second_edge = best_edge;
+        best_edge = edge;
+        hit.road = road;
+        hit.distance = dist;
+        hit.offset = ab.x() * py - ab.y() * px >= 0.0 ? dist : -dist;
+        hit.s = s0 + t * std::sqrt(len2);
+      } else if (edge <= reach && road != hit.road && edge < second_edge) {
+        second = road, second_edge = edge;
+      }
+      s0 += ab.norm();
+    }
+  }
+  hit.second_road = second >= 0 && second_edge < 0.0 ? second : -1;
+  return hit;
+}
+
+}  // namespace
+
+TEST(SimRoadNetwork, IndexedQueryGivesWhatTheScanOfAllSegmentsGives) {
+  // Curves of short segments (0.5-3 m), a wide road crossing them, a T junction and a
+  // dead end: at 200000 points over and around them, the grid index (which lists in each
+  // cell only the segments that can decide it) must give exactly the full scan's answer.
+  std::vector<Road> roads(4);
+  for (int i = 0; i <= 120; ++i) {
+    const double a = 0.02 * i;
+    roads[0].points.emplace_back(40.0 * std::cos(a), 40.0 * std::sin(a) + 0.7 * std::sin(3.1 * i));
+  }
+  roads[0].width = 6.0;
+  roads[1].points = {{-60.0, 20.0}, {80.0, 20.0}};
+  roads[1].width = 11.0;
+  for (int i = 0; i <= 40; ++i) roads[2].points.emplace_back(10.0 + 0.5 * i * std::cos(0.01 * i * i), 20.0 - 1.5 * i);
+  roads[2].width = 5.0;
+  roads[3].points = {{-30.0, -30.0}, {-29.0, -29.5}, {-10.0, -25.0}};
+  roads[3].width = 7.0;
+  const RoadNetwork net(roads);
+  int on_road = 0, seconds = 0, mismatches = 0;
+  uint32_t h = 1;
+  for (int i = 0; i < 200000; ++i) {
+    h = hash_lattice(i, 0, 77u);
+    const double x = -80.0 + 180.0 * (h & 0xFFFF) / 65535.0, y = -80.0 + 160.0 * (h >> 16) / 65535.0;
+    const RoadHit a = net.nearest(x, y), b = nearest_by_scan(roads, 8.0, x, y);
+    const bool same = a.road == b.road && a.second_road == b.second_road &&
+                      (a.road < 0 || (a.offset == b.offset && a.s == b.s && a.distance == b.distance));
+    mismatches += !same;
+    on_road += a.road >= 0;
+    seconds += a.second_road >= 0;
+  }
+  EXPECT_EQ(mismatches, 0);
+  EXPECT_GT(on_road, 50000);  // the points did test roads, reach and junctions
+  EXPECT_GT(seconds, 500);
+}
+
 TEST(SimPrimitives, RayHitsBoxCylinderEllipsoidAtKnownDistance) {
   Primitive p = box(10.0, 0.0, 1.0, M_PI / 2);  // turned: 1 m half extent along x now
   double t;

@@ -74,9 +74,12 @@ class RoadNetwork {
     double reach2;     ///< (half + reach)^2 with a margin for rounding: farther never counts
     int road;
   };
+  /// Lists in each cell the segments that can decide a query there (see the .cpp).
+  void build_index();
+
   std::vector<Road> roads_;
   std::vector<std::vector<double>> cum_;  ///< cumulative arc length per road point
-  double cell_ = 4.0;
+  double cell_ = 1.0;  ///< index cell side, metres
   double reach_;
   Eigen::Vector2d min_;
   int nx_ = 0, ny_ = 0;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -38,27 +39,82 @@ RoadNetwork::RoadNetwork(std::vector<Road> roads, double reach_m)
     max_half = std::max(max_half, 0.5 * road.width);
   }
   if (roads_.empty()) return;
-  const double margin = max_half + reach_ + cell_;
+  const double margin = max_half + reach_ + 4.0;
   min_ -= Eigen::Vector2d(margin, margin);
   max += Eigen::Vector2d(margin, margin);
+  // 1 m cells (a query then scans the one to three segments that can decide it), coarser
+  // where the network is so large that the index would pass 4 million cells.
+  cell_ = 1.0;
+  while ((max.x() - min_.x()) * (max.y() - min_.y()) > 4e6 * cell_ * cell_) cell_ *= 2.0;
   nx_ = static_cast<int>(std::ceil((max.x() - min_.x()) / cell_));
   ny_ = static_cast<int>(std::ceil((max.y() - min_.y()) / cell_));
-  // Each segment goes into every cell its expanded bounding box touches, so a query only
-  // looks at its own cell. Two passes: count per cell, then fill (one flat array).
-  cell_start_.assign(static_cast<size_t>(nx_) * ny_ + 1, 0);
+  build_index();
+}
+
+namespace {
+
+/// Distance from (px, py) to the segment from (ax, ay) along (dx, dy) of squared length
+/// len2 (the arithmetic of RoadNetwork::nearest()).
+double segment_distance(double ax, double ay, double dx, double dy, double len2, double px, double py) {
+  const double qx = px - ax, qy = py - ay;
+  const double dot = qx * dx + qy * dy;
+  const double t = len2 > 0.0 && dot > 0.0 ? (dot >= len2 ? 1.0 : dot / len2) : 0.0;
+  const double ex = px - (ax + t * dx), ey = py - (ay + t * dy);
+  return std::sqrt(ex * ex + ey * ey);
+}
+
+}  // namespace
+
+void RoadNetwork::build_index() {
+  // A segment is listed in a cell only if it can decide a query there: be the nearest
+  // (its smallest edge distance over the cell is not above the largest one of the best
+  // segment for the cell), or have asphalt in the cell (a second road at a junction), and
+  // lie within reach. Over a square cell the distance to a segment is largest at a corner
+  // (it is convex) and at least the distance from the centre minus the half diagonal.
+  // The margin is far above rounding: a segment left out is beaten by another at every
+  // point of the cell, so queries give what the scan of all segments gives.
+  constexpr double kMargin = 1e-6;
+  const size_t cells = static_cast<size_t>(nx_) * ny_;
+  const double half_diagonal = cell_ * std::sqrt(0.5);
+  auto cell_box = [&](const Segment& g, int* x0, int* x1, int* y0, int* y1) {
+    const double grow = g.half + reach_;
+    *x0 = std::max(0, static_cast<int>((g.x0 - grow - min_.x()) / cell_));
+    *x1 = std::min(nx_ - 1, static_cast<int>((g.x1 + grow - min_.x()) / cell_));
+    *y0 = std::max(0, static_cast<int>((g.y0 - grow - min_.y()) / cell_));
+    *y1 = std::min(ny_ - 1, static_cast<int>((g.y1 + grow - min_.y()) / cell_));
+  };
+  std::vector<double> best_worst(cells, std::numeric_limits<double>::infinity());
+  for (const Segment& g : segments_) {
+    int x0, x1, y0, y1;
+    cell_box(g, &x0, &x1, &y0, &y1);
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const double cx = min_.x() + x * cell_, cy = min_.y() + y * cell_;
+        double worst = 0.0;
+        for (int k = 0; k < 4; ++k)
+          worst = std::max(worst, segment_distance(g.ax, g.ay, g.dx, g.dy, g.len2, cx + (k & 1) * cell_,
+                                                   cy + (k >> 1) * cell_));
+        double& b = best_worst[static_cast<size_t>(y) * nx_ + x];
+        b = std::min(b, worst - g.half);
+      }
+  }
+  // Two passes: count per cell, then fill (one flat array, segments in index order).
+  cell_start_.assign(cells + 1, 0);
   for (int pass = 0; pass < 2; ++pass) {
     std::vector<int> fill(cell_start_.begin(), cell_start_.end() - 1);
     if (pass == 1) cell_segments_.resize(static_cast<size_t>(cell_start_.back()));
     for (size_t k = 0; k < segments_.size(); ++k) {
       const Segment& g = segments_[k];
-      const double grow = g.half + reach_;
-      const int x0 = static_cast<int>((std::min(g.ax, g.ax + g.dx) - grow - min_.x()) / cell_);
-      const int x1 = static_cast<int>((std::max(g.ax, g.ax + g.dx) + grow - min_.x()) / cell_);
-      const int y0 = static_cast<int>((std::min(g.ay, g.ay + g.dy) - grow - min_.y()) / cell_);
-      const int y1 = static_cast<int>((std::max(g.ay, g.ay + g.dy) + grow - min_.y()) / cell_);
-      for (int y = std::max(0, y0); y <= std::min(ny_ - 1, y1); ++y)
-        for (int x = std::max(0, x0); x <= std::min(nx_ - 1, x1); ++x) {
+      int x0, x1, y0, y1;
+      cell_box(g, &x0, &x1, &y0, &y1);
+      for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x) {
           const size_t c = static_cast<size_t>(y) * nx_ + x;
+          const double centre = segment_distance(g.ax, g.ay, g.dx, g.dy, g.len2, min_.x() + (x + 0.5) * cell_,
+                                                 min_.y() + (y + 0.5) * cell_);
+          const double least = std::max(0.0, centre - half_diagonal) - g.half;
+          if (least > reach_ + kMargin) continue;
+          if (least > best_worst[c] + kMargin && least > kMargin) continue;
           if (pass == 0) ++cell_start_[c + 1];
           else cell_segments_[static_cast<size_t>(fill[c]++)] = static_cast<int>(k);
         }
