@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <random>
 #include <vector>
 
@@ -355,10 +356,23 @@ SurfaceSample ground_albedo(const RoadNetwork& roads, double x, double y, double
 
 void ground_albedo_batch(const RoadNetwork& roads, int n, const double* x, const double* y, const double* footprint,
                          uint32_t seed, SurfaceSample* out) {
-  thread_local std::vector<RoadHit> hits;
-  thread_local std::vector<Textures> tex;
-  thread_local Points grass_pts, gravel_pts, concrete_pts, asphalt_pts;
-  thread_local std::vector<float> values;
+  // Buffers kept per thread across calls, on the heap: each use of a thread_local object
+  // of a shared library is a call to __tls_get_addr (2 % of the render), of a pointer
+  // loaded once from one, not.
+  struct Buffers {
+    std::vector<RoadHit> hits;
+    std::vector<Textures> tex;
+    Points grass_pts, gravel_pts, concrete_pts, asphalt_pts;
+    std::vector<float> values;
+  };
+  thread_local std::unique_ptr<Buffers> thread_buffers;
+  if (!thread_buffers) thread_buffers = std::make_unique<Buffers>();
+  Buffers& b = *thread_buffers;
+  std::vector<RoadHit>& hits = b.hits;
+  std::vector<Textures>& tex = b.tex;
+  Points &grass_pts = b.grass_pts, &gravel_pts = b.gravel_pts, &concrete_pts = b.concrete_pts,
+         &asphalt_pts = b.asphalt_pts;
+  std::vector<float>& values = b.values;
   hits.resize(static_cast<size_t>(n));
   tex.resize(static_cast<size_t>(n));
   for (Points* p : {&grass_pts, &gravel_pts, &concrete_pts, &asphalt_pts}) p->clear();

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <opencv2/core/utility.hpp>
 
 #include "satloc/sim/noise.h"
@@ -386,10 +387,15 @@ void render_views(const Scene& scene, const std::vector<const ViewSetup*>& views
   for (size_t i = 1; i < views.size(); ++i)
     shares[i] = views[i]->R == views[i - 1]->R && views[i]->cam == views[i - 1]->cam;
   cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
-    thread_local RowBuffers buf;  // kept by each thread across bands and frames (no reallocation)
+    // Kept by each thread across bands and frames (no reallocation). On the heap: the
+    // address of a thread_local itself, propagated into render_row as a constant, made
+    // every use of the buffers there a call to __tls_get_addr.
+    thread_local std::unique_ptr<RowBuffers> buffers;
+    if (!buffers) buffers = std::make_unique<RowBuffers>();
+    RowBuffers* buf = buffers.get();
     for (int b = range.start; b < range.end; ++b)
       for (int v = b * kBand; v < std::min(cam.height, (b + 1) * kBand); ++v)
-        for (size_t i = 0; i < views.size(); ++i) render_row(scene, *views[i], settings, v, shares[i], &buf);
+        for (size_t i = 0; i < views.size(); ++i) render_row(scene, *views[i], settings, v, shares[i], buf);
   }, bands);
 }
 
