@@ -11,6 +11,9 @@ max_clusters: 50000000       # memory bound: 16 bytes a cluster (+4 KB per 1.6 x
 max_range_m: 0.0             # m from the camera (the cloud frame's origin); farther points are not merged (0 = no limit)
 min_cluster_points: 2        # export filter: a cluster of fewer points beside a heavier one in its cell is left out of
                              # map/cloud and the files (an outlier); a cell whose clusters are all lighter keeps them all
+point_spacing_m: 0.025       # m; 0 = off, at most cell_size. Before the merge and the overlay, consecutive points of a
+                             # cloud (neighbouring pixels of a row) within this of their run's first point become one
+                             # point (the run's mean, weighted by its length): near the camera a cell holds dozens
 
 # --- overlay: top views on the satellite map, the lowest z of each pixel kept -----------------
 overlay_resolution: 0.05     # m per pixel; must divide the satellite's resolution (map/satellite) by an integer

@@ -25,6 +25,7 @@
 
 #include "satloc/mapping/cloud_io.h"
 #include "satloc/mapping/overlay.h"
+#include "satloc/mapping/thinning.h"
 #include "satloc/mapping/trajectory.h"
 #include "satloc/maps/map_bundle.h"
 #include "satloc/ros/bag_stereo.h"
@@ -106,6 +107,7 @@ void readConfig(const std::string& path, mapping::CloudMapParams* c, mapping::Ov
   get("max_clusters", &c->max_clusters);
   get("max_range_m", &c->max_range_m);
   get("min_cluster_points", &c->min_cluster_points);
+  get("point_spacing_m", &c->point_spacing_m);
   get("overlay_resolution", &o->resolution);
   get("overlay_max_range_m", &o->max_range_m);
   get("overlay_max_height_m", &o->max_height_m);
@@ -215,11 +217,12 @@ int run(const Options& o) {
   std::vector<CellCounter> raw_cells_within(ranges.size(), CellCounter(map_params.cell_size));
   fs::create_directories(o.out);
 
-  std::vector<double> map_ms, map_cpu_ms, insert_cpu_ms, paste_cpu_ms, stereo_ms;
+  std::vector<double> map_ms, map_cpu_ms, thin_cpu_ms, insert_cpu_ms, paste_cpu_ms, stereo_ms;
   double peak_map_mb = 0.0;
-  size_t used = 0, no_pose = 0, labelled_frames = 0, raw_points = 0;
+  size_t used = 0, no_pose = 0, labelled_frames = 0, raw_points = 0, thinned_points = 0;
   double first_stamp = 0.0, last_stamp = 0.0;
   StereoPair pair;
+  mapping::ThinnedCloud thin;  // reused from pair to pair, as cloud_mapper does
   while (bag.next(&pair)) {
     if (pair.index % o.every != 0) continue;
     if (o.max_frames > 0 && static_cast<long>(used) >= o.max_frames) break;
@@ -246,13 +249,18 @@ int run(const Options& o) {
     const Eigen::Isometry3d map_T_cloud = *map_T_base * bag.baseTOptical();
     const double cpu0 = threadCpuMs();
     const auto t2 = std::chrono::steady_clock::now();
-    map.insert(cloud, map_T_cloud);
+    mapping::thinCloud(cloud, map_params.point_spacing_m, &thin);
+    thinned_points += thin.cloud.size();
+    const double cpu_thin = threadCpuMs();
+    map.insert(thin.cloud, map_T_cloud, &thin.weight);
     const double cpu1 = threadCpuMs();
-    canvas.paste(cloud, map_T_cloud, *map_T_base, labels.empty() ? nullptr : &labels);
+    const std::vector<uint8_t> thin_labels = labels.empty() ? labels : mapping::atRunStarts(thin, labels);
+    canvas.paste(thin.cloud, map_T_cloud, *map_T_base, labels.empty() ? nullptr : &thin_labels);
     const auto t3 = std::chrono::steady_clock::now();
     const double cpu2 = threadCpuMs();
     map_cpu_ms.push_back(cpu2 - cpu0);
-    insert_cpu_ms.push_back(cpu1 - cpu0);
+    thin_cpu_ms.push_back(cpu_thin - cpu0);
+    insert_cpu_ms.push_back(cpu1 - cpu_thin);
     paste_cpu_ms.push_back(cpu2 - cpu1);
     peak_map_mb = std::max(peak_map_mb, map.memoryBytes() / 1e6);
     raw_cells.add(cloud, map_T_cloud);
@@ -299,11 +307,13 @@ int run(const Options& o) {
       " \"raw_cells_pct_seen_within_m\": %s,\n"
       " \"filters\": {\"invalid_points\": %zu, \"max_range_m\": %g, \"out_of_range_points\": %zu,\n"
       "   \"max_clusters\": %zu, \"dropped_points\": %zu, \"min_cluster_points\": %u,\n"
-      "   \"outlier_clusters\": %zu, \"outlier_points\": %zu, \"merged_clusters\": %zu},\n"
+      "   \"outlier_clusters\": %zu, \"outlier_points\": %zu, \"merged_clusters\": %zu,\n"
+      "   \"point_spacing_m\": %g, \"thinned_points\": %zu},\n"
       " \"overlay\": {\"resolution_m\": %g, \"width\": %d, \"height\": %d, \"known_px\": %zu, \"tiles\": %zu,\n"
       "   \"road_px\": %zu, \"road_labelled_px\": %zu, \"road_moving_px\": %zu, \"labelled_pairs\": %zu,\n"
       "   \"dynamic_pct\": %.4f},\n"
-      " \"ms_median\": %.3f, \"cpu_ms_median\": %.3f, \"insert_cpu_ms_median\": %.3f, \"paste_cpu_ms_median\": %.3f,\n"
+      " \"ms_median\": %.3f, \"cpu_ms_median\": %.3f, \"thin_cpu_ms_median\": %.3f, \"insert_cpu_ms_median\": %.3f,\n"
+      " \"paste_cpu_ms_median\": %.3f,"
       " \"stereo_ms_median\": %.3f, \"peak_rss_mb\": %.1f, \"peak_map_mb\": %.1f, \"overlay_tiles_mb\": %.1f,\n"
       " \"wall_s\": %.1f}\n",
       o.dataset.c_str(), o.trajectory.c_str(), first_stamp, last_stamp, bag.pairCount(), used, o.every, no_pose,
@@ -311,10 +321,11 @@ int run(const Options& o) {
       grid.tiles, grid.clamped, 100.0 * grid.bytes / std::max(raw_bytes, 1.0), raw_cells.count(), kept.cells,
       100.0 * kept.cells / std::max<size_t>(raw_cells.count(), 1), map_params.cell_size, within.c_str(), s.invalid,
       map_params.max_range_m, s.out_of_range, map_params.max_clusters, s.dropped, map_params.min_cluster_points,
-      kept.outlier_clusters, kept.outlier_points, s.clusters, overlay_params.resolution, image.width, image.height,
+      kept.outlier_clusters, kept.outlier_points, s.clusters, map_params.point_spacing_m, thinned_points,
+      overlay_params.resolution, image.width, image.height,
       canvas.knownPixels(), canvas.tiles(), road.road, road.labelled, road.moving, labelled_frames,
       road.labelled ? 100.0 * road.moving / road.labelled : 0.0, median(map_ms), median(map_cpu_ms),
-      median(insert_cpu_ms), median(paste_cpu_ms), median(stereo_ms), peakRssMb(), peak_map_mb,
+      median(thin_cpu_ms), median(insert_cpu_ms), median(paste_cpu_ms), median(stereo_ms), peakRssMb(), peak_map_mb,
       canvas.tiles() * 256.0 * 256.0 * 8 / 1e6, wall_s);
   mapping::writeAtomically((fs::path(o.out) / "build_map.json").string(), [&](const std::string& tmp) {
     std::ofstream(tmp) << json;

@@ -48,6 +48,7 @@ void CloudMapper::readParameters() {
   if (min_points < 1)
     throw std::runtime_error("parameter " + pnh_.resolveName("min_cluster_points") + " must be >= 1");
   m.min_cluster_points = static_cast<uint32_t>(min_points);
+  pnh_.param("point_spacing_m", m.point_spacing_m, m.point_spacing_m);
   pnh_.param("overlay_resolution", o.resolution, o.resolution);
   pnh_.param("overlay_max_range_m", o.max_range_m, o.max_range_m);
   pnh_.param("overlay_max_height_m", o.max_height_m, o.max_height_m);
@@ -154,8 +155,9 @@ void CloudMapper::onCloud(const sensor_msgs::PointCloud2ConstPtr& msg) {
     return;
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const mapping::InsertCounts counts = map_.insert(cloud, *map_T_cloud);
-  if (canvas_) canvas_->paste(cloud, *map_T_cloud, *map_T_base);
+  mapping::thinCloud(cloud, params_.map.point_spacing_m, &thin_);
+  const mapping::InsertCounts counts = map_.insert(thin_.cloud, *map_T_cloud, &thin_.weight);
+  if (canvas_) canvas_->paste(thin_.cloud, *map_T_cloud, *map_T_base);
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   if (cloud.size() == 0) ROS_WARN_THROTTLE(5.0, "cloud_mapper: %s: an empty cloud", topic.c_str());
   if (counts.invalid > 0)

@@ -44,6 +44,10 @@ struct CloudMapParams {
   /// this is left out when its cell has a cluster of at least this many; a cell's clusters
   /// are all kept when none reaches it, so no occupied cell is lost. 1 = keep every cluster.
   uint32_t min_cluster_points = 2;
+  /// The callers' thinning of each frame cloud before insert() and the overlay's paste()
+  /// (thinCloud(), mapping/thinning.h): consecutive points within this of their run's first
+  /// point merge as one weighted point (m; 0 = off; at most cell_size).
+  double point_spacing_m = 0.025;
 
   /// Throws MappingError naming the first bad field.
   void validate() const;
@@ -97,9 +101,12 @@ class CloudMap {
   explicit CloudMap(const CloudMapParams& params = CloudMapParams());
 
   /// Merges `cloud` (any frame; max_range_m is measured from its origin) placed by
-  /// `map_T_cloud`. Non-finite and out-of-range points are skipped and counted; an empty
-  /// cloud only counts. Throws MappingError on a non-finite pose.
-  InsertCounts insert(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud);
+  /// `map_T_cloud`. `weights`, if given, has one per point: the number of points it stands
+  /// for (a thinned cloud's runs, thinCloud()); counts and statistics are in those points.
+  /// Non-finite and out-of-range points are skipped and counted; an empty cloud only counts.
+  /// Throws MappingError on a non-finite pose or a weight count that differs from the points'.
+  InsertCounts insert(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud,
+                      const std::vector<uint32_t>* weights = nullptr);
 
   /// Calls `visit` once per exported cluster (the export filter applied), tile by tile in
   /// a repeatable order, cells in row-major order within a tile.
@@ -156,10 +163,20 @@ class CloudMap {
   Tile* tileAt(int64_t tx, int64_t ty, bool create);
   const Tile* findTile(int64_t tx, int64_t ty) const;
   MapPoint toPoint(const Cluster& c, uint64_t tile_key, int local) const;
-  /// Merges `n` points of cell (cx, cy), of mean `mean` (x, y offset within the cell in
-  /// cells, z in m) and mean colour `rgb`, as one weighted point.
-  void add(int64_t cx, int64_t cy, const Eigen::Vector3d& mean, const Eigen::Vector3d& rgb, uint32_t n,
-           InsertCounts* counts);
+  /// A run of a frame's points in one cell waiting in insert()'s batch: `n` points of cell
+  /// (cx, cy), of mean `mean` (x, y offset within the cell in cells, z in m) and mean colour.
+  struct PendingRun {
+    int64_t cx, cy;
+    Eigen::Vector3d mean, rgb;
+    uint32_t n;
+    Tile* tile;
+    int local;
+  };
+  static constexpr int kBatch = 32;
+  /// Merges each run as one weighted point. Its cells' lists are prefetched first, since
+  /// a frame's far points reach a new cell each, whose list is rarely in the cache.
+  void addBatch(PendingRun* runs, int n, InsertCounts* counts);
+  void add(const PendingRun& run, InsertCounts* counts);
 
   CloudMapParams params_;
   CloudMapStats stats_;

@@ -63,6 +63,7 @@ struct OverlayPixel {
   cv::Vec3b bgr;
   uint8_t label;
 };
+static_assert(sizeof(OverlayPixel) == 8, "the canvas stores one 8-byte OverlayPixel a pixel");
 
 /// A rendered overlay and its placement on the map plane (row 0 north, like map bundles).
 struct OverlayImage {
@@ -104,10 +105,9 @@ class OverlayCanvas {
 
  private:
   static constexpr int kTileSide = 256;
+  // One 8-byte record a pixel, so that a paste touches one cache line, not three.
   struct Tile {
-    std::vector<float> z;
-    std::vector<cv::Vec3b> bgr;
-    std::vector<uint8_t> label;
+    std::vector<OverlayPixel> px;
     Tile();
   };
   Tile* tileAt(int col, int row, bool create);

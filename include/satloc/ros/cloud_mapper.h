@@ -37,6 +37,7 @@
 
 #include "satloc/mapping/cloud_map.h"
 #include "satloc/mapping/overlay.h"
+#include "satloc/mapping/thinning.h"
 
 namespace satloc {
 
@@ -78,6 +79,7 @@ class CloudMapper {
   tf2_ros::TransformListener tf_listener_;
   std::mutex mutex_;
   mapping::CloudMap map_;
+  mapping::ThinnedCloud thin_;  // each cloud thinned, its buffers kept from frame to frame
   std::unique_ptr<mapping::OverlayCanvas> canvas_;  ///< made when map/satellite arrives
   cv::Mat satellite_bgr_;                           ///< from map/satellite_image
   geo::GridGeometry satellite_grid_;                ///< from map/satellite

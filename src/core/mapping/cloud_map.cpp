@@ -14,6 +14,12 @@ uint64_t tileKey(int64_t tx, int64_t ty) {
 
 int64_t floorDiv(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
+// std::floor of a finite |g| < 2^62 without the libm call that std::floor is on plain x86-64.
+int64_t floorToInt(double g) {
+  const int64_t t = static_cast<int64_t>(g);  // towards zero
+  return t - (g < static_cast<double>(t));
+}
+
 const cv::Vec3b kWhite(255, 255, 255);
 
 }  // namespace
@@ -27,6 +33,8 @@ void CloudMapParams::validate() const {
   if (!(max_abs_coordinate_m > 0.0)) throw MappingError("max_abs_coordinate_m must be > 0 m");
   if (!(max_range_m >= 0.0)) throw MappingError("max_range_m must be >= 0 m (0 = no limit)");
   if (min_cluster_points < 1) throw MappingError("min_cluster_points must be >= 1");
+  if (!(point_spacing_m >= 0.0 && point_spacing_m <= cell_size))
+    throw MappingError("point_spacing_m must be in [0, cell_size] m");
   // Cell indices must fit the tile key's 32-bit halves with room to spare.
   if (max_abs_coordinate_m / cell_size > 1e9)
     throw MappingError("max_abs_coordinate_m / cell_size must be <= 1e9 (cell indices are 32-bit)");
@@ -57,16 +65,34 @@ namespace {
 // Offsets within the cell in 1/256ths, read back at the middle of their step.
 uint8_t toFraction(double f) { return static_cast<uint8_t>(std::clamp(f * 256.0, 0.0, 255.0)); }
 double fromFraction(uint8_t f) { return (f + 0.5) / 256.0; }
-uint8_t toColour(double c) { return static_cast<uint8_t>(std::clamp(std::lround(c), 0L, 255L)); }
+// Rounded without lround, a libm call per channel on the merge's hot path.
+uint8_t toColour(double c) { return static_cast<uint8_t>(std::clamp(c, 0.0, 255.0) + 0.5); }
 
 }  // namespace
 
-void CloudMap::add(int64_t cx, int64_t cy, const Eigen::Vector3d& mean, const Eigen::Vector3d& rgb, uint32_t n,
-                   InsertCounts* counts) {
-  // mean = (x, y offset within the cell in cells, z in m).
-  const int64_t tx = floorDiv(cx, kTileSide), ty = floorDiv(cy, kTileSide);
-  const int local = static_cast<int>((cy - ty * kTileSide) * kTileSide + (cx - tx * kTileSide));
-  Tile* tile = tileAt(tx, ty, stats_.clusters < params_.max_clusters);
+void CloudMap::addBatch(PendingRun* runs, int n, InsertCounts* counts) {
+  // Tiles are made for the whole batch while the map has room: at the max_clusters bound
+  // a batch can leave one tile without clusters, which the export never visits.
+  const bool create = stats_.clusters < params_.max_clusters;
+  for (int j = 0; j < n; ++j) {
+    PendingRun& r = runs[j];
+    const int64_t tx = floorDiv(r.cx, kTileSide), ty = floorDiv(r.cy, kTileSide);
+    r.local = static_cast<int>((r.cy - ty * kTileSide) * kTileSide + (r.cx - tx * kTileSide));
+    r.tile = tileAt(tx, ty, create);
+    if (r.tile != nullptr) __builtin_prefetch(&r.tile->first[r.local]);
+  }
+  for (int j = 0; j < n; ++j)
+    if (runs[j].tile != nullptr && runs[j].tile->first[runs[j].local] >= 0)
+      __builtin_prefetch(&cluster(runs[j].tile->first[runs[j].local]));
+  for (int j = 0; j < n; ++j) add(runs[j], counts);
+}
+
+void CloudMap::add(const PendingRun& run, InsertCounts* counts) {
+  const Eigen::Vector3d& mean = run.mean;
+  const Eigen::Vector3d& rgb = run.rgb;
+  const uint32_t n = run.n;
+  Tile* tile = run.tile;
+  const int local = run.local;
   if (tile == nullptr) {
     counts->dropped += n;
     return;
@@ -126,14 +152,23 @@ MapPoint CloudMap::toPoint(const Cluster& c, uint64_t tile_key, int local) const
   return m;
 }
 
-InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud) {
+InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud,
+                              const std::vector<uint32_t>* weights) {
   if (!map_T_cloud.matrix().allFinite()) throw MappingError("the map <- cloud pose is not finite");
   if (cloud.rgb.size() != cloud.xyz.size() && !cloud.rgb.empty())
     throw MappingError("the cloud has " + std::to_string(cloud.xyz.size()) + " points but " +
                        std::to_string(cloud.rgb.size()) + " colours");
+  if (weights != nullptr && weights->size() != cloud.size())
+    throw MappingError("the cloud has " + std::to_string(cloud.size()) + " points but " +
+                       std::to_string(weights->size()) + " weights");
   InsertCounts counts;
   ++stats_.frames;
-  stats_.points_in += cloud.size();
+  size_t points_in = cloud.size();
+  if (weights != nullptr) {
+    points_in = 0;
+    for (uint32_t w : *weights) points_in += w;
+  }
+  stats_.points_in += points_in;
   if (cloud.size() == 0) ++stats_.empty_frames;
   const Eigen::Affine3f T = map_T_cloud.cast<float>();
   const float limit = static_cast<float>(params_.max_abs_coordinate_m);
@@ -150,26 +185,30 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
     Eigen::Vector3d sum = Eigen::Vector3d::Zero(), rgb = Eigen::Vector3d::Zero();
     uint32_t n = 0;
   } run;
+  std::array<PendingRun, kBatch> batch;
+  int pending = 0;
   auto flush = [&]() {
     if (run.n == 0) return;
-    add(run.cx, run.cy, run.sum / run.n, run.rgb / run.n, run.n, &counts);
+    batch[pending++] = PendingRun{run.cx, run.cy, run.sum / run.n, run.rgb / run.n, run.n, nullptr, 0};
     run.n = 0;
+    if (pending == kBatch) addBatch(batch.data(), pending, &counts), pending = 0;
   };
   for (size_t i = 0; i < cloud.size(); ++i) {
     const cv::Point3f& q = cloud.xyz[i];
+    const uint32_t w = weights != nullptr ? (*weights)[i] : 1;
     const Eigen::Vector3f p = T * Eigen::Vector3f(q.x, q.y, q.z);
     if (!p.allFinite() || p.cwiseAbs().maxCoeff() > limit) {
-      ++counts.invalid;
+      counts.invalid += w;
       continue;
     }
     if (q.x * q.x + q.y * q.y + q.z * q.z > range2) {
-      ++counts.out_of_range;
+      counts.out_of_range += w;
       continue;
     }
     // Divided in double, as every user of the grid does, so that points on a cell border
     // fall in the same cell for all of them.
     const double gx = p.x() / params_.cell_size, gy = p.y() / params_.cell_size;
-    const int64_t cx = static_cast<int64_t>(std::floor(gx)), cy = static_cast<int64_t>(std::floor(gy));
+    const int64_t cx = floorToInt(gx), cy = floorToInt(gy);
     const cv::Vec3b& c = cloud.rgb.empty() ? kWhite : cloud.rgb[i];
     const bool joins = run.n > 0 && cx == run.cx && cy == run.cy && std::abs(p.z() - run.sum.z() / run.n) <= tol;
     if (!joins) {
@@ -177,11 +216,12 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
       run.cx = cx, run.cy = cy;
       run.sum.setZero(), run.rgb.setZero();
     }
-    run.sum += Eigen::Vector3d(gx - static_cast<double>(cx), gy - static_cast<double>(cy), p.z());
-    run.rgb += Eigen::Vector3d(c[0], c[1], c[2]);
-    ++run.n;
+    run.sum += w * Eigen::Vector3d(gx - static_cast<double>(cx), gy - static_cast<double>(cy), p.z());
+    run.rgb += w * Eigen::Vector3d(c[0], c[1], c[2]);
+    run.n += w;
   }
   flush();
+  addBatch(batch.data(), pending, &counts);
   stats_.invalid += counts.invalid;
   stats_.dropped += counts.dropped;
   stats_.out_of_range += counts.out_of_range;

@@ -25,9 +25,7 @@ void OverlayParams::validate() const {
 }
 
 OverlayCanvas::Tile::Tile()
-    : z(kTileSide * kTileSide, std::numeric_limits<float>::infinity()),
-      bgr(kTileSide * kTileSide, cv::Vec3b(0, 0, 0)),
-      label(kTileSide * kTileSide, kNoLabel) {}
+    : px(kTileSide * kTileSide, OverlayPixel{std::numeric_limits<float>::infinity(), cv::Vec3b(0, 0, 0), kNoLabel}) {}
 
 OverlayCanvas::OverlayCanvas(const geo::GridGeometry& satellite, const OverlayParams& params)
     : params_(params), satellite_(satellite) {
@@ -104,21 +102,20 @@ OverlayCounts OverlayCanvas::paste(const stereo::PointCloud& cloud, const Eigen:
       continue;
     }
     const int k = (row % kTileSide) * kTileSide + col % kTileSide;
-    if (!(p.z() < tile->z[k])) {
+    OverlayPixel& px = tile->px[k];
+    if (!(p.z() < px.z)) {
       ++counts.higher;
       continue;
     }
-    if (std::isinf(tile->z[k])) {
+    if (std::isinf(px.z)) {
       ++known_;
       min_col_ = known_ == 1 ? col : std::min(min_col_, col);
       max_col_ = known_ == 1 ? col : std::max(max_col_, col);
       min_row_ = known_ == 1 ? row : std::min(min_row_, row);
       max_row_ = known_ == 1 ? row : std::max(max_row_, row);
     }
-    tile->z[k] = p.z();
     const cv::Vec3b rgb = cloud.rgb.empty() ? cv::Vec3b(255, 255, 255) : cloud.rgb[i];
-    tile->bgr[k] = cv::Vec3b(rgb[2], rgb[1], rgb[0]);
-    tile->label[k] = labels != nullptr ? (*labels)[i] : kNoLabel;
+    px = OverlayPixel{p.z(), cv::Vec3b(rgb[2], rgb[1], rgb[0]), labels != nullptr ? (*labels)[i] : kNoLabel};
     ++counts.pasted;
   }
   return counts;
@@ -129,8 +126,8 @@ std::optional<OverlayPixel> OverlayCanvas::at(int col, int row) const {
   const Tile* tile = findTile(col, row);
   if (tile == nullptr) return std::nullopt;
   const int k = (row % kTileSide) * kTileSide + col % kTileSide;
-  if (std::isinf(tile->z[k])) return std::nullopt;
-  return OverlayPixel{tile->z[k], tile->bgr[k], tile->label[k]};
+  if (std::isinf(tile->px[k].z)) return std::nullopt;
+  return tile->px[k];
 }
 
 void OverlayCanvas::forEachKnown(const std::function<void(int, int, const OverlayPixel&)>& visit) const {
@@ -139,7 +136,7 @@ void OverlayCanvas::forEachKnown(const std::function<void(int, int, const Overla
     const int c0 = static_cast<int>(i % tiles_x_) * kTileSide, r0 = static_cast<int>(i / tiles_x_) * kTileSide;
     const Tile& t = *tiles_[i];
     for (int k = 0; k < kTileSide * kTileSide; ++k) {
-      if (!std::isinf(t.z[k])) visit(c0 + k % kTileSide, r0 + k / kTileSide, OverlayPixel{t.z[k], t.bgr[k], t.label[k]});
+      if (!std::isinf(t.px[k].z)) visit(c0 + k % kTileSide, r0 + k / kTileSide, t.px[k]);
     }
   }
 }
@@ -180,8 +177,9 @@ OverlayImage OverlayCanvas::render(const cv::Mat& satellite_bgr, std::optional<c
         uchar* known = out.known.ptr<uchar>(row - roi.y) - roi.x;
         for (int col = c0; col < c1; ++col) {
           const int k = base + col;
-          if (std::isinf(t->z[k])) continue;
-          for (int c = 0; c < 3; ++c) dst[col][c] = cv::saturate_cast<uchar>(a * t->bgr[k][c] + (1.0f - a) * dst[col][c]);
+          const OverlayPixel& px = t->px[k];
+          if (std::isinf(px.z)) continue;
+          for (int c = 0; c < 3; ++c) dst[col][c] = cv::saturate_cast<uchar>(a * px.bgr[c] + (1.0f - a) * dst[col][c]);
           known[col] = 255;
         }
       }
