@@ -72,8 +72,10 @@ def test_cloud_file_and_counts(built):
                                           f['dropped_points'] - f['outlier_points'])
     assert f['merged_clusters'] == stats['cloud_points'] + f['outlier_clusters']
     assert np.isfinite(points['x']).all() and (points['count'] >= 1).all()
-    if f['max_range_m'] == 0:  # no range limit and the memory bound not reached: every raw cell is kept
-        assert stats['kept_cells'] == stats['raw_cells']
+    # The thinning puts each run of neighbours in the cell of its mean, at most point_spacing_m
+    # from each of its points: a few raw cells on cell borders are left to their neighbour.
+    assert 0 < f['thinned_points'] < stats['raw_points'] and f['point_spacing_m'] == 0.025
+    assert 95.0 <= stats['occupied_kept_pct'] <= 100.0  # issue 9's bound; 98.7 % here, 99.4 % on paper_2km
     assert stats['occupied_kept_pct'] == pytest.approx(100.0 * stats['kept_cells'] / stats['raw_cells'])
     assert (out / 'cloud.pcd').stat().st_size > 0
     # The compact grid file: 8 bytes a cluster (the same clusters) and 16 a tile, plus its header.
@@ -82,6 +84,19 @@ def test_cloud_file_and_counts(built):
     assert b'element cluster %d' % stats['cloud_points'] in header
     assert stats['grid_bytes'] == len(header) + 11 + 16 * stats['grid_tiles'] + 8 * stats['cloud_points']
     assert stats['size_ratio_pct'] == pytest.approx(100.0 * stats['grid_bytes'] / (16 * stats['raw_points']), rel=1e-3)
+
+
+@needs_build
+def test_without_thinning_every_raw_cell_is_kept(tmp_path):
+    config = tmp_path / 'no_thinning.yaml'
+    config.write_text('point_spacing_m: 0.0\n')
+    r = build_map('--dataset', CI_SMALL, '--trajectory', os.path.join(CI_SMALL, 'ground_truth.tum'),
+                  '--out', str(tmp_path), '--every', '10', '--config', str(config), '--quiet')
+    assert r.returncode == 0, r.stdout + r.stderr
+    stats = json.loads((tmp_path / 'build_map.json').read_text())
+    f = stats['filters']
+    assert f['thinned_points'] == stats['raw_points'] and f['max_range_m'] == 0 and f['dropped_points'] == 0
+    assert stats['kept_cells'] == stats['raw_cells'] > 0  # no range limit, memory bound not reached
 
 
 @needs_build
