@@ -44,9 +44,11 @@ fill_left_border: true
 # in its row, which rejects foreground disparities smeared into occlusions; -1 fills every hole.
 fill_max_excess: 1.0
 # Region of interest, as fractions of the image height: rows [top, bottom) are matched, the
-# rest has no disparity. 0.4 keeps everything from a little above the horizon of a level
-# camera (the horizon is at cy, about half the height) down: the road and what stands on it.
-roi_top_fraction: 0.4
+# rest has no disparity. 0.45 keeps everything from 0.05 of the height above the horizon of a
+# level camera (the horizon is at cy, about half the height) down: the road, also uphill (for
+# the BumbleBee2 2.7 deg above level, a 9 % climb at 40 m), and what stands on it. The top view
+# cuts at the camera height anyway; from 0.4 it saves about a tenth of the matching time.
+roi_top_fraction: 0.45
 roi_bottom_fraction: 1.0
 
 # --- Point cloud (stereo/points2, in the left image's frame) ---

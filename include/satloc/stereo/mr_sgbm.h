@@ -72,9 +72,10 @@ struct StereoParams {
   /// foreground into them; holes in weak texture (a road) lie between similar disparities.
   double fill_max_excess = 1.0;
   /// Region of interest: rows [roi_top_fraction, roi_bottom_fraction) * height are matched,
-  /// the rest stays invalid. 0.4 keeps everything from a little above the horizon of a
-  /// level camera (horizon = cy, about half the height) down: the road and the obstacles.
-  double roi_top_fraction = 0.4;
+  /// the rest stays invalid. 0.45 keeps everything from 0.05 of the height above the horizon
+  /// of a level camera (horizon = cy, about half the height) down: the road, also uphill
+  /// (for the BumbleBee2 2.7 deg above level: a 9 % climb at 40 m), and the obstacles on it.
+  double roi_top_fraction = 0.45;
   double roi_bottom_fraction = 1.0;
 
   /// Throws StereoError naming the first bad field.
