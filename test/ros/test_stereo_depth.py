@@ -189,7 +189,7 @@ class StereoDepthOutputs(unittest.TestCase):
             self.assertAlmostEqual(msg.T, BF / FX, places=5)
             self.assertEqual(msg.min_disparity, 0.0)
             self.assertEqual(msg.max_disparity, 127.0)  # num_disparities 128 in the .test
-            self.assertEqual(msg.valid_window.y_offset, 148)  # roi_top_fraction 0.4 of 370 rows
+            self.assertEqual(msg.valid_window.y_offset, 148)  # roi_top_fraction 0.4 (in the .test) of 370 rows
             self.assertEqual(msg.valid_window.height, 370 - 148)
             d = np.frombuffer(msg.image.data, np.float32).reshape(370, 1226)
             self.assertTrue(np.all(d[:148] < 0))  # above the region of interest: no disparity
