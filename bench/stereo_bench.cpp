@@ -138,6 +138,7 @@ Json benchMiddlebury(const fs::path& dir, int runs) {
   StereoParams p;
   p.num_disparities = 224;
   p.fine_disparities = 0;  // not a road scene: the full-resolution level searches it all
+  p.fine_bottom_fraction = 1.0;  // ... and matches every row
   p.roi_top_fraction = 0.0;
   Json out;
   for (const Variant& v : kVariants) {
@@ -176,6 +177,7 @@ Json benchKitti(const fs::path& dir, int runs) {
   StereoParams p;
   p.num_disparities = 128;  // KITTI's 0.54 m baseline: the road 5 m ahead is at 76 px
   p.fine_disparities = 0;  // the road itself needs the whole range at KITTI's baseline
+  p.fine_bottom_fraction = 1.0;  // and its known answers are for full-resolution rows
   MrSgbm m(p);
   double ms = 0;
   const cv::Mat d = timed(m, l, r, runs, &ms);

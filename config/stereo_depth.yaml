@@ -1,6 +1,6 @@
 # stereo_depth: MR-SGBM disparity and coloured point cloud of a rectified stereo pair.
 # Private parameters (~name), read once at start-up. The defaults here equal the core's
-# (satloc::stereo::StereoParams, CloudLimits); every key is optional.
+# (satloc::stereo::StereoParams, CloudLimits), except threads; every key is optional.
 
 # --- Matching (OpenCV StereoSGBM at each pyramid level) ---
 # Pyramid levels: 4 is the paper's MR-SGBM (full, 1/2, 1/4, 1/8 resolution); 1 is plain
@@ -50,6 +50,19 @@ fill_max_excess: 1.0
 # cuts at the camera height anyway; from 0.4 it saves about a tenth of the matching time.
 roi_top_fraction: 0.45
 roi_bottom_fraction: 1.0
+# Lower edge of the full-resolution level's rows (fraction of the height, above
+# roi_top_fraction, at most roi_bottom_fraction); below it the half-resolution level gives the
+# disparities (levels > 1 only). For the BumbleBee2 the rows below 0.87 see the road nearer than
+# 4.9 m (d > 20 px), where a full-resolution pixel is 6 mm wide, 40 times finer than the top view's
+# cells. On 30 paper_2km frames with ground truth: 11 % less matching time, road density 99.99 %
+# (was 99.96), bad3 0.09 % (was 0.12), mean error of the near road 0.25 px (was 0.15).
+fine_bottom_fraction: 0.87
+# Threads of one pair's matching: 0 = OpenCV's thread count (the levels, and stripes of the
+# full-resolution level, in parallel; the core's default, for the lowest latency alone), 1 = all
+# of it on the node's own callback thread. The node uses 1: in the chain the other core is busy
+# with the other nodes' work of the previous frame, and the parallel loop costs CPU (threads
+# waiting at its end); in lockstep on paper_2km it took 10-20 ms less CPU a frame.
+threads: 1
 
 # --- Point cloud (stereo/points2, in the left image's frame) ---
 # Depth limits of the published points (m): Z = fx * B / d. Far points have large errors

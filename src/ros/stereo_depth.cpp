@@ -89,11 +89,13 @@ StereoDepth::StereoDepth(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   points_pub_ = nh_.advertise<sensor_msgs::PointCloud2>("stereo/points2", 1, connect, connect);
   arrival_timer_ = nh_.createWallTimer(ros::WallDuration(params_.input_check_s),
                                        &StereoDepth::checkArrivals, this);
-  ROS_INFO("stereo_depth: %s, %d level(s), %d disparities (%d at full resolution), rows %.2f-%.2f of the image, %s sync; "
-           "waiting for subscribers on %s and %s",
-           params_.stereo.levels > 1 ? "MR-SGBM" : "SGBM", params_.stereo.levels,
-           params_.stereo.num_disparities, matcher_->levelDisparities().front(), params_.stereo.roi_top_fraction,
-           params_.stereo.roi_bottom_fraction, params_.approximate_sync ? "approximate" : "exact",
+  const auto& s = params_.stereo;
+  ROS_INFO("stereo_depth: %s, %d level(s), %d disparities (%d at full resolution), rows %.2f-%.2f of the image "
+           "(%.2f-%.2f at full resolution), %d thread(s) (0 = OpenCV's), %s sync; waiting for subscribers on %s and %s",
+           s.levels > 1 ? "MR-SGBM" : "SGBM", s.levels, s.num_disparities, matcher_->levelDisparities().front(),
+           s.roi_top_fraction, s.roi_bottom_fraction, s.roi_top_fraction,
+           s.levels > 1 ? s.fine_bottom_fraction : s.roi_bottom_fraction, s.threads,
+           params_.approximate_sync ? "approximate" : "exact",
            disparity_pub_.getTopic().c_str(), points_pub_.getTopic().c_str());
 }
 
@@ -117,6 +119,8 @@ void StereoDepth::readParameters() {
   pnh_.param("fill_max_excess", s.fill_max_excess, s.fill_max_excess);
   pnh_.param("roi_top_fraction", s.roi_top_fraction, s.roi_top_fraction);
   pnh_.param("roi_bottom_fraction", s.roi_bottom_fraction, s.roi_bottom_fraction);
+  pnh_.param("fine_bottom_fraction", s.fine_bottom_fraction, s.fine_bottom_fraction);
+  pnh_.param("threads", s.threads, s.threads);
   s.validate();
   pnh_.param("min_depth", params_.cloud.min_depth, params_.cloud.min_depth);
   pnh_.param("max_depth", params_.cloud.max_depth, params_.cloud.max_depth);

@@ -90,6 +90,7 @@ StereoParams fullFrame(int levels) {
   p.levels = levels;
   p.num_disparities = 32;
   p.roi_top_fraction = 0.0;
+  p.fine_bottom_fraction = 1.0;
   return p;
 }
 
@@ -275,6 +276,52 @@ TEST(MrSgbm, FineRangeAppliesToTheFullResolutionLevelOnly) {
   const PlaneErrors e = scorePlane(MrSgbm(p).compute(pair.left, pair.right), 12.25, 0.0, 0.0, 8);
   EXPECT_GT(e.density, 0.98);
   EXPECT_LT(e.median_abs, 0.25);
+}
+
+TEST(MrSgbm, RowsBelowTheFineBottomComeFromTheHalfResolutionLevel) {
+  const Pair pair = renderPlane({320, 240}, 12.25, 0.0, 0.0, 3);
+  StereoParams p = fullFrame(4);
+  p.fine_bottom_fraction = 0.75;
+  MrSgbm matcher(p);
+  EXPECT_EQ(matcher.fineRows(240), 180);
+  std::vector<cv::Mat> levels;
+  const cv::Mat disp = matcher.compute(pair.left, pair.right, &levels);
+  // Level 0 matched rows [0, 180) only ...
+  EXPECT_EQ(cv::countNonZero(levels[0].rowRange(180, 240) >= 0), 0);
+  EXPECT_GT(disparityDensity(levels[0].rowRange(8, 172).colRange(24, 312).clone()), 0.98);
+  // ... and below, the output is twice the half-resolution disparity of the same place.
+  const cv::Mat band = disp.rowRange(184, 232).colRange(24, 312);
+  EXPECT_GT(disparityDensity(band.clone()), 0.98);
+  cv::Mat up;
+  cv::resize(levels[1], up, disp.size(), 0, 0, cv::INTER_NEAREST);
+  const cv::Mat expected = 2.0f * up.rowRange(184, 232).colRange(24, 312);
+  EXPECT_EQ(cv::countNonZero(cv::abs(band - expected) > 1e-4f), 0);
+  const PlaneErrors e = scorePlane(disp, 12.25, 0.0, 0.0, 8);
+  EXPECT_LT(e.median_abs, 0.25);
+  // Single-level SGBM matches the whole region at full resolution.
+  StereoParams single = p;
+  single.levels = 1;
+  EXPECT_EQ(MrSgbm(single).fineRows(240), 240);
+  p.fine_bottom_fraction = 0.0;  // not below the region's top
+  EXPECT_THROW(MrSgbm{p}, StereoError);
+}
+
+TEST(MrSgbm, OneThreadGivesTheDisparitiesOfOneStripe) {
+  // threads = 1 matches level 0 in one piece on the calling thread; with 2 stripes a few
+  // pixels differ (SGBM aggregates over the stripe's rows only), the rest agree.
+  const Pair pair = renderPlane({320, 240}, 12.25, 0.0, 0.0, 3);
+  StereoParams p = fullFrame(4);
+  p.threads = 1;
+  const cv::Mat serial = MrSgbm(p).compute(pair.left, pair.right);
+  const PlaneErrors e = scorePlane(serial, 12.25, 0.0, 0.0, 8);
+  EXPECT_GT(e.density, 0.98);
+  EXPECT_LT(e.median_abs, 0.25);
+  p.threads = 2;
+  const cv::Mat striped = MrSgbm(p).compute(pair.left, pair.right);
+  const cv::Mat diff = cv::abs(serial - striped);
+  EXPECT_LT(cv::countNonZero(diff > 1e-4f), static_cast<int>(diff.total() / 200));
+  p.threads = -1;
+  EXPECT_THROW(MrSgbm{p}, StereoError);
 }
 
 TEST(MrSgbm, RegionOfInterestLeavesTheRowsAboveInvalid) {

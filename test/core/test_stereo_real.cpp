@@ -37,6 +37,7 @@ TEST(StereoReal, MiddleburyAloeMrSgbmIsDenserThanSgbmAtSimilarError) {
   StereoParams p;
   p.num_disparities = 224;  // the full-size pair's ground truth reaches 211 px
   p.fine_disparities = 0;  // not a road scene: the full-resolution level searches it all
+  p.fine_bottom_fraction = 1.0;  // ... and matches every row
   p.roi_top_fraction = 0.0;
   p.levels = 1;
   MrSgbm sgbm(p);
@@ -76,6 +77,7 @@ TEST(StereoReal, KittiRoadPlaneLiesAtTheCameraHeight) {
   StereoParams p;
   p.num_disparities = 128;  // the road 5 m ahead is at 76 px with KITTI's 0.54 m baseline
   p.fine_disparities = 0;  // the road itself needs the whole range at KITTI's baseline
+  p.fine_bottom_fraction = 1.0;  // and its known answers are for full-resolution rows
   MrSgbm matcher(p);
   const cv::Mat disp = matcher.compute(left, right);
   const PointCloud cloud = reprojectToCloud(disp, left, model);

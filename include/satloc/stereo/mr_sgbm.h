@@ -77,6 +77,18 @@ struct StereoParams {
   /// (for the BumbleBee2 2.7 deg above level: a 9 % climb at 40 m), and the obstacles on it.
   double roi_top_fraction = 0.45;
   double roi_bottom_fraction = 1.0;
+  /// Lower edge of the full-resolution level's rows (fraction of the height, in
+  /// (roi_top_fraction, roi_bottom_fraction]) when there are coarser levels: below it the
+  /// half-resolution level gives the disparities. There the ground is near and sampled far
+  /// more densely than the top view or the map use: for the BumbleBee2 1.7 m up, the rows
+  /// below 0.87 of the height see the road nearer than 4.9 m (d > 20 px), where a full
+  /// resolution pixel is 6 mm wide. Single-level SGBM always matches the whole region.
+  double fine_bottom_fraction = 0.87;
+
+  /// Threads of one compute(): 0 = OpenCV's (cv::getNumThreads()), 1 = every level on the
+  /// calling thread. In a pipeline that already keeps the cores busy with other stages, 1
+  /// spends the least CPU per pair (no idle waiting at the end of an unevenly split loop).
+  int threads = 0;
 
   /// Throws StereoError naming the first bad field.
   void validate() const;
@@ -106,6 +118,8 @@ class MrSgbm {
 
   /// The rows [first, last) that compute() matches for an image of `height` rows.
   cv::Range roiRows(int height) const;
+  /// Rows of the full-resolution level's matching, relative to the first row of roiRows().
+  int fineRows(int height) const;
 
   /// The largest disparity compute() returns (px): num_disparities rounded up to a multiple
   /// of 16, minus 1. Scaled coarse values beyond it are dropped.
@@ -124,7 +138,7 @@ class MrSgbm {
     cv::Range output_rows;   // rows of the level written by this task
     cv::Range input_rows;    // rows matched: the output rows and their overlap
   };
-  std::vector<Task> planTasks(const std::vector<cv::Mat>& pyr_left) const;
+  std::vector<Task> planTasks(const std::vector<cv::Mat>& pyr_left, int fine_rows) const;
   void matchTask(const Task& task, const std::vector<cv::Mat>& pyr_left,
                  const std::vector<cv::Mat>& pyr_right, std::vector<cv::Mat>& disp16);
 

@@ -54,9 +54,12 @@ void StereoParams::validate() const {
   if (pre_filter_cap < 1 || pre_filter_cap > 63) fail("pre_filter_cap must be in 1..63");
   if (speckle_window < 0) fail("speckle_window must be >= 0");
   if (speckle_range < 0.0) fail("speckle_range must be >= 0");
+  if (threads < 0 || threads > 256) fail("threads must be in 0..256 (0 = OpenCV's thread count)");
   if (!(roi_top_fraction >= 0.0 && roi_top_fraction < roi_bottom_fraction &&
         roi_bottom_fraction <= 1.0))
     fail("roi_top_fraction and roi_bottom_fraction need 0 <= top < bottom <= 1");
+  if (!(fine_bottom_fraction > roi_top_fraction && fine_bottom_fraction <= roi_bottom_fraction))
+    fail("fine_bottom_fraction needs roi_top_fraction < fine_bottom_fraction <= roi_bottom_fraction");
 }
 
 MrSgbm::MrSgbm(const StereoParams& params) : params_(params) {
@@ -65,7 +68,7 @@ MrSgbm::MrSgbm(const StereoParams& params) : params_(params) {
   // OpenCV's recommended penalties for one grey channel, which is what compute() matches.
   const int p1 = params_.p1 > 0 ? params_.p1 : 8 * area;
   const int p2 = params_.p2 > 0 ? params_.p2 : std::max(32 * area, p1 + 1);
-  stripes_ = std::max(1, cv::getNumThreads());
+  stripes_ = params_.threads > 0 ? params_.threads : std::max(1, cv::getNumThreads());
   max_disparity_ = roundUp16(params_.num_disparities) - 1;
   const int fine = params_.levels > 1 && params_.fine_disparities > 0
                        ? std::min(params_.fine_disparities, params_.num_disparities)
@@ -92,6 +95,13 @@ cv::Range MrSgbm::roiRows(int height) const {
   return {top, bottom};
 }
 
+int MrSgbm::fineRows(int height) const {
+  const cv::Range roi = roiRows(height);
+  if (params_.levels == 1) return roi.size();
+  const int bottom = static_cast<int>(std::lround(params_.fine_bottom_fraction * height));
+  return std::clamp(bottom, std::min(roi.start + 1, roi.end), roi.end) - roi.start;
+}
+
 void MrSgbm::matchTask(const Task& task, const std::vector<cv::Mat>& pyr_left,
                        const std::vector<cv::Mat>& pyr_right, std::vector<cv::Mat>& disp16) {
   const int nd = level_disparities_[task.level];
@@ -113,17 +123,18 @@ cv::Mat MrSgbm::compute(const cv::Mat& left, const cv::Mat& right) {
   return compute(left, right, nullptr);
 }
 
-std::vector<MrSgbm::Task> MrSgbm::planTasks(const std::vector<cv::Mat>& pyr_left) const {
+std::vector<MrSgbm::Task> MrSgbm::planTasks(const std::vector<cv::Mat>& pyr_left, int fine_rows) const {
   // Level 0 carries about 7/8 of the work, so it is cut into row stripes, one per thread,
   // which overlap so that SGBM's vertical aggregation settles before the kept rows (OpenCV's
   // SGBM_3WAY stripes its image in the same way).
   const int overlap = 2 * params_.block_size + 16;
-  const int rows0 = pyr_left[0].rows;
+  const int rows0 = fine_rows, all_rows0 = pyr_left[0].rows;
   const int stripes = rows0 >= 4 * overlap * stripes_ ? stripes_ : 1;
   // The coarse levels run after the last stripe on the same thread, so that stripe is made
   // shorter by their work (SGBM's work grows with pixels x disparities) to even the threads.
   auto work = [&](size_t k) {
-    return static_cast<double>(pyr_left[k].total()) * level_disparities_[k];
+    return static_cast<double>(k == 0 ? static_cast<size_t>(rows0) * pyr_left[0].cols : pyr_left[k].total()) *
+           level_disparities_[k];
   };
   double coarse = 0.0;
   for (size_t k = 1; k < pyr_left.size(); ++k) coarse += work(k);
@@ -134,7 +145,8 @@ std::vector<MrSgbm::Task> MrSgbm::planTasks(const std::vector<cv::Mat>& pyr_left
     const double share = (1.0 - last) / std::max(1, stripes - 1);
     const int a = s == 0 ? 0 : static_cast<int>(std::lround(rows0 * share * s));
     const int b = s == stripes - 1 ? rows0 : static_cast<int>(std::lround(rows0 * share * (s + 1)));
-    tasks.push_back({0, s, {a, b}, {std::max(0, a - overlap), std::min(rows0, b + overlap)}});
+    // The input runs on below the last matched row, so that the rows above see their context.
+    tasks.push_back({0, s, {a, b}, {std::max(0, a - overlap), std::min(all_rows0, b + overlap)}});
   }
   for (size_t k = 1; k < pyr_left.size(); ++k) {
     const cv::Range all(0, pyr_left[k].rows);
@@ -165,14 +177,24 @@ cv::Mat MrSgbm::compute(const cv::Mat& left, const cv::Mat& right, std::vector<c
   const size_t n = pyr_left.size();
   std::vector<cv::Mat> disp16(n);
   for (size_t k = 0; k < n; ++k) disp16[k].create(pyr_left[k].size(), CV_16SC1);
+  disp16[0].setTo(-16);  // invalid (CV_16S carries 4 fractional bits) below the fine rows
   // The levels (and the stripes of level 0) are independent tasks of one parallel loop.
   // Within a task OpenCV runs SGBM serially, as it does for any nested parallel loop; this
   // balances the 2 cores better than levels on their own threads, which would leave the
   // full-resolution level, most of the work, on one core.
-  const std::vector<Task> tasks = planTasks(pyr_left);
-  cv::parallel_for_(cv::Range(0, static_cast<int>(tasks.size())), [&](const cv::Range& range) {
-    for (int t = range.start; t < range.end; ++t) matchTask(tasks[t], pyr_left, pyr_right, disp16);
-  }, static_cast<double>(tasks.size()));
+  const std::vector<Task> tasks = planTasks(pyr_left, fineRows(grey_left.rows));
+  if (stripes_ == 1) {
+    // Every task on the calling thread. A one-element cv::parallel_for_ runs its body right
+    // here, as a parallel region, inside which OpenCV runs each StereoSGBM serially too (a
+    // plain loop would let SGBM_3WAY spread itself over the threads again).
+    cv::parallel_for_(cv::Range(0, 1), [&](const cv::Range&) {
+      for (const Task& task : tasks) matchTask(task, pyr_left, pyr_right, disp16);
+    });
+  } else {
+    cv::parallel_for_(cv::Range(0, static_cast<int>(tasks.size())), [&](const cv::Range& range) {
+      for (int t = range.start; t < range.end; ++t) matchTask(tasks[t], pyr_left, pyr_right, disp16);
+    }, static_cast<double>(tasks.size()));
+  }
   std::vector<cv::Mat> disp(n);
   for (size_t k = 0; k < n; ++k) {
     // A blob of A pixels at full resolution covers A / 4^k pixels at level k.
