@@ -24,7 +24,8 @@ TopviewBuilder::TopviewBuilder(ros::NodeHandle nh, ros::NodeHandle pnh)
     // clouds are taken (localize waits for that); the lock holds back a cloud that comes
     // before the publishers are made (a nodelet's callbacks run on the manager's threads).
     std::lock_guard<std::mutex> lock(mutex_);
-    cloud_sub_ = nh_.subscribe("stereo/points2", 2, &TopviewBuilder::onCloud, this);
+    // 3: localize --lockstep keeps up to 3 frames in the chain.
+    cloud_sub_ = nh_.subscribe("stereo/points2", 3, &TopviewBuilder::onCloud, this);
     map_sub_ = nh_.subscribe("map/satellite", 1, &TopviewBuilder::onMap, this);
     grid_pub_ = nh_.advertise<nav_msgs::OccupancyGrid>("topview/grid", 2);
     features_pub_ = nh_.advertise<nav_msgs::OccupancyGrid>("topview/features", 2);

@@ -42,10 +42,12 @@ VisualOdometry::VisualOdometry(ros::NodeHandle nh, ros::NodeHandle pnh)
   odom_pub_ = nh_.advertise<nav_msgs::Odometry>("vo/odometry", 10);
   info_pub_ = nh_.advertise<diagnostic_msgs::DiagnosticArray>("vo/info", 10);
   reset_srv_ = pnh_.advertiseService("reset", &VisualOdometry::reset, this);
-  left_sub_.subscribe(nh_, "stereo/left/image_rect", 2);
-  right_sub_.subscribe(nh_, "stereo/right/image_rect", 2);
-  left_info_sub_.subscribe(nh_, "stereo/left/camera_info", 2);
-  right_info_sub_.subscribe(nh_, "stereo/right/camera_info", 2);
+  // 3: localize --lockstep keeps up to 3 frames in the chain; a live camera's older frames
+  // beyond that are dropped rather than delayed.
+  left_sub_.subscribe(nh_, "stereo/left/image_rect", 3);
+  right_sub_.subscribe(nh_, "stereo/right/image_rect", 3);
+  left_info_sub_.subscribe(nh_, "stereo/left/camera_info", 3);
+  right_info_sub_.subscribe(nh_, "stereo/right/camera_info", 3);
   // boost::bind (not a lambda): message_filters calls it with 9 arguments, of which a bind
   // expression ignores the unused NullType ones.
   const auto callback = boost::bind(&VisualOdometry::onPair, this, boost::placeholders::_1, boost::placeholders::_2,

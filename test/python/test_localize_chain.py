@@ -172,15 +172,15 @@ def test_sigterm_leaves_valid_partial_results(tmp_path):
 
 
 @pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
-def test_lockstep_gives_the_same_trajectories_with_one_or_two_frames_in_flight(tmp_path):
-    """--window 2 overlaps frames in the pipeline; every node still sees every frame in order,
-    so the trajectories are byte for byte those of --window 1."""
+def test_lockstep_gives_the_same_trajectories_with_one_or_three_frames_in_flight(tmp_path):
+    """--window 3 (the default) overlaps frames in the pipeline; every node still sees every
+    frame in order, so the trajectories are byte for byte those of --window 1."""
     outs = {}
-    for window in ('1', '2'):
+    for window in ('1', '3'):
         outs[window] = tmp_path / ('w' + window)
         r = subprocess.run(_localize(outs[window], '--lockstep', '--window', window, '--quiet'),
                            capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stderr
         assert json.loads((outs[window] / 'run.json').read_text())['window'] == int(window)
     for name in ('trajectory_vo.tum', 'trajectory_pf_online.tum', 'trajectory_pf_smoothed.tum'):
-        assert (outs['1'] / name).read_text() == (outs['2'] / name).read_text(), name
+        assert (outs['1'] / name).read_text() == (outs['3'] / name).read_text(), name
