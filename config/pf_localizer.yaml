@@ -45,7 +45,8 @@ max_hypotheses: 100            # at most this many hypotheses (the heaviest) are
 # --- Timing.
 transform_tolerance: 0.1       # s; map -> odom is future-dated by this, as amcl does
 max_vo_gap: 0.5                # s; a longer gap between VO messages is reported (the motion noise grows with it)
-features_timeout: 0.3          # s of VO time that a frame waits for its top view before it is weighed without one
+features_timeout: 1.0          # s of VO time that a frame waits for its top view before it is weighed without one (above the
+                               # top view's p95 latency at rate 1 on paper_2km, 0.6 s: with 0.3 late views were lost to the filter)
 stamp_tolerance: 0.005         # s; top view and VO stamps closer than this belong to one frame
 
 # --- Map layers (must match map_server's parameters of the same name).

@@ -21,7 +21,7 @@ struct PfLocalizerParams {
   int particles_known = 2000, particles_global = 50000;
   double transform_tolerance_s = 0.1;
   double max_vo_gap_s = 0.5;                ///< a larger gap between VO messages is reported
-  double features_timeout_s = 0.3;          ///< a frame waits this long (VO time) for its top view
+  double features_timeout_s = 1.0;          ///< a frame waits this long (VO time) for its top view
   double stamp_tolerance_s = 0.005;         ///< top view and VO stamps closer than this match
   double distance_max_m = 10.0;             ///< map_server's distance_max_m (I_MDT full scale)
   double road_floor = 1.0e-3;               ///< I_RD below this (rounded to 0 cells) is raised to it
