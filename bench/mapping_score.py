@@ -16,7 +16,8 @@ footprint of a static object of the world (a parked car half on the road, a pole
 FOOTPRINT_MARGIN_M around it for stereo's fattened edges) hold the object's clusters
 only. They are left out of ground_rms_m and counted; mapping_detail.json gives the RMS
 with them (rms_with_covered_cells_m), for the lowest cluster per cell, and for the road
-mask at any distance. With --block NAME the figures go into OUT under that key (e.g. the
+mask at any distance, and (with build_map --support) the RMS broken down by the road clusters'
+support: nearest range, frames, moving-object label. With --block NAME the figures go into OUT under that key (e.g. the
 smoothed PF trajectory's run beside the ground truth's), the other blocks kept.
 """
 import argparse
@@ -79,7 +80,7 @@ def covered_by_statics(xy, statics):
 
 def road_surface(points, bundle_dir, cell, path_xy=None, pick='heaviest'):
     """One cluster (the heaviest or the lowest) of each x-y cell on the road mask, and within
-    ROAD_HALF_WIDTH_M of `path_xy` if given."""
+    ROAD_HALF_WIDTH_M of `path_xy` if given: their indices in `points`."""
     meta = yaml.safe_load(open(os.path.join(bundle_dir, 'map.yaml')))
     road = cv2.imread(os.path.join(bundle_dir, meta['road']), cv2.IMREAD_GRAYSCALE)
     is_road = road > 127 if meta.get('road_negate') else road < 128
@@ -93,11 +94,38 @@ def road_surface(points, bundle_dir, cell, path_xy=None, pick='heaviest'):
         from scipy.spatial import cKDTree
         distance, _ = cKDTree(path_xy).query(np.c_[points['x'], points['y']], distance_upper_bound=ROAD_HALF_WIDTH_M)
         on_road &= distance < ROAD_HALF_WIDTH_M
-    p = points[on_road]
+    index = np.flatnonzero(on_road)
+    p = points[index]
     key = np.floor(p['x'] / cell).astype(np.int64) * 100_000_000 + np.floor(p['y'] / cell).astype(np.int64)
     order = np.lexsort((-p['count'].astype(np.int64) if pick == 'heaviest' else p['z'], key))
     first = np.r_[True, key[order][1:] != key[order][:-1]]
-    return p[order[first]]
+    return index[order[first]]
+
+
+def breakdown(err, values, edges, names):
+    """RMS, cells and share of the squared error of `err` in the bins of `values`."""
+    total = float(np.sum(err ** 2)) or 1.0
+    out = {}
+    for name, lo, hi in zip(names, edges[:-1], edges[1:]):
+        m = (values >= lo) & (values < hi)
+        if np.any(m):
+            out[name] = {'cells': int(np.sum(m)), 'rms_m': float(np.sqrt(np.mean(err[m] ** 2))),
+                         'bias_m': float(np.mean(err[m])), 'sq_error_share_pct': 100.0 * float(np.sum(err[m] ** 2)) / total}
+    return out
+
+
+def support_breakdown(err, support):
+    """The ground error by the road clusters' support (build_map --support): the range of
+    their nearest measurement, the frames that saw them, and whether a moving object's point
+    (label 2) merged into them, on the labelled frames."""
+    inf = np.inf
+    rng = support[:, 1] * 0.25
+    return {'by_nearest_range_m': breakdown(err, rng, [0, 5, 7.5, 10, 12.5, 15, 20, 25, 30, inf],
+                                            ['<5', '5-7.5', '7.5-10', '10-12.5', '12.5-15', '15-20', '20-25', '25-30', '>=30']),
+            'by_frames': breakdown(err, support[:, 0], [1, 2, 3, 5, 10, 20, inf], ['1', '2', '3-4', '5-9', '10-19', '>=20']),
+            'by_label': breakdown(err, (support[:, 2] >> 2) & 1, [0, 1, 2], ['no moving-object point', 'a moving-object point']),
+            'by_error_m': breakdown(err, np.abs(err), [0, 0.05, 0.1, 0.2, 0.5, inf], ['<0.05', '0.05-0.1', '0.1-0.2',
+                                                                                     '0.2-0.5', '>=0.5'])}
 
 
 def main():
@@ -124,11 +152,12 @@ def main():
     def rms(e):
         return float(np.sqrt(np.mean(e ** 2)))
 
-    surface = road_surface(points, bundle, cell, path_xy)
+    surface_index = road_surface(points, bundle, cell, path_xy)
+    surface = points[surface_index]
     err_all = height_error(surface)
     covered = covered_by_statics(np.c_[surface['x'], surface['y']].astype(float), world.statics)
     err = err_all[~covered]
-    lowest = road_surface(points, bundle, cell, path_xy, 'lowest')
+    lowest = points[road_surface(points, bundle, cell, path_xy, 'lowest')]
     lowest_err = height_error(lowest)[~covered_by_statics(np.c_[lowest['x'], lowest['y']].astype(float), world.statics)]
     result = {'size_ratio_pct': stats['size_ratio_pct'], 'occupied_kept_pct': stats['occupied_kept_pct'],
               'ground_rms_m': rms(err),
@@ -144,7 +173,12 @@ def main():
         'rms_with_covered_cells_m': rms(err_all),
         'rms_covered_cells_m': rms(err_all[covered]) if np.any(covered) else None,
         'rms_lowest_cluster_m': rms(lowest_err),
-        'rms_whole_road_mask_m': rms(height_error(road_surface(points, bundle, cell)))}}
+        'rms_whole_road_mask_m': rms(height_error(points[road_surface(points, bundle, cell)]))}}
+    support_path = os.path.join(a.run, 'cloud_support.bin')
+    if os.path.isfile(support_path):
+        support = np.fromfile(support_path, dtype=np.uint8).reshape(-1, 4)
+        if len(support) == len(points):
+            detail['ground']['support'] = support_breakdown(err, support[surface_index][~covered])
     if a.block:
         previous = json.load(open(a.out)) if os.path.isfile(a.out) else {}
         previous[a.block] = result

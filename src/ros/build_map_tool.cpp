@@ -40,17 +40,19 @@ struct Options {
   std::string dataset, trajectory, out, config;
   long every = 1;
   long max_frames = 0;
-  bool labels = false, pcd = false, quiet = false;
+  bool labels = false, pcd = false, quiet = false, support = false;
 };
 
 const char* kUsage =
     "usage: build_map --dataset DATASET --trajectory T.tum --out OUT [--config CLOUD_MAPPER.yaml]\n"
-    "                 [--every N] [--max-frames N] [--labels] [--pcd] [--quiet]\n"
+    "                 [--every N] [--max-frames N] [--labels] [--pcd] [--support] [--quiet]\n"
     "  --every N       use every Nth stereo pair (default 1)\n"
     "  --max-frames N  stop after N used pairs (default: all)\n"
     "  --labels        read DATASET/gt_disparity/NNNNNN_label.png (simulator) to count the overlay's\n"
     "                  road pixels that come from moving objects (build_map.json overlay.dynamic_pct)\n"
-    "  --pcd           also write OUT/cloud.pcd\n";
+    "  --pcd           also write OUT/cloud.pcd\n"
+    "  --support       also write OUT/cloud_support.bin: per point of cloud.ply, in its order, 4 bytes:\n"
+    "                  frames seen, nearest range in 0.25 m steps, labels seen (bit k: label k), 0\n";
 
 long toInt(const std::string& flag, const std::string& text) {
   size_t used = 0;
@@ -80,6 +82,7 @@ Options parseArgs(int argc, char** argv) {
     else if (a == "--labels") o.labels = true;
     else if (a == "--pcd") o.pcd = true;
     else if (a == "--quiet") o.quiet = true;
+    else if (a == "--support") o.support = true;
     else if (a == "-h" || a == "--help") throw std::invalid_argument("");
     else throw std::invalid_argument("unknown argument " + a);
   }
@@ -107,6 +110,9 @@ void readConfig(const std::string& path, mapping::CloudMapParams* c, mapping::Ov
   get("max_clusters", &c->max_clusters);
   get("max_range_m", &c->max_range_m);
   get("min_cluster_points", &c->min_cluster_points);
+  get("min_cluster_frames", &c->min_cluster_frames);
+  get("range_weight_power", &c->range_weight_power);
+  get("merge_range_m", &c->merge_range_m);
   get("point_spacing_m", &c->point_spacing_m);
   get("overlay_resolution", &o->resolution);
   get("overlay_max_range_m", &o->max_range_m);
@@ -148,6 +154,18 @@ class CellCounter {
   std::unordered_map<uint64_t, std::bitset<1024>> tiles_;
   size_t count_ = 0;
 };
+
+/// The --support file: 4 bytes per exported cluster, in the order of cloud.ply.
+void writeSupport(const std::string& path, const mapping::CloudMap& map) {
+  mapping::writeAtomically(path, [&](const std::string& tmp) {
+    std::ofstream out(tmp, std::ios::binary);
+    map.forEach([&out](const mapping::MapPoint& p) {
+      const uint8_t rec[4] = {p.frames, static_cast<uint8_t>(std::lround(p.min_range_m / 0.25f)), p.labels, 0};
+      out.write(reinterpret_cast<const char*>(rec), 4);
+    });
+    if (!out.flush()) throw std::runtime_error("write to " + tmp + " failed");
+  });
+}
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
@@ -252,15 +270,16 @@ int run(const Options& o) {
     mapping::thinCloud(cloud, map_params.point_spacing_m, &thin);
     thinned_points += thin.cloud.size();
     const double cpu_thin = threadCpuMs();
-    map.insert(thin.cloud, map_T_cloud, &thin.weight);
-    const double cpu1 = threadCpuMs();
     const std::vector<uint8_t> thin_labels = labels.empty() ? labels : mapping::atRunStarts(thin, labels);
+    const double cpu_labels = threadCpuMs();  // (diagnostics, not cloud_mapper's work: not timed)
+    map.insert(thin.cloud, map_T_cloud, &thin.weight, o.support && !labels.empty() ? &thin_labels : nullptr);
+    const double cpu1 = threadCpuMs();
     canvas.paste(thin.cloud, map_T_cloud, *map_T_base, labels.empty() ? nullptr : &thin_labels);
     const auto t3 = std::chrono::steady_clock::now();
     const double cpu2 = threadCpuMs();
-    map_cpu_ms.push_back(cpu2 - cpu0);
+    map_cpu_ms.push_back(cpu2 - cpu0 - (cpu_labels - cpu_thin));
     thin_cpu_ms.push_back(cpu_thin - cpu0);
-    insert_cpu_ms.push_back(cpu1 - cpu_thin);
+    insert_cpu_ms.push_back(cpu1 - cpu_labels);
     paste_cpu_ms.push_back(cpu2 - cpu1);
     peak_map_mb = std::max(peak_map_mb, map.memoryBytes() / 1e6);
     raw_cells.add(cloud, map_T_cloud);
@@ -278,6 +297,7 @@ int run(const Options& o) {
   const size_t cloud_bytes = mapping::writePly((fs::path(o.out) / "cloud.ply").string(), map);
   const mapping::GridFileStats grid = mapping::writeGridPly((fs::path(o.out) / "cloud_grid.ply").string(), map);
   if (o.pcd) mapping::writePcd((fs::path(o.out) / "cloud.pcd").string(), map);
+  if (o.support) writeSupport((fs::path(o.out) / "cloud_support.bin").string(), map);
   const mapping::CloudMapStats s = map.stats();
   const mapping::ExportStats kept = map.exportStats();
   map.clear();  // the overlay's strips need little, but give the map's memory back first
@@ -307,6 +327,8 @@ int run(const Options& o) {
       " \"raw_cells_pct_seen_within_m\": %s,\n"
       " \"filters\": {\"invalid_points\": %zu, \"max_range_m\": %g, \"out_of_range_points\": %zu,\n"
       "   \"max_clusters\": %zu, \"dropped_points\": %zu, \"min_cluster_points\": %u,\n"
+      "   \"range_weight_power\": %g, \"merge_range_m\": %g, \"far_dropped_points\": %zu, \"far_clusters\": %zu,\n"
+      "   \"min_cluster_frames\": %u, \"few_frames_clusters\": %zu, \"few_points_clusters\": %zu,\n"
       "   \"outlier_clusters\": %zu, \"outlier_points\": %zu, \"merged_clusters\": %zu,\n"
       "   \"point_spacing_m\": %g, \"thinned_points\": %zu},\n"
       " \"overlay\": {\"resolution_m\": %g, \"width\": %d, \"height\": %d, \"known_px\": %zu, \"tiles\": %zu,\n"
@@ -321,7 +343,8 @@ int run(const Options& o) {
       grid.tiles, grid.clamped, 100.0 * grid.bytes / std::max(raw_bytes, 1.0), raw_cells.count(), kept.cells,
       100.0 * kept.cells / std::max<size_t>(raw_cells.count(), 1), map_params.cell_size, within.c_str(), s.invalid,
       map_params.max_range_m, s.out_of_range, map_params.max_clusters, s.dropped, map_params.min_cluster_points,
-      kept.outlier_clusters, kept.outlier_points, s.clusters, map_params.point_spacing_m, thinned_points,
+      map_params.range_weight_power, map_params.merge_range_m, s.far_dropped, kept.far_clusters,
+      map_params.min_cluster_frames, kept.few_frames_clusters, kept.few_points_clusters, kept.outlier_clusters, kept.outlier_points, s.clusters, map_params.point_spacing_m, thinned_points,
       overlay_params.resolution, image.width, image.height,
       canvas.knownPixels(), canvas.tiles(), road.road, road.labelled, road.moving, labelled_frames,
       road.labelled ? 100.0 * road.moving / road.labelled : 0.0, median(map_ms), median(map_cpu_ms),

@@ -48,6 +48,13 @@ void CloudMapper::readParameters() {
   if (min_points < 1)
     throw std::runtime_error("parameter " + pnh_.resolveName("min_cluster_points") + " must be >= 1");
   m.min_cluster_points = static_cast<uint32_t>(min_points);
+  int min_frames = static_cast<int>(m.min_cluster_frames);
+  pnh_.param("min_cluster_frames", min_frames, min_frames);
+  if (min_frames < 1)
+    throw std::runtime_error("parameter " + pnh_.resolveName("min_cluster_frames") + " must be >= 1");
+  m.min_cluster_frames = static_cast<uint32_t>(min_frames);
+  pnh_.param("range_weight_power", m.range_weight_power, m.range_weight_power);
+  pnh_.param("merge_range_m", m.merge_range_m, m.merge_range_m);
   pnh_.param("point_spacing_m", m.point_spacing_m, m.point_spacing_m);
   pnh_.param("overlay_resolution", o.resolution, o.resolution);
   pnh_.param("overlay_max_range_m", o.max_range_m, o.max_range_m);

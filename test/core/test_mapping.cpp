@@ -47,7 +47,9 @@ class TempDir : public ::testing::Test {
 };
 
 TEST(CloudMap, TrunkUnderCanopyStaysTwoClusters) {
-  CloudMap map;  // 5 cm cells, 10 cm z tolerance
+  CloudMapParams p;  // 5 cm cells, 10 cm z tolerance
+  p.range_weight_power = 0.0;  // plain means (the points are 0.5 to 4 m from the origin)
+  CloudMap map(p);
   // One cell (x, y in [1.00, 1.05)): a trunk at z = 0.5 and a canopy at z = 4.0.
   map.insert(cloudOf({{1.01f, 1.01f, 0.50f}, {1.02f, 1.03f, 0.52f}}, {100, 0, 0}), kIdentity);
   map.insert(cloudOf({{1.04f, 1.02f, 4.00f}, {1.03f, 1.01f, 4.04f}}, {0, 200, 0}), kIdentity);
@@ -63,7 +65,9 @@ TEST(CloudMap, TrunkUnderCanopyStaysTwoClusters) {
 }
 
 TEST(CloudMap, ClosePointsMergeToTheirMean) {
-  CloudMap map;
+  CloudMapParams p;
+  p.range_weight_power = 0.0;  // plain means (RangeWeightsMakeTheMeanFollowTheNearPoints weighs them)
+  CloudMap map(p);
   PointCloud c = cloudOf({{0.01f, 0.01f, 1.00f}, {0.02f, 0.03f, 1.04f}, {0.04f, 0.02f, 1.09f}});
   c.rgb[0] = cv::Vec3b(0, 0, 0);
   c.rgb[1] = cv::Vec3b(30, 60, 90);
@@ -203,7 +207,9 @@ TEST(CloudMap, AFramesPointsOfACellMergeAsThePointsOneByOne) {
   const std::vector<cv::Point3f> a = {{0.01f, 0.01f, 1.00f}, {0.02f, 0.03f, 1.04f}, {0.04f, 0.02f, 1.02f}};
   const std::vector<cv::Point3f> b = {{0.11f, 0.01f, 2.00f}, {0.12f, 0.02f, 2.06f}};
   const cv::Vec3b k0(0, 0, 0), k1(30, 60, 90), k2(60, 120, 180), g1(10, 10, 10), g2(20, 20, 20);
-  CloudMap runs, interleaved_map, single;
+  CloudMapParams p;
+  p.range_weight_power = 0.0;  // plain means, so that the known answers are the points' means
+  CloudMap runs(p), interleaved_map(p), single(p);
   PointCloud consecutive = cloudOf({a[0], a[1], a[2], b[0], b[1]});
   PointCloud interleaved = cloudOf({a[0], b[0], a[1], b[1], a[2]});
   consecutive.rgb = std::vector<cv::Vec3b>{k0, k1, k2, g1, g2};
@@ -252,6 +258,110 @@ TEST(CloudMap, PointsBeyondMaxRangeAreCountedNotMerged) {
   EXPECT_EQ(map.stats().clusters, 1u);
   p.max_range_m = -1.0;
   EXPECT_THROW(CloudMap{p}, MappingError);
+}
+
+// A camera at `t` (no rotation) seeing the point `forward` m ahead along its z: the point
+// is at map t + (0, 0, forward), at range `forward` from the cloud's origin.
+Eigen::Isometry3d cameraAt(double x, double y, double z) {
+  Eigen::Isometry3d T = kIdentity;
+  T.translation() = Eigen::Vector3d(x, y, z);
+  return T;
+}
+
+TEST(CloudMap, RangeWeightsMakeTheMeanFollowTheNearPoints) {
+  // One cell: z = 0.00 seen from 5 m, z = 0.08 from 20 m (within the 10 cm tolerance).
+  auto meanZ = [](double power) {
+    CloudMapParams p;
+    p.range_weight_power = power;
+    CloudMap map(p);
+    map.insert(cloudOf({{0.0f, 0.0f, 5.0f}}), cameraAt(0.02, 0.02, -5.0));
+    map.insert(cloudOf({{0.0f, 0.0f, 20.0f}}), cameraAt(0.02, 0.02, -19.92));
+    const auto cell = map.cell(0.02, 0.02);
+    EXPECT_EQ(cell.size(), 1u);
+    EXPECT_EQ(cell.at(0).count, 2u);
+    EXPECT_EQ(cell.at(0).frames, 2u);
+    EXPECT_FLOAT_EQ(cell.at(0).min_range_m, 5.0f);
+    return cell.at(0).xyz.z();
+  };
+  EXPECT_NEAR(meanZ(0.0), 0.04, 1e-5);                                           // plain mean
+  EXPECT_NEAR(meanZ(2.0), 0.08 * (1.0 / 400) / (1.0 / 25 + 1.0 / 400), 1e-5);   // 0.0047
+  EXPECT_NEAR(meanZ(4.0), 0.08 * (1.0 / 160000) / (1.0 / 625 + 1.0 / 160000), 1e-5);
+  CloudMapParams p;
+  p.range_weight_power = -1.0;
+  EXPECT_THROW(CloudMap{p}, MappingError);
+}
+
+TEST(CloudMap, BeyondTheMergeRangePointsOnlyFillEmptyCells) {
+  CloudMapParams p;
+  p.merge_range_m = 10.0;
+  p.min_cluster_points = 1;
+  CloudMap map(p);
+  // Cell A at (0.02, 0.02): first seen from 20 m at z = 0.30 (a far outlier), which opens it.
+  map.insert(cloudOf({{0.0f, 0.0f, 20.0f}}), cameraAt(0.02, 0.02, -19.7));
+  // From 20 m again at z = 0.0: the cell is occupied, so the far point is dropped.
+  auto counts = map.insert(cloudOf({{0.0f, 0.0f, 20.0f}}), cameraAt(0.02, 0.02, -20.0));
+  EXPECT_EQ(counts.far_dropped, 1u);
+  EXPECT_EQ(counts.created + counts.merged, 0u);
+  // From 5 m at z = 0.0 twice: a near cluster beside the far one.
+  map.insert(cloudOf({{0.0f, 0.0f, 5.0f}}), cameraAt(0.02, 0.02, -5.0));
+  map.insert(cloudOf({{0.0f, 0.0f, 5.0f}}), cameraAt(0.02, 0.02, -5.0));
+  // Cell B at (1.02, 0.02): seen from 30 m only; it stays, as the only view of its cell.
+  map.insert(cloudOf({{0.0f, 0.0f, 30.0f}}), cameraAt(1.02, 0.02, -30.0));
+  EXPECT_EQ(map.stats().far_dropped, 1u);
+  EXPECT_EQ(map.stats().clusters, 3u);
+  EXPECT_EQ(map.cell(0.02, 0.02).size(), 2u);  // the map keeps both
+  const auto points = map.points();
+  ASSERT_EQ(points.size(), 2u);  // the export leaves the far outlier out
+  for (const MapPoint& m : points) EXPECT_NEAR(m.xyz.z(), 0.0, 1e-5);
+  const auto e = map.exportStats();
+  EXPECT_EQ(e.cells, 2u);
+  EXPECT_EQ(e.far_clusters, 1u);
+  EXPECT_EQ(e.outlier_clusters, 1u);
+  EXPECT_EQ(e.outlier_points, 1u);
+  p.merge_range_m = -1.0;
+  EXPECT_THROW(CloudMap{p}, MappingError);
+}
+
+TEST(CloudMap, MinClusterFramesDropsWhatFewFramesSawBesideABetterSeenCluster) {
+  CloudMapParams p;
+  p.min_cluster_frames = 3;
+  CloudMap map(p);
+  // Cell A: the road (z = 0) in 3 frames, one point each; a passing car's rear (z = 1.0)
+  // in one frame, with 5 points: heavier, but seen once.
+  for (int f = 0; f < 3; ++f) map.insert(cloudOf({{0.01f, 0.01f, 0.0f}}), kIdentity);
+  map.insert(cloudOf({{0.01f, 0.01f, 1.0f}, {0.02f, 0.01f, 1.0f}, {0.03f, 0.01f, 1.0f}, {0.01f, 0.02f, 1.0f},
+                      {0.02f, 0.02f, 1.0f}}),
+             kIdentity);
+  // Cell B: 4 points in one frame: one frame, however many points.
+  map.insert(cloudOf({{5.01f, 5.01f, 0.0f}, {5.02f, 5.01f, 0.0f}, {5.03f, 5.01f, 0.0f}, {5.01f, 5.02f, 0.0f}}),
+             kIdentity);
+  const auto a = map.cell(0.01, 0.01);
+  ASSERT_EQ(a.size(), 2u);
+  EXPECT_EQ(a[0].frames, 3u);
+  EXPECT_EQ(a[1].frames, 1u);
+  EXPECT_EQ(a[1].count, 5u);
+  ASSERT_EQ(map.cell(5.01, 5.01).size(), 1u);
+  EXPECT_EQ(map.cell(5.01, 5.01)[0].frames, 1u);
+  const auto points = map.points();
+  ASSERT_EQ(points.size(), 2u);  // the road of A, and B (its cell's only cluster)
+  for (const MapPoint& m : points) EXPECT_NEAR(m.xyz.z(), 0.0, 1e-5);
+  const auto e = map.exportStats();
+  EXPECT_EQ(e.few_frames_clusters, 1u);
+  EXPECT_EQ(e.outlier_points, 5u);
+  EXPECT_EQ(e.cells, 2u);
+  p.min_cluster_frames = 0;
+  EXPECT_THROW(CloudMap{p}, MappingError);
+}
+
+TEST(CloudMap, LabelsAreRecordedPerClusterAndCheckedForSize) {
+  CloudMap map;
+  const std::vector<uint8_t> labels = {2, 0, 9};
+  map.insert(cloudOf({{0.01f, 0.01f, 0.0f}, {0.02f, 0.01f, 0.0f}, {5.01f, 5.01f, 0.0f}}), kIdentity, nullptr, &labels);
+  EXPECT_EQ(map.cell(0.01, 0.01).at(0).labels, 0x05);  // labels 0 and 2
+  EXPECT_EQ(map.cell(5.01, 5.01).at(0).labels, 0x80);  // 9 recorded as 7
+  const std::vector<uint8_t> short_labels = {1};
+  EXPECT_THROW(map.insert(cloudOf({{0.0f, 0.0f, 0.0f}, {1.0f, 0.0f, 0.0f}}), kIdentity, nullptr, &short_labels),
+               MappingError);
 }
 
 TEST(CloudMap, ExportFilterDropsLoneOutliersButNoCell) {

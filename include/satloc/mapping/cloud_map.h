@@ -30,10 +30,10 @@ class MappingError : public std::runtime_error {
 struct CloudMapParams {
   double cell_size = 0.05;         ///< x-y cell side (m)
   double z_tolerance = 0.10;       ///< a point within this of a cluster's mean z merges into it (m)
-  int max_clusters_per_cell = 8;   ///< beyond this, a point merges into its nearest cluster
-  /// Memory bound: once this many clusters exist (16 bytes each, plus 4 KB per 32 x 32-cell
-  /// tile), points that would open a new cluster are dropped and counted. The 2 km drive
-  /// at 5 cm makes about 40 million; 50 million is about 0.8 GB.
+  int max_clusters_per_cell = 8;   ///< beyond this, a point merges into its nearest cluster (at most 32)
+  /// Memory bound: once this many clusters exist (24 bytes each, plus 4 KB per 32 x 32-cell
+  /// tile), points that would open a new cluster are dropped and counted. 50 million is
+  /// about 1.2 GB.
   size_t max_clusters = 50'000'000;
   double max_abs_coordinate_m = 1e6;  ///< points farther from the map origin are invalid (m)
   /// Points farther than this from the cloud frame's origin (the camera for stereo/points2)
@@ -44,6 +44,20 @@ struct CloudMapParams {
   /// this is left out when its cell has a cluster of at least this many; a cell's clusters
   /// are all kept when none reaches it, so no occupied cell is lost. 1 = keep every cluster.
   uint32_t min_cluster_points = 2;
+  /// Inverse-variance weighting of a cluster's mean: a point at range r from the cloud
+  /// frame's origin weighs (1 m / r)^range_weight_power (r at least 1 m). Stereo's height
+  /// error of a ground point grows about linearly with the range (depth error ~ r^2 times
+  /// the height over r), so 2 weighs by the inverse height variance; 0 = every point alike.
+  double range_weight_power = 2.0;
+  /// Max merge range (m; 0 = none): a point farther than this from the cloud frame's origin
+  /// only opens a cell that no cluster covers yet; in an occupied cell it is dropped, without
+  /// looking at the cell's clusters, and counted. At export a cluster measured only beyond
+  /// it is left out when its cell has one measured within it (so no cell is lost).
+  double merge_range_m = 0.0;
+  /// Export filter: a cluster seen in fewer frames (insert() calls) than this is left out
+  /// when its cell has a cluster seen in at least this many (a passing car's rear, a stereo
+  /// outlier repeated in one frame). 1 = off. Counted per cluster, saturating at 255.
+  uint32_t min_cluster_frames = 1;
   /// The callers' thinning of each frame cloud before insert() and the overlay's paste()
   /// (thinCloud(), mapping/thinning.h): consecutive points within this of their run's first
   /// point merge as one weighted point (m; 0 = off; at most cell_size).
@@ -53,11 +67,15 @@ struct CloudMapParams {
   void validate() const;
 };
 
-/// One merged cluster: mean position (m, map) and colour (R, G, B), and its point count.
+/// One merged cluster: mean position (m, map) and colour (R, G, B), and its point count;
+/// from a CloudMap also its support (the files keep only position, colour and count).
 struct MapPoint {
   Eigen::Vector3f xyz = Eigen::Vector3f::Zero();
   cv::Vec3b rgb{0, 0, 0};
   uint32_t count = 0;
+  uint8_t frames = 0;        ///< frames that added to it (saturating at 255)
+  float min_range_m = 0.f;   ///< range of its nearest measurement from the cloud origin (m, to 0.25 m, at most 63.75)
+  uint8_t labels = 0;        ///< bit k set: a point of label k (0..7, insert()'s labels) merged into it
 };
 
 /// What one insert() did with its points.
@@ -67,6 +85,7 @@ struct InsertCounts {
   size_t invalid = 0;   ///< NaN, infinite or beyond max_abs_coordinate_m: skipped
   size_t dropped = 0;   ///< would have opened a cluster beyond max_clusters: skipped
   size_t out_of_range = 0;  ///< beyond max_range_m from the cloud frame's origin: skipped
+  size_t far_dropped = 0;   ///< beyond merge_range_m, in a cell already occupied: skipped
 };
 
 /// Totals over every insert() since construction or clear().
@@ -77,16 +96,22 @@ struct CloudMapStats {
   size_t invalid = 0;
   size_t dropped = 0;
   size_t out_of_range = 0;
+  size_t far_dropped = 0;
   size_t cells = 0;         ///< occupied x-y cells
   size_t clusters = 0;      ///< z clusters over all cells (points of the merged cloud)
 };
 
-/// What the export filter (CloudMapParams::min_cluster_points) keeps: exportStats().
+/// What the export filters keep: exportStats(). In each cell they apply in turn, each only
+/// when one of the cell's remaining clusters passes it: measured within merge_range_m, then
+/// seen in min_cluster_frames frames, then min_cluster_points points. So no cell is lost.
 struct ExportStats {
-  size_t cells = 0;            ///< occupied cells (all of the map's: the filter keeps every cell)
+  size_t cells = 0;            ///< occupied cells (all of the map's: the filters keep every cell)
   size_t clusters = 0;         ///< clusters exported
-  size_t outlier_clusters = 0; ///< left out: lighter than min_cluster_points beside a heavier one
+  size_t outlier_clusters = 0; ///< left out, by any filter
   size_t outlier_points = 0;   ///< the points of those clusters
+  size_t far_clusters = 0;     ///< of which left out as measured only beyond merge_range_m
+  size_t few_frames_clusters = 0;  ///< of which as seen in fewer than min_cluster_frames frames
+  size_t few_points_clusters = 0;  ///< of which as lighter than min_cluster_points
   size_t tiles = 0;            ///< tiles with an exported cluster
 };
 
@@ -100,13 +125,15 @@ class CloudMap {
   /// Throws MappingError on bad parameters.
   explicit CloudMap(const CloudMapParams& params = CloudMapParams());
 
-  /// Merges `cloud` (any frame; max_range_m is measured from its origin) placed by
+  /// Merges `cloud` (any frame; ranges are measured from its origin) placed by
   /// `map_T_cloud`. `weights`, if given, has one per point: the number of points it stands
   /// for (a thinned cloud's runs, thinCloud()); counts and statistics are in those points.
+  /// `labels`, if given, has one per point (0..7 recorded, higher as 7; for diagnostics).
   /// Non-finite and out-of-range points are skipped and counted; an empty cloud only counts.
-  /// Throws MappingError on a non-finite pose or a weight count that differs from the points'.
+  /// Throws MappingError on a non-finite pose or a weight or label count that differs from
+  /// the points'.
   InsertCounts insert(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud,
-                      const std::vector<uint32_t>* weights = nullptr);
+                      const std::vector<uint32_t>* weights = nullptr, const std::vector<uint8_t>* labels = nullptr);
 
   /// Calls `visit` once per exported cluster (the export filter applied), tile by tile in
   /// a repeatable order, cells in row-major order within a tile.
@@ -134,19 +161,23 @@ class CloudMap {
 
  private:
 
-  // 16 bytes, so that a 2 km drive's ~40 million clusters take ~0.65 GB: the position within
-  // its cell in 1/256ths of the cell (0.2 mm at 5 cm), z as float, the colour in 8 bits, the
-  // count saturating at 65535 (a weight that large no longer moves the means). The cell
-  // index is not stored: clusters are reached from their cell's list.
+  // 24 bytes: the position within its cell in 1/256ths of the cell (0.2 mm at 5 cm), z as
+  // float, the colour in 8 bits, the point count saturating at 65535, the sum of the
+  // points' range weights (what the means are weighted by), and the support: frames seen,
+  // the last frame's tag (its number mod 256, so that a frame counts once), the nearest
+  // range in 0.25 m steps and the labels seen. The cell index is not stored: clusters are
+  // reached from their cell's list.
   struct Cluster {
     float z;
     int32_t next;           // next cluster of the same cell in the arena, -1 = none
+    float weight;
     uint16_t count;
     uint8_t ox, oy;         // x, y offset within the cell
     uint8_t r, g, b;
+    uint8_t frames, last_frame, range_q, labels;
     uint8_t unused;
   };
-  static_assert(sizeof(Cluster) == 16, "Cluster is meant to pack into 16 bytes");
+  static_assert(sizeof(Cluster) == 24, "Cluster is meant to pack into 24 bytes");
   struct Tile {
     std::array<int32_t, kTileSide * kTileSide> first;  // first cluster of each cell, -1 = empty
     Tile() { first.fill(-1); }
@@ -169,10 +200,17 @@ class CloudMap {
     int64_t cx, cy;
     Eigen::Vector3d mean, rgb;
     uint32_t n;
+    float weight;     // sum of the points' range weights
+    uint8_t range_q;  // nearest range, 0.25 m steps
+    uint8_t labels;
+    bool far;         // every point beyond merge_range_m
     Tile* tile;
     int local;
   };
   static constexpr int kBatch = 32;
+  /// Which of a cell's clusters the export filters keep (bit i: the cell's i-th in list
+  /// order), and which filter left each of the others out (ExportStats).
+  uint32_t exportMask(int32_t head, ExportStats* why) const;
   /// Merges each run as one weighted point. Its cells' lists are prefetched first, since
   /// a frame's far points reach a new cell each, whose list is rarely in the cache.
   void addBatch(PendingRun* runs, int n, InsertCounts* counts);

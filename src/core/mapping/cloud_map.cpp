@@ -21,18 +21,32 @@ int64_t floorToInt(double g) {
 }
 
 const cv::Vec3b kWhite(255, 255, 255);
+constexpr float kRangeStep = 0.25f;  // m: a cluster's nearest range is kept in these steps
+
+// The range in steps, rounded up (so that a step count within merge_range_m / kRangeStep is
+// a range within it), without the libm call that std::ceil is on plain x86-64.
+uint8_t rangeStep(float range) {
+  const float steps = std::min(range / kRangeStep, 255.f);
+  const int t = static_cast<int>(steps);
+  return static_cast<uint8_t>(t + (static_cast<float>(t) < steps));
+}
 
 }  // namespace
 
 void CloudMapParams::validate() const {
   if (!(cell_size > 0.0)) throw MappingError("cell_size must be > 0 m");
   if (!(z_tolerance > 0.0)) throw MappingError("z_tolerance must be > 0 m");
-  if (max_clusters_per_cell < 1) throw MappingError("max_clusters_per_cell must be >= 1");
+  if (max_clusters_per_cell < 1 || max_clusters_per_cell > 32)
+    throw MappingError("max_clusters_per_cell must be in 1..32");
   if (max_clusters < 1 || max_clusters > size_t{2'000'000'000})
     throw MappingError("max_clusters must be in 1..2e9 (clusters are indexed by int32)");
   if (!(max_abs_coordinate_m > 0.0)) throw MappingError("max_abs_coordinate_m must be > 0 m");
   if (!(max_range_m >= 0.0)) throw MappingError("max_range_m must be >= 0 m (0 = no limit)");
   if (min_cluster_points < 1) throw MappingError("min_cluster_points must be >= 1");
+  if (min_cluster_frames < 1) throw MappingError("min_cluster_frames must be >= 1");
+  if (!(range_weight_power >= 0.0 && range_weight_power <= 8.0))
+    throw MappingError("range_weight_power must be in [0, 8]");
+  if (!(merge_range_m >= 0.0)) throw MappingError("merge_range_m must be >= 0 m (0 = no limit)");
   if (!(point_spacing_m >= 0.0 && point_spacing_m <= cell_size))
     throw MappingError("point_spacing_m must be in [0, cell_size] m");
   // Cell indices must fit the tile key's 32-bit halves with room to spare.
@@ -97,6 +111,10 @@ void CloudMap::add(const PendingRun& run, InsertCounts* counts) {
     counts->dropped += n;
     return;
   }
+  if (run.far && tile->first[local] >= 0) {  // beyond the merge range: only fills empty cells
+    counts->far_dropped += n;
+    return;
+  }
   // The cluster nearest in z, if within tolerance (or the nearest at all if the cell is full).
   int32_t best = -1, n_in_cell = 0;
   float best_dz = 0.f;
@@ -106,17 +124,21 @@ void CloudMap::add(const PendingRun& run, InsertCounts* counts) {
     if (best < 0 || dz < best_dz) best = i, best_dz = dz;
   }
   const bool cell_full = n_in_cell >= params_.max_clusters_per_cell;
+  const uint8_t tag = static_cast<uint8_t>(stats_.frames);
   if (best >= 0 && (best_dz <= params_.z_tolerance || cell_full)) {
     Cluster& c = cluster(best);
-    const uint32_t total = std::min<uint32_t>(uint32_t{c.count} + n, 65535);
-    const double w = static_cast<double>(n) / (c.count + n);  // n points at once: the running mean's step
-    c.count = static_cast<uint16_t>(total);
+    const double w = run.weight / (c.weight + run.weight);  // the weighted running mean's step
+    c.weight += run.weight;
+    c.count = static_cast<uint16_t>(std::min<uint32_t>(uint32_t{c.count} + n, 65535));
     c.ox = toFraction(fromFraction(c.ox) + (mean.x() - fromFraction(c.ox)) * w);
     c.oy = toFraction(fromFraction(c.oy) + (mean.y() - fromFraction(c.oy)) * w);
     c.z += static_cast<float>((mean.z() - c.z) * w);
     c.r = toColour(c.r + (rgb[0] - c.r) * w);
     c.g = toColour(c.g + (rgb[1] - c.g) * w);
     c.b = toColour(c.b + (rgb[2] - c.b) * w);
+    if (c.last_frame != tag) c.last_frame = tag, c.frames = static_cast<uint8_t>(std::min(c.frames + 1, 255));
+    c.range_q = std::min(c.range_q, run.range_q);
+    c.labels |= run.labels;
     counts->merged += n;
     return;
   }
@@ -125,9 +147,15 @@ void CloudMap::add(const PendingRun& run, InsertCounts* counts) {
     return;
   }
   if (n_in_cell == 0) ++stats_.cells;
-  tile->first[local] = newCluster({z, tile->first[local], static_cast<uint16_t>(std::min<uint32_t>(n, 65535)),
-                                   toFraction(mean.x()), toFraction(mean.y()), toColour(rgb[0]), toColour(rgb[1]),
-                                   toColour(rgb[2]), 0});
+  Cluster c{};
+  c.z = z;
+  c.next = tile->first[local];
+  c.weight = run.weight;
+  c.count = static_cast<uint16_t>(std::min<uint32_t>(n, 65535));
+  c.ox = toFraction(mean.x()), c.oy = toFraction(mean.y());
+  c.r = toColour(rgb[0]), c.g = toColour(rgb[1]), c.b = toColour(rgb[2]);
+  c.frames = 1, c.last_frame = tag, c.range_q = run.range_q, c.labels = run.labels;
+  tile->first[local] = newCluster(c);
   ++stats_.clusters;
   ++counts->created;
   counts->merged += n - 1;
@@ -149,11 +177,14 @@ MapPoint CloudMap::toPoint(const Cluster& c, uint64_t tile_key, int local) const
   m.xyz = Eigen::Vector3f(static_cast<float>(cx * params_.cell_size), static_cast<float>(cy * params_.cell_size), c.z);
   m.rgb = cv::Vec3b(c.r, c.g, c.b);
   m.count = c.count;
+  m.frames = c.frames;
+  m.min_range_m = c.range_q * kRangeStep;
+  m.labels = c.labels;
   return m;
 }
 
 InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud,
-                              const std::vector<uint32_t>* weights) {
+                              const std::vector<uint32_t>* weights, const std::vector<uint8_t>* labels) {
   if (!map_T_cloud.matrix().allFinite()) throw MappingError("the map <- cloud pose is not finite");
   if (cloud.rgb.size() != cloud.xyz.size() && !cloud.rgb.empty())
     throw MappingError("the cloud has " + std::to_string(cloud.xyz.size()) + " points but " +
@@ -161,6 +192,9 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
   if (weights != nullptr && weights->size() != cloud.size())
     throw MappingError("the cloud has " + std::to_string(cloud.size()) + " points but " +
                        std::to_string(weights->size()) + " weights");
+  if (labels != nullptr && labels->size() != cloud.size())
+    throw MappingError("the cloud has " + std::to_string(cloud.size()) + " points but " +
+                       std::to_string(labels->size()) + " labels");
   InsertCounts counts;
   ++stats_.frames;
   size_t points_in = cloud.size();
@@ -172,37 +206,54 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
   if (cloud.size() == 0) ++stats_.empty_frames;
   const Eigen::Affine3f T = map_T_cloud.cast<float>();
   const float limit = static_cast<float>(params_.max_abs_coordinate_m);
-  const float range2 = params_.max_range_m > 0.0 ? static_cast<float>(params_.max_range_m * params_.max_range_m)
-                                                 : std::numeric_limits<float>::infinity();
+  auto squared = [](double r) { return r > 0.0 ? static_cast<float>(r * r) : std::numeric_limits<float>::infinity(); };
+  const float range2 = squared(params_.max_range_m), merge2 = squared(params_.merge_range_m);
+  const float power = static_cast<float>(params_.range_weight_power);
+  // (1 m / r)^power from r^2, without a libm call for the usual powers.
+  auto rangeWeight = [power](float r2) {
+    r2 = std::max(r2, 1.0f);
+    if (power == 0.f) return 1.0f;
+    if (power == 2.f) return 1.0f / r2;
+    if (power == 4.f) return 1.0f / (r2 * r2);
+    return std::pow(r2, -0.5f * power);
+  };
   const double tol = params_.z_tolerance;
   // Consecutive points of a stereo cloud are neighbouring pixels, which near the camera fall
   // in the same cell: a run of them within the z tolerance of its mean merges as one
   // weighted point, so the grid is looked up once per run rather than once per point. (A
   // hashed table of the frame's cells instead, to merge across image rows too, measured
   // slower on paper_2km: 57 against 31 ms of CPU a frame; it loses the runs' locality.)
+  // The run's sums are weighted by the points' range weights; n counts its points.
   struct Run {
     int64_t cx = 0, cy = 0;
     Eigen::Vector3d sum = Eigen::Vector3d::Zero(), rgb = Eigen::Vector3d::Zero();
+    double weight = 0.0;
+    float min_r2 = 0.f;
     uint32_t n = 0;
+    uint8_t labels = 0;
   } run;
   std::array<PendingRun, kBatch> batch;
   int pending = 0;
   auto flush = [&]() {
     if (run.n == 0) return;
-    batch[pending++] = PendingRun{run.cx, run.cy, run.sum / run.n, run.rgb / run.n, run.n, nullptr, 0};
+    const float r = std::sqrt(run.min_r2);
+    batch[pending++] = PendingRun{run.cx, run.cy, run.sum / run.weight, run.rgb / run.weight, run.n,
+                                  static_cast<float>(run.weight), rangeStep(r), run.labels, run.min_r2 > merge2,
+                                  nullptr, 0};
     run.n = 0;
     if (pending == kBatch) addBatch(batch.data(), pending, &counts), pending = 0;
   };
   for (size_t i = 0; i < cloud.size(); ++i) {
     const cv::Point3f& q = cloud.xyz[i];
-    const uint32_t w = weights != nullptr ? (*weights)[i] : 1;
+    const uint32_t n = weights != nullptr ? (*weights)[i] : 1;
     const Eigen::Vector3f p = T * Eigen::Vector3f(q.x, q.y, q.z);
     if (!p.allFinite() || p.cwiseAbs().maxCoeff() > limit) {
-      counts.invalid += w;
+      counts.invalid += n;
       continue;
     }
-    if (q.x * q.x + q.y * q.y + q.z * q.z > range2) {
-      counts.out_of_range += w;
+    const float r2 = q.x * q.x + q.y * q.y + q.z * q.z;
+    if (r2 > range2) {
+      counts.out_of_range += n;
       continue;
     }
     // Divided in double, as every user of the grid does, so that points on a cell border
@@ -210,22 +261,57 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
     const double gx = p.x() / params_.cell_size, gy = p.y() / params_.cell_size;
     const int64_t cx = floorToInt(gx), cy = floorToInt(gy);
     const cv::Vec3b& c = cloud.rgb.empty() ? kWhite : cloud.rgb[i];
-    const bool joins = run.n > 0 && cx == run.cx && cy == run.cy && std::abs(p.z() - run.sum.z() / run.n) <= tol;
+    const bool joins = run.n > 0 && cx == run.cx && cy == run.cy && std::abs(p.z() - run.sum.z() / run.weight) <= tol;
     if (!joins) {
       flush();
       run.cx = cx, run.cy = cy;
       run.sum.setZero(), run.rgb.setZero();
+      run.weight = 0.0, run.min_r2 = r2, run.labels = 0;
     }
+    const double w = n * static_cast<double>(rangeWeight(r2));
     run.sum += w * Eigen::Vector3d(gx - static_cast<double>(cx), gy - static_cast<double>(cy), p.z());
     run.rgb += w * Eigen::Vector3d(c[0], c[1], c[2]);
-    run.n += w;
+    run.weight += w;
+    run.min_r2 = std::min(run.min_r2, r2);
+    run.n += n;
+    if (labels != nullptr) run.labels |= static_cast<uint8_t>(1u << std::min<uint8_t>((*labels)[i], 7));
   }
   flush();
   addBatch(batch.data(), pending, &counts);
   stats_.invalid += counts.invalid;
   stats_.dropped += counts.dropped;
   stats_.out_of_range += counts.out_of_range;
+  stats_.far_dropped += counts.far_dropped;
   return counts;
+}
+
+uint32_t CloudMap::exportMask(int32_t head, ExportStats* why) const {
+  // Each filter in turn, applied only when a remaining cluster passes it.
+  const float merge_q = params_.merge_range_m > 0.0 ? static_cast<float>(params_.merge_range_m) / kRangeStep
+                                                    : std::numeric_limits<float>::infinity();
+  auto filter = [&](uint32_t keep, auto passes, size_t* counter) {
+    uint32_t pass = 0;
+    int k = 0;
+    for (int32_t i = head; i >= 0; i = cluster(i).next, ++k)
+      if ((keep >> k & 1u) && passes(cluster(i))) pass |= 1u << k;
+    if (pass == 0 || pass == keep) return keep;
+    if (why != nullptr) *counter += static_cast<size_t>(__builtin_popcount(keep & ~pass));
+    return pass;
+  };
+  size_t ignored = 0;
+  auto counter = [&](size_t ExportStats::*field) { return why != nullptr ? &(why->*field) : &ignored; };
+  uint32_t keep = ~0u;
+  {
+    int k = 0;
+    for (int32_t i = head; i >= 0; i = cluster(i).next) ++k;
+    keep = k >= 32 ? ~0u : (1u << k) - 1u;
+  }
+  keep = filter(keep, [&](const Cluster& c) { return c.range_q <= merge_q; }, counter(&ExportStats::far_clusters));
+  keep = filter(keep, [&](const Cluster& c) { return c.frames >= params_.min_cluster_frames; },
+                counter(&ExportStats::few_frames_clusters));
+  keep = filter(keep, [&](const Cluster& c) { return c.count >= params_.min_cluster_points; },
+                counter(&ExportStats::few_points_clusters));
+  return keep;
 }
 
 void CloudMap::forEachCell(const std::function<void(int64_t, int64_t, const MapPoint*, int)>& visit) const {
@@ -233,19 +319,17 @@ void CloudMap::forEachCell(const std::function<void(int64_t, int64_t, const MapP
   keys.reserve(tiles_.size());
   for (const auto& kv : tiles_) keys.push_back(kv.first);
   std::sort(keys.begin(), keys.end());
-  const uint32_t min_points = params_.min_cluster_points;
   std::vector<MapPoint> cell;
   for (uint64_t key : keys) {
     const Tile& tile = *tiles_.at(key);
     const int64_t tx = static_cast<int32_t>(key >> 32), ty = static_cast<int32_t>(key & 0xffffffffu);
     for (int local = 0; local < kTileSide * kTileSide; ++local) {
       if (tile.first[local] < 0) continue;
-      uint32_t heaviest = 0;
-      for (int32_t i = tile.first[local]; i >= 0; i = cluster(i).next)
-        heaviest = std::max<uint32_t>(heaviest, cluster(i).count);
+      const uint32_t keep = exportMask(tile.first[local], nullptr);
       cell.clear();
-      for (int32_t i = tile.first[local]; i >= 0; i = cluster(i).next)
-        if (cluster(i).count >= min_points || heaviest < min_points) cell.push_back(toPoint(cluster(i), key, local));
+      int k = 0;
+      for (int32_t i = tile.first[local]; i >= 0; i = cluster(i).next, ++k)
+        if (keep >> k & 1u) cell.push_back(toPoint(cluster(i), key, local));
       visit(tx * kTileSide + local % kTileSide, ty * kTileSide + local / kTileSide, cell.data(),
             static_cast<int>(cell.size()));
     }
@@ -268,6 +352,9 @@ ExportStats CloudMap::exportStats() const {
     if (tile != last_tile) ++e.tiles, last_tile = tile;
   });
   e.outlier_clusters = stats_.clusters - e.clusters;
+  for (const auto& kv : tiles_)
+    for (int32_t head : kv.second->first)
+      if (head >= 0) exportMask(head, &e);
   size_t kept_points = 0;
   forEach([&kept_points](const MapPoint& p) { kept_points += p.count; });
   size_t all_points = 0;
