@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <tuple>
 
 #include "satloc/mapping/cloud_io.h"
 #include "satloc/mapping/cloud_map.h"
@@ -421,7 +422,7 @@ TEST_F(TempDir, GridFileSurvivesAWriteAndReadRoundTrip) {
   EXPECT_EQ(read[1].rgb, cv::Vec3b(1, 2, 3));
   EXPECT_NEAR(read[2].xyz.z(), 4.0, 5e-4);
   EXPECT_EQ(read[2].rgb, cv::Vec3b(200, 100, 50));
-  // The header plus 16 bytes a tile and 8 a cluster.
+  // The header plus 144 bytes a tile and 6 a cluster.
   std::ifstream in(path, std::ios::binary);
   std::string line;
   size_t header = 0;
@@ -429,7 +430,7 @@ TEST_F(TempDir, GridFileSurvivesAWriteAndReadRoundTrip) {
     header += line.size() + 1;
     if (line == "end_header") break;
   }
-  EXPECT_EQ(stats.bytes, header + 2 * 16 + 3 * satloc::mapping::kGridClusterBytes);
+  EXPECT_EQ(stats.bytes, header + 2 * 144 + 3 * 6);
   // A float PLY is not a grid map; a truncated grid map is named.
   satloc::mapping::writePly((dir_ / "float.ply").string(), map);
   EXPECT_THROW(satloc::mapping::readGridPly((dir_ / "float.ply").string()), MappingError);
@@ -439,6 +440,38 @@ TEST_F(TempDir, GridFileSurvivesAWriteAndReadRoundTrip) {
     FAIL();
   } catch (const MappingError& e) {
     EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos);
+  }
+}
+
+TEST_F(TempDir, GridFileKeepsEveryClusterInItsCell) {
+  // Cells scattered over a few tiles (also across zero), some with 2 or 3 clusters.
+  CloudMapParams keep_all;
+  keep_all.min_cluster_points = 1;
+  CloudMap map(keep_all);
+  std::vector<cv::Point3f> xyz;
+  for (int i = 0; i < 60; ++i) {
+    const float x = -2.0f + 0.137f * static_cast<float>(i), y = 1.5f - 0.071f * static_cast<float>(i * i % 17);
+    for (int k = 0; k <= i % 3; ++k) xyz.emplace_back(x, y, 0.3f * static_cast<float>(i % 5) + 0.5f * static_cast<float>(k));
+  }
+  map.insert(cloudOf(xyz), kIdentity);
+  const std::string path = (dir_ / "cloud_grid.ply").string();
+  const auto stats = satloc::mapping::writeGridPly(path, map);
+  auto key = [](const MapPoint& m) {
+    return std::make_tuple(std::lround(std::floor(m.xyz.x() / 0.05)), std::lround(std::floor(m.xyz.y() / 0.05)),
+                           std::lround(m.xyz.z() * 1000.0f));
+  };
+  std::vector<std::tuple<long, long, long>> written, read;
+  for (const MapPoint& m : map.points()) written.push_back(key(m));
+  for (const MapPoint& m : satloc::mapping::readGridPly(path)) read.push_back(key(m));
+  std::sort(written.begin(), written.end());
+  std::sort(read.begin(), read.end());
+  ASSERT_EQ(stats.clusters, written.size());
+  EXPECT_GT(stats.tiles, 3u);
+  ASSERT_EQ(read.size(), written.size());
+  for (size_t i = 0; i < read.size(); ++i) {
+    EXPECT_EQ(std::get<0>(read[i]), std::get<0>(written[i]));
+    EXPECT_EQ(std::get<1>(read[i]), std::get<1>(written[i]));
+    EXPECT_NEAR(std::get<2>(read[i]), std::get<2>(written[i]), 1);  // z to the mm
   }
 }
 

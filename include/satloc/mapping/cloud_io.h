@@ -32,22 +32,27 @@ size_t writePcd(const std::string& path, const CloudMap& map);
 /// What writeGridPly() wrote.
 struct GridFileStats {
   size_t bytes = 0;     ///< the file's size
-  size_t tiles = 0;     ///< tile records (16 bytes each)
+  size_t tiles = 0;     ///< tile records (kGridTileBytes each)
   size_t clusters = 0;  ///< cluster records (kGridClusterBytes each)
-  size_t clamped = 0;   ///< clusters more than 65.535 m above their tile's lowest: z clamped
+  size_t clamped = 0;   ///< clusters more than 32.767 m above their tile's lowest: z clamped
 };
 
-/// Bytes of one cluster in the grid file: cell index in its tile (2), z above the tile's
-/// lowest in mm (2), colour (3), count saturated at 255 (1).
-constexpr size_t kGridClusterBytes = 8;
+/// Bytes of one tile in the grid file: tile index (8), lowest z (4), cluster count (4) and
+/// the tile's occupied cells (32 rows of 32 bits).
+constexpr size_t kGridTileBytes = 16 + 128;
+/// Bytes of one cluster in the grid file: z above the tile's lowest in mm (15 bits) and a
+/// bit that marks the first cluster of a cell (2), colour (3), count saturated at 255 (1).
+constexpr size_t kGridClusterBytes = 6;
 
 /// Writes the map's exported clusters as a compact "grid map": a PLY file (binary little
 /// endian, so any PLY parser reads it) with an element `tile` (int tx, ty; float z0; uint
-/// clusters) and an element `cluster` (ushort cell, ushort dz, uchar red, green, blue,
-/// count), the cell size in `obj_info cell_size`. A cluster stands at its cell's centre:
-/// the merge grid is the map's resolution, so x and y need no float, and z is kept to the
-/// millimetre. 8 bytes a cluster against 19 in writePly's float file. Throws MappingError
-/// naming the file.
+/// clusters; uint row0..row31, bit c of row r set when cell (c, r) of the tile is
+/// occupied) and an element `cluster` (ushort dzf, uchar red, green, blue, count), the cell
+/// size in `obj_info cell_size`. A tile's clusters follow in the order of its occupied
+/// cells (row-major); dzf = dz_mm << 1 | (1 for the first cluster of its cell). A cluster
+/// stands at its cell's centre: the merge grid is the map's resolution, so x and y need no
+/// float, and z is kept to the millimetre. 6 bytes a cluster against 19 in writePly's float
+/// file. Throws MappingError naming the file.
 GridFileStats writeGridPly(const std::string& path, const CloudMap& map);
 
 /// Reads a file of writeGridPly(): clusters at their cell centres, z to the mm; the cell

@@ -220,9 +220,10 @@ class CloudMap {
   CloudMapStats stats_;
   std::unordered_map<uint64_t, std::unique_ptr<Tile>> tiles_;
   std::vector<std::unique_ptr<Cluster[]>> blocks_;
-  // A direct-mapped cache of tile pointers in front of the hash table: the points of a
-  // frame fall in a few dozen tiles, and a hash lookup per point dominated the merge time.
-  static constexpr size_t kCacheSize = 256;
+  // A direct-mapped cache of tile pointers in front of the hash table: a hash lookup per
+  // point dominated the merge time. A frame's points out to 40 m fall in about a thousand
+  // tiles, so the cache has 4096 slots (64 KB).
+  static constexpr size_t kCacheSize = 4096;
   struct CacheEntry {
     uint64_t key = 0;
     Tile* tile = nullptr;

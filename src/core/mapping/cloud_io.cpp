@@ -116,6 +116,7 @@ GridFileStats writeGridPly(const std::string& path, const CloudMap& map) {
     int32_t tx, ty;
     float z0;
     uint32_t clusters;
+    std::array<uint32_t, kSide> rows;  // occupied cells, bit c of row r
   };
   // Pass 1: the tiles, in forEachCell's order (each tile's cells come together).
   std::vector<TileRecord> tiles;
@@ -123,9 +124,11 @@ GridFileStats writeGridPly(const std::string& path, const CloudMap& map) {
     const int32_t tx = static_cast<int32_t>(std::floor(static_cast<double>(cx) / kSide));
     const int32_t ty = static_cast<int32_t>(std::floor(static_cast<double>(cy) / kSide));
     if (tiles.empty() || tiles.back().tx != tx || tiles.back().ty != ty)
-      tiles.push_back({tx, ty, std::numeric_limits<float>::infinity(), 0});
-    for (int i = 0; i < n; ++i) tiles.back().z0 = std::min(tiles.back().z0, c[i].xyz.z());
-    tiles.back().clusters += static_cast<uint32_t>(n);
+      tiles.push_back({tx, ty, std::numeric_limits<float>::infinity(), 0, {}});
+    TileRecord& t = tiles.back();
+    for (int i = 0; i < n; ++i) t.z0 = std::min(t.z0, c[i].xyz.z());
+    t.clusters += static_cast<uint32_t>(n);
+    if (n > 0) t.rows[cy - int64_t{ty} * kSide] |= 1u << (cx - int64_t{tx} * kSide);
   });
   GridFileStats stats;
   stats.tiles = tiles.size();
@@ -135,31 +138,32 @@ GridFileStats writeGridPly(const std::string& path, const CloudMap& map) {
     std::snprintf(cell, sizeof(cell), "%.9g", map.params().cell_size);
     out << "ply\nformat binary_little_endian 1.0\n"
         << "comment satloc grid map (frame: map, metres): cells of cell_size m in tiles of " << kSide << " x " << kSide << "\n"
-        << "comment cluster: cell c of its tile (tx, ty) is column tx*" << kSide << " + c%" << kSide << ", row ty*" << kSide
-        << " + c/" << kSide << "; x, y = (column, row + 0.5) * cell_size\n"
-        << "comment z = the tile's z0 + dz / 1000; count saturates at 255; a tile's clusters follow in tile order\n"
+        << "comment tile: bit c of row r set = cell (column tx*" << kSide << " + c, row ty*" << kSide
+        << " + r) occupied; x, y = (column, row + 0.5) * cell_size\n"
+        << "comment cluster: a tile's clusters follow in the order of its occupied cells (row-major); "
+        << "dzf = dz << 1 | first of its cell; z = the tile's z0 + dz / 1000; count saturates at 255\n"
         << "obj_info cell_size " << cell << "\n"
-        << "element tile " << tiles.size() << "\nproperty int tx\nproperty int ty\nproperty float z0\nproperty uint clusters\n"
-        << "element cluster " << stats.clusters << "\nproperty ushort cell\nproperty ushort dz\n"
+        << "element tile " << tiles.size() << "\nproperty int tx\nproperty int ty\nproperty float z0\nproperty uint clusters\n";
+    for (int r = 0; r < kSide; ++r) out << "property uint row" << r << "\n";
+    out << "element cluster " << stats.clusters << "\nproperty ushort dzf\n"
         << "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar count\nend_header\n";
     for (const TileRecord& t : tiles) {
       put(out, t.tx);
       put(out, t.ty);
       put(out, t.z0);
       put(out, t.clusters);
+      for (uint32_t row : t.rows) put(out, row);
     }
     size_t tile = 0;
     uint32_t left = tiles.empty() ? 0 : tiles[0].clusters;
-    map.forEachCell([&](int64_t cx, int64_t cy, const MapPoint* c, int n) {
+    map.forEachCell([&](int64_t, int64_t, const MapPoint* c, int n) {
       if (n == 0) return;
       while (left == 0) left = tiles[++tile].clusters;
       const TileRecord& t = tiles[tile];
-      const uint16_t local = static_cast<uint16_t>((cy - int64_t{t.ty} * kSide) * kSide + (cx - int64_t{t.tx} * kSide));
       for (int i = 0; i < n; ++i) {
         const double dz = std::round((c[i].xyz.z() - t.z0) * 1000.0);
-        if (dz > 65535.0) ++stats.clamped;
-        put(out, local);
-        put(out, static_cast<uint16_t>(std::min(dz, 65535.0)));
+        if (dz > 32767.0) ++stats.clamped;
+        put(out, static_cast<uint16_t>(static_cast<uint16_t>(std::min(dz, 32767.0)) << 1 | (i == 0 ? 1 : 0)));
         out.write(reinterpret_cast<const char*>(&c[i].rgb[0]), 3);
         put(out, static_cast<uint8_t>(std::min<uint32_t>(c[i].count, 255)));
       }
@@ -196,42 +200,49 @@ std::vector<MapPoint> readGridPly(const std::string& path, double* cell_size) {
       expected_header += line + "\n";
     }
   }
-  const std::string layout =
-      "property int tx\nproperty int ty\nproperty float z0\nproperty uint clusters\nproperty ushort cell\n"
-      "property ushort dz\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar count\n";
+  std::string layout = "property int tx\nproperty int ty\nproperty float z0\nproperty uint clusters\n";
+  for (int r = 0; r < kSide; ++r) layout += "property uint row" + std::to_string(r) + "\n";
+  layout += "property ushort dzf\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar count\n";
   if (line != "end_header") throw MappingError(path + ": no end_header");
   if (!have_tiles || !have_clusters || expected_header != layout)
     throw MappingError(path + ": not a satloc grid map (tile and cluster elements with the grid layout)");
   if (!(cell > 0.0)) throw MappingError(path + ": no positive 'obj_info cell_size'");
-  std::vector<std::array<char, 16>> tiles(n_tiles);
+  std::vector<std::array<char, kGridTileBytes>> tiles(n_tiles);
   for (size_t i = 0; i < n_tiles; ++i)
-    if (!in.read(tiles[i].data(), 16)) throw MappingError(path + ": truncated in tile " + std::to_string(i));
+    if (!in.read(tiles[i].data(), kGridTileBytes)) throw MappingError(path + ": truncated in tile " + std::to_string(i));
   std::vector<MapPoint> points;
   points.reserve(n_clusters);
-  char record[8];
+  char record[kGridClusterBytes];
   for (size_t t = 0; t < n_tiles; ++t) {
     int32_t tx, ty;
     float z0;
     uint32_t k;
+    std::array<uint32_t, kSide> rows;
     std::memcpy(&tx, &tiles[t][0], 4);
     std::memcpy(&ty, &tiles[t][4], 4);
     std::memcpy(&z0, &tiles[t][8], 4);
     std::memcpy(&k, &tiles[t][12], 4);
+    std::memcpy(rows.data(), &tiles[t][16], 128);
     if (points.size() + k > n_clusters) throw MappingError(path + ": the tiles hold more clusters than declared");
+    int local = -1;  // the current cell: the occupied cells in row-major order
     for (uint32_t j = 0; j < k; ++j) {
-      if (!in.read(record, 8))
+      if (!in.read(record, kGridClusterBytes))
         throw MappingError(path + ": truncated after " + std::to_string(points.size()) + " of " +
                            std::to_string(n_clusters) + " clusters");
-      uint16_t local, dz;
-      std::memcpy(&local, record, 2);
-      std::memcpy(&dz, record + 2, 2);
-      if (local >= kSide * kSide) throw MappingError(path + ": a cell index beyond its tile");
+      uint16_t dzf;
+      std::memcpy(&dzf, record, 2);
+      if (dzf & 1u) {
+        do ++local;
+        while (local < kSide * kSide && !(rows[local / kSide] >> (local % kSide) & 1u));
+      }
+      if (local < 0 || local >= kSide * kSide)
+        throw MappingError(path + ": tile " + std::to_string(t) + " has more cells in its clusters than occupied");
       MapPoint p;
       p.xyz = Eigen::Vector3f(static_cast<float>((int64_t{tx} * kSide + local % kSide + 0.5) * cell),
                               static_cast<float>((int64_t{ty} * kSide + local / kSide + 0.5) * cell),
-                              static_cast<float>(z0 + dz / 1000.0));
-      p.rgb = cv::Vec3b(uchar(record[4]), uchar(record[5]), uchar(record[6]));
-      p.count = uchar(record[7]);
+                              static_cast<float>(z0 + (dzf >> 1) / 1000.0));
+      p.rgb = cv::Vec3b(uchar(record[2]), uchar(record[3]), uchar(record[4]));
+      p.count = uchar(record[5]);
       points.push_back(p);
     }
   }

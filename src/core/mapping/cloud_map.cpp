@@ -58,7 +58,8 @@ CloudMap::CloudMap(const CloudMapParams& params) : params_(params) { params_.val
 
 CloudMap::Tile* CloudMap::tileAt(int64_t tx, int64_t ty, bool create) {
   const uint64_t key = tileKey(tx, ty);
-  CacheEntry& slot = cache_[(static_cast<uint64_t>(tx) * 31 + static_cast<uint64_t>(ty)) % kCacheSize];
+  // Neighbouring tiles in x and y take different slots: 64 x 64 tiles map one to one.
+  CacheEntry& slot = cache_[((static_cast<uint64_t>(tx) & 63) << 6 | (static_cast<uint64_t>(ty) & 63)) % kCacheSize];
   if (slot.tile != nullptr && slot.key == key) return slot.tile;
   auto it = tiles_.find(key);
   if (it == tiles_.end()) {
@@ -95,8 +96,8 @@ void CloudMap::addBatch(PendingRun* runs, int n, InsertCounts* counts) {
     r.tile = tileAt(tx, ty, create);
     if (r.tile != nullptr) __builtin_prefetch(&r.tile->first[r.local]);
   }
-  for (int j = 0; j < n; ++j)
-    if (runs[j].tile != nullptr && runs[j].tile->first[runs[j].local] >= 0)
+  for (int j = 0; j < n; ++j)  // (a far run in an occupied cell will not look at its clusters)
+    if (runs[j].tile != nullptr && !runs[j].far && runs[j].tile->first[runs[j].local] >= 0)
       __builtin_prefetch(&cluster(runs[j].tile->first[runs[j].local]));
   for (int j = 0; j < n; ++j) add(runs[j], counts);
 }
