@@ -7,10 +7,18 @@
 cell_size: 0.05              # m; x-y cell side
 z_tolerance: 0.10            # m; a point within this of a cluster's mean z merges into it (mean position, colour, count)
 max_clusters_per_cell: 8     # beyond this many z clusters in a cell, a point merges into the nearest one
-max_clusters: 50000000       # memory bound: 16 bytes a cluster (+4 KB per 1.6 x 1.6 m tile); beyond it, new clusters are dropped
+max_clusters: 50000000       # memory bound: 24 bytes a cluster (+4 KB per 1.6 x 1.6 m tile); beyond it, new clusters are dropped
 max_range_m: 0.0             # m from the camera (the cloud frame's origin); farther points are not merged (0 = no limit)
+range_weight_power: 2.0      # a point weighs (1 m / range)^this in its cluster's means (stereo's height error grows with
+                             # the range: 2 = inverse variance); 0 = every point alike
+merge_range_m: 15.0          # m from the camera; a farther point only opens a cell that no cluster holds yet (else it is
+                             # dropped, counted); at export a cluster seen only beyond this is left out beside a nearer one
+                             # (0 = no limit)
+min_cluster_frames: 3        # export filter: a cluster seen in fewer frames beside one seen in at least this many is left
+                             # out (a passing car, a one-frame outlier); 1 = off
 min_cluster_points: 2        # export filter: a cluster of fewer points beside a heavier one in its cell is left out of
-                             # map/cloud and the files (an outlier); a cell whose clusters are all lighter keeps them all
+                             # map/cloud and the files (an outlier). The export filters apply in turn (merge range, frames,
+                             # points), each only where a cluster of the cell passes it, so no cell is lost
 point_spacing_m: 0.025       # m; 0 = off, at most cell_size. Before the merge and the overlay, consecutive points of a
                              # cloud (neighbouring pixels of a row) within this of their run's first point become one
                              # point (the run's mean, weighted by its length): near the camera a cell holds dozens

@@ -145,7 +145,8 @@ TEST(CloudMap, BadParametersAreNamed) {
 
 TEST_F(TempDir, PlySurvivesAWriteAndReadRoundTrip) {
   CloudMapParams keep_all;
-  keep_all.min_cluster_points = 1;  // the single-point cluster at z 4 beside the pair is kept
+  keep_all.min_cluster_points = 1;  // the single-point cluster at z 4 beside the pair is kept,
+  keep_all.min_cluster_frames = 1;  // though one frame saw it and two the pair
   CloudMap map(keep_all);
   map.insert(cloudOf({{1.01f, 1.01f, 0.5f}, {1.02f, 1.01f, 4.0f}, {-7.3f, 2.2f, -1.0f}}, {1, 2, 3}), kIdentity);
   map.insert(cloudOf({{1.01f, 1.02f, 0.52f}}, {201, 202, 203}), kIdentity);
@@ -274,6 +275,7 @@ TEST(CloudMap, RangeWeightsMakeTheMeanFollowTheNearPoints) {
   auto meanZ = [](double power) {
     CloudMapParams p;
     p.range_weight_power = power;
+    p.merge_range_m = 0.0;  // (at 15 m the 20 m point would only open an empty cell)
     CloudMap map(p);
     map.insert(cloudOf({{0.0f, 0.0f, 5.0f}}), cameraAt(0.02, 0.02, -5.0));
     map.insert(cloudOf({{0.0f, 0.0f, 20.0f}}), cameraAt(0.02, 0.02, -19.92));
@@ -336,6 +338,11 @@ TEST(CloudMap, MinClusterFramesDropsWhatFewFramesSawBesideABetterSeenCluster) {
   // Cell B: 4 points in one frame: one frame, however many points.
   map.insert(cloudOf({{5.01f, 5.01f, 0.0f}, {5.02f, 5.01f, 0.0f}, {5.03f, 5.01f, 0.0f}, {5.01f, 5.02f, 0.0f}}),
              kIdentity);
+  // Cell C: the road in 2 frames (under 3, but more than the car's 1) and a car in 1; cell D:
+  // two surfaces in 2 frames each, both kept.
+  for (int f = 0; f < 2; ++f) map.insert(cloudOf({{2.01f, 0.01f, 0.0f}, {3.01f, 0.01f, 0.0f}, {3.01f, 0.01f, 2.0f}}), kIdentity);
+  map.insert(cloudOf({{2.01f, 0.01f, 1.0f}, {2.02f, 0.01f, 1.0f}, {2.03f, 0.01f, 1.0f}}), kIdentity);
+  EXPECT_EQ(map.cell(2.01, 0.01).size(), 2u);
   const auto a = map.cell(0.01, 0.01);
   ASSERT_EQ(a.size(), 2u);
   EXPECT_EQ(a[0].frames, 3u);
@@ -344,12 +351,14 @@ TEST(CloudMap, MinClusterFramesDropsWhatFewFramesSawBesideABetterSeenCluster) {
   ASSERT_EQ(map.cell(5.01, 5.01).size(), 1u);
   EXPECT_EQ(map.cell(5.01, 5.01)[0].frames, 1u);
   const auto points = map.points();
-  ASSERT_EQ(points.size(), 2u);  // the road of A, and B (its cell's only cluster)
-  for (const MapPoint& m : points) EXPECT_NEAR(m.xyz.z(), 0.0, 1e-5);
+  ASSERT_EQ(points.size(), 5u);  // the road of A and C, B (its cell's only cluster), both of D
+  EXPECT_EQ(std::count_if(points.begin(), points.end(), [](const MapPoint& m) { return std::abs(m.xyz.z()) < 1e-5; }), 4);
+  EXPECT_EQ(std::count_if(points.begin(), points.end(), [](const MapPoint& m) { return std::abs(m.xyz.z() - 2.0f) < 1e-5; }),
+            1);
   const auto e = map.exportStats();
-  EXPECT_EQ(e.few_frames_clusters, 1u);
-  EXPECT_EQ(e.outlier_points, 5u);
-  EXPECT_EQ(e.cells, 2u);
+  EXPECT_EQ(e.few_frames_clusters, 2u);
+  EXPECT_EQ(e.outlier_points, 8u);
+  EXPECT_EQ(e.cells, 4u);
   p.min_cluster_frames = 0;
   EXPECT_THROW(CloudMap{p}, MappingError);
 }
@@ -394,6 +403,7 @@ TEST(CloudMap, ExportFilterDropsLoneOutliersButNoCell) {
 TEST_F(TempDir, GridFileSurvivesAWriteAndReadRoundTrip) {
   CloudMapParams keep_all;
   keep_all.min_cluster_points = 1;
+  keep_all.min_cluster_frames = 1;
   CloudMap map(keep_all);
   PointCloud c = cloudOf({{1.01f, 1.01f, 0.5f}, {1.02f, 1.01f, 4.0f}, {-7.33f, 2.21f, -1.0f}, {-7.31f, 2.22f, -0.9801f}},
                          {1, 2, 3});
@@ -447,6 +457,7 @@ TEST_F(TempDir, GridFileKeepsEveryClusterInItsCell) {
   // Cells scattered over a few tiles (also across zero), some with 2 or 3 clusters.
   CloudMapParams keep_all;
   keep_all.min_cluster_points = 1;
+  keep_all.min_cluster_frames = 1;
   CloudMap map(keep_all);
   std::vector<cv::Point3f> xyz;
   for (int i = 0; i < 60; ++i) {

@@ -69,7 +69,8 @@ def test_cloud_file_and_counts(built):
     # less those each filter reports.
     f = stats['filters']
     assert int(points['count'].sum()) == (stats['raw_points'] - f['invalid_points'] - f['out_of_range_points'] -
-                                          f['dropped_points'] - f['outlier_points'])
+                                          f['dropped_points'] - f['far_dropped_points'] - f['outlier_points'])
+    assert f['outlier_clusters'] == f['far_clusters'] + f['few_frames_clusters'] + f['few_points_clusters']
     assert f['merged_clusters'] == stats['cloud_points'] + f['outlier_clusters']
     assert np.isfinite(points['x']).all() and (points['count'] >= 1).all()
     # The thinning puts each run of neighbours in the cell of its mean, at most point_spacing_m
@@ -78,11 +79,11 @@ def test_cloud_file_and_counts(built):
     assert 95.0 <= stats['occupied_kept_pct'] <= 100.0  # issue 9's bound; 98.7 % here, 99.4 % on paper_2km
     assert stats['occupied_kept_pct'] == pytest.approx(100.0 * stats['kept_cells'] / stats['raw_cells'])
     assert (out / 'cloud.pcd').stat().st_size > 0
-    # The compact grid file: 8 bytes a cluster (the same clusters) and 16 a tile, plus its header.
+    # The compact grid file: 6 bytes a cluster (the same clusters) and 144 a tile, plus its header.
     assert stats['grid_bytes'] == (out / 'cloud_grid.ply').stat().st_size
     header = (out / 'cloud_grid.ply').read_bytes().split(b'end_header\n')[0]
     assert b'element cluster %d' % stats['cloud_points'] in header
-    assert stats['grid_bytes'] == len(header) + 11 + 16 * stats['grid_tiles'] + 8 * stats['cloud_points']
+    assert stats['grid_bytes'] == len(header) + 11 + 144 * stats['grid_tiles'] + 6 * stats['cloud_points']
     assert stats['size_ratio_pct'] == pytest.approx(100.0 * stats['grid_bytes'] / (16 * stats['raw_points']), rel=1e-3)
 
 

@@ -53,11 +53,12 @@ struct CloudMapParams {
   /// only opens a cell that no cluster covers yet; in an occupied cell it is dropped, without
   /// looking at the cell's clusters, and counted. At export a cluster measured only beyond
   /// it is left out when its cell has one measured within it (so no cell is lost).
-  double merge_range_m = 0.0;
+  double merge_range_m = 15.0;
   /// Export filter: a cluster seen in fewer frames (insert() calls) than this is left out
-  /// when its cell has a cluster seen in at least this many (a passing car's rear, a stereo
-  /// outlier repeated in one frame). 1 = off. Counted per cluster, saturating at 255.
-  uint32_t min_cluster_frames = 1;
+  /// when its cell has a cluster seen in more frames than it (a passing car's rear, which
+  /// one frame sees over a cell of road that the next frames see). 1 = off. Frames are
+  /// counted per cluster, saturating at 255.
+  uint32_t min_cluster_frames = 3;
   /// The callers' thinning of each frame cloud before insert() and the overlay's paste()
   /// (thinCloud(), mapping/thinning.h): consecutive points within this of their run's first
   /// point merge as one weighted point (m; 0 = off; at most cell_size).
@@ -101,9 +102,10 @@ struct CloudMapStats {
   size_t clusters = 0;      ///< z clusters over all cells (points of the merged cloud)
 };
 
-/// What the export filters keep: exportStats(). In each cell they apply in turn, each only
-/// when one of the cell's remaining clusters passes it: measured within merge_range_m, then
-/// seen in min_cluster_frames frames, then min_cluster_points points. So no cell is lost.
+/// What the export filters keep: exportStats(). In each cell they apply in turn to the
+/// clusters left, each only when one of them passes it: measured within merge_range_m, then
+/// seen in min(min_cluster_frames, the most frames of the cell's) frames, then
+/// min_cluster_points points. So no cell is lost.
 struct ExportStats {
   size_t cells = 0;            ///< occupied cells (all of the map's: the filters keep every cell)
   size_t clusters = 0;         ///< clusters exported

@@ -308,8 +308,16 @@ uint32_t CloudMap::exportMask(int32_t head, ExportStats* why) const {
     keep = k >= 32 ? ~0u : (1u << k) - 1u;
   }
   keep = filter(keep, [&](const Cluster& c) { return c.range_q <= merge_q; }, counter(&ExportStats::far_clusters));
-  keep = filter(keep, [&](const Cluster& c) { return c.frames >= params_.min_cluster_frames; },
-                counter(&ExportStats::few_frames_clusters));
+  // Frames: below min_cluster_frames, a cluster is left out beside one seen in more frames,
+  // so a car that one frame saw over the road loses to the road seen in two.
+  uint32_t best_frames = 0;
+  {
+    int k = 0;
+    for (int32_t i = head; i >= 0; i = cluster(i).next, ++k)
+      if (keep >> k & 1u) best_frames = std::max<uint32_t>(best_frames, cluster(i).frames);
+  }
+  const uint32_t min_frames = std::min(params_.min_cluster_frames, best_frames);
+  keep = filter(keep, [&](const Cluster& c) { return c.frames >= min_frames; }, counter(&ExportStats::few_frames_clusters));
   keep = filter(keep, [&](const Cluster& c) { return c.count >= params_.min_cluster_points; },
                 counter(&ExportStats::few_points_clusters));
   return keep;
