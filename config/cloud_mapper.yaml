@@ -14,6 +14,8 @@ range_weight_power: 2.0      # a point weighs (1 m / range)^this in its cluster'
 merge_range_m: 15.0          # m from the camera; a farther point only opens a cell that no cluster holds yet (else it is
                              # dropped, counted); at export a cluster seen only beyond this is left out beside a nearer one
                              # (0 = no limit)
+drop_passed_objects: true    # export filter: a cluster seen in fewer than min_cluster_frames frames is left out when a
+                             # lower one of its cell was seen after its last frame (the road under a car that drove on)
 min_cluster_frames: 3        # export filter: a cluster seen in fewer frames beside one seen in at least this many is left
                              # out (a passing car, a one-frame outlier); 1 = off
 min_cluster_points: 2        # export filter: a cluster of fewer points beside a heavier one in its cell is left out of

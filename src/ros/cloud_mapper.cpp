@@ -55,6 +55,7 @@ void CloudMapper::readParameters() {
   m.min_cluster_frames = static_cast<uint32_t>(min_frames);
   pnh_.param("range_weight_power", m.range_weight_power, m.range_weight_power);
   pnh_.param("merge_range_m", m.merge_range_m, m.merge_range_m);
+  pnh_.param("drop_passed_objects", m.drop_passed_objects, m.drop_passed_objects);
   pnh_.param("point_spacing_m", m.point_spacing_m, m.point_spacing_m);
   pnh_.param("overlay_resolution", o.resolution, o.resolution);
   pnh_.param("overlay_max_range_m", o.max_range_m, o.max_range_m);

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <memory>
 #include <tuple>
 
 #include "satloc/mapping/cloud_io.h"
@@ -361,6 +362,43 @@ TEST(CloudMap, MinClusterFramesDropsWhatFewFramesSawBesideABetterSeenCluster) {
   EXPECT_EQ(e.cells, 4u);
   p.min_cluster_frames = 0;
   EXPECT_THROW(CloudMap{p}, MappingError);
+}
+
+TEST(CloudMap, APassedObjectIsLeftOutButStaticStructureStays) {
+  auto build = [](bool drop_passed) {
+    CloudMapParams p;
+    p.min_cluster_points = 1;
+    p.drop_passed_objects = drop_passed;
+    auto map = std::make_unique<CloudMap>(p);  // min_cluster_frames 3
+    // Frames 1 and 2: cell A holds a car's rear at z = 1.0 over the road, which they cannot
+    // see. Frames 3 and 4: the car drove on; A's road is seen, no longer the car (as many
+    // frames as the car: min_cluster_frames alone keeps both). Cell B: a sign at z = 3.0
+    // over the road, both seen in all 4 frames. Cell C: a floor that frame 3 alone saw and
+    // a ledge 0.5 m above it that frame 4 alone saw: nothing saw the floor after the ledge.
+    for (int f = 1; f <= 4; ++f) {
+      std::vector<cv::Point3f> xyz = {{2.01f, 0.01f, 3.0f}, {2.01f, 0.01f, 0.0f}};
+      xyz.emplace_back(0.01f, 0.01f, f <= 2 ? 1.0f : 0.0f);
+      if (f >= 3) xyz.emplace_back(4.01f, 0.01f, f == 3 ? 0.0f : 0.5f);
+      map->insert(cloudOf(xyz), kIdentity);
+    }
+    return map;
+  };
+  auto zs = [](const CloudMap& map, double x) {
+    std::vector<float> z;
+    for (const MapPoint& m : map.points())
+      if (std::abs(m.xyz.x() - x) < 0.05) z.push_back(m.xyz.z());
+    std::sort(z.begin(), z.end());
+    return z;
+  };
+  const auto map = build(true);
+  EXPECT_EQ(zs(*map, 0.025), std::vector<float>({0.0f}));        // the car is left out
+  EXPECT_EQ(zs(*map, 2.025), std::vector<float>({0.0f, 3.0f}));  // the sign stays
+  EXPECT_EQ(zs(*map, 4.025), std::vector<float>({0.0f, 0.5f}));  // both stay
+  EXPECT_EQ(map->exportStats().passed_clusters, 1u);
+  EXPECT_EQ(map->exportStats().few_frames_clusters, 0u);
+  const auto keep = build(false);
+  EXPECT_EQ(zs(*keep, 0.025), std::vector<float>({0.0f, 1.0f}));
+  EXPECT_EQ(keep->exportStats().passed_clusters, 0u);
 }
 
 TEST(CloudMap, LabelsAreRecordedPerClusterAndCheckedForSize) {

@@ -70,7 +70,8 @@ def test_cloud_file_and_counts(built):
     f = stats['filters']
     assert int(points['count'].sum()) == (stats['raw_points'] - f['invalid_points'] - f['out_of_range_points'] -
                                           f['dropped_points'] - f['far_dropped_points'] - f['outlier_points'])
-    assert f['outlier_clusters'] == f['far_clusters'] + f['few_frames_clusters'] + f['few_points_clusters']
+    assert f['outlier_clusters'] == (f['far_clusters'] + f['passed_clusters'] + f['few_frames_clusters'] +
+                                     f['few_points_clusters'])
     assert f['merged_clusters'] == stats['cloud_points'] + f['outlier_clusters']
     assert np.isfinite(points['x']).all() and (points['count'] >= 1).all()
     # The thinning puts each run of neighbours in the cell of its mean, at most point_spacing_m

@@ -59,6 +59,11 @@ struct CloudMapParams {
   /// one frame sees over a cell of road that the next frames see). 1 = off. Frames are
   /// counted per cluster, saturating at 255.
   uint32_t min_cluster_frames = 3;
+  /// Export filter: a cluster seen in fewer than min_cluster_frames frames is left out when
+  /// a lower cluster of its cell (by more than z_tolerance) was seen after the last frame
+  /// that saw it: later frames saw the surface under it but no longer it (the road under a
+  /// car that drove on). Static structure seen in as many frames stays.
+  bool drop_passed_objects = true;
   /// The callers' thinning of each frame cloud before insert() and the overlay's paste()
   /// (thinCloud(), mapping/thinning.h): consecutive points within this of their run's first
   /// point merge as one weighted point (m; 0 = off; at most cell_size).
@@ -103,9 +108,10 @@ struct CloudMapStats {
 };
 
 /// What the export filters keep: exportStats(). In each cell they apply in turn to the
-/// clusters left, each only when one of them passes it: measured within merge_range_m, then
-/// seen in min(min_cluster_frames, the most frames of the cell's) frames, then
-/// min_cluster_points points. So no cell is lost.
+/// clusters left, each only when one of them passes it: measured within merge_range_m, not
+/// a passed object (drop_passed_objects; the lowest never is), seen in min(
+/// min_cluster_frames, the most frames of the cell's) frames, then min_cluster_points
+/// points. So no cell is lost.
 struct ExportStats {
   size_t cells = 0;            ///< occupied cells (all of the map's: the filters keep every cell)
   size_t clusters = 0;         ///< clusters exported
@@ -113,6 +119,7 @@ struct ExportStats {
   size_t outlier_points = 0;   ///< the points of those clusters
   size_t far_clusters = 0;     ///< of which left out as measured only beyond merge_range_m
   size_t few_frames_clusters = 0;  ///< of which as seen in fewer than min_cluster_frames frames
+  size_t passed_clusters = 0;      ///< of which as a passed object (drop_passed_objects)
   size_t few_points_clusters = 0;  ///< of which as lighter than min_cluster_points
   size_t tiles = 0;            ///< tiles with an exported cluster
 };
@@ -166,8 +173,8 @@ class CloudMap {
   // 24 bytes: the position within its cell in 1/256ths of the cell (0.2 mm at 5 cm), z as
   // float, the colour in 8 bits, the point count saturating at 65535, the sum of the
   // points' range weights (what the means are weighted by), and the support: frames seen,
-  // the last frame's tag (its number mod 256, so that a frame counts once), the nearest
-  // range in 0.25 m steps and the labels seen. The cell index is not stored: clusters are
+  // the last frame's number (mod 65536; so that a frame counts once), the nearest range in
+  // 0.25 m steps and the labels seen. The cell index is not stored: clusters are
   // reached from their cell's list.
   struct Cluster {
     float z;
@@ -176,8 +183,8 @@ class CloudMap {
     uint16_t count;
     uint8_t ox, oy;         // x, y offset within the cell
     uint8_t r, g, b;
-    uint8_t frames, last_frame, range_q, labels;
-    uint8_t unused;
+    uint8_t frames, range_q, labels;
+    uint16_t last_frame;    // number of the last frame that added to it, mod 65536
   };
   static_assert(sizeof(Cluster) == 24, "Cluster is meant to pack into 24 bytes");
   struct Tile {
@@ -213,6 +220,8 @@ class CloudMap {
   /// Which of a cell's clusters the export filters keep (bit i: the cell's i-th in list
   /// order), and which filter left each of the others out (ExportStats).
   uint32_t exportMask(int32_t head, ExportStats* why) const;
+  /// `keep` less the passed objects among them (drop_passed_objects), counted in `dropped`.
+  uint32_t dropPassed(int32_t head, uint32_t keep, size_t* dropped) const;
   /// Merges each run as one weighted point. Its cells' lists are prefetched first, since
   /// a frame's far points reach a new cell each, whose list is rarely in the cache.
   void addBatch(PendingRun* runs, int n, InsertCounts* counts);

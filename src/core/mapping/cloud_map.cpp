@@ -125,7 +125,7 @@ void CloudMap::add(const PendingRun& run, InsertCounts* counts) {
     if (best < 0 || dz < best_dz) best = i, best_dz = dz;
   }
   const bool cell_full = n_in_cell >= params_.max_clusters_per_cell;
-  const uint8_t tag = static_cast<uint8_t>(stats_.frames);
+  const uint16_t tag = static_cast<uint16_t>(stats_.frames);
   if (best >= 0 && (best_dz <= params_.z_tolerance || cell_full)) {
     Cluster& c = cluster(best);
     const double w = run.weight / (c.weight + run.weight);  // the weighted running mean's step
@@ -286,6 +286,28 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
   return counts;
 }
 
+uint32_t CloudMap::dropPassed(int32_t head, uint32_t keep, size_t* dropped) const {
+  const float tol = static_cast<float>(params_.z_tolerance);
+  uint32_t out = keep;
+  int k = 0;
+  for (int32_t u = head; u >= 0; u = cluster(u).next, ++k) {
+    const Cluster& upper = cluster(u);
+    if (!(keep >> k & 1u) || upper.frames >= params_.min_cluster_frames) continue;
+    int j = 0;
+    for (int32_t l = head; l >= 0; l = cluster(l).next, ++j) {
+      const Cluster& lower = cluster(l);
+      // Seen after: frame numbers mod 65536, compared as a signed difference.
+      if ((keep >> j & 1u) && lower.z < upper.z - tol &&
+          static_cast<int16_t>(static_cast<uint16_t>(lower.last_frame - upper.last_frame)) > 0) {
+        out &= ~(1u << k);
+        ++*dropped;
+        break;
+      }
+    }
+  }
+  return out;
+}
+
 uint32_t CloudMap::exportMask(int32_t head, ExportStats* why) const {
   // Each filter in turn, applied only when a remaining cluster passes it.
   const float merge_q = params_.merge_range_m > 0.0 ? static_cast<float>(params_.merge_range_m) / kRangeStep
@@ -308,6 +330,7 @@ uint32_t CloudMap::exportMask(int32_t head, ExportStats* why) const {
     keep = k >= 32 ? ~0u : (1u << k) - 1u;
   }
   keep = filter(keep, [&](const Cluster& c) { return c.range_q <= merge_q; }, counter(&ExportStats::far_clusters));
+  if (params_.drop_passed_objects) keep = dropPassed(head, keep, counter(&ExportStats::passed_clusters));
   // Frames: below min_cluster_frames, a cluster is left out beside one seen in more frames,
   // so a car that one frame saw over the road loses to the road seen in two.
   uint32_t best_frames = 0;
