@@ -31,6 +31,27 @@ uint8_t rangeStep(float range) {
   return static_cast<uint8_t>(t + (static_cast<float>(t) < steps));
 }
 
+// (1 m / r)^power from r^2 (r at least 1 m), without a libm call for the usual powers.
+float rangeWeight(float r2, float power) {
+  r2 = std::max(r2, 1.0f);
+  if (power == 0.f) return 1.0f;
+  if (power == 2.f) return 1.0f / r2;
+  if (power == 4.f) return 1.0f / (r2 * r2);
+  return std::pow(r2, -0.5f * power);
+}
+
+void checkInputs(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud,
+                 const std::vector<uint32_t>* weights, const std::vector<uint8_t>* labels) {
+  if (!map_T_cloud.matrix().allFinite()) throw MappingError("the map <- cloud pose is not finite");
+  auto count = [&cloud](size_t n, const char* what) {
+    if (n != cloud.size())
+      throw MappingError("the cloud has " + std::to_string(cloud.size()) + " points but " + std::to_string(n) + " " + what);
+  };
+  if (!cloud.rgb.empty()) count(cloud.rgb.size(), "colours");
+  if (weights != nullptr) count(weights->size(), "weights");
+  if (labels != nullptr) count(labels->size(), "labels");
+}
+
 }  // namespace
 
 void CloudMapParams::validate() const {
@@ -186,16 +207,7 @@ MapPoint CloudMap::toPoint(const Cluster& c, uint64_t tile_key, int local) const
 
 InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isometry3d& map_T_cloud,
                               const std::vector<uint32_t>* weights, const std::vector<uint8_t>* labels) {
-  if (!map_T_cloud.matrix().allFinite()) throw MappingError("the map <- cloud pose is not finite");
-  if (cloud.rgb.size() != cloud.xyz.size() && !cloud.rgb.empty())
-    throw MappingError("the cloud has " + std::to_string(cloud.xyz.size()) + " points but " +
-                       std::to_string(cloud.rgb.size()) + " colours");
-  if (weights != nullptr && weights->size() != cloud.size())
-    throw MappingError("the cloud has " + std::to_string(cloud.size()) + " points but " +
-                       std::to_string(weights->size()) + " weights");
-  if (labels != nullptr && labels->size() != cloud.size())
-    throw MappingError("the cloud has " + std::to_string(cloud.size()) + " points but " +
-                       std::to_string(labels->size()) + " labels");
+  checkInputs(cloud, map_T_cloud, weights, labels);
   InsertCounts counts;
   ++stats_.frames;
   size_t points_in = cloud.size();
@@ -210,14 +222,6 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
   auto squared = [](double r) { return r > 0.0 ? static_cast<float>(r * r) : std::numeric_limits<float>::infinity(); };
   const float range2 = squared(params_.max_range_m), merge2 = squared(params_.merge_range_m);
   const float power = static_cast<float>(params_.range_weight_power);
-  // (1 m / r)^power from r^2, without a libm call for the usual powers.
-  auto rangeWeight = [power](float r2) {
-    r2 = std::max(r2, 1.0f);
-    if (power == 0.f) return 1.0f;
-    if (power == 2.f) return 1.0f / r2;
-    if (power == 4.f) return 1.0f / (r2 * r2);
-    return std::pow(r2, -0.5f * power);
-  };
   const double tol = params_.z_tolerance;
   // Consecutive points of a stereo cloud are neighbouring pixels, which near the camera fall
   // in the same cell: a run of them within the z tolerance of its mean merges as one
@@ -269,7 +273,7 @@ InsertCounts CloudMap::insert(const stereo::PointCloud& cloud, const Eigen::Isom
       run.sum.setZero(), run.rgb.setZero();
       run.weight = 0.0, run.min_r2 = r2, run.labels = 0;
     }
-    const double w = n * static_cast<double>(rangeWeight(r2));
+    const double w = n * static_cast<double>(rangeWeight(r2, power));
     run.sum += w * Eigen::Vector3d(gx - static_cast<double>(cx), gy - static_cast<double>(cy), p.z());
     run.rgb += w * Eigen::Vector3d(c[0], c[1], c[2]);
     run.weight += w;
