@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <tuple>
 
 #include "satloc/mapping/cloud_io.h"
 #include "satloc/mapping/cloud_map.h"
@@ -47,7 +48,9 @@ class TempDir : public ::testing::Test {
 };
 
 TEST(CloudMap, TrunkUnderCanopyStaysTwoClusters) {
-  CloudMap map;  // 5 cm cells, 10 cm z tolerance
+  CloudMapParams p;  // 5 cm cells, 10 cm z tolerance
+  p.range_weight_power = 0.0;  // plain means (the points are 0.5 to 4 m from the origin)
+  CloudMap map(p);
   // One cell (x, y in [1.00, 1.05)): a trunk at z = 0.5 and a canopy at z = 4.0.
   map.insert(cloudOf({{1.01f, 1.01f, 0.50f}, {1.02f, 1.03f, 0.52f}}, {100, 0, 0}), kIdentity);
   map.insert(cloudOf({{1.04f, 1.02f, 4.00f}, {1.03f, 1.01f, 4.04f}}, {0, 200, 0}), kIdentity);
@@ -63,7 +66,9 @@ TEST(CloudMap, TrunkUnderCanopyStaysTwoClusters) {
 }
 
 TEST(CloudMap, ClosePointsMergeToTheirMean) {
-  CloudMap map;
+  CloudMapParams p;
+  p.range_weight_power = 0.0;  // plain means (RangeWeightsMakeTheMeanFollowTheNearPoints weighs them)
+  CloudMap map(p);
   PointCloud c = cloudOf({{0.01f, 0.01f, 1.00f}, {0.02f, 0.03f, 1.04f}, {0.04f, 0.02f, 1.09f}});
   c.rgb[0] = cv::Vec3b(0, 0, 0);
   c.rgb[1] = cv::Vec3b(30, 60, 90);
@@ -140,7 +145,8 @@ TEST(CloudMap, BadParametersAreNamed) {
 
 TEST_F(TempDir, PlySurvivesAWriteAndReadRoundTrip) {
   CloudMapParams keep_all;
-  keep_all.min_cluster_points = 1;  // the single-point cluster at z 4 beside the pair is kept
+  keep_all.min_cluster_points = 1;  // the single-point cluster at z 4 beside the pair is kept,
+  keep_all.min_cluster_frames = 1;  // though one frame saw it and two the pair
   CloudMap map(keep_all);
   map.insert(cloudOf({{1.01f, 1.01f, 0.5f}, {1.02f, 1.01f, 4.0f}, {-7.3f, 2.2f, -1.0f}}, {1, 2, 3}), kIdentity);
   map.insert(cloudOf({{1.01f, 1.02f, 0.52f}}, {201, 202, 203}), kIdentity);
@@ -203,7 +209,9 @@ TEST(CloudMap, AFramesPointsOfACellMergeAsThePointsOneByOne) {
   const std::vector<cv::Point3f> a = {{0.01f, 0.01f, 1.00f}, {0.02f, 0.03f, 1.04f}, {0.04f, 0.02f, 1.02f}};
   const std::vector<cv::Point3f> b = {{0.11f, 0.01f, 2.00f}, {0.12f, 0.02f, 2.06f}};
   const cv::Vec3b k0(0, 0, 0), k1(30, 60, 90), k2(60, 120, 180), g1(10, 10, 10), g2(20, 20, 20);
-  CloudMap runs, interleaved_map, single;
+  CloudMapParams p;
+  p.range_weight_power = 0.0;  // plain means, so that the known answers are the points' means
+  CloudMap runs(p), interleaved_map(p), single(p);
   PointCloud consecutive = cloudOf({a[0], a[1], a[2], b[0], b[1]});
   PointCloud interleaved = cloudOf({a[0], b[0], a[1], b[1], a[2]});
   consecutive.rgb = std::vector<cv::Vec3b>{k0, k1, k2, g1, g2};
@@ -283,6 +291,7 @@ TEST(CloudMap, ExportFilterDropsLoneOutliersButNoCell) {
 TEST_F(TempDir, GridFileSurvivesAWriteAndReadRoundTrip) {
   CloudMapParams keep_all;
   keep_all.min_cluster_points = 1;
+  keep_all.min_cluster_frames = 1;
   CloudMap map(keep_all);
   PointCloud c = cloudOf({{1.01f, 1.01f, 0.5f}, {1.02f, 1.01f, 4.0f}, {-7.33f, 2.21f, -1.0f}, {-7.31f, 2.22f, -0.9801f}},
                          {1, 2, 3});
@@ -311,7 +320,7 @@ TEST_F(TempDir, GridFileSurvivesAWriteAndReadRoundTrip) {
   EXPECT_EQ(read[1].rgb, cv::Vec3b(1, 2, 3));
   EXPECT_NEAR(read[2].xyz.z(), 4.0, 5e-4);
   EXPECT_EQ(read[2].rgb, cv::Vec3b(200, 100, 50));
-  // The header plus 16 bytes a tile and 8 a cluster.
+  // The header plus 144 bytes a tile and 6 a cluster.
   std::ifstream in(path, std::ios::binary);
   std::string line;
   size_t header = 0;
@@ -319,7 +328,7 @@ TEST_F(TempDir, GridFileSurvivesAWriteAndReadRoundTrip) {
     header += line.size() + 1;
     if (line == "end_header") break;
   }
-  EXPECT_EQ(stats.bytes, header + 2 * 16 + 3 * satloc::mapping::kGridClusterBytes);
+  EXPECT_EQ(stats.bytes, header + 2 * 144 + 3 * 6);
   // A float PLY is not a grid map; a truncated grid map is named.
   satloc::mapping::writePly((dir_ / "float.ply").string(), map);
   EXPECT_THROW(satloc::mapping::readGridPly((dir_ / "float.ply").string()), MappingError);
@@ -329,6 +338,39 @@ TEST_F(TempDir, GridFileSurvivesAWriteAndReadRoundTrip) {
     FAIL();
   } catch (const MappingError& e) {
     EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos);
+  }
+}
+
+TEST_F(TempDir, GridFileKeepsEveryClusterInItsCell) {
+  // Cells scattered over a few tiles (also across zero), some with 2 or 3 clusters.
+  CloudMapParams keep_all;
+  keep_all.min_cluster_points = 1;
+  keep_all.min_cluster_frames = 1;
+  CloudMap map(keep_all);
+  std::vector<cv::Point3f> xyz;
+  for (int i = 0; i < 60; ++i) {
+    const float x = -2.0f + 0.137f * static_cast<float>(i), y = 1.5f - 0.071f * static_cast<float>(i * i % 17);
+    for (int k = 0; k <= i % 3; ++k) xyz.emplace_back(x, y, 0.3f * static_cast<float>(i % 5) + 0.5f * static_cast<float>(k));
+  }
+  map.insert(cloudOf(xyz), kIdentity);
+  const std::string path = (dir_ / "cloud_grid.ply").string();
+  const auto stats = satloc::mapping::writeGridPly(path, map);
+  auto key = [](const MapPoint& m) {
+    return std::make_tuple(std::lround(std::floor(m.xyz.x() / 0.05)), std::lround(std::floor(m.xyz.y() / 0.05)),
+                           std::lround(m.xyz.z() * 1000.0f));
+  };
+  std::vector<std::tuple<long, long, long>> written, read;
+  for (const MapPoint& m : map.points()) written.push_back(key(m));
+  for (const MapPoint& m : satloc::mapping::readGridPly(path)) read.push_back(key(m));
+  std::sort(written.begin(), written.end());
+  std::sort(read.begin(), read.end());
+  ASSERT_EQ(stats.clusters, written.size());
+  EXPECT_GT(stats.tiles, 3u);
+  ASSERT_EQ(read.size(), written.size());
+  for (size_t i = 0; i < read.size(); ++i) {
+    EXPECT_EQ(std::get<0>(read[i]), std::get<0>(written[i]));
+    EXPECT_EQ(std::get<1>(read[i]), std::get<1>(written[i]));
+    EXPECT_NEAR(std::get<2>(read[i]), std::get<2>(written[i]), 1);  // z to the mm
   }
 }
 
