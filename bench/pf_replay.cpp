@@ -18,10 +18,12 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "pf_diagnose.h"
 #include "satloc/maps/layers.h"
 #include "satloc/pf/localizer.h"
 #include "satloc/ros/pf_inputs.h"
@@ -164,6 +166,21 @@ int run(const ros::NodeHandle& pnh) {
     hyp_csv.open(out + "/hypotheses.csv");
     hyp_csv << "stamp,rank,share,count,x,y,theta\n";
   }
+  // ~truth_tum (the dataset's ground truth): diagnose.csv every ~diagnose_every frames (see
+  // pf_diagnose.h), with the factors at ~compare_tum's pose too when given.
+  std::string truth_path, compare_path;
+  int diagnose_every = 5;
+  pnh.param("truth_tum", truth_path, std::string());
+  pnh.param("compare_tum", compare_path, std::string());
+  pnh.param("diagnose_every", diagnose_every, 5);
+  std::optional<mapping::Trajectory> truth, compare;
+  std::ofstream diag_csv;
+  if (!truth_path.empty()) {
+    truth = mapping::Trajectory::readTum(truth_path);
+    if (!compare_path.empty()) compare = mapping::Trajectory::readTum(compare_path);
+    diag_csv.open(out + "/diagnose.csv");
+    bench::writeDiagnoseHeader(diag_csv);
+  }
   // frames.csv: per frame, the online estimate, the weighted mean and the heaviest particle.
   std::ofstream csv(out + "/frames.csv");
   csv << "stamp,online_x,online_y,online_theta,mean_x,mean_y,heavy_x,heavy_y,ess,count,points,hypotheses,global,ms\n";
@@ -178,6 +195,12 @@ int run(const ros::NodeHandle& pnh) {
     loc.update(in);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
     writeFrame(csv, in, loc, ms.back());
+    if (truth && diagnose_every > 0 && ms.size() % static_cast<std::size_t>(diagnose_every) == 0) {
+      if (const auto t = bench::planarAt(*truth, in.stamp)) {
+        const std::optional<pf::Pose2> c = compare ? bench::planarAt(*compare, in.stamp) : std::nullopt;
+        bench::writeDiagnoseRow(diag_csv, in.stamp, loc.filter(), *t, in.top_view, c);
+      }
+    }
     if (dump_every > 0 && ms.size() % static_cast<std::size_t>(dump_every) == 0) writeHypotheses(hyp_csv, in.stamp, loc);
   }
   loc.writeTrajectories(out + "/trajectory_pf_online.tum", out + "/trajectory_pf_smoothed.tum");

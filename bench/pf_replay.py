@@ -2,14 +2,16 @@
 """pf_replay.py: the particle filter alone on the inputs recorded from a localize run.
 
     bench/pf_replay.py --inputs PF_INPUTS.bag --dataset DATASET --out OUT [--init known|global]
-                       [--set name=value ...]
+                       [--set name=value ...] [--diagnose]
 
 PF_INPUTS.bag holds vo/odometry, topview/features and the map layers of one run (record them
 with `rosbag record` beside `localize`). The filter takes config/pf_localizer.yaml with the
 --set overrides, exactly as the node reads them; --init known starts it at the ground truth of
 the first VO frame (the node's init_sigma_xy / init_sigma_yaw). It starts its own ROS master
 for the parameters, writes OUT/trajectory_pf_{online,smoothed}.tum and OUT/replay.json, runs
-evaluate and prints the pf_online and pf_smoothed figures.
+evaluate and prints the pf_online and pf_smoothed figures. --diagnose writes OUT/diagnose.csv: the
+likelihood factors at the dataset's ground truth against the particles' (bench/pf_diagnose.h;
+--set diagnose_every=N, --set compare_tum=TUM for the factors along another trajectory too).
 """
 import argparse
 import json
@@ -52,6 +54,7 @@ def main(argv=None):
     ap.add_argument('--out', required=True)
     ap.add_argument('--init', choices=['known', 'global'], default='known')
     ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE')
+    ap.add_argument('--diagnose', action='store_true', help='write OUT/diagnose.csv against the ground truth')
     args = ap.parse_args(argv)
     import yaml
     with open(os.path.join(HERE, '..', 'config', 'pf_localizer.yaml'), encoding='utf-8') as f:
@@ -62,6 +65,8 @@ def main(argv=None):
             ap.error('--set takes NAME=VALUE, not %r' % item)
         params[name] = parse_value(value)
     params.update(init_mode=args.init, bag=os.path.abspath(args.inputs), out=os.path.abspath(args.out))
+    if args.diagnose:
+        params['truth_tum'] = os.path.abspath(os.path.join(args.dataset, 'ground_truth.tum'))
     if args.init == 'known':
         params['init_pose'] = ground_truth_pose(args.dataset, first_stamp(args.inputs))
     os.makedirs(args.out, exist_ok=True)
