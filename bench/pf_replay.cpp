@@ -184,7 +184,10 @@ int run(const ros::NodeHandle& pnh) {
   // frames.csv: per frame, the online estimate, the weighted mean and the heaviest particle.
   std::ofstream csv(out + "/frames.csv");
   csv << "stamp,online_x,online_y,online_theta,mean_x,mean_y,heavy_x,heavy_y,ess,count,points,hypotheses,global,ms\n";
+  int max_frames = 0;  // ~max_frames: stop after this many frames (0: all), e.g. the first 60 s
+  pnh.param("max_frames", max_frames, 0);
   for (std::size_t k = 1; k < rec.odometry.size(); ++k) {
+    if (max_frames > 0 && ms.size() >= static_cast<std::size_t>(max_frames)) break;
     pf::FrameInput in;
     in.stamp = rec.odometry[k]->header.stamp.toSec();
     const double dt = in.stamp - rec.odometry[k - 1]->header.stamp.toSec();

@@ -58,6 +58,65 @@ TEST(PfChamfer, LowestAtTheTruePose) {
   EXPECT_NEAR(pf.chamferCost({1e4, 1e4, 0.0}, clean), 1.0, 1e-6);
 }
 
+// The one-sided chamfer favours feature-dense places for any view; chamfer_background
+// compares the view with the same footprint's lattice. Map (100 x 50 m at 0.25 m, I_MDT clipped
+// at 2 m): one line y = 25 m for x in [10, 45] m, and stripes every half metre (x mod 0.5 < 0.25) over
+// x in [60, 100] m, y in [15, 35] m. The view: 31 points on its centre line (x 0..30 m, y 0) and
+// 40 noise points 3 m to either side. At the truth (10, 25, 0) the line points lie on the line
+// (0) and the noise points beyond the clip (1): C = 40 / 71. In the stripes every point and
+// every lattice point is 0.125 m from a stripe: C = 0.0625, the plain cost prefers them. The lattice (10 x 6 over
+// y -2.5..2.5) at the truth: rows +-0.5 m off the line (0.25), the others beyond 1.5 m (0.75, 1):
+// C_bg = 2/3, so C - C_bg < 0; in the stripes C_bg = C, so C - C_bg = 0.
+TEST(PfChamfer, BackgroundRemovesTheBiasForDenseFeatures) {
+  satloc::geo::GridGeometry grid;
+  grid.width = 400, grid.height = 200, grid.resolution = 0.25, grid.origin = Eigen::Vector2d(0, 0);
+  cv::Mat features(grid.height, grid.width, CV_8UC1, cv::Scalar(0));
+  const auto pixel = [&](double x, double y) { return grid.mapToPixel(Eigen::Vector2d(x, y)); };
+  for (double x = 10.0; x <= 45.0; x += 0.25) features.at<uint8_t>(static_cast<int>(pixel(x, 25.1).y()), static_cast<int>(pixel(x, 25.1).x())) = 255;
+  for (int c = static_cast<int>(pixel(60, 0).x()); c < grid.width; c += 2) {
+    for (int r = static_cast<int>(pixel(0, 35).y()); r < static_cast<int>(pixel(0, 15).y()); ++r) features.at<uint8_t>(r, c) = 255;
+  }
+  satloc::maps::LayerParams lp;
+  lp.distance_max_m = 2.0;
+  const auto map = std::make_shared<const PfMap>(buildPfMap(grid, cv::Mat(), features, lp));
+  // The line's cells span y in [25, 25.25): a point at y 25.125 m lies on it.
+  const Pose2 truth{10.0, 25.125, 0.0}, dense{62.0, 25.125, 0.0};
+  std::vector<Eigen::Vector2f> view;
+  for (int i = 0; i <= 30; ++i) view.emplace_back(static_cast<float>(i), 0.0f);
+  for (int i = 0; i < 20; ++i) {
+    view.emplace_back(5.0f + i, 3.0f);
+    view.emplace_back(5.0f + i, -3.0f);
+  }
+  PfParams plain;
+  ParticleFilter a(plain);
+  a.setMap(map);
+  EXPECT_NEAR(a.chamferCost(truth, view), 40.0 / 71.0, 0.01);
+  EXPECT_LT(a.chamferCost(dense, view), 0.19);
+  PfParams normalized;
+  normalized.weight.chamfer_background = 1.0;
+  ParticleFilter b(normalized);
+  b.setMap(map);
+  const auto lattice = ParticleFilter::chamferLattice(view);
+  ASSERT_EQ(lattice.size(), 60u);
+  EXPECT_NEAR(lattice.front().x(), 1.5, 1e-5);   // box x 0..30 in 10 cells: centres 1.5 .. 28.5
+  EXPECT_NEAR(lattice.front().y(), -2.5, 1e-5);  // box y -3..3 in 6 cells: centres -2.5 .. 2.5
+  EXPECT_NEAR(b.chamferCost(truth, view), 40.0 / 71.0 - 2.0 / 3.0, 0.02);
+  EXPECT_NEAR(b.chamferCost(dense, view), 0.0, 0.05);
+  EXPECT_LT(b.chamferCost(truth, view), b.chamferCost(dense, view) - 0.05);
+  // The filter's weights agree: a particle at the truth outweighs one in the stripes.
+  b.initParticles(0.0, [&] {
+    Particles p;
+    p.resize(2);
+    p.x = {truth.x, dense.x}, p.y = {truth.y, dense.y}, p.theta = {0.0, 0.0}, p.v = {0.0, 0.0};
+    return p;
+  }());
+  b.weightChamfer(view);
+  EXPECT_GT(b.particles().log_weight[0], b.particles().log_weight[1]);
+  PfParams bad;
+  bad.weight.chamfer_background = 1.5;
+  EXPECT_THROW(ParticleFilter{bad}, std::invalid_argument);
+}
+
 namespace {
 
 // Moments k = 0, 1, 2 of exp(-n min(|t|, D) / b) over t in [-B, A] (A, B > D): the

@@ -31,6 +31,13 @@ struct WeightParams {
   double chamfer_weight = 1.0;  ///< exponent of exp(-C / (s_I C_max))
   double s_I = 0.05;            ///< chamfer scale (unitless, C/C_max in [0, 1])
   int max_chamfer_points = 400; ///< top-view feature points used per particle (evenly subsampled)
+  /// beta: the chamfer factor weighs C - beta C_bg, where C_bg is the mean I_MDT (/ C_max) at a
+  /// fixed lattice over the top view's footprint (the bounding box of its points) at the same
+  /// pose: how much better the view fits there than the same area's features fit random points.
+  /// The one-sided chamfer alone favours feature-dense places (crosswalks, stop lines) for any
+  /// view, noise included (urban drive: in the first 5 s, 20 % of random road poses beat the
+  /// truth, 6 % with beta 1). 0: the paper's plain C.
+  double chamfer_background = 0.0;
   double gps_weight = 1.0;      ///< exponent of the GPS factor
   double outside_likelihood = 1.0e-4;  ///< I_RD used off the map (particles that leave the map)
 };
@@ -127,8 +134,13 @@ class ParticleFilter {
   /// the ESS is low (with KLD and recovery particles if enabled).
   void finishFrame();
 
-  /// The chamfer cost C/C_max in [0, 1] of `points` (base_link) at `pose` on I_MDT.
+  /// The chamfer cost C/C_max in [0, 1] of `points` (base_link) at `pose` on I_MDT, minus
+  /// chamfer_background times that of the footprint's lattice (chamferLattice).
   double chamferCost(const Pose2& pose, const std::vector<Eigen::Vector2f>& points) const;
+  /// The background lattice of chamfer_background: kChamferLattice points evenly over the
+  /// bounding box of `points` (base_link, metres); empty for no points.
+  static std::vector<Eigen::Vector2f> chamferLattice(const std::vector<Eigen::Vector2f>& points);
+  static constexpr int kChamferLatticeX = 10, kChamferLatticeY = 6;
 
   const Particles& particles() const { return particles_; }
   std::vector<double> weights() const;

@@ -73,6 +73,7 @@ void validate(const PfParams& p) {
   require(w.s_d > 0.0, "weight.s_d must be > 0");
   require(w.s_I > 0.0, "weight.s_I must be > 0");
   require(w.max_chamfer_points >= 1, "weight.max_chamfer_points must be >= 1");
+  require(w.chamfer_background >= 0.0 && w.chamfer_background <= 1.0, "weight.chamfer_background must be in [0, 1]");
   require(w.outside_likelihood > 0.0 && w.outside_likelihood <= 1.0, "weight.outside_likelihood must be in (0, 1]");
   const ResampleParams& r = p.resample;
   require(r.ess_fraction >= 0.0 && r.ess_fraction <= 1.0, "resample.ess_fraction must be in [0, 1]");
@@ -227,9 +228,28 @@ void ParticleFilter::setSpeed(double v) {
   std::fill(particles_.v.begin(), particles_.v.end(), v);
 }
 
+std::vector<Eigen::Vector2f> ParticleFilter::chamferLattice(const std::vector<Eigen::Vector2f>& points) {
+  if (points.empty()) return {};
+  Eigen::Vector2f lo = points[0], hi = points[0];
+  for (const Eigen::Vector2f& p : points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  std::vector<Eigen::Vector2f> lattice;
+  lattice.reserve(kChamferLatticeX * kChamferLatticeY);
+  // Cell centres of an even split of the box.
+  for (int i = 0; i < kChamferLatticeX; ++i) {
+    for (int j = 0; j < kChamferLatticeY; ++j) {
+      lattice.emplace_back(lo.x() + (hi.x() - lo.x()) * (i + 0.5f) / kChamferLatticeX,
+                           lo.y() + (hi.y() - lo.y()) * (j + 0.5f) / kChamferLatticeY);
+    }
+  }
+  return lattice;
+}
+
 double ParticleFilter::chamferCost(const Pose2& pose, const std::vector<Eigen::Vector2f>& points) const {
   if (!map_ || map_->satellite_features_distance.empty() || points.empty()) return 0.0;
-  return meanFeatureDistance(*map_, pose, toPixelUnits(points, map_->grid.resolution)) / map_->distance_max_m;
+  const double res = map_->grid.resolution, beta = params_.weight.chamfer_background;
+  double c = meanFeatureDistance(*map_, pose, toPixelUnits(points, res));
+  if (beta > 0.0) c -= beta * meanFeatureDistance(*map_, pose, toPixelUnits(chamferLattice(points), res));
+  return c / map_->distance_max_m;
 }
 
 void ParticleFilter::weightChamfer(const std::vector<Eigen::Vector2f>& points) {
@@ -242,14 +262,21 @@ void ParticleFilter::weightChamfer(const std::vector<Eigen::Vector2f>& points) {
   const std::size_t n = std::min<std::size_t>(points.size(), static_cast<std::size_t>(wp.max_chamfer_points));
   std::vector<Eigen::Vector2f> used(n);
   for (std::size_t k = 0; k < n; ++k) used[k] = points[k * points.size() / n];
+  const std::vector<Eigen::Vector2f> lattice =
+      wp.chamfer_background > 0.0 ? toPixelUnits(chamferLattice(points), map_->grid.resolution) : std::vector<Eigen::Vector2f>{};
   used = toPixelUnits(used, map_->grid.resolution);
   const PfMap& m = *map_;
-  // DESIGN §6: exp(-C_i / (s_I C_max)), C_i the mean distance at the feature cells.
-  const double k = wp.chamfer_weight / (wp.s_I * m.distance_max_m);
+  // DESIGN §6: exp(-C_i / (s_I C_max)), C_i the mean distance at the feature cells (less beta
+  // times the footprint's, see chamfer_background).
+  const double k = wp.chamfer_weight / (wp.s_I * m.distance_max_m), kb = k * wp.chamfer_background;
   Particles& P = particles_;
   forChunks(P.size(), params_.threads_chunks, params_.seed, frame_,
             [&](std::size_t begin, std::size_t end, std::mt19937_64&) {
-    for (std::size_t i = begin; i < end; ++i) P.log_weight[i] -= k * meanFeatureDistance(m, P.pose(i), used);
+    for (std::size_t i = begin; i < end; ++i) {
+      const Pose2 pose = P.pose(i);
+      P.log_weight[i] -= k * meanFeatureDistance(m, pose, used);
+      if (kb > 0.0) P.log_weight[i] += kb * meanFeatureDistance(m, pose, lattice);
+    }
   });
 }
 

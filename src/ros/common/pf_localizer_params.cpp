@@ -29,6 +29,7 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("chamfer_weight", w.chamfer_weight, w.chamfer_weight);
   pnh.param("s_I", w.s_I, w.s_I);
   pnh.param("max_chamfer_points", w.max_chamfer_points, w.max_chamfer_points);
+  pnh.param("chamfer_background", w.chamfer_background, w.chamfer_background);
   pnh.param("gps_weight", w.gps_weight, w.gps_weight);
   pnh.param("outside_likelihood", w.outside_likelihood, w.outside_likelihood);
   pf::ResampleParams& r = core->pf.resample;
