@@ -8,9 +8,11 @@
 #include <random>
 #include <algorithm>
 #include <memory>
+#include <optional>
 #include <set>
 
 #include "satloc/pf/hypotheses.h"
+#include "satloc/pf/localizer.h"
 #include "satloc/pf/particle_filter.h"
 #include "satloc/pf/synthetic.h"
 
@@ -246,4 +248,32 @@ TEST(PfRoadDirection, GlobalInitTakesTheRoadsDirectionForItsShare) {
       EXPECT_NEAR(static_cast<double>(eastwards) / along, 0.25, 0.03);  // either way round
     }
   }
+}
+
+TEST(PfGlobalPhase, TheChamferBackgroundOfTheGlobalPhaseGivesWayToTrackingsOwn) {
+  const SyntheticWorld world = makeSyntheticWorld(SyntheticWorldParams{});
+  auto map = std::make_shared<const PfMap>(buildPfMap(world.grid, world.road, world.features, satloc::maps::LayerParams{}));
+  LocalizerParams lp;
+  lp.pf.weight.chamfer_background = 0.25;
+  lp.global_chamfer_background = 1.0;
+  lp.global_until_sigma_m = 1e6;  // any cloud has converged: the global phase ends after global_until_frames
+  lp.global_until_frames = 3;
+  Localizer loc(lp);
+  loc.setMap(map);
+  loc.initGlobal(0.0, 10.0, 2000);
+  EXPECT_DOUBLE_EQ(loc.filter().params().weight.chamfer_background, 1.0);
+  OdometryStep step;
+  step.dt = 0.1, step.dd_obs = 1.0;
+  for (int k = 1; k <= 3; ++k) {
+    EXPECT_TRUE(loc.globalPhase()) << "frame " << k;
+    loc.update(FrameInput{0.1 * k, step, {}, std::nullopt});
+  }
+  EXPECT_FALSE(loc.globalPhase());
+  EXPECT_DOUBLE_EQ(loc.filter().params().weight.chamfer_background, 0.25);
+  loc.initKnown(1.0, Pose2{world.road_x[1], world.road_y[0], 0.0}, Eigen::Matrix3d::Identity(), 10.0, 500);
+  EXPECT_DOUBLE_EQ(loc.filter().params().weight.chamfer_background, 0.25);
+  lp.global_chamfer_background = 2.0;
+  Localizer bad(lp);
+  bad.setMap(map);
+  EXPECT_THROW(bad.initGlobal(0.0, 10.0, 100), std::invalid_argument);
 }

@@ -27,6 +27,11 @@ struct LocalizerParams {
   /// These defaults equal the core's own (WeightParams, MotionParams), tuned on the synthetic
   /// worlds of the tests; config/pf_localizer.yaml holds the values tuned on simulated drives.
   double global_s_I = 0.05;
+  /// WeightParams::chamfer_background during the global phase (tracking keeps pf's): among 50k
+  /// particles spread over the whole road, views that land on crosswalks and stop lines
+  /// otherwise outweigh the truth (urban drive, first 5 s: 20 % of random road poses beat it,
+  /// 6 % with 1.0).
+  double global_chamfer_background = 0.0;
   double global_sigma_theta_rad = 0.03;
   double global_sigma_v_mps = 2.5;
   double global_until_sigma_m = 2.0;

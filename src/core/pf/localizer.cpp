@@ -72,6 +72,7 @@ PfParams Localizer::phaseParams() const {
   if (global_init_ && !global_phase_ && params_.global_kld) p.resample.kld = true;
   if (global_phase_) {
     p.weight.s_I = params_.global_s_I;
+    p.weight.chamfer_background = params_.global_chamfer_background;
     p.motion.sigma_theta_rad = params_.global_sigma_theta_rad;
     p.motion.sigma_v_mps = params_.global_sigma_v_mps;
     // The VO is the speed control while the noise explores widely; a speed memory and the VO

@@ -54,6 +54,7 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("keep_ancestry", core->pf.keep_ancestry, core->pf.keep_ancestry);
   pnh.param("prune_every", core->pf.prune_every, core->pf.prune_every);
   pnh.param("global_s_I", core->global_s_I, core->global_s_I);
+  pnh.param("global_chamfer_background", core->global_chamfer_background, core->global_chamfer_background);
   pnh.param("global_sigma_theta_rad", core->global_sigma_theta_rad, core->global_sigma_theta_rad);
   pnh.param("global_sigma_v_mps", core->global_sigma_v_mps, core->global_sigma_v_mps);
   pnh.param("global_until_sigma", core->global_until_sigma_m, core->global_until_sigma_m);
