@@ -24,15 +24,18 @@ particles_global: 50000        # particles spread over the road for a global sta
 # cloud's position std dev is under global_until_sigma (m).
 # Sharper values let lucky wrong particles win before the road's shape has told them apart.
 global_s_I: 0.3                # the chamfer scale s_I of the global phase
+global_chamfer_background: 0.0 # chamfer_background (below) of the global phase; see the urban aids
 global_sigma_theta_rad: 0.03   # rad; heading noise of the global phase (for sigma_theta_rad)
 global_sigma_v_mps: 2.5        # m/s; speed noise of the global phase (for sigma_v_mps)
 global_until_sigma: 2.0        # m; the global phase ends when the cloud's position std dev is under this ...
 global_until_frames: 10        # ... for this many frames in a row
 global_kld: true               # KLD-sampling after the global phase, so the 50k particles shrink
-# Two aids for self-similar maps (an urban grid), off until checked on the real drives: on
-# synthetic filter inputs of the urban map, road_heading_share 0.8 + global_hypotheses true +
-# global_s_I 1.0 + global_until_frames 100 found the right block with one seed out of two, where
-# these defaults lock onto a wrong block.
+# Aids for self-similar maps (an urban grid), off until checked on demo and paper_2km: on the
+# rendered urban drive (pf_replay of its first 120 s), global_chamfer_background 1.0 +
+# road_heading_share 0.8 + global_hypotheses true + global_s_I 1.0 + global_until_frames 300
+# kept particles at the truth and converged there after 12 s (seed 1; online error under 2 m
+# from 12.5 to 42 s at least), where these defaults lose the truth's last particle within 1-4 s
+# (all of them beaten by views that land on crosswalks) and lock 140-300 m off.
 road_heading_share: 0.0        # share of the poses drawn on the road (global start, recovery) that take the road's direction, either way
 road_heading_sigma_rad: 0.1    # rad; heading noise about the road's direction
 global_hypotheses: false       # in the global phase, resample each hypothesis with its own total weight (a lighter right one survives)
@@ -83,6 +86,9 @@ road_weight: 1.0               # road likelihood I_RD
 chamfer_weight: 1.0            # satellite chamfer exp(-C / (s_I C_max))
 s_I: 0.1                       # exp(-C / (s_I C_max)): 1 / (0.1 * 2 m) = 5 per metre of mean distance
 max_chamfer_points: 400        # top-view points per particle (evenly subsampled)
+chamfer_background: 0.0        # beta in [0, 1]: weigh C - beta C_bg, C_bg the chamfer of a lattice over the top
+                               # view's footprint at the same pose, so that feature-dense places (crosswalks)
+                               # do not attract every view (tracking; global_chamfer_background for the global phase)
 gps_weight: 1.0                # exponent of the GPS factor (with gps/fix)
 outside_likelihood: 0.0001     # I_RD for particles off the map
 
