@@ -29,6 +29,7 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("chamfer_weight", w.chamfer_weight, w.chamfer_weight);
   pnh.param("s_I", w.s_I, w.s_I);
   pnh.param("max_chamfer_points", w.max_chamfer_points, w.max_chamfer_points);
+  pnh.param("chamfer_background", w.chamfer_background, w.chamfer_background);
   pnh.param("gps_weight", w.gps_weight, w.gps_weight);
   pnh.param("outside_likelihood", w.outside_likelihood, w.outside_likelihood);
   pf::ResampleParams& r = core->pf.resample;
@@ -53,6 +54,7 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("keep_ancestry", core->pf.keep_ancestry, core->pf.keep_ancestry);
   pnh.param("prune_every", core->pf.prune_every, core->pf.prune_every);
   pnh.param("global_s_I", core->global_s_I, core->global_s_I);
+  pnh.param("global_chamfer_background", core->global_chamfer_background, core->global_chamfer_background);
   pnh.param("global_sigma_theta_rad", core->global_sigma_theta_rad, core->global_sigma_theta_rad);
   pnh.param("global_sigma_v_mps", core->global_sigma_v_mps, core->global_sigma_v_mps);
   pnh.param("global_until_sigma", core->global_until_sigma_m, core->global_until_sigma_m);
