@@ -13,6 +13,7 @@
 
 #include "satloc/mapping/cloud_io.h"
 #include "satloc/mapping/cloud_map.h"
+#include "test_mapping_util.h"
 #include "satloc/mapping/overlay.h"
 #include "satloc/mapping/trajectory.h"
 
@@ -27,14 +28,8 @@ using satloc::mapping::OverlayCanvas;
 using satloc::mapping::OverlayParams;
 using satloc::stereo::PointCloud;
 
-PointCloud cloudOf(const std::vector<cv::Point3f>& xyz, cv::Vec3b rgb = {10, 20, 30}) {
-  PointCloud c;
-  c.xyz = xyz;
-  c.rgb.assign(xyz.size(), rgb);
-  return c;
-}
-
-const Eigen::Isometry3d kIdentity = Eigen::Isometry3d::Identity();
+using satloc::mapping::test::cloudOf;
+using satloc::mapping::test::kIdentity;
 
 class TempDir : public ::testing::Test {
  protected:

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "satloc/mapping/cloud_map.h"
+#include "test_mapping_util.h"
 
 namespace {
 
@@ -17,14 +18,8 @@ using satloc::mapping::MapPoint;
 using satloc::mapping::MappingError;
 using satloc::stereo::PointCloud;
 
-PointCloud cloudOf(const std::vector<cv::Point3f>& xyz, cv::Vec3b rgb = {10, 20, 30}) {
-  PointCloud c;
-  c.xyz = xyz;
-  c.rgb.assign(xyz.size(), rgb);
-  return c;
-}
-
-const Eigen::Isometry3d kIdentity = Eigen::Isometry3d::Identity();
+using satloc::mapping::test::cloudOf;
+using satloc::mapping::test::kIdentity;
 
 // A camera at `t` (no rotation) seeing the point `forward` m ahead along its z: the point
 // is at map t + (0, 0, forward), at range `forward` from the cloud's origin.
