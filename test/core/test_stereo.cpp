@@ -304,6 +304,8 @@ TEST(MrSgbm, RowsBelowTheFineBottomComeFromTheHalfResolutionLevel) {
   EXPECT_EQ(MrSgbm(single).fineRows(240), 240);
   p.fine_bottom_fraction = 0.0;  // not below the region's top
   EXPECT_THROW(MrSgbm{p}, StereoError);
+  single.fine_bottom_fraction = 0.0;  // unused without a pyramid
+  EXPECT_NO_THROW(MrSgbm{single});
 }
 
 TEST(MrSgbm, OneThreadGivesTheDisparitiesOfOneStripe) {

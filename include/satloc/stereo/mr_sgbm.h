@@ -96,11 +96,12 @@ struct StereoParams {
 
 /// MR-SGBM disparity of a rectified pair. The pair is matched in grey (colour is converted),
 /// so the automatic P1/P2 are those of one channel. The pyramid levels, and row stripes of
-/// the full-resolution level (one per OpenCV thread), are the independent tasks of one
-/// cv::parallel_for_; the stripe split depends on cv::getNumThreads() at construction, so
-/// results can differ slightly, near stripe borders, between machines with different core
-/// counts. Holds one cv::StereoSGBM per task, so one instance must not run compute() from two
-/// threads at once.
+/// the full-resolution level (one per thread: `threads`, or cv::getNumThreads() at
+/// construction when it is 0), are the independent tasks of one cv::parallel_for_, so with
+/// threads 0 results can differ slightly, near stripe borders, between machines with
+/// different core counts; threads 1 matches everything on the calling thread and gives the
+/// same result everywhere. Holds one cv::StereoSGBM per task, so one instance must not run
+/// compute() from two threads at once.
 class MrSgbm {
  public:
   /// Throws StereoError on bad parameters.

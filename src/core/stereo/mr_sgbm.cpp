@@ -58,7 +58,8 @@ void StereoParams::validate() const {
   if (!(roi_top_fraction >= 0.0 && roi_top_fraction < roi_bottom_fraction &&
         roi_bottom_fraction <= 1.0))
     fail("roi_top_fraction and roi_bottom_fraction need 0 <= top < bottom <= 1");
-  if (!(fine_bottom_fraction > roi_top_fraction && fine_bottom_fraction <= roi_bottom_fraction))
+  // Only a pyramid uses it: single-level SGBM matches the whole region whatever it says.
+  if (levels > 1 && !(fine_bottom_fraction > roi_top_fraction && fine_bottom_fraction <= roi_bottom_fraction))
     fail("fine_bottom_fraction needs roi_top_fraction < fine_bottom_fraction <= roi_bottom_fraction");
 }
 
@@ -178,7 +179,8 @@ cv::Mat MrSgbm::compute(const cv::Mat& left, const cv::Mat& right, std::vector<c
   std::vector<cv::Mat> disp16(n);
   for (size_t k = 0; k < n; ++k) disp16[k].create(pyr_left[k].size(), CV_16SC1);
   disp16[0].setTo(-16);  // invalid (CV_16S carries 4 fractional bits) below the fine rows
-  // The levels (and the stripes of level 0) are independent tasks of one parallel loop.
+  // The levels (and the stripes of level 0) are independent tasks: with threads != 1, of one
+  // parallel loop.
   // Within a task OpenCV runs SGBM serially, as it does for any nested parallel loop; this
   // balances the 2 cores better than levels on their own threads, which would leave the
   // full-resolution level, most of the work, on one core.
