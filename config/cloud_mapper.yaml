@@ -16,6 +16,13 @@ merge_range_m: 15.0          # m from the camera; a farther point only opens a c
                              # (0 = no limit)
 drop_passed_objects: true    # export filter: a cluster seen in fewer than min_cluster_frames frames is left out when a
                              # lower one of its cell was seen after its last frame (the road under a car that drove on)
+drop_floating_transients: true  # export filter: a cluster seen in fewer than min_cluster_frames frames, within merge_range_m,
+                             # more than transient_height_m above the ground near it (the lowest cluster seen in at least
+                             # min_cluster_frames frames within transient_radius_m) is left out, even as its cell's only one
+                             # (a car over road that no frame saw: one alongside or oncoming); static structure that near
+                             # is seen in more frames
+transient_height_m: 0.5      # m above the ground near it
+transient_radius_m: 0.5      # m (in 0.2 m blocks at 5 cm cells; at most 32 cells)
 min_cluster_frames: 3        # export filter: a cluster seen in fewer frames beside one seen in at least this many is left
                              # out (a passing car, a one-frame outlier); 1 = off
 min_cluster_points: 2        # export filter: a cluster of fewer points beside a heavier one in its cell is left out of

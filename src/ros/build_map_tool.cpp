@@ -114,6 +114,9 @@ void readConfig(const std::string& path, mapping::CloudMapParams* c, mapping::Ov
   get("range_weight_power", &c->range_weight_power);
   get("merge_range_m", &c->merge_range_m);
   get("drop_passed_objects", &c->drop_passed_objects);
+  get("drop_floating_transients", &c->drop_floating_transients);
+  get("transient_height_m", &c->transient_height_m);
+  get("transient_radius_m", &c->transient_radius_m);
   get("point_spacing_m", &c->point_spacing_m);
   get("overlay_resolution", &o->resolution);
   get("overlay_max_range_m", &o->max_range_m);
@@ -331,6 +334,7 @@ int run(const Options& o) {
       "   \"range_weight_power\": %g, \"merge_range_m\": %g, \"far_dropped_points\": %zu, \"far_clusters\": %zu,\n"
       "   \"min_cluster_frames\": %u, \"few_frames_clusters\": %zu, \"few_points_clusters\": %zu,\n"
       "   \"drop_passed_objects\": %s, \"passed_clusters\": %zu,\n"
+      "   \"drop_floating_transients\": %s, \"transient_clusters\": %zu, \"transient_cells\": %zu,\n"
       "   \"outlier_clusters\": %zu, \"outlier_points\": %zu, \"merged_clusters\": %zu,\n"
       "   \"point_spacing_m\": %g, \"thinned_points\": %zu},\n"
       " \"overlay\": {\"resolution_m\": %g, \"width\": %d, \"height\": %d, \"known_px\": %zu, \"tiles\": %zu,\n"
@@ -347,7 +351,9 @@ int run(const Options& o) {
       map_params.max_range_m, s.out_of_range, map_params.max_clusters, s.dropped, map_params.min_cluster_points,
       map_params.range_weight_power, map_params.merge_range_m, s.far_dropped, kept.far_clusters,
       map_params.min_cluster_frames, kept.few_frames_clusters, kept.few_points_clusters,
-      map_params.drop_passed_objects ? "true" : "false", kept.passed_clusters, kept.outlier_clusters, kept.outlier_points, s.clusters, map_params.point_spacing_m, thinned_points,
+      map_params.drop_passed_objects ? "true" : "false", kept.passed_clusters,
+      map_params.drop_floating_transients ? "true" : "false", kept.transient_clusters, kept.transient_cells,
+      kept.outlier_clusters, kept.outlier_points, s.clusters, map_params.point_spacing_m, thinned_points,
       overlay_params.resolution, image.width, image.height,
       canvas.knownPixels(), canvas.tiles(), road.road, road.labelled, road.moving, labelled_frames,
       road.labelled ? 100.0 * road.moving / road.labelled : 0.0, median(map_ms), median(map_cpu_ms),

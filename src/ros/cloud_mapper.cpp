@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <string>
 
 #include "satloc/mapping/cloud_io.h"
 #include "satloc/ros/cloud_msg.h"
@@ -43,19 +44,22 @@ void CloudMapper::readParameters() {
   if (max_clusters < 1) throw std::runtime_error("parameter " + pnh_.resolveName("max_clusters") + " must be >= 1");
   m.max_clusters = static_cast<size_t>(max_clusters);
   pnh_.param("max_range_m", m.max_range_m, m.max_range_m);
-  int min_points = static_cast<int>(m.min_cluster_points);
-  pnh_.param("min_cluster_points", min_points, min_points);
-  if (min_points < 1)
-    throw std::runtime_error("parameter " + pnh_.resolveName("min_cluster_points") + " must be >= 1");
-  m.min_cluster_points = static_cast<uint32_t>(min_points);
-  int min_frames = static_cast<int>(m.min_cluster_frames);
-  pnh_.param("min_cluster_frames", min_frames, min_frames);
-  if (min_frames < 1)
-    throw std::runtime_error("parameter " + pnh_.resolveName("min_cluster_frames") + " must be >= 1");
-  m.min_cluster_frames = static_cast<uint32_t>(min_frames);
+  // A count parameter of at least `min` (ROS parameters are signed ints).
+  auto count = [this](const char* name, uint32_t* v, int min) {
+    int value = static_cast<int>(*v);
+    pnh_.param(name, value, value);
+    if (value < min)
+      throw std::runtime_error("parameter " + pnh_.resolveName(name) + " must be >= " + std::to_string(min));
+    *v = static_cast<uint32_t>(value);
+  };
+  count("min_cluster_points", &m.min_cluster_points, 1);
+  count("min_cluster_frames", &m.min_cluster_frames, 1);
   pnh_.param("range_weight_power", m.range_weight_power, m.range_weight_power);
   pnh_.param("merge_range_m", m.merge_range_m, m.merge_range_m);
   pnh_.param("drop_passed_objects", m.drop_passed_objects, m.drop_passed_objects);
+  pnh_.param("drop_floating_transients", m.drop_floating_transients, m.drop_floating_transients);
+  pnh_.param("transient_height_m", m.transient_height_m, m.transient_height_m);
+  pnh_.param("transient_radius_m", m.transient_radius_m, m.transient_radius_m);
   pnh_.param("point_spacing_m", m.point_spacing_m, m.point_spacing_m);
   pnh_.param("overlay_resolution", o.resolution, o.resolution);
   pnh_.param("overlay_max_range_m", o.max_range_m, o.max_range_m);

@@ -87,6 +87,7 @@ TEST(CloudMap, BeyondTheMergeRangePointsOnlyFillEmptyCells) {
 TEST(CloudMap, MinClusterFramesDropsWhatFewFramesSawBesideABetterSeenCluster) {
   CloudMapParams p;
   p.min_cluster_frames = 3;
+  p.drop_floating_transients = false;  // (it would take cell A's car first: test_mapping_transients)
   CloudMap map(p);
   // Cell A: the road (z = 0) in 3 frames, one point each; a passing car's rear (z = 1.0)
   // in one frame, with 5 points: heavier, but seen once.

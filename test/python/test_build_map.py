@@ -71,7 +71,8 @@ def test_cloud_file_and_counts(built):
     assert int(points['count'].sum()) == (stats['raw_points'] - f['invalid_points'] - f['out_of_range_points'] -
                                           f['dropped_points'] - f['far_dropped_points'] - f['outlier_points'])
     assert f['outlier_clusters'] == (f['far_clusters'] + f['passed_clusters'] + f['few_frames_clusters'] +
-                                     f['few_points_clusters'])
+                                     f['few_points_clusters'] + f['transient_clusters'])
+    assert f['drop_floating_transients'] and 0 <= f['transient_cells'] <= f['transient_clusters']
     assert f['merged_clusters'] == stats['cloud_points'] + f['outlier_clusters']
     assert np.isfinite(points['x']).all() and (points['count'] >= 1).all()
     # The thinning puts each run of neighbours in the cell of its mean, at most point_spacing_m
@@ -91,7 +92,8 @@ def test_cloud_file_and_counts(built):
 @needs_build
 def test_without_thinning_every_raw_cell_is_kept(tmp_path):
     config = tmp_path / 'no_thinning.yaml'
-    config.write_text('point_spacing_m: 0.0\n')
+    # (The floating transients are the one filter that may leave out a whole cell.)
+    config.write_text('point_spacing_m: 0.0\ndrop_floating_transients: false\n')
     r = build_map('--dataset', CI_SMALL, '--trajectory', os.path.join(CI_SMALL, 'ground_truth.tum'),
                   '--out', str(tmp_path), '--every', '10', '--config', str(config), '--quiet')
     assert r.returncode == 0, r.stdout + r.stderr

@@ -11,6 +11,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <stdexcept>
 #include <unordered_map>
@@ -64,6 +65,15 @@ struct CloudMapParams {
   /// that saw it: later frames saw the surface under it but no longer it (the road under a
   /// car that drove on). Static structure seen in as many frames stays.
   bool drop_passed_objects = true;
+  /// Export filter: a cluster seen in fewer than min_cluster_frames frames, measured within
+  /// merge_range_m, is left out when it stands more than transient_height_m above the ground
+  /// near it: the lowest cluster seen in at least min_cluster_frames frames within about
+  /// transient_radius_m. It is left out even as its cell's only cluster: a car over road
+  /// that no frame saw (one alongside, or oncoming, hides its lane until it is out of view).
+  /// Static structure that near is seen in more frames, and stays.
+  bool drop_floating_transients = true;
+  double transient_height_m = 0.5;  ///< m above the ground near it
+  double transient_radius_m = 0.5;  ///< m; the ground is looked for in 0.2 m blocks out to this (at most 1.6)
   /// The callers' thinning of each frame cloud before insert() and the overlay's paste()
   /// (thinCloud(), mapping/thinning.h): consecutive points within this of their run's first
   /// point merge as one weighted point (m; 0 = off; at most cell_size).
@@ -107,13 +117,14 @@ struct CloudMapStats {
   size_t clusters = 0;      ///< z clusters over all cells (points of the merged cloud)
 };
 
-/// What the export filters keep: exportStats(). In each cell they apply in turn to the
-/// clusters left, each only when one of them passes it: measured within merge_range_m, not
+/// What the export filters keep: exportStats(). Floating transients go first
+/// (drop_floating_transients), even a cell's last. Then in each cell the filters apply in
+/// turn to the clusters left, each only when one of them passes it: measured within merge_range_m, not
 /// a passed object (drop_passed_objects; the lowest never is), seen in min(
 /// min_cluster_frames, the most frames of the cell's) frames, then min_cluster_points
-/// points. So no cell is lost.
+/// points. So no cell is lost but to the transients.
 struct ExportStats {
-  size_t cells = 0;            ///< occupied cells (all of the map's: the filters keep every cell)
+  size_t cells = 0;            ///< exported cells: the occupied cells less transient_cells
   size_t clusters = 0;         ///< clusters exported
   size_t outlier_clusters = 0; ///< left out, by any filter
   size_t outlier_points = 0;   ///< the points of those clusters
@@ -121,6 +132,8 @@ struct ExportStats {
   size_t few_frames_clusters = 0;  ///< of which as seen in fewer than min_cluster_frames frames
   size_t passed_clusters = 0;      ///< of which as a passed object (drop_passed_objects)
   size_t few_points_clusters = 0;  ///< of which as lighter than min_cluster_points
+  size_t transient_clusters = 0;   ///< of which as floating transients (drop_floating_transients), counted first
+  size_t transient_cells = 0;      ///< occupied cells that held only floating transients (not exported)
   size_t tiles = 0;            ///< tiles with an exported cluster
 };
 
@@ -187,10 +200,24 @@ class CloudMap {
     uint16_t last_frame;    // number of the last frame that added to it, mod 65536
   };
   static_assert(sizeof(Cluster) == 24, "Cluster is meant to pack into 24 bytes");
+  // A block of kBlockSide x kBlockSide cells (0.2 m at 5 cm) keeps the lowest z of its
+  // clusters seen in min_cluster_frames frames: the ground of drop_floating_transients.
+  static constexpr int kBlockSide = 4;
+  static constexpr int kBlocksPerSide = kTileSide / kBlockSide;
   struct Tile {
     std::array<int32_t, kTileSide * kTileSide> first;  // first cluster of each cell, -1 = empty
-    Tile() { first.fill(-1); }
+    std::array<float, kBlocksPerSide * kBlocksPerSide> ground;  // +inf = none yet
+    Tile() {
+      first.fill(-1);
+      ground.fill(std::numeric_limits<float>::infinity());
+    }
   };
+  static int blockOf(int local) {
+    return (local / kTileSide / kBlockSide) * kBlocksPerSide + (local % kTileSide) / kBlockSide;
+  }
+  /// The ground near each block of tile (tx, ty): the lowest of the blocks within
+  /// transient_radius_m, its neighbour tiles' included.
+  std::array<float, kBlocksPerSide * kBlocksPerSide> groundNear(int64_t tx, int64_t ty) const;
   // Clusters live in one arena of fixed 1M-cluster blocks (16 MB), indexed by a global
   // int32: no per-tile vectors, so no reallocation copies and no heap fragmentation, which
   // had the 2 km drive's resident memory at twice its clusters' size.
@@ -219,7 +246,8 @@ class CloudMap {
   static constexpr int kBatch = 32;
   /// Which of a cell's clusters the export filters keep (bit i: the cell's i-th in list
   /// order), and which filter left each of the others out (ExportStats).
-  uint32_t exportMask(int32_t head, ExportStats* why) const;
+  /// `ground_near` is the ground near the cell's block (groundNear()).
+  uint32_t exportMask(int32_t head, float ground_near, ExportStats* why) const;
   /// `keep` less the passed objects among them (drop_passed_objects), counted in `dropped`.
   uint32_t dropPassed(int32_t head, uint32_t keep, size_t* dropped) const;
   /// Merges each run as one weighted point. Its cells' lists are prefetched first, since

@@ -21,6 +21,8 @@ int64_t floorToInt(double g) {
 }
 
 const cv::Vec3b kWhite(255, 255, 255);
+// transient_radius_m reaches at most one tile (32 cells) into the neighbour tiles.
+constexpr int kTransientMaxRadiusCells = 32;
 constexpr float kRangeStep = 0.25f;  // m: a cluster's nearest range is kept in these steps
 
 // The range in steps, rounded up (so that a step count within merge_range_m / kRangeStep is
@@ -68,6 +70,9 @@ void CloudMapParams::validate() const {
   if (!(range_weight_power >= 0.0 && range_weight_power <= 8.0))
     throw MappingError("range_weight_power must be in [0, 8]");
   if (!(merge_range_m >= 0.0)) throw MappingError("merge_range_m must be >= 0 m (0 = no limit)");
+  if (!(transient_height_m >= 0.0)) throw MappingError("transient_height_m must be >= 0 m");
+  if (!(transient_radius_m >= 0.0 && transient_radius_m <= kTransientMaxRadiusCells * cell_size))
+    throw MappingError("transient_radius_m must be in [0, " + std::to_string(kTransientMaxRadiusCells * cell_size) + "] m");
   if (!(point_spacing_m >= 0.0 && point_spacing_m <= cell_size))
     throw MappingError("point_spacing_m must be in [0, cell_size] m");
   // Cell indices must fit the tile key's 32-bit halves with room to spare.
@@ -159,6 +164,10 @@ void CloudMap::add(const PendingRun& run, InsertCounts* counts) {
     c.g = toColour(c.g + (rgb[1] - c.g) * w);
     c.b = toColour(c.b + (rgb[2] - c.b) * w);
     if (c.last_frame != tag) c.last_frame = tag, c.frames = static_cast<uint8_t>(std::min(c.frames + 1, 255));
+    if (c.frames >= params_.min_cluster_frames) {
+      float& ground = tile->ground[blockOf(local)];
+      ground = std::min(ground, c.z);
+    }
     c.range_q = std::min(c.range_q, run.range_q);
     c.labels |= run.labels;
     counts->merged += n;
@@ -178,6 +187,7 @@ void CloudMap::add(const PendingRun& run, InsertCounts* counts) {
   c.r = toColour(rgb[0]), c.g = toColour(rgb[1]), c.b = toColour(rgb[2]);
   c.frames = 1, c.last_frame = tag, c.range_q = run.range_q, c.labels = run.labels;
   tile->first[local] = newCluster(c);
+  if (params_.min_cluster_frames <= 1) tile->ground[blockOf(local)] = std::min(tile->ground[blockOf(local)], c.z);
   ++stats_.clusters;
   ++counts->created;
   counts->merged += n - 1;
@@ -312,7 +322,7 @@ uint32_t CloudMap::dropPassed(int32_t head, uint32_t keep, size_t* dropped) cons
   return out;
 }
 
-uint32_t CloudMap::exportMask(int32_t head, ExportStats* why) const {
+uint32_t CloudMap::exportMask(int32_t head, float ground_near, ExportStats* why) const {
   // Each filter in turn, applied only when a remaining cluster passes it.
   const float merge_q = params_.merge_range_m > 0.0 ? static_cast<float>(params_.merge_range_m) / kRangeStep
                                                     : std::numeric_limits<float>::infinity();
@@ -327,11 +337,24 @@ uint32_t CloudMap::exportMask(int32_t head, ExportStats* why) const {
   };
   size_t ignored = 0;
   auto counter = [&](size_t ExportStats::*field) { return why != nullptr ? &(why->*field) : &ignored; };
-  uint32_t keep = ~0u;
+  uint32_t keep = 0;
   {
+    // Floating transients first: they go even as the cell's last.
+    const float floating = ground_near + static_cast<float>(params_.transient_height_m);
     int k = 0;
-    for (int32_t i = head; i >= 0; i = cluster(i).next) ++k;
-    keep = k >= 32 ? ~0u : (1u << k) - 1u;
+    for (int32_t i = head; i >= 0; i = cluster(i).next, ++k) {
+      const Cluster& c = cluster(i);
+      if (params_.drop_floating_transients && c.frames < params_.min_cluster_frames && c.range_q <= merge_q &&
+          c.z > floating) {
+        if (why != nullptr) ++why->transient_clusters;
+      } else {
+        keep |= 1u << k;
+      }
+    }
+    if (keep == 0) {
+      if (why != nullptr) ++why->transient_cells;
+      return 0;
+    }
   }
   keep = filter(keep, [&](const Cluster& c) { return c.range_q <= merge_q; }, counter(&ExportStats::far_clusters));
   if (params_.drop_passed_objects) keep = dropPassed(head, keep, counter(&ExportStats::passed_clusters));
@@ -350,6 +373,38 @@ uint32_t CloudMap::exportMask(int32_t head, ExportStats* why) const {
   return keep;
 }
 
+std::array<float, CloudMap::kBlocksPerSide * CloudMap::kBlocksPerSide> CloudMap::groundNear(int64_t tx,
+                                                                                          int64_t ty) const {
+  constexpr float kNone = std::numeric_limits<float>::infinity();
+  std::array<float, kBlocksPerSide * kBlocksPerSide> out;
+  out.fill(kNone);
+  if (!params_.drop_floating_transients) return out;
+  const double block_m = kBlockSide * params_.cell_size;
+  const int r = static_cast<int>(std::ceil(params_.transient_radius_m / block_m - 1e-9));  // blocks, <= 8
+  // The blocks of this tile and r around it, from the neighbour tiles.
+  const int side = kBlocksPerSide + 2 * r;
+  std::vector<float> window(static_cast<size_t>(side) * side, kNone);
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) {
+      const Tile* t = findTile(tx + dx, ty + dy);
+      if (t == nullptr) continue;
+      for (int by = 0; by < kBlocksPerSide; ++by)
+        for (int bx = 0; bx < kBlocksPerSide; ++bx) {
+          const int wx = dx * kBlocksPerSide + bx + r, wy = dy * kBlocksPerSide + by + r;
+          if (wx >= 0 && wx < side && wy >= 0 && wy < side)
+            window[static_cast<size_t>(wy) * side + wx] = t->ground[by * kBlocksPerSide + bx];
+        }
+    }
+  for (int by = 0; by < kBlocksPerSide; ++by)
+    for (int bx = 0; bx < kBlocksPerSide; ++bx) {
+      float low = kNone;
+      for (int wy = by; wy <= by + 2 * r; ++wy)
+        for (int wx = bx; wx <= bx + 2 * r; ++wx) low = std::min(low, window[static_cast<size_t>(wy) * side + wx]);
+      out[by * kBlocksPerSide + bx] = low;
+    }
+  return out;
+}
+
 void CloudMap::forEachCell(const std::function<void(int64_t, int64_t, const MapPoint*, int)>& visit) const {
   std::vector<uint64_t> keys;  // sorted so that the export order is repeatable
   keys.reserve(tiles_.size());
@@ -359,9 +414,11 @@ void CloudMap::forEachCell(const std::function<void(int64_t, int64_t, const MapP
   for (uint64_t key : keys) {
     const Tile& tile = *tiles_.at(key);
     const int64_t tx = static_cast<int32_t>(key >> 32), ty = static_cast<int32_t>(key & 0xffffffffu);
+    const auto ground = groundNear(tx, ty);
     for (int local = 0; local < kTileSide * kTileSide; ++local) {
       if (tile.first[local] < 0) continue;
-      const uint32_t keep = exportMask(tile.first[local], nullptr);
+      const uint32_t keep = exportMask(tile.first[local], ground[blockOf(local)], nullptr);
+      if (keep == 0) continue;  // only floating transients
       cell.clear();
       int k = 0;
       for (int32_t i = tile.first[local]; i >= 0; i = cluster(i).next, ++k)
@@ -388,9 +445,11 @@ ExportStats CloudMap::exportStats() const {
     if (tile != last_tile) ++e.tiles, last_tile = tile;
   });
   e.outlier_clusters = stats_.clusters - e.clusters;
-  for (const auto& kv : tiles_)
-    for (int32_t head : kv.second->first)
-      if (head >= 0) exportMask(head, &e);
+  for (const auto& kv : tiles_) {
+    const auto ground = groundNear(static_cast<int32_t>(kv.first >> 32), static_cast<int32_t>(kv.first & 0xffffffffu));
+    for (int local = 0; local < kTileSide * kTileSide; ++local)
+      if (kv.second->first[local] >= 0) exportMask(kv.second->first[local], ground[blockOf(local)], &e);
+  }
   size_t kept_points = 0;
   forEach([&kept_points](const MapPoint& p) { kept_points += p.count; });
   size_t all_points = 0;
