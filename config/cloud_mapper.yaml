@@ -21,8 +21,8 @@ drop_floating_transients: true  # export filter: a cluster seen in fewer than mi
                              # min_cluster_frames frames within transient_radius_m) is left out, even as its cell's only one
                              # (a car over road that no frame saw: one alongside or oncoming); static structure that near
                              # is seen in more frames
-transient_height_m: 0.5      # m above the ground near it
-transient_radius_m: 0.5      # m (in 0.2 m blocks at 5 cm cells; at most 32 cells)
+transient_height_m: 0.5      # m; how far above the ground near it a transient floats
+transient_radius_m: 0.5      # m; how far the ground is looked for (in 0.2 m blocks at 5 cm cells; at most 32 cells)
 min_cluster_frames: 3        # export filter: a cluster seen in fewer frames beside one seen in at least this many is left
                              # out (a passing car, a one-frame outlier); 1 = off
 min_cluster_points: 2        # export filter: a cluster of fewer points beside a heavier one in its cell is left out of

@@ -395,13 +395,17 @@ std::array<float, CloudMap::kBlocksPerSide * CloudMap::kBlocksPerSide> CloudMap:
             window[static_cast<size_t>(wy) * side + wx] = t->ground[by * kBlocksPerSide + bx];
         }
     }
+  // The (2r + 1)^2 minimum, separably: over x into `rows`, then over y.
+  std::vector<float> rows(static_cast<size_t>(side) * kBlocksPerSide, kNone);
+  for (int wy = 0; wy < side; ++wy)
+    for (int bx = 0; bx < kBlocksPerSide; ++bx)
+      for (int wx = bx; wx <= bx + 2 * r; ++wx)
+        rows[static_cast<size_t>(wy) * kBlocksPerSide + bx] =
+            std::min(rows[static_cast<size_t>(wy) * kBlocksPerSide + bx], window[static_cast<size_t>(wy) * side + wx]);
   for (int by = 0; by < kBlocksPerSide; ++by)
-    for (int bx = 0; bx < kBlocksPerSide; ++bx) {
-      float low = kNone;
+    for (int bx = 0; bx < kBlocksPerSide; ++bx)
       for (int wy = by; wy <= by + 2 * r; ++wy)
-        for (int wx = bx; wx <= bx + 2 * r; ++wx) low = std::min(low, window[static_cast<size_t>(wy) * side + wx]);
-      out[by * kBlocksPerSide + bx] = low;
-    }
+        out[by * kBlocksPerSide + bx] = std::min(out[by * kBlocksPerSide + bx], rows[static_cast<size_t>(wy) * kBlocksPerSide + bx]);
   return out;
 }
 
