@@ -7,7 +7,7 @@
 cell_size: 0.05              # m; x-y cell side
 z_tolerance: 0.10            # m; a point within this of a cluster's mean z merges into it (mean position, colour, count)
 max_clusters_per_cell: 8     # beyond this many z clusters in a cell, a point merges into the nearest one
-max_clusters: 50000000       # memory bound: 24 bytes a cluster (+4 KB per 1.6 x 1.6 m tile); beyond it, new clusters are dropped
+max_clusters: 50000000       # memory bound: 24 bytes a cluster (+4.25 KB per 1.6 x 1.6 m tile); beyond it, new clusters are dropped
 max_range_m: 0.0             # m from the camera (the cloud frame's origin); farther points are not merged (0 = no limit)
 range_weight_power: 2.0      # a point weighs (1 m / range)^this in its cluster's means (stereo's height error grows with
                              # the range: 2 = inverse variance); 0 = every point alike

@@ -32,7 +32,7 @@ struct CloudMapParams {
   double cell_size = 0.05;         ///< x-y cell side (m)
   double z_tolerance = 0.10;       ///< a point within this of a cluster's mean z merges into it (m)
   int max_clusters_per_cell = 8;   ///< beyond this, a point merges into its nearest cluster (at most 32)
-  /// Memory bound: once this many clusters exist (24 bytes each, plus 4 KB per 32 x 32-cell
+  /// Memory bound: once this many clusters exist (24 bytes each, plus 4.25 KB per 32 x 32-cell
   /// tile), points that would open a new cluster are dropped and counted. 50 million is
   /// about 1.2 GB.
   size_t max_clusters = 50'000'000;
