@@ -30,12 +30,19 @@ global_sigma_v_mps: 2.5        # m/s; speed noise of the global phase (for sigma
 global_until_sigma: 2.0        # m; the global phase ends when the cloud's position std dev is under this ...
 global_until_frames: 10        # ... for this many frames in a row
 global_kld: true               # KLD-sampling after the global phase, so the 50k particles shrink
-# Aids for self-similar maps (an urban grid), off until checked on demo and paper_2km: on the
-# rendered urban drive (pf_replay of its first 120 s), global_chamfer_background 1.0 +
-# road_heading_share 0.8 + global_hypotheses true + global_s_I 1.0 + global_until_frames 300
-# kept particles at the truth and converged there after 12 s (seed 1; online error under 2 m
-# from 12.5 to 42 s at least), where these defaults lose the truth's last particle within 1-4 s
-# (all of them beaten by views that land on crosswalks) and lock 140-300 m off.
+# Aids for self-similar maps (an urban grid), off: no set of them meets every figure on the full
+# drives yet (pf_replay of inputs recorded beside localize --lockstep, seeds 1-3). With these
+# defaults urban locks 140-300 m off (views on crosswalks beat the truth within 1-4 s).
+# - global_chamfer_background 1.0, global_s_I 1.0, global_hypotheses true, road_heading_share 0.8,
+#   global_until_frames 300: urban converges after 9-11 s (online ATE 0.81-0.83 m, max 2.5-3.1 m),
+#   but the soft global phase lasts to 135 s and its heading max is 3.5-3.6 deg; on demo the
+#   global phase never ends (converged after 100 s, ATE 2.3 m, heading max 9-10 deg).
+# - the same with global_until_frames 50, global_sigma_theta_rad 0.01, min_particles 2000 and
+#   (tracking) vo_gain_v 1: demo 6.3-7.2 s, ATE 0.35 m, max <= 1.0 m, heading max 1.0 deg; urban
+#   10-13 s, ATE 0.50-0.56 m, max 2.3-2.5 m, but heading max 2.2-3.2 deg (tracking, at a 3.5 deg
+#   swerve at 147 s, and after the phase ends); vo_gain_v 1 takes paper_2km's
+#   heading max (--init known) from 1.0-1.1 deg to 1.7-2.1 deg.
+#   Without vo_gain_v 1, urban drifts 4.5-5 m along the road while it slows down for a turn (100 s).
 road_heading_share: 0.0        # share of the poses drawn on the road (global start, recovery) that take the road's direction, either way
 road_heading_sigma_rad: 0.1    # rad; heading noise about the road's direction
 global_hypotheses: false       # in the global phase, resample each hypothesis with its own total weight (a lighter right one survives)
