@@ -30,19 +30,21 @@ global_sigma_v_mps: 2.5        # m/s; speed noise of the global phase (for sigma
 global_until_sigma: 2.0        # m; the global phase ends when the cloud's position std dev is under this ...
 global_until_frames: 10        # ... for this many frames in a row
 global_kld: true               # KLD-sampling after the global phase, so the 50k particles shrink
-# Aids for self-similar maps (an urban grid), off: no set of them meets every figure on the full
-# drives yet (pf_replay of inputs recorded beside localize --lockstep, seeds 1-3). With these
-# defaults urban locks 140-300 m off (views on crosswalks beat the truth within 1-4 s).
+# Aids for self-similar maps (an urban grid), off: no set of them passes every check yet (pf_replay
+# of inputs recorded beside localize --lockstep, seeds 1-3). With these defaults urban locks
+# 140-300 m off (views on crosswalks beat the truth within 1-4 s).
 # - global_chamfer_background 1.0, global_s_I 1.0, global_hypotheses true, road_heading_share 0.8,
 #   global_until_frames 300: urban converges after 9-11 s (online ATE 0.81-0.83 m, max 2.5-3.1 m),
 #   but the soft global phase lasts to 135 s and its heading max is 3.5-3.6 deg; on demo the
 #   global phase never ends (converged after 100 s, ATE 2.3 m, heading max 9-10 deg).
-# - the same with global_until_frames 50, global_sigma_theta_rad 0.01, min_particles 2000 and
-#   (tracking) vo_gain_v 1: demo 6.3-7.2 s, ATE 0.35 m, max <= 1.0 m, heading max 1.0 deg; urban
-#   10-13 s, ATE 0.50-0.56 m, max 2.3-2.5 m, but heading max 2.2-3.2 deg (tracking, at a 3.5 deg
-#   swerve at 147 s, and after the phase ends); vo_gain_v 1 takes paper_2km's
-#   heading max (--init known) from 1.0-1.1 deg to 1.7-2.1 deg.
-#   Without vo_gain_v 1, urban drifts 4.5-5 m along the road while it slows down for a turn (100 s).
+# - the same with global_until_frames 100, global_sigma_theta_rad 0.01, min_particles 2000 and,
+#   for tracking, sigma_theta_rad 0.001 and vo_gain_v 1: urban 10.0-13.4 s, ATE 0.48-0.50 m,
+#   max 2.1-2.3 m, heading max 1.6-1.7 deg; demo 6.3-7.2 s, ATE 0.35-0.37 m, max <= 1.05 m,
+#   heading max <= 0.63 deg; paper_2km --init known ATE 0.31-0.35 m, max 1.05-1.43 m, heading
+#   max 0.64-0.68 deg. But vo_gain_v 1 fails pf_localizer.test (VO with a scale error: final
+#   error 6.4 m against 0.13 m), and with vo_gain_v 0 urban drifts 4.5-5 m along the road while
+#   the car slows down for a turn (100 s). global_until_frames 50 left urban a 3.2 deg heading
+#   jump where the phase ended (seed 2); sigma_theta_rad 0.004 was worse everywhere.
 road_heading_share: 0.0        # share of the poses drawn on the road (global start, recovery) that take the road's direction, either way
 road_heading_sigma_rad: 0.1    # rad; heading noise about the road's direction
 global_hypotheses: false       # in the global phase, resample each hypothesis with its own total weight (a lighter right one survives)
