@@ -28,6 +28,7 @@ min_cluster_frames: 3        # export filter: a cluster seen in fewer frames bes
 min_cluster_points: 2        # export filter: a cluster of fewer points beside a heavier one in its cell is left out of
                              # map/cloud and the files (an outlier). The export filters apply in turn (merge range, frames,
                              # points), each only where a cluster of the cell passes it, so no cell is lost
+                             # (only the floating transients, which go first, may empty a cell)
 point_spacing_m: 0.025       # m; 0 = off, at most cell_size. Before the merge and the overlay, consecutive points of a
                              # cloud (neighbouring pixels of a row) within this of their run's first point become one
                              # point (the run's mean, weighted by its length): near the camera a cell holds dozens

@@ -161,7 +161,8 @@ class CloudMap {
   /// a repeatable order, cells in row-major order within a tile.
   void forEach(const std::function<void(const MapPoint&)>& visit) const;
 
-  /// Calls `visit(cx, cy, clusters, n)` once per occupied cell with its exported clusters,
+  /// Calls `visit(cx, cy, clusters, n)` once per cell with an exported cluster (a cell of
+  /// floating transients only is skipped), with its exported clusters,
   /// in forEach's order; (cx, cy) is the cell index: x in [cx, cx + 1) * cell_size.
   void forEachCell(const std::function<void(int64_t, int64_t, const MapPoint*, int)>& visit) const;
 

@@ -72,7 +72,7 @@ void CloudMapParams::validate() const {
   if (!(merge_range_m >= 0.0)) throw MappingError("merge_range_m must be >= 0 m (0 = no limit)");
   if (!(transient_height_m >= 0.0)) throw MappingError("transient_height_m must be >= 0 m");
   if (!(transient_radius_m >= 0.0 && transient_radius_m <= kTransientMaxRadiusCells * cell_size))
-    throw MappingError("transient_radius_m must be in [0, " + std::to_string(kTransientMaxRadiusCells * cell_size) + "] m");
+    throw MappingError("transient_radius_m must be in [0, 32 * cell_size] m (one tile)");
   if (!(point_spacing_m >= 0.0 && point_spacing_m <= cell_size))
     throw MappingError("point_spacing_m must be in [0, cell_size] m");
   // Cell indices must fit the tile key's 32-bit halves with room to spare.
