@@ -87,6 +87,11 @@ nominal_dt_s: 0.1              # s; the frame interval the sigmas are given for
 vo_gain: 1.0                   # heading: 1 follows the VO yaw change; 0 the paper's random walk (then use vo_weight)
 vo_gain_v: 0.0                 # speed: 0 the paper's random walk, which keeps a speed per particle, so the
                                # filter learns the VO's scale error from the map (1: the VO speed each frame)
+sigma_vo_scale: 0.0            # per nominal frame; random walk of each particle's VO scale factor s, whose speed
+                               # follows s times the VO speed (with vo_gain_v 1: VO's accelerations at once, and the
+                               # map selects the s that undoes VO's scale error); 0: s stays 1
+vo_scale_min: 0.8              # bounds of s
+vo_scale_max: 1.25
 
 # --- Weight factors. A weight of 0 switches its factor off; others temper its log.
 vo_weight: 1.0                 # VO agreement exp(-dtheta^2/s_theta - dd^2/s_d)

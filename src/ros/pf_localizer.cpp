@@ -76,6 +76,7 @@ void PfLocalizer::onReconfigure(PfLocalizerConfig& c, uint32_t /*level*/) {
   p.motion.sigma_v_mps = c.sigma_v_mps;
   p.motion.vo_gain = c.vo_gain;
   p.motion.vo_gain_v = c.vo_gain_v;
+  p.motion.sigma_vo_scale = c.sigma_vo_scale;
   p.weight.vo_weight = c.vo_weight;
   p.weight.s_theta = c.s_theta;
   p.weight.s_d = c.s_d;

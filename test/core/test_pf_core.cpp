@@ -34,8 +34,8 @@ TEST(PfMotion, MeanAndVarianceMatchTheAnalyticOnes) {
   const int N = 200000;
   double sx = 0, sxx = 0, sy = 0, st = 0, stt = 0, sv = 0, svv = 0;
   for (int i = 0; i < N; ++i) {
-    double x = 0, y = 0, t = theta0, v = 3.0;  // v is replaced by the VO speed at gain 1
-    predictOne(&x, &y, &t, &v, step, p, n(rng), n(rng));
+    double x = 0, y = 0, t = theta0, v = 3.0, s = 1.0;  // v is replaced by the VO speed at gain 1
+    predictOne(&x, &y, &t, &v, &s, step, p, n(rng), n(rng), 0.0);
     sx += x, sxx += x * x, sy += y, st += t, stt += t * t, sv += v, svv += v * v;
   }
   const double mx = sx / N, mt = st / N, mv = sv / N;
@@ -54,8 +54,8 @@ TEST(PfMotion, NoiseGrowsWithTheSquareRootOfTheInterval) {
   p.sigma_v_mps = 1.0;
   p.nominal_dt_s = 0.1;
   // A VO gap of 0.4 s: four nominal frames, so the variances are four times larger.
-  double x = 0, y = 0, t = 0.3, v = 0;
-  predictOne(&x, &y, &t, &v, OdometryStep{0.4, 4.0, 0.2}, p, 1.0, -1.0);
+  double x = 0, y = 0, t = 0.3, v = 0, s = 1.0;
+  predictOne(&x, &y, &t, &v, &s, OdometryStep{0.4, 4.0, 0.2}, p, 1.0, -1.0, 0.0);
   EXPECT_NEAR(t, 0.3 + 0.2 + 2.0 * 0.1, 1e-12);
   EXPECT_NEAR(v, 10.0 - 2.0 * 1.0, 1e-12);
   EXPECT_NEAR(x, 0.4 * 8.0 * std::cos(0.7), 1e-12);
@@ -67,8 +67,8 @@ TEST(PfMotion, RandomWalkKeepsTheSpeedAtGainZero) {
   p.sigma_v_mps = 0.0;
   p.vo_gain = 0.0;
   p.vo_gain_v = 0.0;
-  double x = 1, y = 2, t = M_PI / 2, v = 4.0;
-  predictOne(&x, &y, &t, &v, OdometryStep{0.5, 10.0, 1.0}, p, 0.0, 0.0);
+  double x = 1, y = 2, t = M_PI / 2, v = 4.0, s = 1.0;
+  predictOne(&x, &y, &t, &v, &s, OdometryStep{0.5, 10.0, 1.0}, p, 0.0, 0.0, 0.0);
   EXPECT_DOUBLE_EQ(v, 4.0);
   EXPECT_NEAR(x, 1.0, 1e-12);
   EXPECT_NEAR(y, 4.0, 1e-12);

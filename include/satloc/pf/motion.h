@@ -1,7 +1,9 @@
 #pragma once
 /// @file
-/// Particle state (x, y, theta, v) as structure-of-arrays, and the motion model of DESIGN §6.
+/// Particle state (x, y, theta, v) as structure-of-arrays, and the motion model of DESIGN §6,
+/// with an optional per-particle VO scale factor (MotionParams::sigma_vo_scale).
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <random>
@@ -19,6 +21,10 @@ struct Pose2 {
 /// The particles, one array per state component (cache-friendly, vectorizable loops).
 struct Particles {
   std::vector<double> x, y, theta, v;
+  /// Each particle's VO scale factor s (unitless): its speed follows s times the VO speed
+  /// (MotionParams::sigma_vo_scale). A parameter of the particle, not part of the state (x, y,
+  /// theta, v) of DESIGN §6; 1 unless the scale model is on.
+  std::vector<double> vo_scale;
   std::vector<double> log_weight;  ///< natural log of the (normalized after each frame) weight
 
   std::size_t size() const { return x.size(); }
@@ -52,15 +58,26 @@ struct MotionParams {
   /// particle's speed keeps a memory, so the filter can carry a VO scale error (VO that reads
   /// 2 % short) once the satellite factor has found it, instead of re-learning it every frame.
   double vo_gain_v = 1.0;
+  /// The speed model's VO scale factor: v' = (1-gain_v) v + gain_v s' dd_obs/dt + e_v, where
+  /// each particle's s' = s + e_s random-walks with this std dev per nominal frame (unitless),
+  /// clipped to [vo_scale_min, vo_scale_max]. With vo_gain_v 1 the speed follows VO's
+  /// accelerations at once, while the road and chamfer factors select the particles whose s
+  /// undoes VO's scale error. 0: s stays as it is (1), the plain VO speed.
+  double sigma_vo_scale = 0.0;
+  double vo_scale_min = 0.8;   ///< lower bound of s
+  double vo_scale_max = 1.25;  ///< upper bound of s
 };
 
 /// Samples the child of `state` (in place) for one step, with the given normal draws
-/// n_theta, n_v ~ N(0, 1).
-inline void predictOne(double* x, double* y, double* theta, double* v, const OdometryStep& step,
-                       const MotionParams& p, double n_theta, double n_v) {
+/// n_theta, n_v, n_s ~ N(0, 1); `vo_scale` is the particle's s (see sigma_vo_scale).
+inline void predictOne(double* x, double* y, double* theta, double* v, double* vo_scale, const OdometryStep& step,
+                       const MotionParams& p, double n_theta, double n_v, double n_s) {
   const double scale = step.dt > 0.0 ? std::sqrt(step.dt / p.nominal_dt_s) : 0.0;
   *theta += p.vo_gain * step.dtheta_obs + scale * p.sigma_theta_rad * n_theta;
-  const double v_obs = step.dt > 0.0 ? step.dd_obs / step.dt : 0.0;
+  if (p.sigma_vo_scale > 0.0) {
+    *vo_scale = std::min(p.vo_scale_max, std::max(p.vo_scale_min, *vo_scale + scale * p.sigma_vo_scale * n_s));
+  }
+  const double v_obs = step.dt > 0.0 ? *vo_scale * step.dd_obs / step.dt : 0.0;
   *v = (1.0 - p.vo_gain_v) * *v + p.vo_gain_v * v_obs + scale * p.sigma_v_mps * n_v;
   *x += step.dt * *v * std::cos(*theta);
   *y += step.dt * *v * std::sin(*theta);

@@ -79,6 +79,7 @@ PfParams Localizer::phaseParams() const {
     // factor belong to tracking (with them a GPS fix after a global start locked the cloud
     // onto a wrong heading in pf_localizer.test).
     p.motion.vo_gain_v = 1.0;
+    p.motion.sigma_vo_scale = 0.0;  // each particle's VO scale factor stays as it is (1)
     p.weight.vo_weight = 0.0;
     p.resample.hypotheses = params_.global_hypotheses;
   }

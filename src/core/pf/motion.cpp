@@ -7,6 +7,7 @@ void Particles::resize(std::size_t n) {
   y.resize(n);
   theta.resize(n);
   v.resize(n);
+  vo_scale.resize(n, 1.0);
   log_weight.resize(n);
 }
 

@@ -66,6 +66,9 @@ void validate(const PfParams& p) {
   require(p.motion.nominal_dt_s > 0.0, "motion.nominal_dt_s must be > 0");
   require(p.motion.vo_gain >= 0.0 && p.motion.vo_gain <= 1.0, "motion.vo_gain must be in [0, 1]");
   require(p.motion.vo_gain_v >= 0.0 && p.motion.vo_gain_v <= 1.0, "motion.vo_gain_v must be in [0, 1]");
+  require(p.motion.sigma_vo_scale >= 0.0, "motion.sigma_vo_scale must be >= 0");
+  require(p.motion.vo_scale_min > 0.0 && p.motion.vo_scale_min <= 1.0 && p.motion.vo_scale_max >= 1.0,
+          "motion.vo_scale_min must be in (0, 1] and motion.vo_scale_max >= 1");
   const WeightParams& w = p.weight;
   require(w.vo_weight >= 0.0 && w.road_weight >= 0.0 && w.chamfer_weight >= 0.0 && w.gps_weight >= 0.0,
           "weights (vo_weight, road_weight, chamfer_weight, gps_weight) must be >= 0");
@@ -115,11 +118,13 @@ void ParticleFilter::startFrom(double stamp) {
 
 void ParticleFilter::initParticles(double stamp, const Particles& particles) {
   const std::size_t n = particles.x.size();
-  if (n == 0 || particles.y.size() != n || particles.theta.size() != n || particles.v.size() != n) {
+  if (n == 0 || particles.y.size() != n || particles.theta.size() != n || particles.v.size() != n ||
+      (!particles.vo_scale.empty() && particles.vo_scale.size() != n)) {
     throw std::invalid_argument("initParticles: an empty particle set or arrays of unequal length");
   }
   particles_ = particles;
   particles_.log_weight.resize(n);
+  if (particles_.vo_scale.empty()) particles_.vo_scale.assign(n, 1.0);
   for (double& t : particles_.theta) t = wrapAngle(t);
   startFrom(stamp);
 }
@@ -139,6 +144,7 @@ void ParticleFilter::initKnown(double stamp, const Pose2& mean, const Eigen::Mat
     particles_.theta[i] = wrapAngle(mean.theta + d.z());
     particles_.v[i] = v;
   }
+  particles_.vo_scale.assign(count, 1.0);
   startFrom(stamp);
 }
 
@@ -178,6 +184,7 @@ void ParticleFilter::initGlobal(double stamp, double v, std::size_t count) {
     particles_.theta[i] = p.theta;
     particles_.v[i] = v;
   }
+  particles_.vo_scale.assign(count, 1.0);
   startFrom(stamp);
 }
 
@@ -203,9 +210,12 @@ void ParticleFilter::predict(double stamp, const OdometryStep& step) {
   forChunks(P.size(), params_.threads_chunks, params_.seed, frame_,
             [&](std::size_t begin, std::size_t end, std::mt19937_64& rng) {
     std::normal_distribution<double> normal;
+    // Without the scale walk the draws (n_v first) stay those of the plain model.
+    const bool scale_walk = mp.sigma_vo_scale > 0.0;
     for (std::size_t i = begin; i < end; ++i) {
       const double theta_parent = P.theta[i];
-      predictOne(&P.x[i], &P.y[i], &P.theta[i], &P.v[i], step, mp, normal(rng), normal(rng));
+      const double n_v = normal(rng), n_theta = normal(rng), n_s = scale_walk ? normal(rng) : 0.0;
+      predictOne(&P.x[i], &P.y[i], &P.theta[i], &P.v[i], &P.vo_scale[i], step, mp, n_theta, n_v, n_s);
       double lw = 0.0;
       if (wp.vo_weight > 0.0) {
         // DESIGN §6: dtheta_i = (theta_i - theta_j) - dtheta_obs, dd_i = dt v_i - dd_obs.
@@ -384,6 +394,7 @@ void ParticleFilter::resample(double recovery_share) {
       next.theta[k] = particles_.theta[j];
     }
     next.v[k] = particles_.v[j];
+    next.vo_scale[k] = particles_.vo_scale[j];
     next.log_weight[k] = -std::log(static_cast<double>(count));
   }
   // As amcl: after injecting, restart the averages so that recovery does not persist.
@@ -405,6 +416,7 @@ void ParticleFilter::resampleKeepingHypotheses(const std::vector<double>& w) {
     next.y[k] = particles_.y[j];
     next.theta[k] = particles_.theta[j];
     next.v[k] = particles_.v[j];
+    next.vo_scale[k] = particles_.vo_scale[j];
   }
   next.log_weight = std::move(r.log_weight);
   particles_ = std::move(next);

@@ -21,6 +21,9 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("nominal_dt_s", m.nominal_dt_s, m.nominal_dt_s);
   pnh.param("vo_gain", m.vo_gain, m.vo_gain);
   pnh.param("vo_gain_v", m.vo_gain_v, m.vo_gain_v);
+  pnh.param("sigma_vo_scale", m.sigma_vo_scale, m.sigma_vo_scale);
+  pnh.param("vo_scale_min", m.vo_scale_min, m.vo_scale_min);
+  pnh.param("vo_scale_max", m.vo_scale_max, m.vo_scale_max);
   pf::WeightParams& w = core->pf.weight;
   pnh.param("vo_weight", w.vo_weight, w.vo_weight);
   pnh.param("s_theta", w.s_theta, w.s_theta);
