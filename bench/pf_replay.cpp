@@ -92,16 +92,20 @@ double percentile(std::vector<double> v, double q) {
   return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5)];
 }
 
-void writeFrame(std::ostream& csv, const pf::FrameInput& in, const pf::Localizer& loc, double ms) {
+void writeFrame(std::ostream& csv, const pf::FrameInput& in, const pf::Localizer& loc, double ms_frame) {
   const pf::ParticleFilter& f = loc.filter();
   const pf::Particles& P = f.particles();
   const std::vector<double> w = f.weights();
-  double mx = 0.0, my = 0.0;
-  for (std::size_t i = 0; i < P.size(); ++i) mx += w[i] * P.x[i], my += w[i] * P.y[i];
+  double mx = 0.0, my = 0.0, mv = 0.0, ms = 0.0, ms2 = 0.0;
+  for (std::size_t i = 0; i < P.size(); ++i) {
+    mx += w[i] * P.x[i], my += w[i] * P.y[i], mv += w[i] * P.v[i];
+    ms += w[i] * P.vo_scale[i], ms2 += w[i] * P.vo_scale[i] * P.vo_scale[i];
+  }
   const pf::Pose2 o = loc.online(), h = P.pose(f.heaviest());
   csv << std::fixed << in.stamp << "," << o.x << "," << o.y << "," << o.theta << "," << mx << "," << my << "," << h.x
       << "," << h.y << "," << f.stats().ess << "," << P.size() << "," << in.top_view.size() << ","
-      << f.stats().hypotheses << "," << (loc.globalPhase() ? 1 : 0) << "," << ms << "\n";
+      << f.stats().hypotheses << "," << (loc.globalPhase() ? 1 : 0) << "," << ms_frame << "," << mv << "," << ms << ","
+      << std::sqrt(std::max(0.0, ms2 - ms * ms)) << "," << in.step.dd_obs / std::max(in.step.dt, 1e-9) << "\n";
 }
 
 // hypotheses.csv: every `every` frames, the ten heaviest hypotheses of the particle set (as the
@@ -181,9 +185,10 @@ int run(const ros::NodeHandle& pnh) {
     diag_csv.open(out + "/diagnose.csv");
     bench::writeDiagnoseHeader(diag_csv);
   }
-  // frames.csv: per frame, the online estimate, the weighted mean and the heaviest particle.
+  // frames.csv: per frame, the online estimate, the weighted mean and the heaviest particle, the
+  // weighted mean speed, VO scale factor (and its std dev) and the VO speed.
   std::ofstream csv(out + "/frames.csv");
-  csv << "stamp,online_x,online_y,online_theta,mean_x,mean_y,heavy_x,heavy_y,ess,count,points,hypotheses,global,ms\n";
+  csv << "stamp,online_x,online_y,online_theta,mean_x,mean_y,heavy_x,heavy_y,ess,count,points,hypotheses,global,ms,mean_v,mean_s,sd_s,vo_v\n";
   int max_frames = 0;  // ~max_frames: stop after this many frames (0: all), e.g. the first 60 s
   pnh.param("max_frames", max_frames, 0);
   for (std::size_t k = 1; k < rec.odometry.size(); ++k) {

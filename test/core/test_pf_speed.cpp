@@ -57,6 +57,32 @@ TEST(PfSpeedModel, TheScaleStaysWithinItsBoundsAndIsFixedWithoutItsWalk) {
   EXPECT_DOUBLE_EQ(v, 9.0);
 }
 
+TEST(PfSpeedModel, InitializationDrawsTheScaleAboutOne) {
+  PfParams params;
+  params.motion.sigma_vo_scale_init = 0.03;
+  params.motion.vo_scale_min = 0.97;  // one std dev below 1: 15.9 % of the draws are clipped to it
+  ParticleFilter pf(params);
+  const std::size_t n = 100000;
+  pf.initKnown(0.0, Pose2{}, Eigen::Matrix3d::Identity(), 10.0, n);
+  const std::vector<double>& s = pf.particles().vo_scale;
+  ASSERT_EQ(s.size(), n);
+  std::size_t at_min = 0, above = 0;
+  double sum_above = 0.0;
+  for (double v : s) {
+    EXPECT_GE(v, 0.97);
+    at_min += v == 0.97;
+    if (v > 1.0) ++above, sum_above += v;
+  }
+  EXPECT_NEAR(static_cast<double>(at_min) / n, 0.1587, 0.005);
+  EXPECT_NEAR(static_cast<double>(above) / n, 0.5, 0.005);
+  // The mean of the upper half of N(1, 0.03): 1 + 0.03 sqrt(2 / pi).
+  EXPECT_NEAR(sum_above / above, 1.0 + 0.03 * std::sqrt(2.0 / M_PI), 0.0005);
+  params.motion.sigma_vo_scale_init = 0.0;
+  ParticleFilter plain(params);
+  plain.initKnown(0.0, Pose2{}, Eigen::Matrix3d::Identity(), 10.0, 100);
+  for (double v : plain.particles().vo_scale) EXPECT_EQ(v, 1.0);
+}
+
 namespace {
 
 // A straight east-west corridor (one road with edge lines, dashes and patches, 400 m x 60 m),

@@ -4,7 +4,9 @@
 Known answers: pf/info first reports config/pf_localizer.yaml's values; after a reconfigure
 the next frames report the new ones; and with no map (all weights equal) and vo_gain_v = 1,
 each frame adds independent along-track noise dt * sigma_v, so after n frames the particles'
-x spread is sqrt(s0^2 + n (dt sigma_v)^2): the new sigma's, not the old one's.
+x spread is sqrt(s0^2 + n (dt sigma_v)^2): the new sigma's, not the old one's. Each particle's
+VO scale factor s (std dev sigma_vo_scale_init about 1, a negligible walk) also moves it by s d
+after a distance d, which adds sigma_vo_scale_init^2 (d1^2 - d0^2) to the variance.
 """
 import math
 import threading
@@ -85,8 +87,10 @@ class PfReconfigure(unittest.TestCase):
         self.assertAlmostEqual(float(info['sigma_v_mps']), 8.0, places=5)
         self.assertAlmostEqual(float(info['chamfer_weight']), 0.0, places=5)
         rospy.sleep(0.3)
-        expected = math.sqrt(before ** 2 + frames * (0.1 * 8.0) ** 2)
-        old = math.sqrt(before ** 2 + frames * (0.1 * self.config['sigma_v_mps']) ** 2)
+        d0, d1 = SPEED * 0.1 * (self.frame - frames), SPEED * 0.1 * self.frame
+        scale = self.config.get('sigma_vo_scale_init', 0.0) ** 2 * (d1 ** 2 - d0 ** 2)
+        expected = math.sqrt(before ** 2 + frames * (0.1 * 8.0) ** 2 + scale)
+        old = math.sqrt(before ** 2 + frames * (0.1 * self.config['sigma_v_mps']) ** 2 + scale)
         self.assertGreater(expected - old, 0.5)
         self.assertAlmostEqual(self.spread[key], expected, delta=0.1 * expected)
 

@@ -64,6 +64,10 @@ struct MotionParams {
   /// accelerations at once, while the road and chamfer factors select the particles whose s
   /// undoes VO's scale error. 0: s stays as it is (1), the plain VO speed.
   double sigma_vo_scale = 0.0;
+  /// Std dev of s about 1 at initialization (known and global), clipped to the bounds. With a
+  /// wide start and a slow walk the map picks the scale early and the choice then holds
+  /// through stretches where the map cannot tell positions along the road apart.
+  double sigma_vo_scale_init = 0.0;
   double vo_scale_min = 0.8;   ///< lower bound of s
   double vo_scale_max = 1.25;  ///< upper bound of s
 };

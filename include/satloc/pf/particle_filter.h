@@ -157,6 +157,8 @@ class ParticleFilter {
   void resampleKeepingHypotheses(const std::vector<double>& w);
   std::vector<int32_t> kldChildren(const std::vector<double>& w);
   void startFrom(double stamp);
+  /// Each particle's VO scale factor at initialization: N(1, sigma_vo_scale_init), clipped.
+  void drawVoScales();
   Pose2 randomRoadPose(std::mt19937_64& rng) const;
 
   PfParams params_;

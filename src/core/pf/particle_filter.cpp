@@ -66,7 +66,8 @@ void validate(const PfParams& p) {
   require(p.motion.nominal_dt_s > 0.0, "motion.nominal_dt_s must be > 0");
   require(p.motion.vo_gain >= 0.0 && p.motion.vo_gain <= 1.0, "motion.vo_gain must be in [0, 1]");
   require(p.motion.vo_gain_v >= 0.0 && p.motion.vo_gain_v <= 1.0, "motion.vo_gain_v must be in [0, 1]");
-  require(p.motion.sigma_vo_scale >= 0.0, "motion.sigma_vo_scale must be >= 0");
+  require(p.motion.sigma_vo_scale >= 0.0 && p.motion.sigma_vo_scale_init >= 0.0,
+          "motion.sigma_vo_scale and sigma_vo_scale_init must be >= 0");
   require(p.motion.vo_scale_min > 0.0 && p.motion.vo_scale_min <= 1.0 && p.motion.vo_scale_max >= 1.0,
           "motion.vo_scale_min must be in (0, 1] and motion.vo_scale_max >= 1");
   const WeightParams& w = p.weight;
@@ -144,8 +145,16 @@ void ParticleFilter::initKnown(double stamp, const Pose2& mean, const Eigen::Mat
     particles_.theta[i] = wrapAngle(mean.theta + d.z());
     particles_.v[i] = v;
   }
-  particles_.vo_scale.assign(count, 1.0);
+  drawVoScales();
   startFrom(stamp);
+}
+
+void ParticleFilter::drawVoScales() {
+  const MotionParams& m = params_.motion;
+  particles_.vo_scale.assign(particles_.size(), 1.0);
+  if (m.sigma_vo_scale_init <= 0.0) return;
+  std::normal_distribution<double> normal(1.0, m.sigma_vo_scale_init);
+  for (double& s : particles_.vo_scale) s = std::min(m.vo_scale_max, std::max(m.vo_scale_min, normal(rng_)));
 }
 
 Pose2 ParticleFilter::randomRoadPose(std::mt19937_64& rng) const {
@@ -184,7 +193,7 @@ void ParticleFilter::initGlobal(double stamp, double v, std::size_t count) {
     particles_.theta[i] = p.theta;
     particles_.v[i] = v;
   }
-  particles_.vo_scale.assign(count, 1.0);
+  drawVoScales();
   startFrom(stamp);
 }
 

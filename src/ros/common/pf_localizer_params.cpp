@@ -22,6 +22,7 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("vo_gain", m.vo_gain, m.vo_gain);
   pnh.param("vo_gain_v", m.vo_gain_v, m.vo_gain_v);
   pnh.param("sigma_vo_scale", m.sigma_vo_scale, m.sigma_vo_scale);
+  pnh.param("sigma_vo_scale_init", m.sigma_vo_scale_init, m.sigma_vo_scale_init);
   pnh.param("vo_scale_min", m.vo_scale_min, m.vo_scale_min);
   pnh.param("vo_scale_max", m.vo_scale_max, m.vo_scale_max);
   pf::WeightParams& w = core->pf.weight;
