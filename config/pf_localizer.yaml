@@ -20,7 +20,8 @@ init_speed: -1.0               # m/s, the particles' starting speed; < 0: that o
 particles_known: 2000          # particles of a known start (fixed count unless kld)
 particles_global: 50000        # particles spread over the road for a global start
 # Global localization starts softer: the chamfer scale and noise below replace s_I, sigma_theta_rad
-# and sigma_v_mps, VO is the speed control (vo_gain_v 1) and the VO factor is off, until the whole
+# and sigma_v_mps, VO is the speed control (vo_gain_v 1; each particle's VO scale factor s stays at
+# its start value) and the VO factor is off, until the whole
 # cloud's position std dev is under global_until_sigma (m).
 # Sharper values let lucky wrong particles win before the road's shape has told them apart.
 global_s_I: 0.3                # the chamfer scale s_I of the global phase
@@ -45,6 +46,24 @@ global_kld: true               # KLD-sampling after the global phase, so the 50k
 #   error 6.4 m against 0.13 m), and with vo_gain_v 0 urban drifts 4.5-5 m along the road while
 #   the car slows down for a turn (100 s). global_until_frames 50 left urban a 3.2 deg heading
 #   jump where the phase ended (seed 2); sigma_theta_rad 0.004 was worse everywhere.
+# - the same with the VO scale speed model instead of plain vo_gain_v 1 (vo_gain_v 1 with
+#   sigma_vo_scale, sigma_vo_scale_init below): no setting passes both urban and pf_localizer.test.
+#   sigma_vo_scale 0.0005 with sigma_vo_scale_init 0.03 meets every figure on the recordings:
+#   urban 9.7-12.5 s, ATE 0.69-0.71 m, max 3.13-3.47 m, heading max 1.65-1.70 deg; demo 6.4-7.0 s,
+#   ATE 0.39-0.41 m, max 1.04-1.05 m, heading max 0.60-0.77 deg; paper_2km --init known ATE
+#   0.32-0.51 m, max 1.16-1.43 m, heading max 0.75-0.76 deg, smoothed ATE 0.32-0.41 m; but
+#   pf_localizer.test (VO 3 % long) ends 1.5 m off with seed 1 and 8.7 m and 13.8 m off with
+#   seeds 2 and 3: early on, with few features, the wide start locks in a wrong pairing of
+#   position and s, and the slow walk cannot undo it (sigma_vo_scale 0.001: 14.4 m, 8.3 m;
+#   0.001 with sigma_vo_scale_init 0.01: 1.7, 12.1, 11.4 m; 0.002 with 0.03: 5.7 m, 2.9 m). Without the
+#   wide start, the walk that passes pf_localizer.test (0.003: final 1.96, 0.93, 1.44 m, seeds 1-3;
+#   0.005 and 0.01 pass too) drifts on urban: 0.002 and 0.005 (0.003 with chamfer_background 0.5
+#   or 1.0, or s_I 0.2) converge only after 103 s, 0.001 keeps
+#   convergence at 11 s but has max 4.6 m and heading max 2.6 deg (seed 1). At 90-105 s of urban
+#   the map cannot tell the truth from a pose 2 m behind it (diagnose: the truth's frame
+#   likelihood beats that of the pose 2 m behind in only 27 % of the frames at 93-96 s and 99-105 s),
+#   and a walk fast enough to learn a 3 % scale in 20 s lets the cloud's s follow that (0.955-0.96
+#   at 100-102 s, 3.6 m behind), where s fixed at 1 stays within 1.4 m.
 road_heading_share: 0.0        # share of the poses drawn on the road (global start, recovery) that take the road's direction, either way
 road_heading_sigma_rad: 0.1    # rad; heading noise about the road's direction
 global_hypotheses: false       # in the global phase, resample each hypothesis with its own total weight (a lighter right one survives)
@@ -90,6 +109,7 @@ vo_gain_v: 0.0                 # speed: 0 the paper's random walk, which keeps a
 sigma_vo_scale: 0.0            # per nominal frame; random walk of each particle's VO scale factor s, whose speed
                                # follows s times the VO speed (with vo_gain_v 1: VO's accelerations at once, and the
                                # map selects the s that undoes VO's scale error); 0: s stays 1
+sigma_vo_scale_init: 0.0       # std dev of s about 1 at initialization (known and global); see the urban aids
 vo_scale_min: 0.8              # bounds of s
 vo_scale_max: 1.25
 
