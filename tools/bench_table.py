@@ -27,7 +27,10 @@ BOUNDS = {
     ('maps', 'peak_rss_mb'): ('<=', 1536, 'issue 4'),
     ('stereo', 'sim.mr_sgbm.density_road_pct'): ('>=', 95, 'issue 5'),
     ('stereo', 'sim.mr_sgbm.bad3_pct'): ('<=', 5, 'issue 5'),
-    ('stereo', '*.mr_sgbm.ms_median'): ('<=', 100, 'issue 5 (1024x768)'),
+    # The bound is for a 1024x768 frame: the simulated frames and the resized timing pair,
+    # not the full-size Middlebury and KITTI images (1282x1110, 1242x375).
+    ('stereo', 'sim.mr_sgbm.ms_median'): ('<=', 100, 'issue 5 (1024x768)'),
+    ('stereo', 'timing_1024x768.mr_sgbm_ms_median'): ('<=', 100, 'issue 5 (1024x768)'),
     ('stereo', 'kitti06.ground_tilt_deg'): ('<=', 3, 'issue 5'),
     ('stereo', 'kitti06.ground_height_m'): ('in', (1.55, 1.75), 'issue 5'),
     ('vo', 'paper_2km.kitti_t_err_pct'): ('<=', 2.0, 'issue 6'),

@@ -134,3 +134,17 @@ def test_make_dataset_writes_the_drive_through_a_partial_folder_and_keeps_it(tmp
     r = _dataset('ci_small', other)
     assert r.returncode == 2 and 'holds no complete drive' in r.stderr
     assert sorted(p.name for p in other.iterdir()) == ['notes.txt']
+
+
+def test_the_stereo_time_bound_applies_to_1024x768_frames_only(tmp_path):
+    # issue 5 bounds the time of a 1024x768 frame; the full-size Middlebury pair has no bound
+    (tmp_path / 'stereo.json').write_text(json.dumps({
+        'sim': {'mr_sgbm': {'ms_median': 150.0}}, 'timing_1024x768': {'mr_sgbm_ms_median': 60.0},
+        'middlebury_aloe': {'mr_sgbm': {'ms_median': 350.0}}}))
+    rows = {}
+    for line in bench_table.table(str(tmp_path)).splitlines()[1:]:
+        parts = line.split()
+        rows[parts[1]] = line
+    assert rows['sim.mr_sgbm.ms_median'].rstrip().endswith('NOT MET')
+    assert rows['timing_1024x768.mr_sgbm_ms_median'].rstrip().endswith('ok')
+    assert rows['middlebury_aloe.mr_sgbm.ms_median'].rstrip().endswith('350')
