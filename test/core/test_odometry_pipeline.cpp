@@ -169,6 +169,32 @@ TEST(OdometryPipeline, BlankFrameIsLostPredictedAndRecovered) {
   EXPECT_LT((vo.pose().translation() - d.poses.back().translation()).norm(), 0.01 * (frames - 1));
 }
 
+// A second of lost frames (a tunnel, glare) is bridged at the last tracked velocity. The
+// filter's own prediction carries its acceleration too: at the start of a turn it went on
+// turning faster and faster, 40 degrees in a second on ci_small's fault suite.
+TEST(OdometryPipeline, LostFramesAreBridgedAtTheLastTrackedVelocity) {
+  const satloc_test::Scene& scene = the_scene();
+  odo::StereoOdometry vo(bumblebee2());
+  const cv::Mat blank(kSize, CV_8UC1, cv::Scalar(128));
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  odo::FrameResult r;
+  for (int k = 0; k < 6; ++k) {  // the turn sharpens: 0, 0.4, 0.8, ... 2.0 degrees a frame
+    if (k > 0) pose = pose * increment(1.0, 0.0, 0.4 * k);
+    const auto pair = render_pair(scene, bumblebee2(), kSize, pose);
+    r = vo.process(pair.first, pair.second, 0.1 * k);
+    ASSERT_FALSE(r.lost) << "frame " << k;
+  }
+  const double rate_deg = -r.velocity[4] * 0.1 * 180.0 / M_PI;  // the tracked yaw rate, degrees a frame
+  EXPECT_GT(rate_deg, 1.0);
+  std::vector<double> steps;
+  for (int k = 6; k < 16; ++k) {
+    r = vo.process(blank, blank, 0.1 * k);
+    ASSERT_TRUE(r.lost) << "frame " << k;
+    steps.push_back(yaw_deg(r.increment));
+  }
+  for (const double step : steps) EXPECT_NEAR(step, rate_deg, 0.01);
+}
+
 // The urban drive's catastrophic steps (bench/vo_frames.py + satloc_vo_replay): a turn ends,
 // the constant-acceleration prediction keeps turning, the narrow windows miss the true
 // positions by more than their radius, and what matches inside them is a periodic facade one

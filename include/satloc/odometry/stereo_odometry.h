@@ -128,6 +128,10 @@ class StereoOdometry {
   double reference_stamp_ = 0.0;
   double last_stamp_ = 0.0;
   int lost_in_row_ = 0;
+  /// The filtered velocity at the last frame that was tracked: a loss is bridged at this
+  /// constant velocity. The filter's own prediction also carries its acceleration (the jerk
+  /// model), which over a second of lost frames (a tunnel, glare) had turned the car by 40 deg.
+  Vector6d bridge_velocity_ = Vector6d::Zero();
   Eigen::Isometry3d reference_pose_ = Eigen::Isometry3d::Identity();
   Matrix6d reference_pose_covariance_ = Matrix6d::Zero();
   Eigen::Isometry3d pose_ = Eigen::Isometry3d::Identity();

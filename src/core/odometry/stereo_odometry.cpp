@@ -32,6 +32,7 @@ void StereoOdometry::reset() {
   kf_.reset();
   has_reference_ = false;
   lost_in_row_ = 0;
+  bridge_velocity_ = Vector6d::Zero();
   reference_ = StereoFrame();
   pose_ = reference_pose_ = Eigen::Isometry3d::Identity();
   pose_covariance_ = reference_pose_covariance_ = Matrix6d::Zero();
@@ -144,11 +145,13 @@ FrameResult StereoOdometry::process(const cv::Mat& left, const cv::Mat& right, d
       pose_covariance_ = A * reference_pose_covariance_ * A.transpose() + est.covariance;
       result.covariance = est.covariance;
       lost_in_row_ = 0;
+      bridge_velocity_ = kf_.velocity();
       set_reference(curr, stamp);
     } else {
-      // Lost: integrate the filter's prediction; its growing covariance says how unsure it is.
+      // Lost: integrate the last tracked velocity; the filter's growing covariance says how
+      // unsure that is.
       result.lost = true;
-      const Eigen::Isometry3d step = velocity_to_increment(kf_.velocity(), result.dt);
+      const Eigen::Isometry3d step = velocity_to_increment(bridge_velocity_, result.dt);
       const Matrix6d A = adjoint(step.inverse());
       result.covariance = kf_.velocity_covariance() * result.dt * result.dt;
       pose_ = pose_ * step;
