@@ -9,7 +9,10 @@ publish_tf: true              # broadcast odom -> base_link (turn off when anoth
 approximate_sync: false       # pair the 4 topics by ApproximateTime instead of ExactTime
 queue_size: 5                 # synchronizer queue length (messages)
 max_stamp_difference: 0.005   # s; a larger left/right stamp gap is an unsynced pair: error, frame skipped
-max_time_jump: 1.0            # s; a larger forward gap between frames, or any backward step, resets the odometry
+max_time_jump: 1.0            # s; a larger gap between frames, forward or back, restarts the odometry (odom stays
+                              # continuous); a pair up to this much older than the last (out of order) is dropped
+drop_frozen: true             # drop a pair whose left image repeats the last one byte for byte (a hung camera); a
+                              # noise-free simulated camera at rest does that too: set false for one
 max_row_disparity: 1.5        # px; a larger median row offset of left/right matches warns "not rectified"
 tf_timeout: 1.0               # s; wait for the camera extrinsics at each attempt
 

@@ -75,6 +75,7 @@ void VisualOdometry::readParameters() {
   pnh_.param("queue_size", p.queue_size, p.queue_size);
   pnh_.param("max_stamp_difference", p.max_stamp_difference, p.max_stamp_difference);
   pnh_.param("max_time_jump", p.max_time_jump, p.max_time_jump);
+  pnh_.param("drop_frozen", p.drop_frozen, p.drop_frozen);
   pnh_.param("max_row_disparity", p.max_row_disparity, p.max_row_disparity);
   pnh_.param("tf_timeout", p.tf_timeout, p.tf_timeout);
   odometry::OdometryParams& c = p.core;
@@ -188,7 +189,15 @@ void VisualOdometry::onPair(const sensor_msgs::ImageConstPtr& left, const sensor
   const ros::Time stamp = left->header.stamp;
   if (vo_ && !last_stamp_.isZero()) {
     const double step = (stamp - last_stamp_).toSec();
-    if (step == 0.0) return;  // the same pair again
+    if (step == 0.0) {
+      ROS_WARN_THROTTLE(5.0, "visual_odometry: a second pair stamped %.3f (a duplicate): dropped", stamp.toSec());
+      return;
+    }
+    if (step < 0.0 && -step <= params_.max_time_jump) {
+      ROS_WARN_THROTTLE(5.0, "visual_odometry: the pair stamped %.3f is %.3f s older than the last one (out of order): "
+                        "dropped", stamp.toSec(), -step);
+      return;
+    }
     if (step < 0.0 || step > params_.max_time_jump) {
       ROS_WARN("visual_odometry: time jumped by %.3f s (limit -0 / +%.3f s): resetting the odometry", step,
                params_.max_time_jump);
@@ -202,7 +211,19 @@ void VisualOdometry::onPair(const sensor_msgs::ImageConstPtr& left, const sensor
       vo_.reset();
     }
   }
-  if (!vo_) vo_ = std::make_unique<odometry::StereoOdometry>(camera, params_.core);
+  // A camera that hangs can repeat its last image under new stamps: VO would see a car at rest.
+  const std::size_t digest =
+      std::hash<std::string_view>()({reinterpret_cast<const char*>(left->data.data()), left->data.size()});
+  if (params_.drop_frozen && vo_ && digest == last_left_digest_) {
+    ROS_WARN_THROTTLE(5.0, "visual_odometry: the pair stamped %.3f has the very pixels of the last one (a frozen "
+                      "camera?): dropped", stamp.toSec());
+    return;
+  }
+  last_left_digest_ = digest;
+  if (!vo_) {
+    vo_ = std::make_unique<odometry::StereoOdometry>(camera, params_.core);
+    restart_odom_T_base_ = last_odom_T_base_;  // a restart carries on from where odom was
+  }
   odometry::FrameResult result;
   try {
     const cv_bridge::CvImageConstPtr l = cv_bridge::toCvShare(left, enc::MONO8);
@@ -230,9 +251,11 @@ void VisualOdometry::onPair(const sensor_msgs::ImageConstPtr& left, const sensor
 
 void VisualOdometry::publish(const odometry::FrameResult& result, const ros::Time& stamp,
                              const std::string& camera_frame) {
-  // odom is base_link at the first frame: odom_T_base = B * pose * B^-1, B = base_T_camera.
+  // odom is base_link at the first frame: odom_T_base = B * pose * B^-1, B = base_T_camera;
+  // after a reset, that composed onto where odom was (restart_odom_T_base_).
   const Eigen::Isometry3d& B = base_from_camera_;
-  const Eigen::Isometry3d odom_T_base = B * result.pose * B.inverse();
+  const Eigen::Isometry3d odom_T_base = restart_odom_T_base_ * B * result.pose * B.inverse();
+  last_odom_T_base_ = odom_T_base;
   const odometry::Matrix6d AdB = odometry::adjoint(B);
 
   nav_msgs::Odometry odom;
@@ -250,6 +273,12 @@ void VisualOdometry::publish(const odometry::FrameResult& result, const ros::Tim
   odom.twist.twist.angular.y = twist[4];
   odom.twist.twist.angular.z = twist[5];
   copy_covariance(AdB * result.velocity_covariance * AdB.transpose(), odom.twist.covariance);
+  // The first frame after a start or a reset has no motion: its twist is unknown, which the
+  // covariance says with -1 on the diagonal (sensor_msgs/Imu's convention for "not available").
+  // pf_localizer then predicts the step into it from the particles' own speeds.
+  if (result.first) {
+    for (int i = 0; i < 6; ++i) odom.twist.covariance[i * 7] = -1.0;
+  }
   odom_pub_.publish(odom);
 
   if (params_.publish_tf) {
@@ -285,6 +314,7 @@ void VisualOdometry::publish(const odometry::FrameResult& result, const ros::Tim
 bool VisualOdometry::reset(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& response) {
   vo_.reset();
   last_stamp_ = ros::Time();
+  last_odom_T_base_ = Eigen::Isometry3d::Identity();
   frames_ = lost_frames_ = 0;
   response.success = true;
   response.message = "visual_odometry reset: the next pair starts again at the odom origin";

@@ -204,14 +204,22 @@ class VisualOdometryTest(unittest.TestCase):
         odom2 = self.wait_odometry(stamp2)
         self.assertAlmostEqual(odom2.pose.pose.position.x, STEP_M, delta=0.03)
 
-    def test_3_time_jump_resets(self):
+    def test_3_time_jump_resets_and_odom_stays_continuous(self):
         t0 = self.stamp0 + rospy.Duration(200.0)
+        odoms = []
         for k, dt in ((0, 0.0), (1, 0.1), (2, 5.0)):  # 4.9 s gap > max_time_jump
             stamp = t0 + rospy.Duration(dt)
             self.publish(k, stamp)
-            odom = self.wait_odometry(stamp)
-            self.assertIsNotNone(odom)
-        self.assertAlmostEqual(odom.pose.pose.position.x, 0.0, places=9)
+            odoms.append(self.wait_odometry(stamp))
+            self.assertIsNotNone(odoms[-1])
+        before, after = odoms[1], odoms[2]
+        # The odometry restarted (the twist is unknown: -1 on the diagonal), from where odom was
+        # (REP 105: odom is continuous), not from the origin.
+        self.assertEqual([after.twist.covariance[7 * i] for i in range(6)], [-1.0] * 6)
+        self.assertGreater(before.twist.covariance[0], 0.0)
+        self.assertAlmostEqual(after.pose.pose.position.x, before.pose.pose.position.x, places=6)
+        self.assertAlmostEqual(after.pose.pose.position.y, before.pose.pose.position.y, places=6)
+        self.assertAlmostEqual(before.pose.pose.position.x - odoms[0].pose.pose.position.x, STEP_M, delta=0.03)
 
     def test_4_unrectified_pair_warns(self):
         t0 = self.stamp0 + rospy.Duration(300.0)

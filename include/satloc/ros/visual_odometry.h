@@ -35,7 +35,8 @@ struct VisualOdometryParams {
   bool approximate_sync = false;          ///< ApproximateTime instead of ExactTime pairing
   int queue_size = 5;                     ///< synchronizer queue (messages)
   double max_stamp_difference = 0.005;    ///< larger left/right stamp gap = unsynced pair (s)
-  double max_time_jump = 1.0;             ///< a larger forward gap, or any backward step, resets (s)
+  double max_time_jump = 1.0;             ///< a larger gap, forward or back, resets (s); a smaller step back drops the pair
+  bool drop_frozen = true;                ///< drop a pair whose left image repeats the last one byte for byte
   double max_row_disparity = 1.5;         ///< larger median row offset of stereo matches warns (px)
   double tf_timeout = 1.0;                ///< wait for the camera extrinsics per attempt (s)
   odometry::OdometryParams core;          ///< the core pipeline's parameters
@@ -78,7 +79,12 @@ class VisualOdometry {
   std::unique_ptr<odometry::StereoOdometry> vo_;
   bool have_extrinsics_ = false;
   Eigen::Isometry3d base_from_camera_ = Eigen::Isometry3d::Identity();
+  /// odom -> base_link of the last published frame, and where a restarted odometry continues
+  /// from: odom stays continuous across a reset (REP 105), only ~reset returns to the origin.
+  Eigen::Isometry3d last_odom_T_base_ = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d restart_odom_T_base_ = Eigen::Isometry3d::Identity();
   ros::Time last_stamp_;
+  std::size_t last_left_digest_ = 0;  ///< hash of the last left image's bytes: a frozen camera repeats it
   int frames_ = 0;
   int lost_frames_ = 0;
 };
