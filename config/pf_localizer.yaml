@@ -76,6 +76,18 @@ max_hypotheses: 100            # at most this many hypotheses (the heaviest) are
 # --- Timing.
 transform_tolerance: 0.1       # s; map -> odom is future-dated by this, as amcl does
 max_vo_gap: 0.5                # s; a longer gap between VO messages is reported (the motion noise grows with it)
+max_time_jump_back: 1.0        # s; VO older than the last frame by more (a bag loop, a clock set back) restarts the time line:
+                               # the trajectories so far go to trajectory_pf_*.before_<stamp>.tum and the filter carries on
+                               # around its last estimate (after a loop, send initialpose or use global localization);
+                               # a smaller step back (out of order) is dropped
+# A VO step that cannot be trusted is taken as unobserved: the particles move by their own
+# speeds and the motion noise, without the VO factor. That is the step into a frame whose
+# twist covariance is -1 (visual_odometry restarted, after a gap or a rejected frame), and
+# any step faster than these (another VO that jumps back to its origin when it resets).
+max_vo_speed: 70.0             # m/s
+max_vo_yaw_rate: 3.0           # rad/s
+sigma_accel_unobserved: 1.0    # m/s^2; across an unobserved step the speed changes by N(0, (this * dt)^2)
+sigma_yaw_rate_unobserved: 0.1 # rad/s; and the heading by N(0, (this * dt)^2)
 features_timeout: 1.0          # s of VO time that a frame waits for its top view before it is weighed without one (above the
                                # top view's p95 latency at rate 1 on paper_2km, 0.6 s: with 0.3 late views were lost to the filter)
 stamp_tolerance: 0.005         # s; top view and VO stamps closer than this belong to one frame

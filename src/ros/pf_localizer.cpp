@@ -8,6 +8,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <stdexcept>
 
@@ -132,7 +133,8 @@ void PfLocalizer::onOdometry(const nav_msgs::OdometryConstPtr& msg) {
                        msg->header.stamp.toSec());
     return;
   }
-  pending_.push_back({msg->header.stamp.toSec(), msg->header.stamp, {p.position.x, p.position.y, yawOf(p.orientation)}});
+  pending_.push_back({msg->header.stamp.toSec(), msg->header.stamp, {p.position.x, p.position.y, yawOf(p.orientation)},
+                      msg->twist.covariance[0] < 0.0});
   processQueue();
 }
 
@@ -184,6 +186,10 @@ void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGrid
     return;
   }
   const double dt = frame.stamp - last_frame_->stamp;
+  if (dt < -params_.max_time_jump_back_s) {
+    restartTimeLine(frame, -dt);
+    return;
+  }
   if (!(dt > 0.0)) {
     ROS_WARN_THROTTLE(5.0, "pf_localizer: vo/odometry at %.3f is not after the previous message (%.3f); dropped",
                       frame.stamp, last_frame_->stamp);
@@ -196,6 +202,12 @@ void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGrid
   pf::FrameInput in;
   in.stamp = frame.stamp;
   in.step = stepBetween(last_frame_->odom, frame.odom, dt);
+  const std::string untrusted = untrustedStep(frame, in.step);
+  if (!untrusted.empty()) {
+    ROS_WARN_THROTTLE(5.0, "pf_localizer: the VO step into %.3f is unobserved (%s): the particles move by their own "
+                      "speeds", frame.stamp, untrusted.c_str());
+    in.step = {dt, 0.0, 0.0, false};
+  }
   last_frame_ = frame;
   if (!localizer_->initialized()) {
     if (maybeInitialize(frame.stamp)) publish(frame.time);
@@ -216,6 +228,22 @@ void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGrid
   }
   ++frames_;
   publish(frame.time);
+}
+
+std::string PfLocalizer::untrustedStep(const Frame& frame, const pf::OdometryStep& step) const {
+  char text[160];
+  if (frame.restart) return "visual_odometry restarted";
+  if (std::abs(step.dd_obs) > params_.max_vo_speed_mps * step.dt) {
+    std::snprintf(text, sizeof text, "a jump of %.1f m in %.2f s, over ~max_vo_speed %.0f m/s", std::abs(step.dd_obs),
+                  step.dt, params_.max_vo_speed_mps);
+    return text;
+  }
+  if (std::abs(step.dtheta_obs) > params_.max_vo_yaw_rate * step.dt) {
+    std::snprintf(text, sizeof text, "a turn of %.2f rad in %.2f s, over ~max_vo_yaw_rate %.1f rad/s",
+                  std::abs(step.dtheta_obs), step.dt, params_.max_vo_yaw_rate);
+    return text;
+  }
+  return "";
 }
 
 void PfLocalizer::addObservations(pf::FrameInput* in, const nav_msgs::OccupancyGridConstPtr& features) {
@@ -389,12 +417,19 @@ void PfLocalizer::publishDiagnostics(double stamp) {
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eigen(Eigen::Matrix2d(cov.topLeftCorner<2, 2>()));
   const double sigma = std::sqrt(std::max(0.0, eigen.eigenvalues().maxCoeff()));
   const bool converged = sigma < params_.converged_sigma_m;
+  const std::size_t count = localizer_->filter().particles().size();
+  const bool off_map = have_map_ && count > 0 && 2 * s.off_map > count;
+  if (off_map) {
+    const pf::Pose2 pose = localizer_->online();
+    ROS_WARN_THROTTLE(10.0, "pf_localizer: off the map at [%.1f, %.1f] (%zu of %zu particles outside it): no road or "
+                      "satellite factor there, predicting from VO alone", pose.x, pose.y, s.off_map, count);
+  }
   diagnostic_msgs::DiagnosticArray array;
   array.header.stamp = ros::Time(stamp);
   diagnostic_msgs::DiagnosticStatus status;
   status.name = "pf_localizer";
-  status.level = converged ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
-  status.message = converged ? "converged" : "not converged";
+  status.level = converged && !off_map ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
+  status.message = off_map ? "off the map" : converged ? "converged" : "not converged";
   status.values = {kv("ess", std::to_string(s.ess)),
                    kv("particles", std::to_string(localizer_->filter().particles().size())),
                    kv("converged", converged ? "true" : "false"),
@@ -428,13 +463,37 @@ bool PfLocalizer::saveTrajectory(std_srvs::Trigger::Request&, std_srvs::Trigger:
   return true;
 }
 
-std::string PfLocalizer::save() {
+void PfLocalizer::restartTimeLine(const Frame& frame, double back_s) {
+  std::string kept = "the filter was not initialized";
+  if (localizer_->initialized()) {
+    char suffix[48];
+    std::snprintf(suffix, sizeof suffix, ".before_%.3f", frame.stamp);
+    const std::string error = params_.output_dir.empty() ? "" : save(suffix);
+    kept = params_.output_dir.empty() ? "no ~output_dir to keep the trajectories in"
+           : error.empty()            ? "the trajectories so far are in trajectory_pf_*" + std::string(suffix) + ".tum"
+                                      : "keeping the trajectories so far failed: " + error;
+    try {
+      localizer_->initKnown(frame.stamp, localizer_->online(), localizer_->onlineCovariance() +
+                            Eigen::Matrix3d(Eigen::Vector3d(1.0, 1.0, 0.01).asDiagonal()),
+                            params_.init_speed_mps, static_cast<std::size_t>(params_.particles_known));
+    } catch (const std::exception& e) {
+      ROS_ERROR("pf_localizer: restarting around the last estimate failed: %s", e.what());
+    }
+  }
+  ROS_WARN("pf_localizer: time jumped back by %.2f s to %.3f (a bag loop or a clock set back): the time line restarts "
+           "around the last estimate; %s", back_s, frame.stamp, kept.c_str());
+  last_frame_ = frame;
+  path_.poses.clear();
+  if (localizer_->initialized()) publish(frame.time);
+}
+
+std::string PfLocalizer::save(const std::string& suffix) {
   if (params_.output_dir.empty()) return "parameter ~output_dir is not set";
   if (!localizer_->initialized()) return "the filter is not initialized yet: no trajectory";
   try {
     std::filesystem::create_directories(params_.output_dir);
-    localizer_->writeTrajectories(params_.output_dir + "/trajectory_pf_online.tum",
-                                  params_.output_dir + "/trajectory_pf_smoothed.tum");
+    localizer_->writeTrajectories(params_.output_dir + "/trajectory_pf_online" + suffix + ".tum",
+                                  params_.output_dir + "/trajectory_pf_smoothed" + suffix + ".tum");
   } catch (const std::exception& e) {
     return e.what();
   }

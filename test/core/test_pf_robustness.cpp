@@ -198,3 +198,53 @@ TEST(PfDeterminism, SameSeedSameParticlesWhateverTheThreadCount) {
   EXPECT_EQ(b.y, c.y);
   EXPECT_EQ(b.log_weight, c.log_weight);
 }
+
+// A VO step that VO did not see (it restarted across a gap, or jumped back to its origin):
+// the particles move by their own speeds and headings, and the step's garbage motion neither
+// moves nor weighs them.
+TEST(PfUnobservedStep, ParticlesMoveByTheirOwnSpeedAndTheVoFactorIsLeftOut) {
+  PfParams p = quietParams();
+  p.motion.vo_gain = p.motion.vo_gain_v = 1.0;  // observed, the step would set heading and speed
+  p.motion.sigma_accel_unobserved = p.motion.sigma_yaw_rate_unobserved = 0.0;
+  ParticleFilter pf(p);
+  pf.initKnown(0.0, {0.0, 0.0, 0.3}, Eigen::Vector3d(4.0, 4.0, 0.01).asDiagonal(), 12.0, 500);
+  const Particles before = pf.particles();
+  OdometryStep jump{2.0, 97.0, 1.2};  // 97 m and 1.2 rad in 2 s: VO back at its origin
+  jump.observed = false;
+  pf.predict(2.0, jump);
+  const Particles& after = pf.particles();
+  for (std::size_t i = 0; i < after.size(); ++i) {
+    EXPECT_NEAR(after.theta[i], before.theta[i], 1e-12);
+    EXPECT_NEAR(after.v[i], 12.0, 1e-12);
+    EXPECT_NEAR(after.x[i], before.x[i] + 24.0 * std::cos(before.theta[i]), 1e-9);
+    EXPECT_NEAR(after.y[i], before.y[i] + 24.0 * std::sin(before.theta[i]), 1e-9);
+  }
+  const std::vector<double> w = pf.weights();
+  for (double wi : w) EXPECT_NEAR(wi, 1.0 / 500.0, 1e-12);  // no VO factor: the weights stay equal
+  const Particles unobserved = after;
+  jump.observed = true;  // the same step observed: it sets the heading change and the speed
+  pf.predict(4.0, jump);
+  EXPECT_NEAR(pf.particles().theta[0], unobserved.theta[0] + 1.2, 1e-9);
+  EXPECT_NEAR(pf.particles().v[0], 48.5, 1e-9);
+}
+
+// Across an unobserved step the spread is physical: speed sd = sigma_accel dt, heading sd =
+// sigma_yaw_rate dt (a 5 s gap at 15 m/s: 5 m/s and 0.5 rad with the defaults).
+TEST(PfUnobservedStep, TheSpreadGrowsWithThePhysicalRates) {
+  PfParams p;
+  ParticleFilter pf(p);
+  pf.initKnown(0.0, {0.0, 0.0, 0.0}, Eigen::Vector3d(1e-6, 1e-6, 1e-8).asDiagonal(), 15.0, 20000);
+  OdometryStep gap{5.0, 0.0, 0.0};
+  gap.observed = false;
+  pf.predict(5.0, gap);
+  const Particles& P = pf.particles();
+  double mv = 0, mt = 0, vv = 0, vt = 0;
+  for (std::size_t i = 0; i < P.size(); ++i) mv += P.v[i] / P.size(), mt += P.theta[i] / P.size();
+  for (std::size_t i = 0; i < P.size(); ++i) {
+    vv += (P.v[i] - mv) * (P.v[i] - mv) / P.size();
+    vt += (P.theta[i] - mt) * (P.theta[i] - mt) / P.size();
+  }
+  EXPECT_NEAR(mv, 15.0, 0.1);
+  EXPECT_NEAR(std::sqrt(vv), p.motion.sigma_accel_unobserved * 5.0, 0.1);
+  EXPECT_NEAR(std::sqrt(vt), p.motion.sigma_yaw_rate_unobserved * 5.0, 0.01);
+}

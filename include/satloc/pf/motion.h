@@ -37,6 +37,9 @@ struct OdometryStep {
   double dt = 0.1;           ///< seconds
   double dd_obs = 0.0;       ///< observed distance travelled (m, signed: forward > 0)
   double dtheta_obs = 0.0;   ///< observed yaw change (rad, CCW)
+  /// false: VO did not see this step (it restarted across a gap, or jumped): the particles
+  /// move by their own speeds and the motion noise alone, and the VO factor is left out.
+  bool observed = true;
 };
 
 /// Noise of the prediction (DESIGN §6: theta' = theta + e_theta, v' = v + e_v).
@@ -70,6 +73,14 @@ struct MotionParams {
   double sigma_vo_scale_init = 0.0;
   double vo_scale_min = 0.8;   ///< lower bound of s
   double vo_scale_max = 1.25;  ///< upper bound of s
+  /// Across a step that VO did not see (OdometryStep::observed false), the particles dead-
+  /// reckon with physical noise instead of the exploration noise above: the speed changes by
+  /// N(0, (sigma_accel_unobserved dt)^2) and the heading by N(0, (sigma_yaw_rate_unobserved
+  /// dt)^2). sigma_v_mps's random walk would have spread a 5 s gap at 15 m/s over 90 m, where
+  /// the chamfer factor then settled on a place 10 m off for a minute (demo, the nodelet
+  /// manager killed).
+  double sigma_accel_unobserved = 1.0;     ///< m/s^2
+  double sigma_yaw_rate_unobserved = 0.1;  ///< rad/s
 };
 
 /// Samples the child of `state` (in place) for one step, with the given normal draws
@@ -77,6 +88,14 @@ struct MotionParams {
 inline void predictOne(double* x, double* y, double* theta, double* v, double* vo_scale, const OdometryStep& step,
                        const MotionParams& p, double n_theta, double n_v, double n_s) {
   const double scale = step.dt > 0.0 ? std::sqrt(step.dt / p.nominal_dt_s) : 0.0;
+  if (!step.observed) {
+    const double v0 = *v, dtheta = p.sigma_yaw_rate_unobserved * step.dt * n_theta;
+    *v += p.sigma_accel_unobserved * step.dt * n_v;
+    *x += step.dt * 0.5 * (v0 + *v) * std::cos(*theta + 0.5 * dtheta);
+    *y += step.dt * 0.5 * (v0 + *v) * std::sin(*theta + 0.5 * dtheta);
+    *theta += dtheta;
+    return;
+  }
   *theta += p.vo_gain * step.dtheta_obs + scale * p.sigma_theta_rad * n_theta;
   if (p.sigma_vo_scale > 0.0) {
     *vo_scale = std::min(p.vo_scale_max, std::max(p.vo_scale_min, *vo_scale + scale * p.sigma_vo_scale * n_s));

@@ -44,7 +44,10 @@ class PfLocalizer {
     double stamp;
     ros::Time time;  ///< the same stamp, exact: what pf/pose and the tf carry
     pf::Pose2 odom;  ///< odom -> base_link, planar
+    bool restart = false;  ///< visual_odometry restarted here (twist covariance -1): no step into it
   };
+  /// Why the VO step into frame cannot be trusted ("" = it can); the step is then unobserved.
+  std::string untrustedStep(const Frame& frame, const pf::OdometryStep& step) const;
   void readParameters();
   /// dynamic_reconfigure: applies the new noise and weights, or keeps the old ones if invalid.
   void onReconfigure(PfLocalizerConfig& config, uint32_t level);
@@ -66,7 +69,11 @@ class PfLocalizer {
   void publishDiagnostics(double stamp);
   bool globalLocalization(std_srvs::Empty::Request& request, std_srvs::Empty::Response& response);
   bool saveTrajectory(std_srvs::Trigger::Request& request, std_srvs::Trigger::Response& response);
-  std::string save();
+  /// Writes trajectory_pf_{online,smoothed}<suffix>.tum into ~output_dir; "" or the error.
+  std::string save(const std::string& suffix = "");
+  /// A jump back in time (a bag loop, a clock set back): the trajectories so far are kept
+  /// (save with a suffix) and the filter starts a new time line around its last estimate.
+  void restartTimeLine(const Frame& frame, double back_s);
 
   ros::NodeHandle nh_, pnh_;
   PfLocalizerParams params_;

@@ -38,7 +38,7 @@ void Localizer::initGlobal(double stamp, double v, std::size_t count) {
 void Localizer::update(const FrameInput& in) {
   // The start speed comes from the first regular VO step: a step across a gap (a paused bag,
   // a re-initialization between two drives) averages over the gap and says little.
-  if (speed_from_vo_ && in.step.dt > 0.0 && in.step.dt <= 3.0 * params_.pf.motion.nominal_dt_s) {
+  if (speed_from_vo_ && in.step.observed && in.step.dt > 0.0 && in.step.dt <= 3.0 * params_.pf.motion.nominal_dt_s) {
     filter_.setSpeed(in.step.dd_obs / in.step.dt);
     speed_from_vo_ = false;
   }
@@ -107,6 +107,7 @@ void Localizer::estimate(OdometryStep step) {
   // updates dominate).
   const std::vector<double> w = filter_.weights();
   const Particles& P = filter_.particles();
+  if (!step.observed) step.dtheta_obs = 0.0;  // the modes' own updates find the new heading
   if (step.dt > 0.0 && !w.empty()) {
     double v = 0.0;
     for (std::size_t i = 0; i < P.size(); ++i) v += w[i] * P.v[i];

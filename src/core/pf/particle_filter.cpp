@@ -64,6 +64,8 @@ void validate(const PfParams& p) {
   require(p.motion.sigma_theta_rad >= 0.0, "motion.sigma_theta_rad must be >= 0");
   require(p.motion.sigma_v_mps >= 0.0, "motion.sigma_v_mps must be >= 0");
   require(p.motion.nominal_dt_s > 0.0, "motion.nominal_dt_s must be > 0");
+  require(p.motion.sigma_accel_unobserved >= 0.0 && p.motion.sigma_yaw_rate_unobserved >= 0.0,
+          "motion.sigma_accel_unobserved and motion.sigma_yaw_rate_unobserved must be >= 0");
   require(p.motion.vo_gain >= 0.0 && p.motion.vo_gain <= 1.0, "motion.vo_gain must be in [0, 1]");
   require(p.motion.vo_gain_v >= 0.0 && p.motion.vo_gain_v <= 1.0, "motion.vo_gain_v must be in [0, 1]");
   require(p.motion.sigma_vo_scale >= 0.0 && p.motion.sigma_vo_scale_init >= 0.0,
@@ -226,7 +228,7 @@ void ParticleFilter::predict(double stamp, const OdometryStep& step) {
       const double n_v = normal(rng), n_theta = normal(rng), n_s = scale_walk ? normal(rng) : 0.0;
       predictOne(&P.x[i], &P.y[i], &P.theta[i], &P.v[i], &P.vo_scale[i], step, mp, n_theta, n_v, n_s);
       double lw = 0.0;
-      if (wp.vo_weight > 0.0) {
+      if (wp.vo_weight > 0.0 && step.observed) {
         // DESIGN §6: dtheta_i = (theta_i - theta_j) - dtheta_obs, dd_i = dt v_i - dd_obs.
         const double dtheta = (P.theta[i] - theta_parent) - step.dtheta_obs;
         const double dd = step.dt * P.v[i] - step.dd_obs;

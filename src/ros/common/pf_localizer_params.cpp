@@ -19,6 +19,8 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("sigma_theta_rad", m.sigma_theta_rad, m.sigma_theta_rad);
   pnh.param("sigma_v_mps", m.sigma_v_mps, m.sigma_v_mps);
   pnh.param("nominal_dt_s", m.nominal_dt_s, m.nominal_dt_s);
+  pnh.param("sigma_accel_unobserved", m.sigma_accel_unobserved, m.sigma_accel_unobserved);
+  pnh.param("sigma_yaw_rate_unobserved", m.sigma_yaw_rate_unobserved, m.sigma_yaw_rate_unobserved);
   pnh.param("vo_gain", m.vo_gain, m.vo_gain);
   pnh.param("vo_gain_v", m.vo_gain_v, m.vo_gain_v);
   pnh.param("sigma_vo_scale", m.sigma_vo_scale, m.sigma_vo_scale);
@@ -140,6 +142,11 @@ void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
   require(p->particles_known > 0 && p->particles_global > 0, "particles_known and particles_global must be > 0");
   pnh.param("transform_tolerance", p->transform_tolerance_s, p->transform_tolerance_s);
   pnh.param("max_vo_gap", p->max_vo_gap_s, p->max_vo_gap_s);
+  pnh.param("max_time_jump_back", p->max_time_jump_back_s, p->max_time_jump_back_s);
+  require(p->max_time_jump_back_s > 0.0, "max_time_jump_back must be > 0 (s)");
+  pnh.param("max_vo_speed", p->max_vo_speed_mps, p->max_vo_speed_mps);
+  pnh.param("max_vo_yaw_rate", p->max_vo_yaw_rate, p->max_vo_yaw_rate);
+  require(p->max_vo_speed_mps > 0.0 && p->max_vo_yaw_rate > 0.0, "max_vo_speed and max_vo_yaw_rate must be > 0");
   pnh.param("features_timeout", p->features_timeout_s, p->features_timeout_s);
   pnh.param("stamp_tolerance", p->stamp_tolerance_s, p->stamp_tolerance_s);
   require(p->transform_tolerance_s >= 0.0 && p->max_vo_gap_s > 0.0 && p->features_timeout_s >= 0.0 &&
