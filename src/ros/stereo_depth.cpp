@@ -7,6 +7,7 @@
 
 #include <boost/bind/bind.hpp>
 
+#include <algorithm>
 #include <cstring>
 #include <stdexcept>
 
@@ -253,6 +254,9 @@ void StereoDepth::checkArrivals(const ros::WallTimerEvent&) {
     ROS_WARN("stereo_depth: the inputs arrive (%d, %d images, %d, %d camera_infos in %.0f s) but never "
              "synchronize: their stamps differ%s", left, right, left_info, right_info, period,
              params_.approximate_sync ? "" : "; set ~approximate_sync: true if that is expected");
+  } else if (std::min(left, right) - synced > 2) {  // 2: a set that straddles two checks
+    ROS_WARN("stereo_depth: only %d of %d stereo pairs synchronized in %.0f s: the left and right stamps differ "
+             "(%s sync)", synced, std::min(left, right), period, params_.approximate_sync ? "approximate" : "exact");
   }
 }
 

@@ -170,6 +170,10 @@ void TopviewBuilder::checkTimeJump(const ros::Time& stamp, const std::string& to
     ROS_WARN_THROTTLE(5.0, "topview_builder: time jumped by %+.3f s on %s (~max_time_jump %.3f s); "
                       "accumulation restarted", (stamp - last_stamp_).toSec(), topic.c_str(), params_.max_time_jump);
     accumulator_->clear();
+    // Back in time (a bag loop, a clock set back), the tf buffer holds the old time line,
+    // which the new one overlaps: interpolating across the two gave poses 150 m off. tf2_ros
+    // clears it only when ros::Time itself jumps back (with /clock); static transforms stay.
+    if ((last_stamp_ - stamp).toSec() > params_.max_time_jump) tf_buffer_.clear();
   }
   last_stamp_ = stamp;
 }
