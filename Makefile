@@ -4,7 +4,7 @@
 SHELL := /bin/bash
 .DEFAULT_GOAL := build
 
-.PHONY: setup build test demo bench dataset clean
+.PHONY: setup build test demo bench dataset faults clean
 
 setup:
 	@tools/setup.sh
@@ -28,6 +28,11 @@ bench: build
 # (default data/<PRESET>, written through <OUT>.partial).
 dataset: build
 	@tools/dataset.sh "$(PRESET)" $(OUT)
+
+# The fault suite (TESTING.md): every fault injected into a running chain on data/ci_small
+# (and data/demo), results in results/faults/; FAULTS="name ..." runs only those.
+faults: build
+	@FAULTS="$(FAULTS)" QUICK=$(QUICK) tools/faults.sh
 
 clean:
 	rm -rf build

@@ -203,7 +203,8 @@ def start_pose(ground_truth, stamp_s):
     return float(gt.positions[k, 0]), float(gt.positions[k, 1]), float(yaw)
 
 
-def launch_xml(overrides, bundle='', out='', init='known', resolution=0.25, rviz=False, nodelets=True):
+def launch_xml(overrides, bundle='', out='', init='known', resolution=0.25, rviz=False, nodelets=True,
+               respawn=False):
     """The bring-up of the whole chain (launch/localize.launch) under NAMESPACE, with the overrides
     as rosparams. localize plays the frames and the bag's own /tf_static itself, without a clock."""
     esc = lambda v: str(v).replace('&', '&amp;').replace('"', '&quot;')  # noqa: E731
@@ -211,7 +212,8 @@ def launch_xml(overrides, bundle='', out='', init='known', resolution=0.25, rviz
     for key, value in (('map', os.path.abspath(bundle) if bundle else ''), ('resolution', repr(resolution)),
                        ('init', init), ('output_dir', os.path.abspath(out) if out else ''),
                        ('ns', NAMESPACE.strip('/')), ('use_sim_time', 'false'), ('static_tf', 'false'),
-                       ('rviz', 'true' if rviz else 'false'), ('nodelets', 'true' if nodelets else 'false')):
+                       ('rviz', 'true' if rviz else 'false'), ('nodelets', 'true' if nodelets else 'false'),
+                       ('respawn', 'true' if respawn else 'false')):
         lines.append('    <arg name="%s" value="%s"/>' % (key, esc(value)))
     lines.append('  </include>')
     for node, params in overrides.items():
@@ -231,9 +233,9 @@ def name(relative):
 def bring_up(args, overrides, port):
     """Starts a master and the nodes with roslaunch; returns the process."""
     path = os.path.join(args.out, 'localize.launch')
-    bundle = os.path.join(args.dataset, 'map')
+    bundle = getattr(args, 'map', None) or os.path.join(args.dataset, 'map')  # the fault suite's broken maps
     atomic_write_text(path, launch_xml(overrides, bundle, args.out, args.init, bundle_resolution(bundle), args.rviz,
-                                       getattr(args, 'nodelets', True)))
+                                       getattr(args, 'nodelets', True), getattr(args, 'respawn', False)))
     log = open(os.path.join(args.out, 'nodes.log'), 'w', encoding='utf-8')
     env = dict(os.environ, ROS_MASTER_URI='http://127.0.0.1:%d' % port)
     return subprocess.Popen(['roslaunch', '-p', str(port), path], stdout=log, stderr=subprocess.STDOUT, env=env,
@@ -244,9 +246,10 @@ class Interrupted(Exception):
     """Ctrl-C or SIGTERM during a run; the partial results are written before it propagates."""
 
 
-def run(args, evaluate_cmd):
+def run(args, evaluate_cmd, fault=None):
     """The whole run; returns the metrics dict. Raises LocalizeError on a failed stage, and
-    Interrupted (after writing the partial results) on Ctrl-C or SIGTERM."""
+    Interrupted (after writing the partial results) on Ctrl-C or SIGTERM. fault (satloc.faults)
+    rewrites the frames as they are played, and gets the Playback before it connects."""
     check_options(args)
     overrides = read_overrides(args.config) if args.config else {}
     if args.rate is None:
@@ -267,8 +270,11 @@ def run(args, evaluate_cmd):
         import rosgraph
         _wait_master(rosgraph, launch, 30.0)
         rospy.init_node('localize', anonymous=True, disable_signals=True)
-        playback = pb.Playback(bag, ground_truth, args.rate, not args.quiet, window=getattr(args, 'window', 1))
-        playback.connect()
+        playback = pb.Playback(bag, ground_truth, args.rate, not args.quiet, window=getattr(args, 'window', 1),
+                               fault=fault)
+        if fault is not None:
+            fault.playback = playback
+        playback.connect(getattr(args, 'map_timeout_s', 300.0))
         cpu.start()
         try:
             playback.play()

@@ -165,10 +165,29 @@ def progress_bar(total, enabled):
         return _NoBar()
 
 
+class _PlayClock:
+    """Drive seconds since the first frame, which set a frame's wall time at a rate. Each frame
+    advances it by its step from the last; a step back in time (a bag loop, a jump back) or one
+    of more than MAX_STEP_S plays one NOMINAL_STEP_S later, rather than never or much later."""
+    MAX_STEP_S, NOMINAL_STEP_S = 5.0, 0.1
+
+    def __init__(self):
+        self.last = None
+        self.drive_s = 0.0
+
+    def advance(self, stamp_s):
+        if self.last is not None:
+            step = stamp_s - self.last
+            self.drive_s += step if 0.0 <= step <= self.MAX_STEP_S else self.NOMINAL_STEP_S
+        self.last = stamp_s
+        return self.drive_s
+
+
 class Playback:
     """Plays a bag into the chain. rate None = lockstep; R > 0 = real time times R."""
 
-    def __init__(self, bag_path, ground_truth=None, rate=None, progress=True, frame_timeout_s=30.0, window=1):
+    def __init__(self, bag_path, ground_truth=None, rate=None, progress=True, frame_timeout_s=30.0, window=1,
+                 fault=None):
         import rospy  # noqa: F401
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -190,6 +209,9 @@ class Playback:
         self.stamps, self.sent = [], []  # published frames and their wall times
         self.t0 = self.t_end = None
         self._keep = None
+        # The fault suite (satloc.faults) rewrites the stream of frames: drops, duplicates,
+        # corrupts or re-stamps them, adds messages on other topics, or acts (kills a node).
+        self.fault = fault
 
     def connect(self, map_timeout_s=300.0):
         """Publishes the bag's /tf_static and waits for the chain's subscribers and the map."""
@@ -203,6 +225,8 @@ class Playback:
         self.pubs = {t: rospy.Publisher(name(t), t.endswith('camera_info') and CameraInfo or Image, queue_size=4)
                      for t in STEREO_TOPICS}
         self.truth_pub = rospy.Publisher(name(GROUND_TRUTH_TOPIC), Odometry, queue_size=50)
+        for topic, msg_type in (self.fault.topics.items() if self.fault else ()):
+            self.pubs[topic] = rospy.Publisher(name(topic), msg_type, queue_size=4)
         wait_for(self._stereo_taken, 60.0, 'visual_odometry and stereo_depth subscribers on %s' % ', '.join(STEREO_TOPICS))
         # The links inside the chain too: a first frame sent before topview_builder had
         # subscribed stereo/points2 was lost, and lockstep then waited in vain for its top view.
@@ -235,7 +259,11 @@ class Playback:
 
     def _publish(self, frame, stamp):
         for topic in STEREO_TOPICS:
-            self.pubs[topic].publish(frame[topic])
+            if topic in frame:  # a fault may leave one out
+                self.pubs[topic].publish(frame[topic])
+        for topic, msg in frame.items():
+            if topic not in STEREO_TOPICS:
+                self.pubs[topic].publish(msg)
         self.stamps.append(stamp)
         self.sent.append(time.time())
 
@@ -258,22 +286,27 @@ class Playback:
                  'topview/features (stereo_depth -> topview_builder) for the frame at %.3f s' % t)
         wait_for(lambda: box['pf'].has(stamp), self.timeout_s, 'pf/pose (pf_localizer) for the frame at %.3f s' % t)
 
+    def frames(self):
+        """The bag's frames, as the fault (if any) rewrites them."""
+        frames = bag_frames(self.bag_path, lambda topic, msg: self.truth_pub.publish(msg))
+        return self.fault.stream(frames, self) if self.fault else frames
+
     def play(self):
         """Plays every frame; returns when the chain has answered (or given up on) the last."""
         bar = progress_bar(self.count, self.progress)
-        schedule = None
+        clock = _PlayClock()
         try:
-            for stamp, frame in bag_frames(self.bag_path, lambda topic, msg: self.truth_pub.publish(msg)):
+            for stamp, frame in self.frames():
                 if stop_requested.is_set():
                     raise StopRequested()
                 if self.t0 is None:
                     self.t0 = time.time()
                     if self.ground_truth:
                         self._initial_pose(stamp)
+                drive_s = clock.advance(stamp.to_sec())
                 if self.rate is not None and self.stamps:
-                    if schedule is None:  # the clock starts at the first frame, once it is answered
-                        schedule = (self.stamps[0].to_sec(), self.sent[0])
-                    delay = frame_schedule([schedule[0], stamp.to_sec()], self.rate, schedule[1])[1] - time.time()
+                    # The clock starts at the first frame, once it is answered.
+                    delay = frame_schedule([0.0, drive_s], self.rate, self.sent[0])[1] - time.time()
                     if delay > 0 and stop_requested.wait(delay):
                         raise StopRequested()
                 self._publish(frame, stamp)
@@ -320,7 +353,9 @@ class Playback:
         """What came back so far: (odometry messages, lost stamps, {node: ms}, {topic: latency ms},
         drive duration s, wall s, {topic: dropped frames})."""
         box, stamps = self.inbox, self.stamps
-        done = [s for s in stamps if box['vo'].has(s)]
+        # Each stamp once, in time order: a fault (satloc.faults) may have sent a frame twice,
+        # or out of order, and a TUM file's stamps must increase.
+        done = sorted({_key(s): s for s in stamps if box['vo'].has(s)}.values(), key=lambda s: s.to_sec())
         values = [info_values(box['vo_info'].get(s)) for s in done if box['vo_info'].has(s)]
         lost = [s.to_sec() for s in done if box['vo_info'].has(s)
                 and info_values(box['vo_info'].get(s)).get('lost') == 'true']

@@ -1,0 +1,398 @@
+"""The faults themselves: each rewrites the stream of stereo frames that localize plays into a
+running chain (satloc.playback.Playback.frames), or acts on the chain while it plays.
+
+A frame is (stamp, {topic: msg}) with the four STEREO_TOPICS; an injector may drop a frame,
+repeat it, re-stamp it, corrupt its messages, add messages on other topics (declared in
+`topics`), or do something at a frame (kill a node). It records the ground-truth stamp of
+every frame it re-stamps (truth_stamp), so that the outcome is measured against the truth.
+ROS message types are imported where they are used: the catalogue itself imports without ROS.
+"""
+import copy
+import os
+import signal
+
+import numpy as np
+
+LEFT, RIGHT = 'stereo/left/image_rect', 'stereo/right/image_rect'
+LEFT_INFO, RIGHT_INFO = 'stereo/left/camera_info', 'stereo/right/camera_info'
+
+
+def _key(stamp_s):
+    return int(round(stamp_s * 1e6))
+
+
+class Injector:
+    """Plays the frames as they are, in frames [first, last) calls at(); subclasses rewrite."""
+    topics = {}
+
+    def __init__(self, first=60, last=None):
+        self.first, self.last = first, (first + 1 if last is None else last)
+        self.truth_stamp = {}  # published stamp key -> ground-truth stamp (s), for re-stamped frames
+        self.playback = None
+        self.events = []  # (frame index, what was done), for the report
+
+    def stream(self, frames, playback):
+        for i, (stamp, frame) in enumerate(frames):
+            if self.first <= i < self.last:
+                yield from self.at(i, stamp, frame)
+            else:
+                yield stamp, frame
+
+    def at(self, i, stamp, frame):
+        yield stamp, frame
+
+    def restamped(self, stamp, frame, new_stamp, topics=None):
+        """A deep copy of frame with the headers of topics (all) at new_stamp."""
+        out = {t: copy.deepcopy(m) for t, m in frame.items()}
+        for t in topics or list(out):
+            out[t].header.stamp = new_stamp
+        self.truth_stamp[_key(new_stamp.to_sec())] = stamp.to_sec()
+        return new_stamp, out
+
+
+class Drop(Injector):
+    """Frames [first, last) never come (a USB hiccup, a driver restart)."""
+
+    def at(self, i, stamp, frame):
+        return iter(())
+
+
+class Duplicate(Injector):
+    """Each frame of the window comes twice, with the same stamp."""
+
+    def at(self, i, stamp, frame):
+        yield stamp, frame
+        yield stamp, {t: copy.deepcopy(m) for t, m in frame.items()}
+
+
+class Freeze(Injector):
+    """The camera freezes: the frames of the window carry the images of the frame before, with
+    their own (new) stamps."""
+
+    def stream(self, frames, playback):
+        held = None
+        for i, (stamp, frame) in enumerate(frames):
+            if i == self.first - 1:
+                held = frame
+            if self.first <= i < self.last and held is not None:
+                frozen = {t: copy.deepcopy(m) for t, m in held.items()}
+                for m in frozen.values():
+                    m.header.stamp = stamp
+                yield stamp, frozen
+            else:
+                yield stamp, frame
+
+
+class Reorder(Injector):
+    """Pairs of frames of the window come swapped: stamps go back by one period."""
+
+    def stream(self, frames, playback):
+        pending = None
+        for i, (stamp, frame) in enumerate(frames):
+            if self.first <= i < self.last and (i - self.first) % 2 == 0:
+                pending = (stamp, frame)
+                continue
+            yield stamp, frame
+            if pending is not None:
+                yield pending
+                pending = None
+
+
+class Desync(Injector):
+    """The right camera's stamps lag the left ones by offset_s (a trigger fault)."""
+
+    def __init__(self, offset_s=0.03, **kw):
+        super().__init__(**kw)
+        self.offset_s = offset_s
+
+    def at(self, i, stamp, frame):
+        import rospy
+        out = {t: copy.deepcopy(m) for t, m in frame.items()}
+        for t in (RIGHT, RIGHT_INFO):
+            out[t].header.stamp = stamp + rospy.Duration.from_sec(self.offset_s)
+        yield stamp, out
+
+
+def _pixels(msg):
+    """An 8-bit Image's pixels as (h, w, channels) uint8."""
+    channels = 1 if msg.encoding == 'mono8' else 3
+    rows = np.frombuffer(msg.data, np.uint8).reshape(msg.height, msg.step)
+    return rows[:, :msg.width * channels].reshape(msg.height, msg.width, channels)
+
+
+def _set_pixels(msg, pixels, encoding=None):
+    msg.encoding = encoding or msg.encoding
+    msg.height, msg.width = pixels.shape[:2]
+    msg.step = pixels.shape[1] * pixels.dtype.itemsize * (pixels.shape[2] if pixels.ndim == 3 else 1)
+    msg.data = np.ascontiguousarray(pixels).tobytes()
+
+
+class Encoding(Injector):
+    """Both images of the window in another encoding: 16UC1 (a depth camera's), bgra8, or
+    garbage (a valid header over too few bytes of noise)."""
+
+    def __init__(self, kind, **kw):
+        super().__init__(**kw)
+        self.kind = kind
+
+    def at(self, i, stamp, frame):
+        import cv2
+        out = dict(frame)
+        for t in (LEFT, RIGHT):
+            m = out[t] = copy.deepcopy(frame[t])
+            px = _pixels(m)
+            if self.kind == '16UC1':
+                grey = px[..., 0] if px.shape[2] == 1 else cv2.cvtColor(px, cv2.COLOR_BGR2GRAY)
+                _set_pixels(m, grey.astype(np.uint16) * 256, '16UC1')
+            elif self.kind == 'bgra8':
+                _set_pixels(m, cv2.cvtColor(px, cv2.COLOR_BGR2BGRA), 'bgra8')
+            else:
+                m.data = np.random.default_rng(i).integers(0, 256, len(m.data) // 3, np.uint8).tobytes()
+        yield stamp, out
+
+
+class Resize(Injector):
+    """The right image of the window at 3/4 of the size that its camera_info gives."""
+
+    def at(self, i, stamp, frame):
+        import cv2
+        out = dict(frame)
+        m = out[RIGHT] = copy.deepcopy(frame[RIGHT])
+        px = _pixels(m)
+        _set_pixels(m, cv2.resize(px, (m.width * 3 // 4, m.height * 3 // 4), interpolation=cv2.INTER_AREA))
+        yield stamp, out
+
+
+class CameraInfo(Injector):
+    """Both camera_info of the window all zero, or with NaN in K and P and a zero size."""
+
+    def __init__(self, kind, **kw):
+        super().__init__(**kw)
+        self.kind = kind
+
+    def at(self, i, stamp, frame):
+        out = dict(frame)
+        for t in (LEFT_INFO, RIGHT_INFO):
+            m = out[t] = copy.deepcopy(frame[t])
+            if self.kind == 'zero':
+                m.K, m.P, m.R, m.D = [0.0] * 9, [0.0] * 12, [0.0] * 9, []
+            else:
+                m.K, m.P = [float('nan')] * 9, [float('nan')] * 12
+                m.width = m.height = 0
+        yield stamp, out
+
+
+class Photometric(Injector):
+    """Both images of the window black (a tunnel), saturated (glare), or blurred (defocus, rain:
+    a Gaussian of sigma 4 px)."""
+
+    def __init__(self, kind, **kw):
+        super().__init__(**kw)
+        self.kind = kind
+
+    def at(self, i, stamp, frame):
+        import cv2
+        out = dict(frame)
+        for t in (LEFT, RIGHT):
+            m = out[t] = copy.deepcopy(frame[t])
+            px = _pixels(m)
+            if self.kind == 'black':
+                px = np.zeros_like(px)
+            elif self.kind == 'saturated':
+                px = np.full_like(px, 255)
+            else:
+                px = cv2.GaussianBlur(px, (0, 0), 4.0).reshape(px.shape)
+            _set_pixels(m, px)
+        yield stamp, out
+
+
+def _cloud(stamp, frame_id, kind):
+    """A PointCloud2 of x, y, z float32 in frame_id: NaN and Inf points, or no point at all."""
+    from sensor_msgs import point_cloud2
+    from std_msgs.msg import Header
+    header = Header(stamp=stamp, frame_id=frame_id)
+    if kind == 'empty':
+        return point_cloud2.create_cloud_xyz32(header, [])
+    bad = [(float('nan'), 0.0, 5.0), (float('inf'), 1.0, 5.0), (0.0, float('-inf'), 5.0), (0.0, 0.0, float('nan'))]
+    return point_cloud2.create_cloud_xyz32(header, bad * 500)
+
+
+class BadCloud(Injector):
+    """Between the frames of the window, stereo/points2 also carries a bad cloud: NaN and Inf
+    points, or an empty cloud, half a period after the frame's stamp."""
+
+    def __init__(self, kind, **kw):
+        super().__init__(**kw)
+        self.kind = kind
+        from sensor_msgs.msg import PointCloud2
+        self.topics = {'stereo/points2': PointCloud2}
+
+    def at(self, i, stamp, frame):
+        import rospy
+        out = dict(frame)
+        out['stereo/points2'] = _cloud(stamp + rospy.Duration.from_sec(0.05), frame[LEFT].header.frame_id, self.kind)
+        yield stamp, out
+
+
+class Loop(Injector):
+    """The bag plays to its end, then again from the start: time jumps back by the drive's
+    length (rosbag play --loop), and the car is back at the start. As a user does after a
+    loop, the playback sends initialpose again (from the ground truth of the first frame)."""
+
+    def stream(self, frames, playback):
+        from satloc.playback import bag_frames
+        first = None
+        for stamp, frame in frames:
+            first = first or stamp
+            yield stamp, frame
+        self.end_index = len(playback.stamps)
+        self.events.append((self.end_index, 'the bag starts again: time jumps back'))
+        if playback.ground_truth and first is not None:
+            import time
+            playback._initial_pose(first)
+            time.sleep(0.5)  # let pf_localizer take it before the first frame of the loop
+        yield from bag_frames(playback.bag_path)
+
+
+class JumpBack(Injector):
+    """From frame first on, every stamp is jump_s earlier (a clock set back)."""
+
+    def __init__(self, jump_s=10.0, **kw):
+        super().__init__(**kw)
+        self.jump_s = jump_s
+
+    def stream(self, frames, playback):
+        import rospy
+        shift = rospy.Duration.from_sec(-self.jump_s)
+        for i, (stamp, frame) in enumerate(frames):
+            yield (self.restamped(stamp, frame, stamp + shift) if i >= self.first else (stamp, frame))
+
+
+def node_pid(node):
+    """The process id of a node of the chain (by its XML-RPC getPid), or None."""
+    import xmlrpc.client
+    import rosgraph
+    from satloc.localize import name
+    try:
+        uri = rosgraph.Master('/faults').lookupNode(name(node))
+        code, _, pid = xmlrpc.client.ServerProxy(uri).getPid('/faults')
+        return pid if code == 1 else None
+    except Exception:  # noqa: BLE001: no such node, or it is just dying
+        return None
+
+
+class Kill(Injector):
+    """At frame first, kill -9 of a node's process (with respawn, roslaunch starts it again)."""
+
+    def __init__(self, node, **kw):
+        super().__init__(**kw)
+        self.node = node
+        self.pids = {}
+
+    def at(self, i, stamp, frame):
+        from satloc.localize import NODES
+        self.pids = {n: node_pid(n) for n in NODES + ('nodelet_manager',)}
+        pid = self.pids.get(self.node)
+        if pid is None:
+            self.events.append((i, 'no process for %s' % self.node))
+        else:
+            os.kill(pid, signal.SIGKILL)
+            self.events.append((i, 'kill -9 %s (pid %d)' % (self.node, pid)))
+        yield stamp, frame
+
+
+def _bomb_png(side=60000):
+    """A PNG that claims side x side grey pixels (3.6 GB at 60000) in a few hundred bytes."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack('>I', len(data)) + kind + data + struct.pack('>I', zlib.crc32(kind + data) & 0xffffffff)
+    header = struct.pack('>IIBBBBB', side, side, 8, 0, 0, 0, 0)
+    return (b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', header) + chunk(b'IDAT', zlib.compress(b'\0' * (side + 1) * 64))
+            + chunk(b'IEND', b''))
+
+
+def break_bundle(folder, kind):
+    """Breaks the map bundle in folder (a copy) as kind says; returns what it did."""
+    import yaml
+    with open(os.path.join(folder, 'map.yaml'), encoding='utf-8') as f:
+        doc = yaml.safe_load(f)
+    satellite = os.path.join(folder, doc['satellite'])
+    if kind == 'missing':
+        os.remove(satellite)
+    elif kind == 'truncated':
+        data = open(satellite, 'rb').read()
+        open(satellite, 'wb').write(data[:len(data) // 3])
+    elif kind == 'corrupt':
+        size = os.path.getsize(satellite)
+        open(satellite, 'wb').write(np.random.default_rng(0).integers(0, 256, size, np.uint8).tobytes())
+    elif kind == 'bomb':
+        open(satellite, 'wb').write(_bomb_png())
+    elif kind == 'wrong_type':
+        text = open(os.path.join(folder, 'map.yaml'), encoding='utf-8').read()
+        text = '\n'.join('resolution: a quarter of a metre' if line.startswith('resolution:') else line
+                         for line in text.splitlines()) + '\n'
+        open(os.path.join(folder, 'map.yaml'), 'w', encoding='utf-8').write(text)
+    else:
+        raise ValueError('unknown map fault %r' % kind)
+    return '%s: %s' % (kind, os.path.basename(satellite) if kind != 'wrong_type' else 'map.yaml resolution')
+
+
+def copy_bundle(dataset, out):
+    import shutil
+    folder = os.path.join(out, 'map')
+    shutil.rmtree(folder, ignore_errors=True)
+    shutil.copytree(os.path.join(dataset, 'map'), folder)
+    return folder
+
+
+class MapFault(Injector):
+    """The map bundle breaks. at 'start': map_server starts on the broken bundle, which it must
+    refuse by name (and localize then names the missing layers). at 'reload': the bundle breaks
+    under a running chain at frame first, and map_server/reload must keep the previous map."""
+
+    def __init__(self, kind, at='reload', **kw):
+        super().__init__(**kw)
+        self.kind, self.when = kind, at
+        self.folder = None
+
+    def prepare(self, dataset, out):
+        """The bundle that the run uses (a copy, broken now when at == 'start')."""
+        self.folder = copy_bundle(dataset, out)
+        if self.when == 'start':
+            self.events.append((None, break_bundle(self.folder, self.kind)))
+        return self.folder
+
+    def at(self, i, stamp, frame):
+        if self.when == 'reload' and i == self.first:
+            import rospy
+            from std_srvs.srv import Trigger
+            from satloc.localize import name
+            self.events.append((i, break_bundle(self.folder, self.kind)))
+            try:
+                reply = rospy.ServiceProxy(name('map_server/reload'), Trigger)()
+                self.events.append((i, 'reload: %s %s' % (reply.success, reply.message)))
+            except (rospy.ServiceException, rospy.ROSException) as e:
+                self.events.append((i, 'reload: %s' % e))
+        yield stamp, frame
+
+
+class LeaveMap(Injector):
+    """The map bundle covers only the west part of the drive (x below cut_x): the car drives
+    off it. The bundle is cropped from the dataset's (satellite, road, origin kept consistent)."""
+
+    def __init__(self, keep=0.6, **kw):
+        super().__init__(first=0, last=0, **kw)
+        self.keep = keep
+
+    def prepare(self, dataset, out):
+        from satloc.mapbundle import load_bundle, write_bundle
+        b = load_bundle(os.path.join(dataset, 'map'))
+        cols = int(b.satellite.shape[1] * self.keep)
+        folder = os.path.join(out, 'map')
+        write_bundle(folder, b.satellite[:, :cols], b.resolution, b.origin, b.geo_origin,
+                     road=None if b.road is None else b.road[:, :cols])
+        self.events.append((None, 'map cropped to its west %.0f %% (%d of %d columns)'
+                            % (100 * self.keep, cols, b.satellite.shape[1])))
+        return folder

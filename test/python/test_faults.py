@@ -1,0 +1,180 @@
+"""The fault suite (satloc.faults): its injectors against known answers on synthetic frames,
+its judge on known logs, and make test's quick subset of the suite on the ci_small fixture
+(each fault injected into a running chain at rate 1; TESTING.md lists them all)."""
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.abspath(os.path.join(HERE, os.pardir, os.pardir))
+sys.path.insert(0, os.path.join(REPO, 'src'))
+FIXTURES = os.environ.get('SATLOC_FIXTURES', os.path.join(REPO, 'build', 'ws', 'build', 'satloc_fixtures'))
+
+rospy = pytest.importorskip('rospy')  # the message types; no master is needed until the last test
+from sensor_msgs import point_cloud2  # noqa: E402
+from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
+
+from satloc.faults import catalog, injectors as inj, runner  # noqa: E402
+from satloc.playback import _PlayClock  # noqa: E402
+
+W, H = 16, 8
+
+
+def _frame(k):
+    """A stereo frame at 10 Hz whose left pixels all hold k."""
+    stamp = rospy.Time(100, 0) + rospy.Duration.from_sec(0.1 * k)
+    frame = {}
+    for side in ('left', 'right'):
+        img = Image(height=H, width=W, encoding='bgr8', step=3 * W, data=bytes([k % 256]) * (3 * W * H))
+        img.header.stamp = stamp
+        info = CameraInfo(width=W, height=H, K=[1.0] * 9, P=[1.0] * 12)
+        info.header.stamp = stamp
+        frame['stereo/%s/image_rect' % side], frame['stereo/%s/camera_info' % side] = img, info
+    return stamp, frame
+
+
+def _play(injector, n=10):
+    return list(injector.stream(iter([_frame(k) for k in range(n)]), None))
+
+
+def _ids(out):
+    return [f[inj.LEFT].data[0] for _, f in out]
+
+
+def test_drop_leaves_the_window_out():
+    assert _ids(_play(inj.Drop(first=3, last=6))) == [0, 1, 2, 6, 7, 8, 9]
+
+
+def test_duplicate_sends_each_frame_of_the_window_twice_with_its_stamp():
+    out = _play(inj.Duplicate(first=2, last=4))
+    assert _ids(out) == [0, 1, 2, 2, 3, 3, 4, 5, 6, 7, 8, 9]
+    assert out[2][0] == out[3][0]
+
+
+def test_freeze_repeats_the_images_before_the_window_under_new_stamps():
+    out = _play(inj.Freeze(first=4, last=7))
+    assert _ids(out) == [0, 1, 2, 3, 3, 3, 3, 7, 8, 9]
+    assert [round(s.to_sec() - 100, 1) for s, _ in out] == [round(0.1 * k, 1) for k in range(10)]
+    assert out[5][1][inj.LEFT].header.stamp == out[5][0]
+
+
+def test_reorder_swaps_pairs_so_that_stamps_go_back():
+    out = _play(inj.Reorder(first=2, last=6))
+    assert _ids(out) == [0, 1, 3, 2, 5, 4, 6, 7, 8, 9]
+
+
+def test_desync_delays_the_right_camera_only():
+    stamp, frame = _play(inj.Desync(0.03, first=0, last=1))[0]
+    assert frame[inj.LEFT].header.stamp == stamp
+    assert frame[inj.RIGHT].header.stamp.to_sec() == pytest.approx(stamp.to_sec() + 0.03, abs=1e-6)
+    assert frame[inj.RIGHT_INFO].header.stamp == frame[inj.RIGHT].header.stamp
+
+
+def test_jump_back_restamps_and_keeps_the_truth_stamp():
+    j = inj.JumpBack(10.0, first=5)
+    out = list(j.stream(iter([_frame(k) for k in range(8)]), None))
+    assert [round(s.to_sec() - 100, 1) for s, _ in out][4:] == [0.4, -9.5, -9.4, -9.3]
+    assert all(m.header.stamp == out[6][0] for m in out[6][1].values())
+    assert j.truth_stamp[inj._key(out[6][0].to_sec())] == pytest.approx(100.6)
+
+
+@pytest.mark.parametrize('kind, encoding, step, size', [('16UC1', '16UC1', 2 * W, 2 * W * H),
+                                                         ('bgra8', 'bgra8', 4 * W, 4 * W * H),
+                                                         ('garbage', 'bgr8', 3 * W, W * H)])
+def test_encodings(kind, encoding, step, size):
+    _, frame = _play(inj.Encoding(kind, first=0, last=1))[0]
+    for t in (inj.LEFT, inj.RIGHT):
+        m = frame[t]
+        assert (m.encoding, m.step, len(m.data), m.width, m.height) == (encoding, step, size, W, H)
+
+
+def test_resize_makes_the_right_image_three_quarters():
+    _, frame = _play(inj.Resize(first=0, last=1))[0]
+    r = frame[inj.RIGHT]
+    assert (r.width, r.height, len(r.data)) == (12, 6, 12 * 6 * 3)
+    assert (frame[inj.LEFT].width, frame[inj.RIGHT_INFO].width) == (W, W)
+
+
+def test_camera_info_faults():
+    _, zero = _play(inj.CameraInfo('zero', first=0, last=1))[0]
+    assert list(zero[inj.RIGHT_INFO].P) == [0.0] * 12
+    _, nan = _play(inj.CameraInfo('nan', first=0, last=1))[0]
+    assert all(math.isnan(v) for v in nan[inj.LEFT_INFO].K) and nan[inj.LEFT_INFO].width == 0
+
+
+def test_photometric_faults():
+    for kind, value in (('black', 0), ('saturated', 255)):
+        _, frame = _play(inj.Photometric(kind, first=0, last=1))[0]
+        assert set(frame[inj.LEFT].data) == {value}
+
+
+def test_bad_clouds():
+    b = inj.BadCloud('nan', first=0, last=1)
+    stamp, frame = list(b.stream(iter([_frame(0)]), None))[0]
+    cloud = frame['stereo/points2']
+    points = np.array(list(point_cloud2.read_points(cloud)))
+    assert len(points) == 2000 and not np.isfinite(points).all(axis=1).any()
+    assert cloud.header.stamp.to_sec() == pytest.approx(stamp.to_sec() + 0.05)
+    empty = list(inj.BadCloud('empty', first=0, last=1).stream(iter([_frame(0)]), None))[0][1]['stereo/points2']
+    assert empty.width * empty.height == 0
+
+
+def test_play_clock_keeps_going_forward():
+    c = _PlayClock()
+    assert [round(c.advance(t), 2) for t in (10.0, 10.1, 10.3, 0.0, 0.1, 60.0)] == [0.0, 0.1, 0.3, 0.4, 0.5, 0.6]
+
+
+LOG = '\n'.join([
+    '\x1b[33m[ WARN] [1797557158.17]: visual_odometry: time jumped by 2.100 s (limit -0 / +1.000 s): resetting\x1b[0m',
+    '\x1b]2;/tmp/x/drop_20/localize.launch\x07',
+    'some unrelated line that says duplicate',
+    '\x1b[31m[satloc/topview_builder-6] process has died [pid 4242, exit code -11, cmd x]\x1b[0m',
+    '[satloc/visual_odometry-5] process has died [pid 4243, exit code -9, cmd y]',
+])
+
+
+def test_judge_names_messages_crashes_and_bad_estimates():
+    text = runner.said(LOG)
+    assert 'unrelated' not in text and 'localize.launch' not in text
+    assert runner.died(text) == [('topview_builder', -11), ('visual_odometry', -9)]
+    case = catalog.Case('x', 'sensors', '', None, message=r'visual_odometry: time jumped by 2\.1',
+                        kills='visual_odometry')
+    good = {'answered_after': 1.0, 'final_error_m': 1.0, 'max_error_after_m': 2.0, 'files': {'a.tum': 'ok'}}
+    assert runner.judge(case, good, text) == ['crashed: topview_builder (exit -11)']
+    case.kills = None
+    assert len(runner.judge(case, good, text)) == 1  # both deaths, one line
+    quiet = catalog.Case('y', 'sensors', '', None, message=r'duplicate')
+    bad = dict(good, final_error_m=9.0, answered_after=0.5, files={'a.tum': 'corrupt: line 3'})
+    failures = runner.judge(quiet, bad, runner.said(LOG.split('\n')[0]))
+    assert len(failures) == 4, failures  # no message, 50 % answered, final error, corrupt file
+
+
+def test_every_case_has_a_known_group_and_a_unique_name():
+    names = [c.name for c in catalog.CASES]
+    assert len(names) == len(set(names))
+    assert {c.group for c in catalog.CASES} <= {'sensors', 'time', 'kidnapping', 'processes', 'maps'}
+    assert any(c.quick for c in catalog.CASES)
+
+
+def _why_not():
+    if subprocess.run(['rospack', 'find', 'satloc'], capture_output=True).returncode != 0:
+        return 'rospack cannot find satloc: source build/env.sh'
+    if not os.path.isfile(os.path.join(FIXTURES, 'ci_small', 'drive.bag')):
+        return 'no ci_small fixture in %s: build the tests (catkin_make tests)' % FIXTURES
+    return None
+
+
+@pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
+def test_quick_fault_subset_on_a_running_chain(tmp_path):
+    r = subprocess.run([sys.executable, '-m', 'satloc.faults.runner', '--quick', '--data', FIXTURES,
+                        '--out', str(tmp_path)], capture_output=True, text=True, timeout=1200,
+                       cwd=os.path.join(REPO, 'src'))
+    results = json.loads((tmp_path / 'faults.json').read_text())
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert sorted(x['case'] for x in results) == sorted(c.name for c in catalog.CASES if c.quick)
+    assert all(x['passed'] and x['message'] for x in results), results
