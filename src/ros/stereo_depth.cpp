@@ -10,12 +10,12 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "satloc/ros/image_msg.h"
+
 namespace satloc {
 namespace {
 
 namespace enc = sensor_msgs::image_encodings;
-
-bool supportedEncoding(const std::string& e) { return e == enc::MONO8 || e == enc::RGB8 || e == enc::BGR8; }
 
 std::array<double, 12> projection(const sensor_msgs::CameraInfo& info) {
   std::array<double, 12> p;
@@ -27,7 +27,7 @@ std::array<double, 12> projection(const sensor_msgs::CameraInfo& info) {
 // is already bgr8).
 cv::Mat toCore(const sensor_msgs::ImageConstPtr& msg) {
   const std::string target = msg->encoding == enc::MONO8 ? enc::MONO8 : enc::BGR8;
-  return cv_bridge::toCvShare(msg, target)->image;
+  return imageToCv(msg, kStereoDepthEncodings, target);
 }
 
 sensor_msgs::PointCloud2 toPointCloud2(const stereo::PointCloud& cloud, const std_msgs::Header& header) {
@@ -155,10 +155,10 @@ void StereoDepth::connectCallback() {
 bool StereoDepth::checkInputs(const Image& left, const Image& right, const CameraInfo& left_info,
                               const CameraInfo& right_info, stereo::StereoModel* model) const {
   for (const Image* image : {&left, &right}) {
-    if (!supportedEncoding(image->encoding)) {
-      ROS_ERROR_THROTTLE(5.0, "stereo_depth: unsupported encoding '%s' on %s (accepted: mono8, rgb8, bgr8); "
-                         "skipping the pair", image->encoding.c_str(),
-                         (image == &left ? left_sub_ : right_sub_).getTopic().c_str());
+    const std::string problem = imageProblem(*image, kStereoDepthEncodings);
+    if (!problem.empty()) {
+      ROS_ERROR_THROTTLE(5.0, "stereo_depth: %s: %s; skipping the pair",
+                         (image == &left ? left_sub_ : right_sub_).getTopic().c_str(), problem.c_str());
       return false;
     }
   }

@@ -10,15 +10,12 @@
 #include <tf2_eigen/tf2_eigen.h>
 
 #include "satloc/ros/diagnostics.h"
+#include "satloc/ros/image_msg.h"
 
 namespace satloc {
 namespace {
 
 namespace enc = sensor_msgs::image_encodings;
-
-bool supported_encoding(const std::string& e) {
-  return e == enc::MONO8 || e == enc::BGR8 || e == enc::RGB8 || e == enc::BGRA8 || e == enc::RGBA8;
-}
 
 // Covariance of a right perturbation (body axes) expressed in the parent's axes, which is
 // how nav_msgs/Odometry reads the pose covariance.
@@ -136,9 +133,10 @@ bool VisualOdometry::checkInput(const Image& left, const Image& right, const Inf
     return false;
   }
   for (const Image* img : {&left, &right}) {
-    if (!supported_encoding(img->encoding)) {
-      ROS_ERROR_THROTTLE(5.0, "visual_odometry: %s has encoding '%s'; expected mono8, bgr8, rgb8, bgra8 or rgba8",
-                         (img == &left ? left_sub_ : right_sub_).getTopic().c_str(), img->encoding.c_str());
+    const std::string problem = imageProblem(*img, kVisualOdometryEncodings);
+    if (!problem.empty()) {
+      ROS_ERROR_THROTTLE(5.0, "visual_odometry: %s: %s", (img == &left ? left_sub_ : right_sub_).getTopic().c_str(),
+                         problem.c_str());
       return false;
     }
   }
@@ -205,9 +203,9 @@ void VisualOdometry::onPair(const sensor_msgs::ImageConstPtr& left, const sensor
   if (!vo_) vo_ = std::make_unique<odometry::StereoOdometry>(camera, params_.core);
   odometry::FrameResult result;
   try {
-    const cv_bridge::CvImageConstPtr l = cv_bridge::toCvShare(left, enc::MONO8);
-    const cv_bridge::CvImageConstPtr r = cv_bridge::toCvShare(right, enc::MONO8);
-    result = vo_->process(l->image, r->image, stamp.toSec());
+    const cv::Mat l = imageToCv(left, kVisualOdometryEncodings, enc::MONO8);
+    const cv::Mat r = imageToCv(right, kVisualOdometryEncodings, enc::MONO8);
+    result = vo_->process(l, r, stamp.toSec());
   } catch (const std::exception& e) {
     ROS_ERROR_THROTTLE(5.0, "visual_odometry: frame at %.3f rejected (%s): resetting", stamp.toSec(), e.what());
     vo_.reset();
