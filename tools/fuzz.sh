@@ -83,6 +83,12 @@ run_target() {
   else
     cmd=("$venv/bin/python" "$repo/test/fuzz/fuzz_python.py" "$t")
   fi
+  local extra=()
+  case $t in  # dictionaries of the formats' tokens and keys
+    map_bundle|mapbundle_yaml|world_yaml) extra=(-dict="$repo/test/fuzz/yaml.dict") ;;
+    roads_geojson) extra=(-dict="$repo/test/fuzz/json.dict") ;;
+    roads_osm) extra=(-dict="$repo/test/fuzz/osm.dict") ;;
+  esac
   echo "satloc fuzz: $t for $seconds s"
   local start end
   start=$(date +%s)
@@ -90,7 +96,7 @@ run_target() {
   TMPDIR=$out/tmp PYTHONPATH=$repo/src:${PYTHONPATH:-} \
   ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1 UBSAN_OPTIONS=print_stacktrace=1 \
     nice -n 10 "${cmd[@]}" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
-      -max_len=65536 -print_final_stats=1 -artifact_prefix="$crashes/" \
+      -max_len=65536 -print_final_stats=1 -artifact_prefix="$crashes/" "${extra[@]}" \
       "$corpus" "$out/seeds/$t" >"$log" 2>&1 || true
   end=$(date +%s)
   echo "$t $((end - start))" >>"$out/logs/durations"

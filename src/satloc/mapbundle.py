@@ -106,7 +106,10 @@ def open_raster(path, field, max_side=DEFAULT_MAX_SIDE):
 
 def is_georeferenced(ds):
     """True when the dataset has both a geotransform and a coordinate system."""
-    return ds.GetGeoTransform(can_return_null=True) is not None and ds.GetSpatialRef() is not None
+    try:
+        return ds.GetGeoTransform(can_return_null=True) is not None and ds.GetSpatialRef() is not None
+    except RuntimeError as e:   # GDAL reads the georeference tags only now (e.g. a corrupt TIFF key)
+        raise BundleError("%s: the image has a corrupt georeference (%s)" % (ds.GetDescription(), e))
 
 
 def raster_to_rgb(ds, path, field):
@@ -168,10 +171,12 @@ def _parse_yaml(yaml_path):
     try:
         with open(yaml_path, "r", encoding="utf-8") as f:
             doc = yaml.safe_load(f)
-    except (yaml.YAMLError, UnicodeDecodeError) as e:
-        raise BundleError("%s: not valid YAML (%s)" % (yaml_path, e))
     except OSError as e:
         raise BundleError("%s: cannot read (%s)" % (yaml_path, e))
+    except Exception as e:  # noqa: B902
+        # Besides YAMLError and UnicodeDecodeError, PyYAML's constructors raise ValueError,
+        # IndexError, TypeError ... on a bad explicit tag (!!float "", !!int x): fuzzing found them.
+        raise BundleError("%s: not valid YAML (%s: %s)" % (yaml_path, type(e).__name__, e))
     if not isinstance(doc, dict):
         raise BundleError("%s: expected a mapping of keys, got %s" % (yaml_path, type(doc).__name__))
     return doc

@@ -68,7 +68,7 @@ def parse_lanes(value):
         return None
     try:
         counts = [int(float(p)) for p in str(value).split(";") if p.strip()]
-    except ValueError:
+    except (ValueError, OverflowError):  # OverflowError: "inf" lanes
         return None
     n = max(counts) if counts else 0
     return n if 1 <= n <= 20 else None
@@ -101,6 +101,16 @@ def _geojson_tags(props):
     return "road", props
 
 
+def _member(obj, key, path, where):
+    """obj[key] of a JSON object that may be null (None then); an error naming `where` if obj
+    is another type (a list, a number ...)."""
+    if obj is None:
+        return None
+    if not isinstance(obj, dict):
+        raise RoadsError("%s: %s must be a JSON object, got %s" % (path, where, type(obj).__name__))
+    return obj.get(key)
+
+
 def read_geojson(path, lane_width):
     """RoadLines of every LineString / MultiLineString feature (lon/lat, RFC 7946)."""
     try:
@@ -110,20 +120,28 @@ def read_geojson(path, lane_width):
         raise RoadsError("%s: not readable GeoJSON (%s)" % (path, e))
     if not isinstance(doc, dict) or not isinstance(doc.get("features"), list):
         raise RoadsError("%s: expected a GeoJSON FeatureCollection with 'features'" % path)
-    crs = str(((doc.get("crs") or {}).get("properties") or {}).get("name", "CRS84"))
+    crs = _member(_member(doc, "crs", path, "field 'crs'"), "properties", path, "field 'crs'")
+    crs = str(_member(crs, "name", path, "field 'crs'") or "CRS84")
     if not (crs.endswith("CRS84") or crs.endswith("4326")):
         raise RoadsError("%s: field 'crs' is %s; only WGS84 lon/lat GeoJSON is supported" % (path, crs))
     lines = []
     for i, feat in enumerate(doc["features"]):
-        geom = (feat or {}).get("geometry") or {}
-        kind, coords = geom.get("type"), geom.get("coordinates")
+        where = "feature %d" % i
+        geom = _member(feat, "geometry", path, where)
+        kind = _member(geom, "type", path, where + "'s geometry")
+        coords = _member(geom, "coordinates", path, where + "'s geometry")
         if kind == "LineString":
             parts = [coords]
-        elif kind == "MultiLineString":
+        elif kind == "MultiLineString" and isinstance(coords, list):
             parts = coords
+        elif kind == "MultiLineString":
+            raise RoadsError("%s: %s: a MultiLineString needs a list of lines" % (path, where))
         else:
             continue
-        highway, tags = _geojson_tags(feat.get("properties"))
+        props = _member(feat, "properties", path, where)
+        if props is not None and not isinstance(props, dict):
+            raise RoadsError("%s: %s: 'properties' must be an object" % (path, where))
+        highway, tags = _geojson_tags(props)
         width = road_width(highway, tags, lane_width)
         for part in parts:
             try:
@@ -166,7 +184,7 @@ def read_osm(path, lane_width):
     handler = Ways()
     try:
         handler.apply_file(path, locations=True)
-    except RuntimeError as e:
+    except (RuntimeError, ValueError, osmium.InvalidLocationError) as e:  # osmium's parse errors
         raise RoadsError("%s: not a readable OSM file (%s)" % (path, e))
     return handler.lines
 

@@ -104,12 +104,18 @@ def _merge(base, override, path, source):
 
 def _read_yaml(path):
     try:
-        with open(path) as f:
+        with open(path, encoding='utf-8') as f:
             data = yaml.safe_load(f)
     except OSError as e:
         raise WorldError('%s: cannot read the world file (%s)' % (path, e.strerror))
+    except UnicodeDecodeError as e:
+        raise WorldError('%s: not UTF-8 text (%s)' % (path, e))
     except yaml.YAMLError as e:
         raise WorldError('%s: not valid YAML (%s)' % (path, str(e).splitlines()[0]))
+    except Exception as e:  # noqa: B902
+        # PyYAML's constructors raise ValueError, IndexError, TypeError ... on a bad explicit
+        # tag (!!float "", !!int x): fuzzing found them.
+        raise WorldError('%s: not valid YAML (%s: %s)' % (path, type(e).__name__, e))
     return {} if data is None else data
 
 
