@@ -86,7 +86,11 @@ BundleFields parseFields(const std::string& file, std::vector<std::string>* warn
   }
   if (!root.IsMap()) throw MapError(file + ": must be a YAML map of the bundle's fields");
   for (const auto& kv : root) {
-    const std::string key = kv.first.as<std::string>();
+    if (!kv.first.IsScalar()) {  // "? [a, b]: 1" (fuzzing found yaml-cpp's uncaught bad conversion)
+      throw MapError(file + ": a key at line " + std::to_string(kv.first.Mark().line + 1) +
+                     " is a list or map; the bundle's keys are plain names");
+    }
+    const std::string key = kv.first.Scalar();
     if (!kKnownKeys.count(key)) warnings->push_back(file + ": unknown field '" + key + "' ignored");
   }
   BundleFields f;
