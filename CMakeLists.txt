@@ -162,6 +162,15 @@ if(CATKIN_ENABLE_TESTING)
       SATLOC_FIXTURES="${SATLOC_FIXTURES}")
     add_dependencies(${test_name} satloc_test_fixtures)
   endforeach()
+  # The fuzzing harnesses' regression inputs (test/fuzz), replayed through the harnesses'
+  # entry points; the message converters need the ROS message types, hence satloc_ros.
+  catkin_add_gtest(test_fuzz_regressions test/ros/test_fuzz_regressions.cpp
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  target_include_directories(test_fuzz_regressions PRIVATE ${PROJECT_SOURCE_DIR}/test/fuzz)
+  target_link_libraries(test_fuzz_regressions satloc_ros satloc_core ${SATLOC_GTEST_MAIN})
+  target_compile_options(test_fuzz_regressions PRIVATE ${SATLOC_WARNINGS})
+  target_compile_definitions(test_fuzz_regressions PRIVATE
+    SATLOC_SHARED_DATA="${SATLOC_SHARED_DATA}" SATLOC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   file(GLOB SATLOC_ROS_TESTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/test/ros/*.test)
   foreach(rostest_file ${SATLOC_ROS_TESTS})
     add_rostest(${rostest_file} ARGS fixtures:=${SATLOC_FIXTURES}

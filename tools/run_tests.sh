@@ -51,7 +51,7 @@ mkdir -p "$results"
    --junitxml="$results/pytest-python.xml") >>"$log" 2>&1
 
 expect=()
-for f in "$repo"/test/core/test_*.cpp; do expect+=("gtest-$(basename "${f%.cpp}").xml"); done
+for f in "$repo"/test/core/test_*.cpp "$repo"/test/ros/test_*.cpp; do expect+=("gtest-$(basename "${f%.cpp}").xml"); done
 rostests=$(ls "$repo"/test/ros/*.test 2>/dev/null | wc -l)
 echo
 "$repo/tools/test_summary.py" "$results" --expect "${expect[@]}" --rostests "$rostests"
