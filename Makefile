@@ -4,7 +4,7 @@
 SHELL := /bin/bash
 .DEFAULT_GOAL := build
 
-.PHONY: setup build test demo bench dataset clean
+.PHONY: setup build test demo bench dataset fuzz clean
 
 setup:
 	@tools/setup.sh
@@ -28,6 +28,11 @@ bench: build
 # (default data/<PRESET>, written through <OUT>.partial).
 dataset: build
 	@tools/dataset.sh "$(PRESET)" $(OUT)
+
+# The fuzzing harnesses of test/fuzz (not part of test or CI): FUZZ_SECONDS per target
+# (default 60), FUZZ_TARGETS="map_bundle ..." to run only those; results/fuzz/fuzz.json.
+fuzz: setup
+	@FUZZ_SECONDS=$(FUZZ_SECONDS) tools/fuzz.sh $(FUZZ_TARGETS)
 
 clean:
 	rm -rf build
