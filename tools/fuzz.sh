@@ -14,7 +14,6 @@
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 seconds=${FUZZ_SECONDS:-60}
-[ -n "$seconds" ] || seconds=60
 cxx_targets=(map_bundle cloud_msg image_msg)
 py_targets=(roads_geojson roads_osm mapbundle_yaml world_yaml)
 targets=("$@")
