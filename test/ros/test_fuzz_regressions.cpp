@@ -1,7 +1,8 @@
 // Replays the fuzzing inputs (test/fuzz/regressions/<target>/, the crash inputs the
 // harnesses found, and the seed corpus that tools/fuzz.sh starts from) through the same
 // entry points as the harnesses (test/fuzz/fuzz_inputs.h), in the normal build: every
-// regression input must give the documented error, every seed must load or give it.
+// regression input must give the documented error (or load, for the few of kAccepted),
+// and the real seeds must load.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -12,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -88,11 +90,21 @@ std::string imageMsg(const std::vector<uint8_t>& in) {
   }
 }
 
+// Regression inputs that are valid once fixed (the crash was on input that should load):
+// empty clouds, whose conversion reached past an empty data vector or looped over 2^32
+// empty rows. A normal build cannot see those two bugs come back (only the sanitizers and
+// libFuzzer's timeout of tools/fuzz.sh do); here they must load, as empty clouds.
+const std::set<std::string> kAccepted = {"empty_cloud_ubsan_null_data", "zero_width_4g_rows_hang"};
+
 void replayRegressions(const std::string& target, std::string (*run)(const std::vector<uint8_t>&)) {
   const std::vector<fs::path> files = filesIn(kRegressions / target);
   ASSERT_FALSE(files.empty()) << "no regression inputs in " << kRegressions / target;
   for (const auto& f : files) {
     const std::string outcome = run(readBytes(f));
+    if (kAccepted.count(f.filename().string())) {
+      EXPECT_EQ(outcome, "ok") << f;
+      continue;
+    }
     EXPECT_EQ(outcome.rfind("error: ", 0), 0u) << f << " was accepted; it must be refused";
     EXPECT_GT(outcome.size(), 12u) << f << ": the error says nothing";
   }
