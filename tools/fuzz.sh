@@ -6,7 +6,7 @@
 # inputs it leads to (test/fuzz/regressions/) are replayed there instead.
 #
 # Usage: tools/fuzz.sh [TARGET...]     (default: all; see test/fuzz/README.md)
-#   FUZZ_SECONDS=N  seconds per target (default 60)
+#   FUZZ_SECONDS=N  seconds per target (default 60); FUZZ_SECONDS_<target>=N for one target
 #   SATLOC_SHARED_DATA=DIR  the real data the seeds come from (default ../shared/data)
 # Installs what it needs itself: clang-14 and libclang-rt-14-dev (apt), atheris (a venv
 # with --system-site-packages under build/venv-fuzz).
@@ -89,13 +89,15 @@ run_target() {
     roads_geojson) extra=(-dict="$repo/test/fuzz/json.dict") ;;
     roads_osm) extra=(-dict="$repo/test/fuzz/osm.dict") ;;
   esac
-  echo "satloc fuzz: $t for $seconds s"
+  local var=FUZZ_SECONDS_$t
+  local secs=${!var:-$seconds}
+  echo "satloc fuzz: $t for $secs s"
   local start end
   start=$(date +%s)
   # -timeout: 10 s on one input is a hang; -rss_limit_mb: 2 GB is an out-of-memory.
   TMPDIR=$out/tmp PYTHONPATH=$repo/src:${PYTHONPATH:-} \
   ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1 UBSAN_OPTIONS=print_stacktrace=1 \
-    nice -n 10 "${cmd[@]}" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
+    nice -n 10 "${cmd[@]}" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 \
       -max_len=65536 -print_final_stats=1 -artifact_prefix="$crashes/" "${extra[@]}" \
       "$corpus" "$out/seeds/$t" >"$log" 2>&1 || true
   end=$(date +%s)
