@@ -4,7 +4,7 @@
 SHELL := /bin/bash
 .DEFAULT_GOAL := build
 
-.PHONY: setup build test demo bench dataset faults clean
+.PHONY: setup build test demo bench dataset faults fuzz clean
 
 setup:
 	@tools/setup.sh
@@ -33,6 +33,11 @@ dataset: build
 # (and data/demo), results in results/faults/; FAULTS="name ..." runs only those.
 faults: build
 	@FAULTS="$(FAULTS)" QUICK=$(QUICK) tools/faults.sh
+
+# The fuzzing harnesses of test/fuzz (not part of test or CI): FUZZ_SECONDS per target
+# (default 60), FUZZ_TARGETS="map_bundle ..." to run only those; results/fuzz/fuzz.json.
+fuzz: setup
+	@FUZZ_SECONDS=$(FUZZ_SECONDS) tools/fuzz.sh $(FUZZ_TARGETS)
 
 clean:
 	rm -rf build
