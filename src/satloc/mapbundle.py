@@ -88,16 +88,21 @@ class MapBundle:
 
 
 # ---------------------------------------------------------------- raster reading
+IMAGE_DRIVERS = ['PNG', 'JPEG', 'GTiff']
+
+
 def open_raster(path, field, max_side=DEFAULT_MAX_SIDE):
     """Open an image with GDAL and check its size from the header before any pixel is read."""
     if not os.path.isfile(path):
         raise BundleError("%s: %s image not found" % (path, field))
     try:
-        ds = gdal.Open(path)
+        # The bundle's formats only (DESIGN §4): a VRT or another GDAL "image" could read
+        # other files of the machine or reach out to the network.
+        ds = gdal.OpenEx(path, gdal.OF_RASTER | gdal.OF_READONLY, allowed_drivers=IMAGE_DRIVERS)
     except RuntimeError as e:
-        raise BundleError("%s: %s image is corrupt or not an image (%s)" % (path, field, e))
+        raise BundleError("%s: %s image is corrupt or not a PNG, JPEG or GeoTIFF image (%s)" % (path, field, e))
     if ds is None:
-        raise BundleError("%s: %s image cannot be opened" % (path, field))
+        raise BundleError("%s: %s image cannot be opened as PNG, JPEG or GeoTIFF" % (path, field))
     if ds.RasterXSize > max_side or ds.RasterYSize > max_side:
         raise BundleError("%s: %s image is %dx%d px, over the limit of %d px a side"
                           % (path, field, ds.RasterXSize, ds.RasterYSize, max_side))

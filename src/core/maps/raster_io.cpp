@@ -49,12 +49,21 @@ struct DatasetCloser {
 };
 using DatasetPtr = std::unique_ptr<GDALDataset, DatasetCloser>;
 
+// The formats of a map bundle (DESIGN §4). Any other GDAL driver is refused: a VRT or a
+// similar "image" could read other files of the machine or reach out to the network.
+const char* const kImageDrivers[] = {"PNG", "JPEG", "GTiff", nullptr};
+
+GDALDataset* openImage(const std::string& file) {
+  return static_cast<GDALDataset*>(
+      GDALOpenEx(file.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY, kImageDrivers, nullptr, nullptr));
+}
+
 DatasetPtr openDataset(const std::string& file, int max_side) {
   registerGdal();
   if (!std::filesystem::is_regular_file(file)) throw MapError(file + ": no such file");
   QuietGdal quiet;
-  DatasetPtr ds(static_cast<GDALDataset*>(GDALOpen(file.c_str(), GA_ReadOnly)));
-  if (!ds) throw MapError(file + ": not a readable image (" + gdalMessage() + ")");
+  DatasetPtr ds(openImage(file));
+  if (!ds) throw MapError(file + ": not a readable PNG, JPEG or GeoTIFF image (" + gdalMessage() + ")");
   const int w = ds->GetRasterXSize(), h = ds->GetRasterYSize();
   if (w <= 0 || h <= 0) throw MapError(file + ": the image is empty");
   if (w > max_side || h > max_side) {
@@ -259,7 +268,7 @@ Raster readRaster(const std::string& file, int max_side) {
 bool isGeoreferenced(const std::string& file) {
   registerGdal();
   QuietGdal quiet;
-  DatasetPtr ds(static_cast<GDALDataset*>(GDALOpen(file.c_str(), GA_ReadOnly)));
+  DatasetPtr ds(openImage(file));
   return ds && hasGeoreference(ds.get());
 }
 

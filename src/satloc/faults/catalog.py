@@ -57,11 +57,12 @@ CASES = [
     Case('desync', 'sensors', 'right stamps 30 ms behind the left for 10 frames',
          lambda: inj.Desync(0.03, **_w()), message=r'stereo_depth: only \d+ of \d+ stereo pairs synchronized'),
     Case('encoding_16uc1', 'sensors', '10 frames in 16UC1', lambda: inj.Encoding('16UC1', **_w()),
-         message=r"visual_odometry: .* has encoding '16UC1'"),
+         message=r"visual_odometry: .*unsupported encoding '16UC1'"),
     Case('encoding_bgra8', 'sensors', '10 frames in bgra8', lambda: inj.Encoding('bgra8', **_w()),
          message=r"stereo_depth: unsupported encoding 'bgra8'"),
     Case('garbage_image', 'sensors', '10 frames whose data is a third of height x step of noise',
-         lambda: inj.Encoding('garbage', **_w()), message=r'visual_odometry: frame at .* rejected \(Image is wrongly formed', quick=True),
+         lambda: inj.Encoding('garbage', **_w()), message=r'visual_odometry: .*data has \d+ bytes, not step x height',
+         quick=True),
     Case('size_mismatch', 'sensors', 'the right image at 3/4 size for 10 frames', lambda: inj.Resize(**_w()),
          message=r'stereo_depth: left and right images differ in size'),
     Case('camera_info_zero', 'sensors', 'both camera_info all zero for 10 frames',
@@ -80,7 +81,8 @@ CASES = [
          message=r'topview_builder: .* is an empty cloud'),
     # 2. Time
     Case('bag_loop', 'time', 'the bag plays twice: time jumps back 20 s, the car is back at the start; '
-         'initialpose is sent again', lambda: inj.Loop(), message=r'pf_localizer: time jumped back by 20\.', recover_s=3.0),
+         'initialpose is sent again', lambda: inj.Loop(), message=r'pf_localizer: time jumped back by 20\.',
+         recover_s=3.0),
     Case('jump_back', 'time', 'from frame 100 on, every stamp 10 s earlier (a clock set back)',
          lambda: inj.JumpBack(10.0, first=100), message=r'pf_localizer: time jumped back by 9\.9', recover_s=3.0),
     # 4. Processes: kill -9 with respawn; each node its own process (nodelets off), and the manager
@@ -90,9 +92,10 @@ CASES = [
       for node in ('map_server', 'stereo_depth', 'visual_odometry', 'topview_builder', 'cloud_mapper')],
     # The manager takes 4 nodelets with it, and all vision is out for 5 s (75 m at 15 m/s): on
     # the demo drive, so that the filter has the time to find its place again.
-    Case('kill_nodelet_manager', 'processes', 'kill -9 the nodelet manager (4 nodelets) at frame 60 of demo, respawn on',
+    Case('kill_nodelet_manager', 'processes',
+         'kill -9 the nodelet manager (4 nodelets) at frame 60 of demo, respawn on',
          lambda: inj.Kill('nodelet_manager', first=60), message=r'nodelet_manager.*(process has died|restarting)',
-         kills='nodelet_manager', respawn=True, recover_s=30.0, dataset='demo'),
+         kills='nodelet_manager', respawn=True, recover_s=5.0, dataset='demo'),
     # 5. Maps: the bundle breaks under the running chain, and map_server/reload is called
     *[Case('map_reload_' + kind, 'maps', 'the bundle breaks at frame 60 (%s), then map_server/reload' % what,
            (lambda kind=kind: inj.MapFault(kind, 'reload', first=60)),

@@ -154,7 +154,8 @@ def judge(case, report, log_text):
     if crashed:
         failures.append('crashed: %s' % ', '.join('%s (exit %d)' % nc for nc in crashed))
     if not case.expect_error:
-        share, final, worst = report.get('answered_after', 0.0), report.get('final_error_m'), report.get('max_error_after_m')
+        share, final = report.get('answered_after', 0.0), report.get('final_error_m')
+        worst = report.get('max_error_after_m')
         if share < catalog.ANSWERED_SHARE:
             failures.append('pf/pose answered %.0f %% of the frames after recovery (< %.0f %%)'
                             % (100 * share, 100 * catalog.ANSWERED_SHARE))
@@ -205,8 +206,8 @@ def run_all(cases, data, out, python=sys.executable):
         log_path = os.path.join(folder, 'nodes.log')
         log_text = said(open(log_path, encoding='utf-8', errors='replace').read()) if os.path.exists(log_path) else ''
         failures = judge(case, report, log_text) if not child_error else ['the runner failed: %s' % child_error]
-        results.append(dict(report, case=case.name, group=case.group, what=case.what, seconds=round(time.time() - t0, 1),
-                            passed=not failures, failures=failures,
+        results.append(dict(report, case=case.name, group=case.group, what=case.what,
+                            seconds=round(time.time() - t0, 1), passed=not failures, failures=failures,
                             message=first_message(case, log_text, report.get('error'))))
         print('%-22s %s %5.0f s  %s' % (case.name, 'ok  ' if not failures else 'FAIL', time.time() - t0,
                                        '; '.join(failures) or results[-1]['message'][:110]), flush=True)
