@@ -99,6 +99,20 @@ converged_sigma: 2.0           # pf/info says converged when the position std de
 max_published_particles: 2000  # pf/particles is subsampled to about this many
 # output_dir: /path/to/OUT     # ~save_trajectory (and shutdown) write trajectory_pf_{online,smoothed}.tum here
 
+# --- Resume after a crash (amcl's save_pose_rate; issue 11). The estimate (x, y, yaw, its covariance,
+# the particles' mean speed, the stamp and VO's odom pose) is saved on the parameter server as
+# ~saved_pose, which outlives the node (a kill -9 and a respawn find it there), and, with output_dir,
+# atomically in output_dir/pf_saved_pose.yaml, which outlives the master too. Not during global
+# localization (its estimate means little yet).
+save_pose_period_s: 1.0        # s of the drive's stamps between saves (0 = never)
+resume: false                  # on start, initialize as known around the newer usable saved pose, carried to the
+                               # first frame by VO's motion since (or dead-reckoned when VO restarted too); it takes
+                               # precedence over init_pose and init_mode. None, garbage or too old: a warning, then
+                               # the usual initialization
+resume_max_age: 30.0           # s; an older saved pose is not used (nor one stamped after the first frame: another run)
+resume_sigma_growth_xy: 1.0    # m/s; the saved position std dev grows by this per s of age
+resume_sigma_growth_yaw: 0.05  # the saved heading std dev grows by this many rad per s of age
+
 # --- Motion model (noise per nominal frame, scaled by sqrt(dt / nominal_dt_s)).
 sigma_theta_rad: 0.002         # rad; std dev of the heading noise e_theta per nominal frame
 sigma_v_mps: 0.3               # m/s; std dev of the speed noise e_v per nominal frame

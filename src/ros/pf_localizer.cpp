@@ -60,6 +60,16 @@ PfLocalizer::PfLocalizer(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   path_.header.frame_id = params_.map_frame;
   reconfigure_ = std::make_unique<dynamic_reconfigure::Server<PfLocalizerConfig>>(pnh_);
   reconfigure_->setCallback([this](PfLocalizerConfig& config, uint32_t level) { onReconfigure(config, level); });
+  if (params_.resume) {
+    std::vector<std::string> warnings;
+    resume_from_ = loadSavedPose(pnh_, savedPoseFile(params_.output_dir), &warnings);
+    for (const auto& w : warnings) ROS_WARN("pf_localizer: ~resume: %s", w.c_str());
+    if (!resume_from_) {
+      ROS_WARN("pf_localizer: ~resume is on but there is no usable saved pose (parameter %s%s%s); initializing "
+               "as init_mode %s says", pnh_.resolveName("saved_pose").c_str(), params_.output_dir.empty() ? "" : ", file ",
+               savedPoseFile(params_.output_dir).c_str(), params_.init_mode.c_str());
+    }
+  }
 }
 
 PfLocalizer::~PfLocalizer() {
@@ -231,6 +241,7 @@ void PfLocalizer::addObservations(pf::FrameInput* in, const nav_msgs::OccupancyG
 }
 
 bool PfLocalizer::maybeInitialize(double stamp) {
+  if (resume_from_ && !global_requested_ && resumeFromSaved(stamp)) return true;
   try {
     if (params_.init_mode == "global" || global_requested_) {
       if (!have_map_ || !layers_[2]) {
@@ -256,6 +267,48 @@ bool PfLocalizer::maybeInitialize(double stamp) {
   }
   path_.poses.clear();
   return true;
+}
+
+bool PfLocalizer::resumeFromSaved(double stamp) {
+  const LoadedPose saved = *resume_from_;
+  resume_from_.reset();  // once: later (re)initializations come from initialpose or global_localization
+  try {
+    const std::optional<pf::Pose2> odom = last_frame_ ? std::optional<pf::Pose2>(last_frame_->odom) : std::nullopt;
+    const pf::ResumeStart r = pf::resumeStart(saved.pose, stamp, odom, params_.resume_params);
+    localizer_->initKnown(stamp, r.mean, r.cov, r.speed_mps, static_cast<std::size_t>(params_.particles_known));
+    ROS_INFO("pf_localizer: resumed from the pose saved at %.3f (%.1f s old, from %s): [%.2f, %.2f, %.3f rad], "
+             "carried %.1f m %s to [%.2f, %.2f, %.3f rad], position sigma %.2f m, %d particles",
+             saved.pose.stamp, r.age_s, saved.source.c_str(), saved.pose.pose.x, saved.pose.pose.y,
+             saved.pose.pose.theta, r.moved_m, r.by_odom ? "by VO" : "dead-reckoned", r.mean.x, r.mean.y,
+             r.mean.theta, std::sqrt(std::max(r.cov(0, 0), r.cov(1, 1))), params_.particles_known);
+  } catch (const std::exception& e) {
+    ROS_WARN("pf_localizer: ~resume: the saved pose from %s is not used: %s; initializing as init_mode %s says",
+             saved.source.c_str(), e.what(), params_.init_mode.c_str());
+    return false;
+  }
+  params_.init_pose.reset();
+  path_.poses.clear();
+  return true;
+}
+
+void PfLocalizer::maybeSavePose(double stamp) {
+  if (!(params_.save_pose_period_s > 0.0) || !localizer_->initialized() || localizer_->globalPhase()) return;
+  if (last_save_stamp_ >= 0.0 && stamp - last_save_stamp_ < params_.save_pose_period_s &&
+      stamp >= last_save_stamp_) {
+    return;
+  }
+  pf::SavedPose saved = pf::snapshot(*localizer_);
+  saved.stamp = stamp;
+  if (last_frame_) saved.odom = last_frame_->odom;
+  try {
+    pf::validate(saved);
+  } catch (const std::exception& e) {
+    ROS_WARN_THROTTLE(10.0, "pf_localizer: the estimate at %.3f is not saved: %s", stamp, e.what());
+    return;
+  }
+  last_save_stamp_ = stamp;
+  const std::string error = storeSavedPose(pnh_, params_.output_dir, saved);
+  if (!error.empty()) ROS_WARN_THROTTLE(30.0, "pf_localizer: cannot save the pose: %s", error.c_str());
 }
 
 void PfLocalizer::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedConstPtr& msg) {
@@ -284,6 +337,7 @@ void PfLocalizer::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedCo
     return;
   }
   params_.init_pose.reset();
+  resume_from_.reset();
   global_requested_ = false;
   path_.poses.clear();
   ROS_INFO("pf_localizer: initialized at [%.2f, %.2f, %.3f rad] with %d particles", p.position.x, p.position.y,
@@ -334,6 +388,7 @@ void PfLocalizer::publish(const ros::Time& t) {
   if (local_frame_) publishFix(out.header, pose, cov);
   if (last_frame_) publishTransform(t, pose);
   publishDiagnostics(stamp);
+  maybeSavePose(stamp);
 }
 
 void PfLocalizer::publishParticles(const std_msgs::Header& header) {

@@ -27,6 +27,7 @@
 #include "satloc/geo/local_frame.h"
 #include "satloc/PfLocalizerConfig.h"
 #include "satloc/ros/pf_localizer_params.h"
+#include "satloc/ros/pf_resume.h"
 #include "satloc/pf/localizer.h"
 
 namespace satloc {
@@ -59,6 +60,10 @@ class PfLocalizer {
   /// Adds the frame's top-view points and a GPS fix close enough in time.
   void addObservations(pf::FrameInput* in, const nav_msgs::OccupancyGridConstPtr& features);
   bool maybeInitialize(double stamp);
+  /// Initializes around the saved pose loaded at start-up (~resume), if it is usable at `stamp`.
+  bool resumeFromSaved(double stamp);
+  /// Saves the estimate (pf_resume.h) when ~save_pose_period_s has passed since the last save.
+  void maybeSavePose(double stamp);
   void publish(const ros::Time& t);
   void publishParticles(const std_msgs::Header& header);
   void publishFix(const std_msgs::Header& header, const pf::Pose2& pose, const Eigen::Matrix3d& cov);
@@ -86,6 +91,8 @@ class PfLocalizer {
   std::optional<Frame> last_frame_;  ///< the previous VO frame (the reference of the next step)
   std::optional<std::pair<double, Eigen::Vector3d>> gps_;  ///< stamp, map x, y, sigma
   bool global_requested_ = false;
+  std::optional<LoadedPose> resume_from_;  ///< the saved pose a respawned node starts from (~resume)
+  double last_save_stamp_ = -1.0;          ///< stamp of the last saved pose (< 0: none yet)
   nav_msgs::Path path_;
   int frames_ = 0;
   double last_ms_ = 0.0;

@@ -9,6 +9,7 @@
 
 #include "satloc/geo/local_frame.h"
 #include "satloc/pf/localizer.h"
+#include "satloc/pf/saved_pose.h"
 
 namespace satloc {
 
@@ -30,6 +31,9 @@ struct PfLocalizerParams {
   double converged_sigma_m = 2.0;           ///< "converged" when the position std dev is below
   int max_published_particles = 2000;
   std::string output_dir;                   ///< where ~save_trajectory writes ("" = not set)
+  double save_pose_period_s = 1.0;          ///< save the estimate every this many s of stamps (0 = never)
+  bool resume = false;                      ///< start from the last saved pose, if usable
+  pf::ResumeParams resume_params;
   std::optional<geo::GeoPoint> geo_origin;  ///< from ~geo_origin_lat/lon or ~map's map.yaml
   pf::LocalizerParams core;
 };

@@ -156,6 +156,18 @@ void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
   pnh.param("max_published_particles", p->max_published_particles, p->max_published_particles);
   require(p->max_published_particles > 0, "max_published_particles must be > 0");
   pnh.param("output_dir", p->output_dir, p->output_dir);
+  pnh.param("save_pose_period_s", p->save_pose_period_s, p->save_pose_period_s);
+  require(p->save_pose_period_s >= 0.0, "save_pose_period_s must be >= 0 (s; 0 = never)");
+  pnh.param("resume", p->resume, p->resume);
+  pf::ResumeParams& r = p->resume_params;
+  pnh.param("resume_max_age", r.max_age_s, r.max_age_s);
+  pnh.param("resume_sigma_growth_xy", r.sigma_growth_xy_mps, r.sigma_growth_xy_mps);
+  pnh.param("resume_sigma_growth_yaw", r.sigma_growth_yaw_rps, r.sigma_growth_yaw_rps);
+  try {
+    pf::validate(r);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(std::string("parameter ~") + e.what());
+  }
   readGeoOrigin(pnh, p);
   readCore(pnh, &p->core);
 }
