@@ -99,6 +99,16 @@ converged_sigma: 2.0           # pf/info says converged when the position std de
 max_published_particles: 2000  # pf/particles is subsampled to about this many
 # output_dir: /path/to/OUT     # ~save_trajectory (and shutdown) write trajectory_pf_{online,smoothed}.tum here
 
+# --- Kidnapping (issue 11). pf/info says "lost (recovering)" (lost: true, level ERROR) from the frame where the
+# fast average of the frame's log likelihood falls lost_drop below its slow average (a teleported car: -14 to -31
+# against -2 to -6 on demo), until the whole cloud has stayed within converged_sigma for 10 frames; both are logged.
+# A filter locked onto a wrong stretch of a self-similar road sees nearly the right one's likelihood, so the
+# fall itself is the signal.
+lost_drop: 5.0                 # nats; lost when the fast average falls this far below the slow one (0: never lost)
+lost_slow_rate: 0.01           # per frame; rate of the slow average (about 10 s at 10 Hz)
+lost_fast_rate: 0.3            # per frame; rate of the fast average (about 0.3 s)
+lost_relocalize: false         # lost: global localization again with particles_global (the paths so far are kept)
+
 # --- Resume after a crash (amcl's save_pose_rate; issue 11). The estimate (x, y, yaw, its covariance,
 # the particles' mean speed, the stamp and VO's odom pose) is saved on the parameter server as
 # ~saved_pose, which outlives the node (a kill -9 and a respawn find it there), and, with output_dir,

@@ -41,6 +41,7 @@ geometry_msgs::Pose toPose(const pf::Pose2& p) {
 PfLocalizer::PfLocalizer(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
   readParameters();
   localizer_ = std::make_unique<pf::Localizer>(params_.core);
+  lost_monitor_ = pf::LostMonitor(params_.lost);
   if (params_.geo_origin) local_frame_ = std::make_unique<geo::LocalFrame>(*params_.geo_origin);
   particles_pub_ = nh_.advertise<geometry_msgs::PoseArray>("pf/particles", 2);
   pose_pub_ = nh_.advertise<geometry_msgs::PoseWithCovarianceStamped>("pf/pose", 10);
@@ -225,7 +226,31 @@ void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGrid
     return;
   }
   ++frames_;
+  const bool relocalize = reportLost(frame.stamp);
   publish(frame.time);
+  if (!relocalize) return;
+  try {
+    localizer_->relocalizeGlobal(frame.stamp, static_cast<std::size_t>(params_.particles_global));
+  } catch (const std::exception& e) {
+    ROS_ERROR("pf_localizer: global localization after the loss failed: %s", e.what());
+  }
+}
+
+bool PfLocalizer::reportLost(double stamp) {
+  const pf::FrameStats& s = localizer_->filter().stats();
+  const double drop_before = lost_monitor_.drop();
+  const auto event =
+      lost_monitor_.update(stamp, s.log_mean_likelihood, localizer_->cloudSigma(), !localizer_->globalPhase());
+  if (event == pf::LostMonitor::Event::kLost) {
+    ROS_WARN("pf_localizer: lost at %.3f: the frame likelihood fell %.1f nats below its average (~lost_drop %.1f)%s",
+             stamp, std::max(drop_before, lost_monitor_.drop()), params_.lost.lost_drop,
+             params_.lost_relocalize ? "; global localization again" : "");
+    return params_.lost_relocalize;
+  }
+  if (event == pf::LostMonitor::Event::kReconverged) {
+    ROS_INFO("pf_localizer: re-converged at %.3f, %.1f s after it was lost", stamp, stamp - lost_monitor_.lostSince());
+  }
+  return false;
 }
 
 void PfLocalizer::addObservations(pf::FrameInput* in, const nav_msgs::OccupancyGridConstPtr& features) {
@@ -265,6 +290,7 @@ bool PfLocalizer::maybeInitialize(double stamp) {
     ROS_ERROR_THROTTLE(5.0, "pf_localizer: initialization failed: %s", e.what());
     return false;
   }
+  lost_monitor_.reset();
   path_.poses.clear();
   return true;
 }
@@ -288,6 +314,7 @@ bool PfLocalizer::resumeFromSaved(double stamp) {
   }
   params_.init_pose.reset();
   path_.poses.clear();
+  lost_monitor_.reset();
   return true;
 }
 
@@ -339,6 +366,7 @@ void PfLocalizer::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedCo
   params_.init_pose.reset();
   resume_from_.reset();
   global_requested_ = false;
+  lost_monitor_.reset();
   path_.poses.clear();
   ROS_INFO("pf_localizer: initialized at [%.2f, %.2f, %.3f rad] with %d particles", p.position.x, p.position.y,
            yawOf(p.orientation), params_.particles_known);
@@ -449,7 +477,8 @@ void PfLocalizer::publishDiagnostics(double stamp) {
   diagnostic_msgs::DiagnosticStatus status;
   status.name = "pf_localizer";
   status.level = converged ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
-  status.message = converged ? "converged" : "not converged";
+  status.message = lost_monitor_.lost() ? "lost (recovering)" : converged ? "converged" : "not converged";
+  if (lost_monitor_.lost()) status.level = diagnostic_msgs::DiagnosticStatus::ERROR;
   status.values = {kv("ess", std::to_string(s.ess)),
                    kv("particles", std::to_string(localizer_->filter().particles().size())),
                    kv("converged", converged ? "true" : "false"),
@@ -457,6 +486,12 @@ void PfLocalizer::publishDiagnostics(double stamp) {
                    kv("position_sigma_m", std::to_string(sigma)),
                    kv("off_map", std::to_string(s.off_map)),
                    kv("resampled", s.resampled ? "true" : "false"),
+                   kv("lost", lost_monitor_.lost() ? "true" : "false"),
+                   kv("recovery_particles", std::to_string(s.recovery_particles)),
+                   kv("log_likelihood", std::to_string(s.log_mean_likelihood)),
+                   kv("likelihood_drop", std::to_string(lost_monitor_.drop())),
+                   kv("likelihood_ratio", std::to_string(s.w_slow > 0.0 ? s.w_fast / s.w_slow : 1.0)),
+                   kv("cloud_sigma_m", std::to_string(localizer_->cloudSigma())),
                    kv("map", have_map_ ? "true" : "false"),
                    kv("frames", std::to_string(frames_)),
                    kv("ms", std::to_string(last_ms_)),

@@ -74,6 +74,10 @@ class Localizer {
   void initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d& cov, double v, std::size_t count);
   void initGlobal(double stamp, double v, std::size_t count);
   bool initialized() const { return filter_.initialized(); }
+  /// Global localization in the middle of a drive (a kidnapped filter): as initGlobal, but
+  /// the online and smoothed paths so far are kept, and the later ones follow them.
+  /// @throws as initGlobal.
+  void relocalizeGlobal(double stamp, std::size_t count);
 
   /// One frame. @throws as ParticleFilter::predict.
   void update(const FrameInput& input);
@@ -84,7 +88,7 @@ class Localizer {
   /// The online estimates so far, one per frame.
   const StampedPath& onlinePath() const { return online_path_; }
   /// The smoothed path: the lineage of the heaviest particle of the last frame.
-  StampedPath smoothedPath() const { return filter_.smoothedPath(); }
+  StampedPath smoothedPath() const;
   /// Writes both TUM files atomically. @throws std::runtime_error naming the file.
   void writeTrajectories(const std::string& online_tum, const std::string& smoothed_tum) const;
 
@@ -100,6 +104,7 @@ class Localizer {
   ParticleFilter filter_;
   ModeTracker tracker_;
   StampedPath online_path_;
+  StampedPath smoothed_prefix_;  ///< the smoothed path up to the last relocalizeGlobal
   bool speed_from_vo_ = false;  ///< the next update sets the particles' speed from its VO step
   bool global_phase_ = false;
   bool global_init_ = false;  ///< the last initialization was global

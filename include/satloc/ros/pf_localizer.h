@@ -29,6 +29,7 @@
 #include "satloc/ros/pf_localizer_params.h"
 #include "satloc/ros/pf_resume.h"
 #include "satloc/pf/localizer.h"
+#include "satloc/pf/lost_monitor.h"
 
 namespace satloc {
 
@@ -64,6 +65,9 @@ class PfLocalizer {
   bool resumeFromSaved(double stamp);
   /// Saves the estimate (pf_resume.h) when ~save_pose_period_s has passed since the last save.
   void maybeSavePose(double stamp);
+  /// Updates lost_monitor_ after a frame and logs when the filter is lost or re-converged.
+  /// Returns true when the filter should localize globally again (~lost_relocalize).
+  bool reportLost(double stamp);
   void publish(const ros::Time& t);
   void publishParticles(const std_msgs::Header& header);
   void publishFix(const std_msgs::Header& header, const pf::Pose2& pose, const Eigen::Matrix3d& cov);
@@ -92,6 +96,7 @@ class PfLocalizer {
   std::optional<std::pair<double, Eigen::Vector3d>> gps_;  ///< stamp, map x, y, sigma
   bool global_requested_ = false;
   std::optional<LoadedPose> resume_from_;  ///< the saved pose a respawned node starts from (~resume)
+  pf::LostMonitor lost_monitor_;           ///< lost (kidnapped) / re-converged, for pf/info and the log
   double last_save_stamp_ = -1.0;          ///< stamp of the last saved pose (< 0: none yet)
   nav_msgs::Path path_;
   int frames_ = 0;

@@ -9,6 +9,7 @@
 
 #include "satloc/geo/local_frame.h"
 #include "satloc/pf/localizer.h"
+#include "satloc/pf/lost_monitor.h"
 #include "satloc/pf/saved_pose.h"
 
 namespace satloc {
@@ -34,6 +35,8 @@ struct PfLocalizerParams {
   double save_pose_period_s = 1.0;          ///< save the estimate every this many s of stamps (0 = never)
   bool resume = false;                      ///< start from the last saved pose, if usable
   pf::ResumeParams resume_params;
+  pf::LostParams lost;                      ///< when pf/info says lost (kidnapped) and re-converged
+  bool lost_relocalize = false;             ///< lost: global localization again (particles_global)
   std::optional<geo::GeoPoint> geo_origin;  ///< from ~geo_origin_lat/lon or ~map's map.yaml
   pf::LocalizerParams core;
 };

@@ -20,6 +20,7 @@ void Localizer::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d
   filter_.initKnown(stamp, mean, cov, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
   online_path_.clear();
+  smoothed_prefix_.clear();
   estimate(OdometryStep{});
 }
 
@@ -32,7 +33,27 @@ void Localizer::initGlobal(double stamp, double v, std::size_t count) {
   filter_.initGlobal(stamp, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
   online_path_.clear();
+  smoothed_prefix_.clear();
   estimate(OdometryStep{});
+}
+
+void Localizer::relocalizeGlobal(double stamp, std::size_t count) {
+  StampedPath online = std::move(online_path_);
+  StampedPath smoothed = smoothedPath();
+  initGlobal(stamp, -1.0, count);
+  // initGlobal's own first estimate (the start of the global phase, anywhere on the road)
+  // is not kept: the previous estimate stands for this frame.
+  online_path_ = std::move(online);
+  smoothed_prefix_ = std::move(smoothed);
+  while (!smoothed_prefix_.empty() && smoothed_prefix_.back().first >= stamp) smoothed_prefix_.pop_back();
+}
+
+StampedPath Localizer::smoothedPath() const {
+  StampedPath path = smoothed_prefix_;
+  for (const auto& row : filter_.smoothedPath()) {
+    if (path.empty() || row.first > path.back().first) path.push_back(row);
+  }
+  return path;
 }
 
 void Localizer::update(const FrameInput& in) {

@@ -156,6 +156,13 @@ void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
   pnh.param("max_published_particles", p->max_published_particles, p->max_published_particles);
   require(p->max_published_particles > 0, "max_published_particles must be > 0");
   pnh.param("output_dir", p->output_dir, p->output_dir);
+  pnh.param("lost_drop", p->lost.lost_drop, p->lost.lost_drop);
+  pnh.param("lost_slow_rate", p->lost.slow_rate, p->lost.slow_rate);
+  pnh.param("lost_fast_rate", p->lost.fast_rate, p->lost.fast_rate);
+  pnh.param("lost_relocalize", p->lost_relocalize, p->lost_relocalize);
+  p->lost.converged_sigma_m = p->converged_sigma_m;
+  require(p->lost.slow_rate >= 0.0 && p->lost.slow_rate <= 1.0 && p->lost.fast_rate > 0.0 && p->lost.fast_rate <= 1.0,
+          "lost_slow_rate must be in [0, 1] and lost_fast_rate in (0, 1]");
   pnh.param("save_pose_period_s", p->save_pose_period_s, p->save_pose_period_s);
   require(p->save_pose_period_s >= 0.0, "save_pose_period_s must be >= 0 (s; 0 = never)");
   pnh.param("resume", p->resume, p->resume);

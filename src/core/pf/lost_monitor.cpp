@@ -1,0 +1,33 @@
+#include "satloc/pf/lost_monitor.h"
+
+#include <cmath>
+
+namespace satloc::pf {
+
+LostMonitor::Event LostMonitor::update(double stamp, double ll, double cloud_sigma_m, bool tracking) {
+  if (!std::isfinite(ll)) ll = -1e3;  // no particle explains the frame at all
+  if (!started_ || !tracking) {
+    slow_ = fast_ = ll;
+    started_ = true;
+    good_frames_ = 0;
+    return Event::kNone;
+  }
+  fast_ += params_.fast_rate * (ll - fast_);
+  if (!lost_) {
+    if (params_.lost_drop > 0.0 && fast_ < slow_ - params_.lost_drop) {
+      lost_ = true;
+      lost_since_ = stamp;
+      good_frames_ = 0;
+      return Event::kLost;
+    }
+    slow_ += params_.slow_rate * (ll - slow_);
+    return Event::kNone;
+  }
+  good_frames_ = cloud_sigma_m < params_.converged_sigma_m ? good_frames_ + 1 : 0;
+  if (good_frames_ < params_.converged_frames) return Event::kNone;
+  lost_ = false;
+  slow_ = fast_;  // the new place's likelihood is the new baseline
+  return Event::kReconverged;
+}
+
+}  // namespace satloc::pf
