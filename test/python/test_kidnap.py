@@ -108,9 +108,13 @@ def test_recovery_time_of_a_known_error_profile(spliced, tmp_path):
     assert r['max_error_after_jump_m'] == pytest.approx(300.0)
     assert r['max_error_after_recovery_m'] == pytest.approx(2.0)
     assert r['final_error_m'] == pytest.approx(2.0)
+    assert kidnap.passed(r)[0] and not kidnap.passed(r, limit_s=3.5)[0]
+    assert kidnap.main(['evaluate', '--dataset', out, '--results', str(tmp_path / 'res')]) == 0
+    assert kidnap.main(['evaluate', '--dataset', out, '--results', str(tmp_path / 'res'), '--limit', '3']) == 1
     # Never back under 5 m: None.
     est.positions[-1, 0] += 10.0
     write_tum(str(tmp_path / 'res' / 'trajectory_pf_online.tum'), est)
-    assert kidnap.evaluate(out, str(tmp_path / 'res'))['recovered_after_s'] is None
+    never = kidnap.evaluate(out, str(tmp_path / 'res'))
+    assert never['recovered_after_s'] is None and not kidnap.passed(never)[0]
     with pytest.raises(kidnap.KidnapError, match='not a kidnapped dataset'):
         kidnap.evaluate(CI_SMALL, str(tmp_path / 'res'))

@@ -13,7 +13,8 @@ to the source's. The stamps are patched in the serialized messages (their header
 so the images are never decoded.
 
 `evaluate` reads OUT/trajectory_pf_online.tum against the spliced ground truth and reports
-the time from the jump until the error stays below 5 m (DESIGN §4's convergence criterion).
+the time from the jump until the error stays below 5 m (DESIGN §4's convergence criterion);
+it exits 1 unless that is within --limit (60 s, issue 11).
 """
 import argparse
 import json
@@ -31,6 +32,7 @@ STAMPED_TYPES = ('sensor_msgs/Image', 'sensor_msgs/CameraInfo', 'nav_msgs/Odomet
                  'sensor_msgs/PointCloud2', 'geometry_msgs/PoseWithCovarianceStamped')
 STATIC_TOPICS = ('/tf_static', 'tf_static')
 RECOVERED_M = 5.0   # DESIGN §4: converged once the error stays below this
+RECOVERY_LIMIT_S = 60.0  # issue 11: the filter must converge again within 60 s of the jump
 SPLICE_FILE = 'kidnap.json'
 
 
@@ -189,6 +191,16 @@ def evaluate(dataset, results, threshold_m=RECOVERED_M):
                     jump, threshold_m)
 
 
+def passed(result, limit_s=RECOVERY_LIMIT_S):
+    """(ok, message): issue 11's criterion, back under 5 m for good within limit_s of the jump."""
+    t = result['recovered_after_s']
+    if t is None:
+        return False, 'not recovered: the error is %.1f m at the end' % result['final_error_m']
+    if t > limit_s:
+        return False, 'recovered after %.1f s, more than %.0f s' % (t, limit_s)
+    return True, 'recovered after %.1f s (then at most %.2f m off)' % (t, result['max_error_after_recovery_m'])
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog='kidnap', description=__doc__.split('\n\n')[0])
     sub = parser.add_subparsers(dest='command', required=True)
@@ -201,6 +213,8 @@ def main(argv=None):
     ev.add_argument('--dataset', required=True)
     ev.add_argument('--results', required=True)
     ev.add_argument('--threshold', type=float, default=RECOVERED_M)
+    ev.add_argument('--limit', type=float, default=RECOVERY_LIMIT_S,
+                    help='exit 1 unless recovered within this many s of the jump')
     args = parser.parse_args(argv)
     try:
         if args.command == 'make':
@@ -211,6 +225,10 @@ def main(argv=None):
         print('kidnap: %s' % e, file=sys.stderr)
         return 2
     print(json.dumps(result, indent=1))
+    if args.command == 'evaluate':
+        ok, message = passed(result, args.limit)
+        print('kidnap: %s' % message, file=sys.stderr)
+        return 0 if ok else 1
     return 0
 
 
