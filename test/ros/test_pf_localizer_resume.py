@@ -172,16 +172,23 @@ class PfLocalizerResume(unittest.TestCase):
         return math.hypot(pose.position.x - self.gt[i][0], pose.position.y - self.gt[i][1])
 
     def check_saved(self, i):
-        """~saved_pose and the file hold the estimate of a recent frame."""
-        saved = rospy.get_param(NODE + '/saved_pose')
+        """~saved_pose and the file hold the same estimate of a recent frame. The node saves
+        after it publishes a frame's pose, so the two are read until they agree."""
+        path = os.path.join(rospy.get_param('~output_dir'), 'pf_saved_pose.yaml')
+        deadline = time.monotonic() + 5.0
+        while True:
+            saved = rospy.get_param(NODE + '/saved_pose')
+            with open(path, encoding='utf-8') as f:
+                record = yaml.safe_load(f)
+            if abs(record['stamp'] - saved['stamp']) < 1e-3 or time.monotonic() > deadline:
+                break
+            time.sleep(0.05)
+        self.assertAlmostEqual(record['stamp'], saved['stamp'], places=3)
+        self.assertAlmostEqual(record['x'], saved['x'], places=6)
         self.assertGreaterEqual(saved['stamp'], self.stamps[i] - 0.5 - 1e-6)
         self.assertLessEqual(saved['stamp'], self.stamps[i] + 1e-6)
         self.assertLess(math.hypot(saved['x'] - self.gt[i][0], saved['y'] - self.gt[i][1]), 5.0)
         self.assertEqual(len(saved['covariance']), 9)
-        with open(os.path.join(rospy.get_param('~output_dir'), 'pf_saved_pose.yaml'), encoding='utf-8') as f:
-            record = yaml.safe_load(f)
-        self.assertAlmostEqual(record['stamp'], saved['stamp'], places=3)
-        self.assertAlmostEqual(record['x'], saved['x'], places=6)
 
 
 if __name__ == '__main__':
