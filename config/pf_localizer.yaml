@@ -101,7 +101,9 @@ max_published_particles: 2000  # pf/particles is subsampled to about this many
 
 # --- Kidnapping (issue 11). pf/info says "lost (recovering)" (lost: true, level ERROR) from the frame where the
 # fast average of the frame's log likelihood falls lost_drop below its slow average (a teleported car: -14 to -31
-# against -2 to -6 on demo), until the whole cloud has stayed within converged_sigma for 10 frames; both are logged.
+# against -2 to -6 on demo), until the whole cloud, spread again since (lost_relocalize, or augmented MCL's
+# recovery particles), has stayed within converged_sigma for 10 frames; both are logged. Without either the
+# filter stays lost until an initialpose or global_localization.
 # A filter locked onto a wrong stretch of a self-similar road sees nearly the right one's likelihood, so the
 # fall itself is the signal.
 lost_drop: 5.0                 # nats; lost when the fast average falls this far below the slow one (0: never lost)

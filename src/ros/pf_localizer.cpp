@@ -240,11 +240,14 @@ bool PfLocalizer::reportLost(double stamp) {
   const pf::FrameStats& s = localizer_->filter().stats();
   const double drop_before = lost_monitor_.drop();
   const auto event =
-      lost_monitor_.update(stamp, s.log_mean_likelihood, localizer_->cloudSigma(), !localizer_->globalPhase());
+      lost_monitor_.update(stamp, s.log_mean_likelihood, localizer_->cloudSigma(), !localizer_->globalPhase(),
+                           s.recovery_particles);
   if (event == pf::LostMonitor::Event::kLost) {
     ROS_WARN("pf_localizer: lost at %.3f: the frame likelihood fell %.1f nats below its average (~lost_drop %.1f)%s",
              stamp, std::max(drop_before, lost_monitor_.drop()), params_.lost.lost_drop,
-             params_.lost_relocalize ? "; global localization again" : "");
+             params_.lost_relocalize ? "; global localization again"
+                                     : "; without ~lost_relocalize (or recovery particles) it stays lost until an "
+                                       "initialpose or global_localization");
     return params_.lost_relocalize;
   }
   if (event == pf::LostMonitor::Event::kReconverged) {

@@ -43,16 +43,16 @@ TEST(PfLostMonitor, LostOnAFallOfTheLikelihoodAndReconvergedAfterTightFrames) {
   // The new place's likelihood (-9) is the new baseline: -9 is no loss there.
   EXPECT_EQ(m.update(2.1, -9.0, 1.0, true), LostMonitor::Event::kNone);
   EXPECT_NEAR(m.drop(), 0.0, 1e-9);
-  // Lost again, with no global phase after it: a tight cloud that explains the frames worse
-  // than before the loss (-10 against -4 - 2.5) stays lost; back at -4 it re-converges.
+  // Lost again, with no global phase after it: a tight cloud, whatever its likelihood, stays
+  // lost; recovery particles spread it, and then tight frames re-converge it.
   LostMonitor stay(p);
   stay.update(1.0, -4.0, 0.5, true);
   EXPECT_EQ(stay.update(1.1, -20.0, 0.5, true), LostMonitor::Event::kLost);
-  for (int k = 0; k < 20; ++k) EXPECT_EQ(stay.update(1.2 + 0.1 * k, -10.0, 0.5, true), LostMonitor::Event::kNone);
+  for (int k = 0; k < 20; ++k) EXPECT_EQ(stay.update(1.2 + 0.1 * k, -4.0, 0.5, true), LostMonitor::Event::kNone);
   EXPECT_TRUE(stay.lost());
-  EXPECT_EQ(stay.update(3.2, -4.0, 0.5, true), LostMonitor::Event::kNone);  // fast -7: not yet
-  EXPECT_EQ(stay.update(3.3, -4.0, 0.5, true), LostMonitor::Event::kNone);  // fast -5.5: 1
-  EXPECT_EQ(stay.update(3.4, -4.0, 0.5, true), LostMonitor::Event::kNone);  // 2
+  EXPECT_EQ(stay.update(3.2, -4.0, 50.0, true, 300), LostMonitor::Event::kNone);
+  EXPECT_EQ(stay.update(3.3, -4.0, 0.5, true), LostMonitor::Event::kNone);
+  EXPECT_EQ(stay.update(3.4, -4.0, 0.5, true), LostMonitor::Event::kNone);
   EXPECT_EQ(stay.update(3.5, -4.0, 0.5, true), LostMonitor::Event::kReconverged);
   // Off (lost_drop 0): never lost.
   p.lost_drop = 0.0;

@@ -3,10 +3,10 @@
 /// Whether the filter considers itself lost (kidnapped) or re-converged. A kidnap shows as a
 /// sudden fall of the frame likelihood (the log of the weighted mean likelihood, FrameStats::
 /// log_mean_likelihood): the fast average of its log falls far below the slow one. Once lost,
-/// it is re-converged when the whole cloud has stayed tight for a while, after a global
-/// re-localization has converged, or with the fast average back within lost_drop / 2 of where
-/// the slow one was before the loss (a tight cloud alone proves nothing: the one that lost the
-/// car stays tight). A filter that locked onto a wrong place sees
+/// it is re-converged when the whole cloud, spread again since (a global re-localization or
+/// recovery particles), has stayed tight for a while. A tight cloud alone proves nothing: the
+/// one that lost the car stays tight, so without lost_relocalize or recovery the filter stays
+/// lost until an initialpose or global_localization. A filter that locked onto a wrong place sees
 /// nearly the likelihood of the right one on a self-similar road (demo, kidnapped: -5 to -9
 /// against -2 to -6 before the jump), so only the fall itself is a usable signal (-14 to -31
 /// in the first second after the jump).
@@ -19,8 +19,8 @@ struct LostParams {
   /// Lost when the fast average falls below the slow one by more than this (nats; <= 0: never).
   double lost_drop = 5.0;
   /// Re-converged once the whole cloud's position std dev has stayed below converged_sigma_m
-  /// for converged_frames frames in a row of tracking (outside the global phase), each
-  /// explained (see the file comment).
+  /// for converged_frames frames in a row of tracking (outside the global phase), once it has
+  /// been spread again (see the file comment).
   double converged_sigma_m = 2.0;
   int converged_frames = 10;
 };
@@ -32,7 +32,8 @@ class LostMonitor {
   explicit LostMonitor(const LostParams& params = {}) : params_(params) {}
   /// One finished frame: its log mean likelihood, the whole cloud's position std dev (m), and
   /// whether the filter is tracking (false during global localization: the averages restart).
-  Event update(double stamp, double log_likelihood, double cloud_sigma_m, bool tracking);
+  /// `recovery_particles`: injected by augmented MCL in this frame (they spread the cloud too).
+  Event update(double stamp, double log_likelihood, double cloud_sigma_m, bool tracking, int recovery_particles = 0);
   bool lost() const { return lost_; }
   /// Stamp of the frame that made it lost (valid while lost, and after kReconverged).
   double lostSince() const { return lost_since_; }
@@ -43,9 +44,8 @@ class LostMonitor {
  private:
   LostParams params_;
   bool lost_ = false, started_ = false;
-  bool respread_ = false;  ///< a global phase came since the loss
+  bool respread_ = false;  ///< a global phase or recovery particles came since the loss
   double slow_ = 0.0, fast_ = 0.0, lost_since_ = 0.0;
-  double lost_slow_ = 0.0;  ///< the slow average when the filter got lost
   int good_frames_ = 0;
 };
 
