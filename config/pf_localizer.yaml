@@ -99,7 +99,7 @@ converged_sigma: 2.0           # pf/info says converged when the position std de
 max_published_particles: 2000  # pf/particles is subsampled to about this many
 # output_dir: /path/to/OUT     # ~save_trajectory (and shutdown) write trajectory_pf_{online,smoothed}.tum here
 
-# --- Kidnapping (issue 11). pf/info says "lost (recovering)" (lost: true, level ERROR) from the frame where the
+# --- Kidnapping (issue 11). pf/info says "lost" (lost: true, level ERROR) from the frame where the
 # fast average of the frame's log likelihood falls lost_drop below its slow average (a teleported car: -14 to -31
 # against -2 to -6 on demo), until the whole cloud, spread again since (lost_relocalize, or augmented MCL's
 # recovery particles), has stayed within converged_sigma for 10 frames; both are logged. Without either the

@@ -480,7 +480,9 @@ void PfLocalizer::publishDiagnostics(double stamp) {
   diagnostic_msgs::DiagnosticStatus status;
   status.name = "pf_localizer";
   status.level = converged ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
-  status.message = lost_monitor_.lost() ? "lost (recovering)" : converged ? "converged" : "not converged";
+  status.message = lost_monitor_.lost() ? (params_.lost_relocalize ? "lost (localizing globally again)" : "lost")
+                  : converged               ? "converged"
+                                            : "not converged";
   if (lost_monitor_.lost()) status.level = diagnostic_msgs::DiagnosticStatus::ERROR;
   status.values = {kv("ess", std::to_string(s.ess)),
                    kv("particles", std::to_string(localizer_->filter().particles().size())),
