@@ -42,6 +42,7 @@ geometry_msgs::Pose toPose(const pf::Pose2& p) {
 PfLocalizer::PfLocalizer(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
   readParameters();
   localizer_ = std::make_unique<pf::Localizer>(params_.core);
+  lost_monitor_ = pf::LostMonitor(params_.lost);
   if (params_.geo_origin) local_frame_ = std::make_unique<geo::LocalFrame>(*params_.geo_origin);
   particles_pub_ = nh_.advertise<geometry_msgs::PoseArray>("pf/particles", 2);
   pose_pub_ = nh_.advertise<geometry_msgs::PoseWithCovarianceStamped>("pf/pose", 10);
@@ -61,6 +62,16 @@ PfLocalizer::PfLocalizer(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   path_.header.frame_id = params_.map_frame;
   reconfigure_ = std::make_unique<dynamic_reconfigure::Server<PfLocalizerConfig>>(pnh_);
   reconfigure_->setCallback([this](PfLocalizerConfig& config, uint32_t level) { onReconfigure(config, level); });
+  if (params_.resume) {
+    std::vector<std::string> warnings;
+    resume_from_ = loadSavedPose(pnh_, savedPoseFile(params_.output_dir), &warnings);
+    for (const auto& w : warnings) ROS_WARN("pf_localizer: ~resume: %s", w.c_str());
+    if (!resume_from_) {
+      ROS_WARN("pf_localizer: ~resume is on but there is no usable saved pose (parameter %s%s%s); initializing "
+               "as init_mode %s says", pnh_.resolveName("saved_pose").c_str(), params_.output_dir.empty() ? "" : ", file ",
+               savedPoseFile(params_.output_dir).c_str(), params_.init_mode.c_str());
+    }
+  }
 }
 
 PfLocalizer::~PfLocalizer() {
@@ -227,7 +238,34 @@ void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGrid
     return;
   }
   ++frames_;
+  const bool relocalize = reportLost(frame.stamp);
   publish(frame.time);
+  if (!relocalize) return;
+  try {
+    localizer_->relocalizeGlobal(frame.stamp, static_cast<std::size_t>(params_.particles_global));
+  } catch (const std::exception& e) {
+    ROS_ERROR("pf_localizer: global localization after the loss failed: %s", e.what());
+  }
+}
+
+bool PfLocalizer::reportLost(double stamp) {
+  const pf::FrameStats& s = localizer_->filter().stats();
+  const double drop_before = lost_monitor_.drop();
+  const auto event =
+      lost_monitor_.update(stamp, s.log_mean_likelihood, localizer_->cloudSigma(), !localizer_->globalPhase(),
+                           s.recovery_particles);
+  if (event == pf::LostMonitor::Event::kLost) {
+    ROS_WARN("pf_localizer: lost at %.3f: the frame likelihood fell %.1f nats below its average (~lost_drop %.1f)%s",
+             stamp, std::max(drop_before, lost_monitor_.drop()), params_.lost.lost_drop,
+             params_.lost_relocalize ? "; global localization again"
+                                     : "; without ~lost_relocalize (or recovery particles) it stays lost until an "
+                                       "initialpose or global_localization");
+    return params_.lost_relocalize;
+  }
+  if (event == pf::LostMonitor::Event::kReconverged) {
+    ROS_INFO("pf_localizer: re-converged at %.3f, %.1f s after it was lost", stamp, stamp - lost_monitor_.lostSince());
+  }
+  return false;
 }
 
 std::string PfLocalizer::untrustedStep(const Frame& frame, const pf::OdometryStep& step) const {
@@ -259,6 +297,7 @@ void PfLocalizer::addObservations(pf::FrameInput* in, const nav_msgs::OccupancyG
 }
 
 bool PfLocalizer::maybeInitialize(double stamp) {
+  if (resume_from_ && !global_requested_ && resumeFromSaved(stamp)) return true;
   try {
     if (params_.init_mode == "global" || global_requested_) {
       if (!have_map_ || !layers_[2]) {
@@ -282,8 +321,52 @@ bool PfLocalizer::maybeInitialize(double stamp) {
     ROS_ERROR_THROTTLE(5.0, "pf_localizer: initialization failed: %s", e.what());
     return false;
   }
+  lost_monitor_.reset();
   path_.poses.clear();
   return true;
+}
+
+bool PfLocalizer::resumeFromSaved(double stamp) {
+  const LoadedPose saved = *resume_from_;
+  resume_from_.reset();  // once: later (re)initializations come from initialpose or global_localization
+  try {
+    const std::optional<pf::Pose2> odom = last_frame_ ? std::optional<pf::Pose2>(last_frame_->odom) : std::nullopt;
+    const pf::ResumeStart r = pf::resumeStart(saved.pose, stamp, odom, params_.resume_params);
+    localizer_->initKnown(stamp, r.mean, r.cov, r.speed_mps, static_cast<std::size_t>(params_.particles_known));
+    ROS_INFO("pf_localizer: resumed from the pose saved at %.3f (%.1f s old, from %s): [%.2f, %.2f, %.3f rad], "
+             "carried %.1f m %s to [%.2f, %.2f, %.3f rad], position sigma %.2f m, %d particles",
+             saved.pose.stamp, r.age_s, saved.source.c_str(), saved.pose.pose.x, saved.pose.pose.y,
+             saved.pose.pose.theta, r.moved_m, r.by_odom ? "by VO" : "dead-reckoned", r.mean.x, r.mean.y,
+             r.mean.theta, std::sqrt(std::max(r.cov(0, 0), r.cov(1, 1))), params_.particles_known);
+  } catch (const std::exception& e) {
+    ROS_WARN("pf_localizer: ~resume: the saved pose from %s is not used: %s; initializing as init_mode %s says",
+             saved.source.c_str(), e.what(), params_.init_mode.c_str());
+    return false;
+  }
+  params_.init_pose.reset();
+  path_.poses.clear();
+  lost_monitor_.reset();
+  return true;
+}
+
+void PfLocalizer::maybeSavePose(double stamp) {
+  if (!(params_.save_pose_period_s > 0.0) || !localizer_->initialized() || localizer_->globalPhase()) return;
+  if (last_save_stamp_ >= 0.0 && stamp - last_save_stamp_ < params_.save_pose_period_s &&
+      stamp >= last_save_stamp_) {
+    return;
+  }
+  pf::SavedPose saved = pf::snapshot(*localizer_);
+  saved.stamp = stamp;
+  if (last_frame_) saved.odom = last_frame_->odom;
+  try {
+    pf::validate(saved);
+  } catch (const std::exception& e) {
+    ROS_WARN_THROTTLE(10.0, "pf_localizer: the estimate at %.3f is not saved: %s", stamp, e.what());
+    return;
+  }
+  last_save_stamp_ = stamp;
+  const std::string error = storeSavedPose(pnh_, params_.output_dir, saved);
+  if (!error.empty()) ROS_WARN_THROTTLE(30.0, "pf_localizer: cannot save the pose: %s", error.c_str());
 }
 
 void PfLocalizer::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedConstPtr& msg) {
@@ -312,7 +395,9 @@ void PfLocalizer::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedCo
     return;
   }
   params_.init_pose.reset();
+  resume_from_.reset();
   global_requested_ = false;
+  lost_monitor_.reset();
   path_.poses.clear();
   ROS_INFO("pf_localizer: initialized at [%.2f, %.2f, %.3f rad] with %d particles", p.position.x, p.position.y,
            yawOf(p.orientation), params_.particles_known);
@@ -362,6 +447,7 @@ void PfLocalizer::publish(const ros::Time& t) {
   if (local_frame_) publishFix(out.header, pose, cov);
   if (last_frame_) publishTransform(t, pose);
   publishDiagnostics(stamp);
+  maybeSavePose(stamp);
 }
 
 void PfLocalizer::publishParticles(const std_msgs::Header& header) {
@@ -429,7 +515,11 @@ void PfLocalizer::publishDiagnostics(double stamp) {
   diagnostic_msgs::DiagnosticStatus status;
   status.name = "pf_localizer";
   status.level = converged && !off_map ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
-  status.message = off_map ? "off the map" : converged ? "converged" : "not converged";
+  status.message = lost_monitor_.lost() ? (params_.lost_relocalize ? "lost (localizing globally again)" : "lost")
+                   : off_map              ? "off the map"
+                   : converged            ? "converged"
+                                          : "not converged";
+  if (lost_monitor_.lost()) status.level = diagnostic_msgs::DiagnosticStatus::ERROR;
   status.values = {kv("ess", std::to_string(s.ess)),
                    kv("particles", std::to_string(localizer_->filter().particles().size())),
                    kv("converged", converged ? "true" : "false"),
@@ -437,6 +527,12 @@ void PfLocalizer::publishDiagnostics(double stamp) {
                    kv("position_sigma_m", std::to_string(sigma)),
                    kv("off_map", std::to_string(s.off_map)),
                    kv("resampled", s.resampled ? "true" : "false"),
+                   kv("lost", lost_monitor_.lost() ? "true" : "false"),
+                   kv("recovery_particles", std::to_string(s.recovery_particles)),
+                   kv("log_likelihood", std::to_string(s.log_mean_likelihood)),
+                   kv("likelihood_drop", std::to_string(lost_monitor_.drop())),
+                   kv("likelihood_ratio", std::to_string(s.w_slow > 0.0 ? s.w_fast / s.w_slow : 1.0)),
+                   kv("cloud_sigma_m", std::to_string(localizer_->cloudSigma())),
                    kv("map", have_map_ ? "true" : "false"),
                    kv("frames", std::to_string(frames_)),
                    kv("ms", std::to_string(last_ms_)),
