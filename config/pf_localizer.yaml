@@ -84,10 +84,12 @@ max_time_jump_back: 1.0        # s; VO older than the last frame by more (a bag 
 # speeds and the motion noise, without the VO factor. That is the step into a frame whose
 # twist covariance is -1 (visual_odometry restarted, after a gap or a rejected frame), and
 # any step faster than these (another VO that jumps back to its origin when it resets).
-max_vo_speed: 70.0             # m/s
-max_vo_yaw_rate: 3.0           # rad/s
-sigma_accel_unobserved: 1.0    # m/s^2; across an unobserved step the speed changes by N(0, (this * dt)^2)
-sigma_yaw_rate_unobserved: 0.1 # rad/s; and the heading by N(0, (this * dt)^2)
+max_vo_speed: 70.0             # m/s; a VO step faster than this is a jump, not a motion: unobserved
+max_vo_yaw_rate: 3.0           # rad/s; a VO step turning faster than this is a jump too
+sigma_accel_unobserved: 1.0    # m/s^2; across an unobserved step the speed changes by N(0, (this dt)^2): with the exploration
+                               # noise instead (sigma_v_mps) a 5 s blackout spread the cloud over 90 m (demo: 10 m off for a
+                               # minute; with this, back under 1 m within 2 s)
+sigma_yaw_rate_unobserved: 0.1 # rad/s; and the heading by N(0, (this dt)^2)
 features_timeout: 1.0          # s of VO time that a frame waits for its top view before it is weighed without one (above the
                                # top view's p95 latency at rate 1 on paper_2km, 0.6 s: with 0.3 late views were lost to the filter)
 stamp_tolerance: 0.005         # s; top view and VO stamps closer than this belong to one frame

@@ -135,6 +135,18 @@ TEST_F(BundleTest, CorruptAndTruncatedImagesAreNamed) {
   expectError({"satellite.png", "corrupt or truncated"});
 }
 
+// A VRT reads the files (or URLs) named inside it: a bundle opens PNG, JPEG and GeoTIFF only.
+TEST_F(BundleTest, OtherGdalFormatsAreRefused) {
+  std::ofstream(path("satellite.vrt"))
+      << "<VRTDataset rasterXSize=\"4\" rasterYSize=\"3\"><VRTRasterBand dataType=\"Byte\" band=\"1\">"
+         "<SimpleSource><SourceFilename relativeToVRT=\"1\">satellite.png</SourceFilename><SourceBand>1"
+         "</SourceBand></SimpleSource></VRTRasterBand></VRTDataset>\n";
+  std::string yaml = kGoodYaml;
+  yaml.replace(yaml.find("satellite.png"), 13, "satellite.vrt");
+  writeYaml(yaml);
+  expectError({"satellite.vrt", "PNG, JPEG or GeoTIFF"});
+}
+
 TEST_F(BundleTest, SizeMismatchIsNamed) {
   cv::imwrite(path("road.png"), cv::Mat(5, 4, CV_8UC1, cv::Scalar(0)));
   expectError({"road.png", "4x5", "4x3"});

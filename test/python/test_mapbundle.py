@@ -259,6 +259,14 @@ def test_corrupt_and_truncated_png(bundle_dir):
     expect_error(bundle_dir, "satellite.png", "corrupt or truncated")
 
 
+def test_other_gdal_formats_are_refused(bundle_dir):
+    # A VRT opens other files (or URLs) named inside it: a bundle takes PNG, JPEG and GeoTIFF only.
+    gdal.Translate(str(bundle_dir / "satellite.vrt"), str(bundle_dir / "satellite.png"), format="VRT")
+    text = (bundle_dir / "map.yaml").read_text().replace("satellite.png", "satellite.vrt")
+    (bundle_dir / "map.yaml").write_text(text)
+    expect_error(bundle_dir, "satellite.vrt", "PNG, JPEG or GeoTIFF")
+
+
 def test_size_mismatch(bundle_dir):
     cv2.imwrite(str(bundle_dir / "road.png"), np.full((3, 5), 255, np.uint8))
     expect_error(bundle_dir, "road.png is 5x3 px", "satellite.png is 4x3 px", "'road'")

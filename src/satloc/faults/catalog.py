@@ -33,7 +33,8 @@ class Case:
     map_timeout_s: float = 60.0      # how long localize waits for the map
     nodelets: bool = True
     respawn: bool = False
-    config: dict = None              # localize --config overrides
+    config: object = None            # localize --config: {node: {param: value}}, or a file of the repository
+    rate: float = 1.0                # localize --rate; None: --lockstep
     expect_error: str = None         # regex of localize's error when the run must fail cleanly
     quick: bool = False              # in make test's subset
     dataset: str = 'ci_small'
@@ -85,13 +86,23 @@ CASES = [
          recover_s=3.0),
     Case('jump_back', 'time', 'from frame 100 on, every stamp 10 s earlier (a clock set back)',
          lambda: inj.JumpBack(10.0, first=100), message=r'pf_localizer: time jumped back by 9\.9', recover_s=3.0),
+    # 3. Kidnapping: the car jumps 265 m along the road 10 s into demo (satloc.faults.kidnap);
+    # pf_localizer must notice and be back under 5 m within 60 s. Lockstep: its global search
+    # takes 250-300 ms a frame, too slow for rate 1.
+    Case('kidnap', 'kidnapping', 'demo spliced: at 10 s the car jumps to where it is at 40 s (265 m on)',
+         lambda: inj.Kidnap(cut_s=10.0, resume_s=40.0), message=r'pf_localizer: lost at', recover_s=60.0,
+         error_m=5.0, config='config/faults/kidnap.yaml', rate=None, dataset='demo'),
     # 4. Processes: kill -9 with respawn; each node its own process (nodelets off), and the manager
     *[Case('kill_' + node, 'processes', 'kill -9 %s at frame 60, respawn on' % node,
            (lambda node=node: inj.Kill(node, first=60)), message=r'%s.*(process has died|restarting)' % node,
-           kills=node, nodelets=False, respawn=True, recover_s=8.0, quick=node == 'visual_odometry')
+           kills=node, nodelets=False, respawn=True, recover_s=8.0)
       for node in ('map_server', 'stereo_depth', 'visual_odometry', 'topview_builder', 'cloud_mapper')],
     # The manager takes 4 nodelets with it, and all vision is out for 5 s (75 m at 15 m/s): on
     # the demo drive, so that the filter has the time to find its place again.
+    Case('kill_pf_localizer', 'processes', 'kill -9 pf_localizer at frame 60, respawn and resume on',
+         lambda: inj.Kill('pf_localizer', first=60), message=r'pf_localizer: resumed from the pose saved',
+         kills='pf_localizer', nodelets=False, respawn=True, recover_s=8.0, quick=True,
+         config={'pf_localizer': {'resume': True}}),
     Case('kill_nodelet_manager', 'processes',
          'kill -9 the nodelet manager (4 nodelets) at frame 60 of demo, respawn on',
          lambda: inj.Kill('nodelet_manager', first=60), message=r'nodelet_manager.*(process has died|restarting)',

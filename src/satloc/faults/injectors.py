@@ -396,3 +396,39 @@ class LeaveMap(Injector):
         self.events.append((None, 'map cropped to its west %.0f %% (%d of %d columns)'
                             % (100 * self.keep, cols, b.satellite.shape[1])))
         return folder
+
+
+class Kidnap(Injector):
+    """The car is kidnapped: the dataset is spliced (satloc.faults.kidnap) so that at cut_s it
+    jumps to where it is at resume_s. The spliced drive is made once, beside the source drive
+    (DATA/<drive>_kidnapped); the window ends at the jump."""
+
+    def __init__(self, cut_s, resume_s):
+        super().__init__(first=0, last=0)
+        self.cut_s, self.resume_s = cut_s, resume_s
+        self.jump_stamp = None
+
+    def prepare_dataset(self, dataset):
+        import json
+        from satloc.faults import kidnap
+        folder = os.path.abspath(dataset).rstrip('/') + '_kidnapped'
+        summary_path = os.path.join(folder, kidnap.SPLICE_FILE)
+        if not os.path.isfile(summary_path):  # made once, through a side folder
+            import shutil
+            partial = folder + '.partial'
+            shutil.rmtree(partial, ignore_errors=True)
+            os.makedirs(partial)
+            kidnap.make_kidnapped(dataset, partial, self.cut_s, self.resume_s)
+            shutil.rmtree(folder, ignore_errors=True)
+            os.rename(partial, folder)  # its map/ is an absolute symlink to the source's
+        with open(summary_path, encoding='utf-8') as f:
+            summary = json.load(f)
+        self.jump_stamp = summary['jump_stamp']
+        self.events.append((None, 'the car jumps %.0f m at %.3f' % (summary['jump_m'], self.jump_stamp)))
+        return folder
+
+    def stream(self, frames, playback):
+        for stamp, frame in frames:
+            if self.end_index is None and stamp.to_sec() >= self.jump_stamp - 1e-6:
+                self.end_index = len(playback.stamps)
+            yield stamp, frame

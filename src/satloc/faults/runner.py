@@ -25,7 +25,8 @@ from satloc.tum import atomic_write_text
 SAID = re.compile(r'^\s*(\[\s*(DEBUG|INFO|WARN|ERROR|FATAL)\s*\]|\[[\w/]+-\d+\] )')
 ANSI = re.compile(r'\x1b\[[0-9;]*m|\x1b\]2;[^\x07]*\x07')
 DIED = re.compile(r'\[([\w/]+)-\d+\] process has died \[pid \d+, exit code (-?\d+)')
-RUN_TIMEOUT_S = 420.0
+RUN_TIMEOUT_S = 600.0
+REPO = os.path.abspath(os.path.join(os.path.dirname(os.path.realpath(__file__)), '..', '..', '..'))
 
 
 def _key(stamp_s):
@@ -82,12 +83,16 @@ def run_one(case, data, out):
     inner = fault.stream
     fault.stream = lambda frames, playback: inner(iter(_Counted(frames, fault, playback)), playback)
     dataset = os.path.join(data, case.dataset)
-    args = types.SimpleNamespace(dataset=dataset, out=out, init='known', rate=1.0, window=1, quiet=True,
+    if hasattr(fault, 'prepare_dataset'):  # a drive made from the case's (kidnapped)
+        dataset = fault.prepare_dataset(dataset)
+    args = types.SimpleNamespace(dataset=dataset, out=out, init='known', rate=case.rate, window=1, quiet=True,
                                  rviz=False, nodelets=case.nodelets, respawn=case.respawn, config=None,
                                  map_timeout_s=case.map_timeout_s, map=None)
     if hasattr(fault, 'prepare'):  # a broken or cropped map bundle
         args.map = fault.prepare(dataset, out)
-    if case.config:
+    if isinstance(case.config, str):
+        args.config = os.path.join(REPO, case.config)
+    elif case.config:
         args.config = os.path.join(out, 'overrides.yaml')
         os.makedirs(out, exist_ok=True)
         atomic_write_text(args.config, json.dumps(case.config))
@@ -239,7 +244,7 @@ def _raise_interrupt(signum, frame):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    p.add_argument('--out', required=True, help='results folder')
+    p.add_argument('--out', help='results folder (required to run)')
     p.add_argument('--data', default='data', help='folder of the drives (ci_small/, demo/)')
     p.add_argument('--quick', action='store_true', help="only the quick cases (make test's subset)")
     p.add_argument('--only', nargs='+', default=None, metavar='NAME', help='these cases')
@@ -247,7 +252,7 @@ def main(argv=None):
     p.add_argument('--list', action='store_true', help='list the cases and exit')
     p.add_argument('--datasets', action='store_true', help='print the drives that the cases need and exit')
     a = p.parse_args(argv)
-    if a.one:
+    if a.one and a.out:
         run_one(catalog.by_name([a.one])[0], a.data, a.out)
         return 0
     try:
@@ -261,6 +266,8 @@ def main(argv=None):
         for c in cases:
             print('%-22s %-10s %s' % (c.name, c.group, c.what))
         return 0
+    if not a.out:
+        p.error('--out is required to run the cases')
     signal.signal(signal.SIGTERM, _raise_interrupt)  # like Ctrl-C: the running case is stopped cleanly
     try:
         results = run_all(cases, a.data, a.out)
