@@ -72,6 +72,9 @@ install(TARGETS satloc_ros
 # lists it in nodelet_plugins.xml.
 function(satloc_add_node name)
   set(sources src/ros/${name}.cpp)
+  if(EXISTS ${PROJECT_SOURCE_DIR}/src/ros/${name}_output.cpp)  # its publishers and files, when split off
+    list(APPEND sources src/ros/${name}_output.cpp)
+  endif()
   if(EXISTS ${PROJECT_SOURCE_DIR}/src/ros/${name}_nodelet.cpp)
     list(APPEND sources src/ros/${name}_nodelet.cpp)
   endif()

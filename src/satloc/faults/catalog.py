@@ -60,7 +60,7 @@ CASES = [
     Case('encoding_16uc1', 'sensors', '10 frames in 16UC1', lambda: inj.Encoding('16UC1', **_w()),
          message=r"visual_odometry: .*unsupported encoding '16UC1'"),
     Case('encoding_bgra8', 'sensors', '10 frames in bgra8', lambda: inj.Encoding('bgra8', **_w()),
-         message=r"stereo_depth: unsupported encoding 'bgra8'"),
+         message=r"stereo_depth: .*unsupported encoding 'bgra8'"),
     Case('garbage_image', 'sensors', '10 frames whose data is a third of height x step of noise',
          lambda: inj.Encoding('garbage', **_w()), message=r'visual_odometry: .*data has \d+ bytes, not step x height',
          quick=True),

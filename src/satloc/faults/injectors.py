@@ -404,7 +404,7 @@ class Kidnap(Injector):
     (DATA/<drive>_kidnapped); the window ends at the jump."""
 
     def __init__(self, cut_s, resume_s):
-        super().__init__(first=0, last=0)
+        super().__init__(first=0, last=-1)  # the window ends at the jump, which stream() marks
         self.cut_s, self.resume_s = cut_s, resume_s
         self.jump_stamp = None
 
@@ -426,6 +426,14 @@ class Kidnap(Injector):
         self.jump_stamp = summary['jump_stamp']
         self.events.append((None, 'the car jumps %.0f m at %.3f' % (summary['jump_m'], self.jump_stamp)))
         return folder
+
+    def evaluate(self, dataset, out):
+        """satloc.faults.kidnap's figure: seconds from the jump until the error stays under 5 m."""
+        from satloc.faults import kidnap
+        try:
+            return {'recovered_after_s': kidnap.evaluate(dataset, out)['recovered_after_s']}
+        except (kidnap.KidnapError, OSError, ValueError) as e:
+            return {'recovered_after_s': None, 'evaluate_error': str(e)}
 
     def stream(self, frames, playback):
         for stamp, frame in frames:

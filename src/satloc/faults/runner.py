@@ -110,6 +110,8 @@ def run_one(case, data, out):
         errors, share, final = measure(pb, fault, truth, end, int(round(case.recover_s * 10)))
         report.update(frames=len(pb.stamps), fault_end_frame=end, answered_after=share, final_error_m=final,
                       max_error_after_m=max(errors) if errors else None, events=fault.events)
+    if hasattr(fault, 'evaluate'):  # the injector's own figure (the kidnapping's recovery time)
+        report.update(fault.evaluate(dataset, out))
     report['files'] = check_files(out)
     atomic_write_text(os.path.join(out, 'fault.json'), json.dumps(report, indent=1))
 
@@ -168,17 +170,22 @@ def judge(case, report, log_text):
             failures.append('final error %s m (bound %.1f)' % (final, case.error_m))
         if worst is not None and worst > case.error_m:
             failures.append('error after recovery up to %.2f m (bound %.1f)' % (worst, case.error_m))
+    if 'recovered_after_s' in report and (report['recovered_after_s'] is None
+                                          or report['recovered_after_s'] > case.recover_s):
+        failures.append('not back under 5 m for good within %.0f s (%s)' % (case.recover_s, report['recovered_after_s']))
     corrupt = {k: v for k, v in report.get('files', {}).items() if v != 'ok'}
     if corrupt:
         failures.append('corrupt files: %s' % corrupt)
     return failures
 
 
-def first_message(case, log_text, error):
-    """The first line that matched the case's message, for the table."""
+def first_message(case, log_text, error, folder=''):
+    """The first line that matched the case's message, for the table: without its level and
+    time, the run's folder, or roslaunch's command line."""
     for line in (log_text + '\n' + (error or '')).splitlines():
         if case.message and re.search(case.message, line, re.I):
-            return re.sub(r'^\[[^\]]*\] \[[0-9.]*\]: ', '', line).strip()[:200]
+            line = re.sub(r'^\[[^\]]*\] \[[0-9.]*\]: ', '', line).replace(folder.rstrip('/') + '/', '')
+            return line.split(', cmd ')[0].strip()[:200]
     return ''
 
 
@@ -213,7 +220,7 @@ def run_all(cases, data, out, python=sys.executable):
         failures = judge(case, report, log_text) if not child_error else ['the runner failed: %s' % child_error]
         results.append(dict(report, case=case.name, group=case.group, what=case.what,
                             seconds=round(time.time() - t0, 1), passed=not failures, failures=failures,
-                            message=first_message(case, log_text, report.get('error'))))
+                            message=first_message(case, log_text, report.get('error'), folder)))
         print('%-22s %s %5.0f s  %s' % (case.name, 'ok  ' if not failures else 'FAIL', time.time() - t0,
                                        '; '.join(failures) or results[-1]['message'][:110]), flush=True)
     atomic_write_text(os.path.join(out, 'faults.json'), json.dumps(results, indent=1))
@@ -232,6 +239,10 @@ def table(results):
     for r in results:
         outcome = 'ok' if r['passed'] else 'FAILED: ' + '; '.join(r['failures'])
         share = r.get('answered_after')
+        if r.get('rerun'):
+            outcome += ' (re-run)'
+        if r.get('recovered_after_s') is not None:
+            outcome += ', back under 5 m for good %.1f s after the jump' % r['recovered_after_s']
         rows.append('| %s | %s | %s | %s | %s | %s | %s |' % (
             r['case'], r['what'], outcome, r['message'].replace('|', '/')[:160] or '-', _m(r.get('final_error_m')),
             _m(r.get('max_error_after_m')), '-' if share is None else '%.0f %%' % (100 * share)))
