@@ -15,4 +15,8 @@ namespace satloc::pf {
 /// @throws std::runtime_error naming the file if it cannot be written.
 void writeTumAtomic(const std::string& path, const std::vector<std::pair<double, Pose2>>& rows);
 
+/// Writes text to path through a temporary file and a rename, so a reader never sees half of
+/// it. @throws std::runtime_error naming the file that could not be written or renamed.
+void writeFileAtomic(const std::string& path, const std::string& text);
+
 }  // namespace satloc::pf

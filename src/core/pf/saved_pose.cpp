@@ -1,6 +1,5 @@
 #include "satloc/pf/saved_pose.h"
 
-#include <unistd.h>
 #include <yaml-cpp/yaml.h>
 
 #include <Eigen/Cholesky>
@@ -10,6 +9,8 @@
 #include <sstream>
 #include <stdexcept>
 #include <vector>
+
+#include "satloc/pf/trajectory_io.h"
 
 namespace satloc::pf {
 namespace {
@@ -115,20 +116,7 @@ SavedPose parseSavedPose(const std::string& text) {
 }
 
 void writeSavedPoseAtomic(const std::string& path, const SavedPose& saved) {
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp);
-    out << formatSavedPose(saved);
-    out.flush();
-    if (!out) {
-      std::remove(tmp.c_str());
-      throw std::runtime_error("cannot write " + tmp);
-    }
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error("cannot rename " + tmp + " to " + path);
-  }
+  writeFileAtomic(path, formatSavedPose(saved));
 }
 
 SavedPose readSavedPose(const std::string& path) {

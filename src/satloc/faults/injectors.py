@@ -127,6 +127,15 @@ def _set_pixels(msg, pixels, encoding=None):
     msg.data = np.ascontiguousarray(pixels).tobytes()
 
 
+def _rewrite_images(frame, rewrite):
+    """A copy of frame whose two images went through rewrite(msg, pixels) (in place on msg)."""
+    out = dict(frame)
+    for t in (LEFT, RIGHT):
+        m = out[t] = copy.deepcopy(frame[t])
+        rewrite(m, _pixels(m))
+    return out
+
+
 class Encoding(Injector):
     """Both images of the window in another encoding: 16UC1 (a depth camera's), bgra8, or
     garbage (a valid header over too few bytes of noise)."""
@@ -137,10 +146,8 @@ class Encoding(Injector):
 
     def at(self, i, stamp, frame):
         import cv2
-        out = dict(frame)
-        for t in (LEFT, RIGHT):
-            m = out[t] = copy.deepcopy(frame[t])
-            px = _pixels(m)
+
+        def rewrite(m, px):
             if self.kind == '16UC1':
                 grey = px[..., 0] if px.shape[2] == 1 else cv2.cvtColor(px, cv2.COLOR_BGR2GRAY)
                 _set_pixels(m, grey.astype(np.uint16) * 256, '16UC1')
@@ -148,7 +155,7 @@ class Encoding(Injector):
                 _set_pixels(m, cv2.cvtColor(px, cv2.COLOR_BGR2BGRA), 'bgra8')
             else:
                 m.data = np.random.default_rng(i).integers(0, 256, len(m.data) // 3, np.uint8).tobytes()
-        yield stamp, out
+        yield stamp, _rewrite_images(frame, rewrite)
 
 
 class Resize(Injector):
@@ -192,10 +199,8 @@ class Photometric(Injector):
 
     def at(self, i, stamp, frame):
         import cv2
-        out = dict(frame)
-        for t in (LEFT, RIGHT):
-            m = out[t] = copy.deepcopy(frame[t])
-            px = _pixels(m)
+
+        def rewrite(m, px):
             if self.kind == 'black':
                 px = np.zeros_like(px)
             elif self.kind == 'saturated':
@@ -203,7 +208,7 @@ class Photometric(Injector):
             else:
                 px = cv2.GaussianBlur(px, (0, 0), 4.0).reshape(px.shape)
             _set_pixels(m, px)
-        yield stamp, out
+        yield stamp, _rewrite_images(frame, rewrite)
 
 
 def _cloud(stamp, frame_id, kind):
