@@ -357,9 +357,11 @@ void PfLocalizer::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedCo
               params_.map_frame.c_str());
     return;
   }
-  // A latched initialpose reaches a respawned node again: older than the saved pose, it is stale
-  // (the fault suite's kill -9 had the node start over at the start of the drive, 100 m behind).
-  if (resume_from_ && msg->header.stamp.toSec() < resume_from_->pose.stamp) {
+  // A latched initialpose reaches a respawned node again: older than the pose that the node's
+  // earlier process saved under this master, it is stale (the fault suite's kill -9 had the
+  // node start over at the start of the drive, 100 m behind). A file left by another run does
+  // not count: a new run's initialpose is older than that run's last pose too.
+  if (resume_from_ && resume_from_->this_session && msg->header.stamp.toSec() < resume_from_->pose.stamp) {
     ROS_INFO("pf_localizer: initialpose stamped %.3f is older than the saved pose (%.3f, from %s): ignored, resuming "
              "from the saved pose", msg->header.stamp.toSec(), resume_from_->pose.stamp, resume_from_->source.c_str());
     return;

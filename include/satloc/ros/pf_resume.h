@@ -28,6 +28,9 @@ std::string storeSavedPose(const ros::NodeHandle& pnh, const std::string& output
 struct LoadedPose {
   pf::SavedPose pose;
   std::string source;  ///< "parameter ~saved_pose" or the file's path
+  /// From the parameter server: saved by an earlier process of this node under the same master
+  /// (a respawn), not left in output_dir by another run.
+  bool this_session = false;
 };
 
 /// The newest valid saved pose of ~saved_pose and `file` (may be ""), if any; each one that

@@ -70,21 +70,21 @@ std::string storeSavedPose(const ros::NodeHandle& pnh, const std::string& output
 std::optional<LoadedPose> loadSavedPose(const ros::NodeHandle& pnh, const std::string& file,
                                         std::vector<std::string>* warnings) {
   std::optional<LoadedPose> best;
-  auto offer = [&best](const pf::SavedPose& pose, const std::string& source) {
-    if (!best || pose.stamp > best->pose.stamp) best = LoadedPose{pose, source};
+  auto offer = [&best](const pf::SavedPose& pose, const std::string& source, bool this_session) {
+    if (!best || pose.stamp > best->pose.stamp) best = LoadedPose{pose, source, this_session};
   };
   XmlRpc::XmlRpcValue value;
   const std::string param = "parameter " + pnh.resolveName(kParam);
   if (pnh.getParam(kParam, value)) {
     try {
-      offer(pf::parseSavedPose(YAML::Dump(toYaml(value))), param);
+      offer(pf::parseSavedPose(YAML::Dump(toYaml(value))), param, true);
     } catch (const std::exception& e) {
       warnings->push_back(param + " is unusable: " + e.what());
     }
   }
   if (!file.empty() && std::filesystem::exists(file)) {
     try {
-      offer(pf::readSavedPose(file), file);
+      offer(pf::readSavedPose(file), file, false);
     } catch (const std::exception& e) {
       warnings->push_back(std::string("saved pose file ") + e.what());
     }
