@@ -129,8 +129,18 @@ class TestCloudMapper(unittest.TestCase):
         np.testing.assert_allclose(far, [4.02, 2.02, 0.0], atol=3e-4)
         self.assertEqual(list(count), [2, 1, 1, 1])
 
+    @staticmethod
+    def points_in(msg):
+        """The sum of the clusters' point counts of a map/cloud (its last field, uint32)."""
+        return sum(struct.unpack_from('<I', bytes(msg.data), i * msg.point_step + 16)[0] for i in range(msg.width))
+
     def test_1_map_cloud_is_in_map_and_merged(self):
-        self.assertTrue(self.wait(lambda: self.clouds and self.clouds[-1].width == 4), [c.width for c in self.clouds])
+        # The map/cloud after both frames: 4 clusters of 5 points. The one after the first frame
+        # also has 4 clusters, and can still be the latest when cloud_mapper/info says 2 frames
+        # (it failed so once under make test's load).
+        self.assertTrue(self.wait(lambda: self.clouds and self.clouds[-1].width == 4
+                                  and self.points_in(self.clouds[-1]) == 5),
+                        [(c.width, self.points_in(c)) for c in self.clouds])
         msg = self.clouds[-1]
         self.assertEqual(msg.header.frame_id, 'map')
         self.assertEqual([f.name for f in msg.fields], ['x', 'y', 'z', 'rgb', 'count'])
