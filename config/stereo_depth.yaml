@@ -76,5 +76,6 @@ approximate_sync: false
 # Queue length of each input subscription and of the synchronizer (messages).
 queue_size: 5
 # Period (s) of the check that reports inputs that never arrive or never synchronize
-# (for example a missing camera_info).
+# (for example a missing camera_info), or a /clock that stands still under /use_sim_time;
+# images that come again after more than this without any are reported too.
 input_check_s: 5.0

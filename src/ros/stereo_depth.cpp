@@ -78,7 +78,7 @@ StereoDepth::StereoDepth(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
         callback);
   }
   // Arrival counters beside the synchronizer, so that a missing input can be named.
-  left_sub_.registerCallback([this](const sensor_msgs::ImageConstPtr&) { ++left_count_; });
+  left_sub_.registerCallback([this](const sensor_msgs::ImageConstPtr&) { noteLeftImage(); });
   right_sub_.registerCallback([this](const sensor_msgs::ImageConstPtr&) { ++right_count_; });
   left_info_sub_.registerCallback([this](const sensor_msgs::CameraInfoConstPtr&) { ++left_info_count_; });
   right_info_sub_.registerCallback([this](const sensor_msgs::CameraInfoConstPtr&) { ++right_info_count_; });
@@ -143,6 +143,7 @@ void StereoDepth::connectCallback() {
     right_sub_.subscribe(nh_, "stereo/right/image_rect", q);
     left_info_sub_.subscribe(nh_, "stereo/left/camera_info", q);
     right_info_sub_.subscribe(nh_, "stereo/right/camera_info", q);
+    last_left_wall_ = 0.0;  // a gap while nobody listened is not the camera's
     subscribed_ = true;
   } else if (!wanted && subscribed_) {
     left_sub_.unsubscribe();
@@ -231,15 +232,44 @@ void StereoDepth::process(const sensor_msgs::ImageConstPtr& left, const sensor_m
   }
 }
 
+void StereoDepth::noteLeftImage() {
+  ++left_count_;
+  const double now = ros::WallTime::now().toSec(), last = last_left_wall_.exchange(now);
+  if (last > 0.0 && now - last > params_.input_check_s) {
+    ROS_WARN("stereo_depth: images arrive again on %s after %.1f s without any (the camera stopped, or the "
+             "player or its /clock paused)", left_sub_.getTopic().c_str(), now - last);
+  }
+}
+
+void StereoDepth::checkClock(int images) {
+  const ros::Time now = ros::Time::now();
+  const bool stood_still = clock_checked_ && now == last_check_time_;
+  last_check_time_ = now;
+  clock_checked_ = true;
+  if (stood_still && ros::Time::isSimTime()) {
+    ROS_WARN("stereo_depth: /use_sim_time is true but /clock has not advanced in %.0f s (it stands at %.3f s) "
+             "while %d images arrived on %s: the nodes' time stands still, and tf lookups wait; is the player "
+             "paused, or not publishing /clock (rosbag play --clock)?",
+             params_.input_check_s, now.toSec(), images, left_sub_.getTopic().c_str());
+  }
+}
+
 void StereoDepth::checkArrivals(const ros::WallTimerEvent&) {
   const int left = left_count_.exchange(0), right = right_count_.exchange(0);
   const int left_info = left_info_count_.exchange(0), right_info = right_info_count_.exchange(0);
   const int synced = synced_count_.exchange(0);
   {
     std::lock_guard<std::mutex> lock(connect_mutex_);
-    if (!subscribed_) return;
+    if (!subscribed_) {
+      clock_checked_ = false;
+      return;
+    }
   }
-  if (left == 0 && right == 0) return;
+  if (left == 0 && right == 0) {
+    clock_checked_ = false;  // a pause of the images and the clock together is the player's: said on resuming
+    return;
+  }
+  checkClock(left);
   const double period = params_.input_check_s;
   if (left_info == 0 || right_info == 0) {
     const std::string missing = left_info == 0 && right_info == 0

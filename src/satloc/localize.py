@@ -204,14 +204,15 @@ def start_pose(ground_truth, stamp_s):
 
 
 def launch_xml(overrides, bundle='', out='', init='known', resolution=0.25, rviz=False, nodelets=True,
-               respawn=False):
+               respawn=False, use_sim_time=False):
     """The bring-up of the whole chain (launch/localize.launch) under NAMESPACE, with the overrides
-    as rosparams. localize plays the frames and the bag's own /tf_static itself, without a clock."""
+    as rosparams. localize plays the frames and the bag's own /tf_static itself, without a clock
+    unless use_sim_time (then it publishes /clock, as rosbag play --clock does)."""
     esc = lambda v: str(v).replace('&', '&amp;').replace('"', '&quot;')  # noqa: E731
     lines = ['<launch>', '  <include file="$(find satloc)/launch/localize.launch">']
     for key, value in (('map', os.path.abspath(bundle) if bundle else ''), ('resolution', repr(resolution)),
                        ('init', init), ('output_dir', os.path.abspath(out) if out else ''),
-                       ('ns', NAMESPACE.strip('/')), ('use_sim_time', 'false'), ('static_tf', 'false'),
+                       ('ns', NAMESPACE.strip('/')), ('use_sim_time', 'true' if use_sim_time else 'false'), ('static_tf', 'false'),
                        ('rviz', 'true' if rviz else 'false'), ('nodelets', 'true' if nodelets else 'false'),
                        ('respawn', 'true' if respawn else 'false')):
         lines.append('    <arg name="%s" value="%s"/>' % (key, esc(value)))
@@ -235,7 +236,8 @@ def bring_up(args, overrides, port):
     path = os.path.join(args.out, 'localize.launch')
     bundle = getattr(args, 'map', None) or os.path.join(args.dataset, 'map')  # the fault suite's broken maps
     atomic_write_text(path, launch_xml(overrides, bundle, args.out, args.init, bundle_resolution(bundle), args.rviz,
-                                       getattr(args, 'nodelets', True), getattr(args, 'respawn', False)))
+                                       getattr(args, 'nodelets', True), getattr(args, 'respawn', False),
+                                       getattr(args, 'use_sim_time', False)))
     log = open(os.path.join(args.out, 'nodes.log'), 'w', encoding='utf-8')
     env = dict(os.environ, ROS_MASTER_URI='http://127.0.0.1:%d' % port)
     return subprocess.Popen(['roslaunch', '-p', str(port), path], stdout=log, stderr=subprocess.STDOUT, env=env,
@@ -271,7 +273,7 @@ def run(args, evaluate_cmd, fault=None):
         _wait_master(rosgraph, launch, 30.0)
         rospy.init_node('localize', anonymous=True, disable_signals=True)
         playback = pb.Playback(bag, ground_truth, args.rate, not args.quiet, window=getattr(args, 'window', 1),
-                               fault=fault)
+                               fault=fault, clock=getattr(args, 'use_sim_time', False))
         if fault is not None:
             fault.playback = playback
         playback.connect(getattr(args, 'map_timeout_s', 300.0))

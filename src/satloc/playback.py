@@ -183,11 +183,77 @@ class _PlayClock:
         return self.drive_s
 
 
+def clock_time(last, next_s, rate, wall_s):
+    """The drive time at wall time wall_s: last = (stamp s, wall s) of the last frame played (None:
+    no frame yet, no time); then on at the rate (None: lockstep, held), up to the next frame's
+    stamp next_s (None: not known yet, held); never back to an earlier next_s."""
+    if last is None:
+        return None
+    stamp_s, played_s = last
+    if rate is None or next_s is None or next_s <= stamp_s:
+        return stamp_s
+    return min(next_s, stamp_s + (wall_s - played_s) * rate)
+
+
+class SimClock:
+    """/clock for a chain under use_sim_time, as `rosbag play --clock` gives it: HZ times a second,
+    the drive time, from the stamp of the last frame played on towards the next one's at the rate
+    (in lockstep, the last frame's stamp). Nothing is published before the first frame, nor while
+    paused (a player's pause: the nodes' time stands still)."""
+    HZ = 100.0
+
+    def __init__(self, rate):
+        import rospy
+        from rosgraph_msgs.msg import Clock
+        self._msg = Clock
+        self.pub = rospy.Publisher('/clock', Clock, queue_size=10)
+        self.rate, self.paused = rate, False
+        self._lock = threading.Lock()
+        self._base = self._next = None  # (stamp s, wall s) of the last frame; the next frame's stamp s
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='sim_clock', daemon=True)
+        self._thread.start()
+
+    def now_s(self):
+        """The drive time to publish now, or None before the first frame."""
+        with self._lock:
+            return clock_time(self._base, self._next, self.rate, time.time())
+
+    def upcoming(self, stamp_s):
+        """The next frame is stamped stamp_s: the clock goes on towards it."""
+        with self._lock:
+            self._next = stamp_s
+
+    def frame(self, stamp_s):
+        """A frame stamped stamp_s is played now: the clock is at its stamp (unless paused)."""
+        with self._lock:
+            self._base, self._next = (stamp_s, time.time()), None
+        self._publish()
+
+    def _publish(self):
+        import rospy
+        t = self.now_s()
+        if t is not None and not self.paused:
+            self.pub.publish(self._msg(clock=rospy.Time.from_sec(t)))
+
+    def _run(self):
+        while not self._done.wait(1.0 / self.HZ):
+            try:
+                self._publish()
+            except Exception:  # rospy shut down under the thread: nothing left to clock
+                return
+
+    def stop(self):
+        self._done.set()
+        self._thread.join(1.0)
+
+
 class Playback:
-    """Plays a bag into the chain. rate None = lockstep; R > 0 = real time times R."""
+    """Plays a bag into the chain. rate None = lockstep; R > 0 = real time times R. clock: publish
+    /clock at the frames' stamps, for a chain started with use_sim_time."""
 
     def __init__(self, bag_path, ground_truth=None, rate=None, progress=True, frame_timeout_s=30.0, window=1,
-                 fault=None):
+                 fault=None, clock=False):
         import rospy  # noqa: F401
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -212,6 +278,20 @@ class Playback:
         # The fault suite (satloc.faults) rewrites the stream of frames: drops, duplicates,
         # corrupts or re-stamps them, adds messages on other topics, or acts (kills a node).
         self.fault = fault
+        self.clock = clock  # a SimClock once connected
+        self.paused_s = 0.0  # wall s that a paused player added to the rate's schedule
+
+    def pause(self, seconds):
+        """The player pauses for seconds (its /clock included), then goes on where it was."""
+        if self.clock:
+            self.clock.paused = True
+        try:
+            if stop_requested.wait(seconds):
+                raise StopRequested()
+        finally:
+            self.paused_s += seconds
+            if self.clock:
+                self.clock.paused = False
 
     def connect(self, map_timeout_s=300.0):
         """Publishes the bag's /tf_static and waits for the chain's subscribers and the map."""
@@ -221,6 +301,8 @@ class Playback:
         static, self.count = read_static(self.bag_path)
         self._broadcaster = tf2_ros.StaticTransformBroadcaster()
         self._broadcaster.sendTransform(static)
+        if self.clock:
+            self.clock = SimClock(self.rate)
         from nav_msgs.msg import Odometry
         self.pubs = {t: rospy.Publisher(name(t), t.endswith('camera_info') and CameraInfo or Image, queue_size=4)
                      for t in STEREO_TOPICS}
@@ -258,6 +340,8 @@ class Playback:
         return linked and all(box.sub.get_num_connections() >= 1 for box in self.inbox.values())
 
     def _publish(self, frame, stamp):
+        if self.clock:
+            self.clock.frame(stamp.to_sec())
         for topic in STEREO_TOPICS:
             if topic in frame:  # a fault may leave one out
                 self.pubs[topic].publish(frame[topic])
@@ -294,7 +378,7 @@ class Playback:
     def play(self):
         """Plays every frame; returns when the chain has answered (or given up on) the last."""
         bar = progress_bar(self.count, self.progress)
-        clock = _PlayClock()
+        play_clock = _PlayClock()
         try:
             for stamp, frame in self.frames():
                 if stop_requested.is_set():
@@ -303,10 +387,12 @@ class Playback:
                     self.t0 = time.time()
                     if self.ground_truth:
                         self._initial_pose(stamp)
-                drive_s = clock.advance(stamp.to_sec())
+                drive_s = play_clock.advance(stamp.to_sec())
                 if self.rate is not None and self.stamps:
                     # The clock starts at the first frame, once it is answered.
-                    delay = frame_schedule([0.0, drive_s], self.rate, self.sent[0])[1] - time.time()
+                    if self.clock:
+                        self.clock.upcoming(stamp.to_sec())
+                    delay = frame_schedule([0.0, drive_s], self.rate, self.sent[0] + self.paused_s)[1] - time.time()
                     if delay > 0 and stop_requested.wait(delay):
                         raise StopRequested()
                 self._publish(frame, stamp)
@@ -326,6 +412,8 @@ class Playback:
         finally:
             self.t_end = time.time()
             bar.close()
+            if self.clock:
+                self.clock.stop()
 
     def _drain(self):
         """Waits for the last frame's outputs: all of them in lockstep; at a rate, until the

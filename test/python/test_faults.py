@@ -20,7 +20,7 @@ from sensor_msgs import point_cloud2  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
 
 from satloc.faults import catalog, injectors as inj, runner  # noqa: E402
-from satloc.playback import _PlayClock  # noqa: E402
+from satloc.playback import _PlayClock, clock_time  # noqa: E402
 
 W, H = 16, 8
 
@@ -127,6 +127,44 @@ def test_bad_clouds():
 def test_play_clock_keeps_going_forward():
     c = _PlayClock()
     assert [round(c.advance(t), 2) for t in (10.0, 10.1, 10.3, 0.0, 0.1, 60.0)] == [0.0, 0.1, 0.3, 0.4, 0.5, 0.6]
+
+
+def test_sim_clock_goes_on_at_the_rate_up_to_the_next_frame():
+    assert clock_time(None, 5.0, 1.0, 100.0) is None  # no frame played: no time
+    assert clock_time((5.0, 100.0), None, 1.0, 100.5) == 5.0  # the next frame not known yet: held
+    assert clock_time((5.0, 100.0), 5.1, 1.0, 100.04) == pytest.approx(5.04)
+    assert clock_time((5.0, 100.0), 5.1, 2.0, 100.04) == pytest.approx(5.08)
+    assert clock_time((5.0, 100.0), 5.1, 1.0, 109.0) == 5.1  # late: at the next stamp, not beyond
+    assert clock_time((5.0, 100.0), 5.1, None, 101.0) == 5.0  # lockstep: held at the last frame
+    assert clock_time((5.0, 100.0), 4.0, 1.0, 101.0) == 5.0  # a next frame stamped earlier: held
+
+
+class _Player:
+    """What ClockPause uses of a Playback: pause() and clock.paused, logged at each frame."""
+
+    def __init__(self):
+        self.clock, self.log = type('Clock', (), {'paused': False})(), []
+
+    def pause(self, seconds):
+        self.log.append(('pause', seconds))
+
+
+def _play_on(injector, player, n=10):
+    for stamp, frame in injector.stream(iter([_frame(k) for k in range(n)]), player):
+        player.log.append((frame[inj.LEFT].data[0], player.clock.paused))
+
+
+def test_clock_pause_pauses_the_player_before_the_frame_and_keeps_every_frame():
+    player = _Player()
+    _play_on(inj.ClockPause(8.0, frames=True, first=3), player)
+    assert player.log[3] == ('pause', 8.0) and [e for e in player.log if e[0] != 'pause'] == [
+        (k, False) for k in range(10)]
+
+
+def test_clock_stall_holds_the_clock_for_the_window_while_the_frames_go_on():
+    player = _Player()
+    _play_on(inj.ClockPause(frames=False, first=3, last=6), player)
+    assert player.log == [(k, 3 <= k < 6) for k in range(10)]
 
 
 LOG = '\n'.join([

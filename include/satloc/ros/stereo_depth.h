@@ -58,6 +58,10 @@ class StereoDepth {
                    const CameraInfo& right_info, stereo::StereoModel* model) const;
   /// Reports inputs that never arrive or never synchronize (a missing camera_info above all).
   void checkArrivals(const ros::WallTimerEvent& event);
+  /// Counts a left image, and says so when images come again after more than ~input_check_s without.
+  void noteLeftImage();
+  /// Under /use_sim_time, warns when images arrived in a check period in which ROS time stood still.
+  void checkClock(int images);
 
   ros::NodeHandle nh_, pnh_;
   StereoDepthParams params_;
@@ -74,6 +78,9 @@ class StereoDepth {
   // Messages received per input since the last arrival check, and synchronized sets.
   std::atomic<int> left_count_{0}, right_count_{0}, left_info_count_{0}, right_info_count_{0},
       synced_count_{0};
+  std::atomic<double> last_left_wall_{0.0};  // wall s of the last left image; 0: none since subscribing
+  ros::Time last_check_time_;                // ROS time at the last check that saw images ...
+  bool clock_checked_ = false;               // ... if that check was the one before this
 };
 
 }  // namespace satloc

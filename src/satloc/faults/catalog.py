@@ -38,6 +38,7 @@ class Case:
     expect_error: str = None         # regex of localize's error when the run must fail cleanly
     quick: bool = False              # in make test's subset
     dataset: str = 'ci_small'
+    use_sim_time: bool = False       # the chain on /clock, which the playback publishes
 
 
 def _w(first=60, n=10):
@@ -86,6 +87,13 @@ CASES = [
          recover_s=3.0),
     Case('jump_back', 'time', 'from frame 100 on, every stamp 10 s earlier (a clock set back)',
          lambda: inj.JumpBack(10.0, first=100), message=r'pf_localizer: time jumped back by 9\.9', recover_s=3.0),
+    # ... under use_sim_time, with the playback as the /clock (rosbag play --clock)
+    Case('clock_pause', 'time', 'use_sim_time: at frame 80 the player pauses 8 s (/clock and frames), then goes on',
+         lambda: inj.ClockPause(8.0, frames=True, first=80), use_sim_time=True,
+         message=r'stereo_depth: images arrive again .* after 8\.\d s without any'),
+    Case('clock_stall', 'time', 'use_sim_time: /clock stands still for frames 60-140 (8 s) while the frames go on',
+         lambda: inj.ClockPause(frames=False, first=60, last=140), use_sim_time=True,
+         message=r'stereo_depth: /use_sim_time is true but /clock has not advanced', recover_s=3.0, quick=True),
     # 3. Kidnapping: the car jumps 265 m along the road 10 s into demo (satloc.faults.kidnap);
     # pf_localizer must notice and be back under 5 m within 60 s. Lockstep: its global search
     # takes 250-300 ms a frame, too slow for rate 1.

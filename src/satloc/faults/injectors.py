@@ -273,6 +273,30 @@ class JumpBack(Injector):
             yield (self.restamped(stamp, frame, stamp + shift) if i >= self.first else (stamp, frame))
 
 
+class ClockPause(Injector):
+    """Under use_sim_time, the player's /clock stops for pause_s at frame first. With frames
+    (a player paused: rosbag play's space bar), the frames stop too and go on where they were;
+    without (a clock that stalls while the camera runs), the frames keep coming, stamped ahead of
+    the nodes' time, for the frames [first, last), and the clock then jumps to them."""
+
+    def __init__(self, pause_s=8.0, frames=True, **kw):
+        super().__init__(**kw)
+        self.pause_s, self.frames = pause_s, frames
+
+    def stream(self, frames, playback):
+        for i, (stamp, frame) in enumerate(frames):
+            if i == self.first and self.frames:
+                self.events.append((i, 'player paused for %.0f s' % self.pause_s))
+                playback.pause(self.pause_s)
+            elif i == self.first:
+                self.events.append((i, '/clock stalls; the frames go on'))
+                playback.clock.paused = True
+            elif i == self.last and not self.frames:
+                self.events.append((i, '/clock goes on'))
+                playback.clock.paused = False
+            yield stamp, frame
+
+
 def node_pid(node):
     """The process id of a node of the chain (by its XML-RPC getPid), or None."""
     import xmlrpc.client

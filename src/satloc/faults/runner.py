@@ -87,7 +87,7 @@ def run_one(case, data, out):
         dataset = fault.prepare_dataset(dataset)
     args = types.SimpleNamespace(dataset=dataset, out=out, init='known', rate=case.rate, window=1, quiet=True,
                                  rviz=False, nodelets=case.nodelets, respawn=case.respawn, config=None,
-                                 map_timeout_s=case.map_timeout_s, map=None)
+                                 map_timeout_s=case.map_timeout_s, map=None, use_sim_time=case.use_sim_time)
     if hasattr(fault, 'prepare'):  # a broken or cropped map bundle
         args.map = fault.prepare(dataset, out)
     if isinstance(case.config, str):
