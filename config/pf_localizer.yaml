@@ -86,6 +86,10 @@ max_time_jump_back: 1.0        # s; VO older than the last frame by more (a bag 
 # any step faster than these (another VO that jumps back to its origin when it resets).
 max_vo_speed: 70.0             # m/s; a VO step faster than this is a jump, not a motion: unobserved
 max_vo_yaw_rate: 3.0           # rad/s; a VO step turning faster than this is a jump too
+max_vo_step: 1.0               # s; a VO step over a longer gap is unobserved too: visual_odometry restarts over gaps longer
+                               # than its ~max_time_jump (1 s), and the restart's own message can be lost (a respawned
+                               # visual_odometry publishes it before pf_localizer has reconnected): its odom then shows the
+                               # car at rest over the gap (the nodelet manager killed on demo: 45 m off for good without this)
 sigma_accel_unobserved: 1.0    # m/s^2; across an unobserved step the speed changes by N(0, (this dt)^2): with the exploration
                                # noise instead (sigma_v_mps) a 5 s blackout spread the cloud over 90 m (demo: 10 m off for a
                                # minute; with this, back under 1 m within 2 s)

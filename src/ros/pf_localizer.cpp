@@ -253,6 +253,11 @@ bool PfLocalizer::reportLost(double stamp) {
 std::string PfLocalizer::untrustedStep(const Frame& frame, const pf::OdometryStep& step) const {
   char text[160];
   if (frame.restart) return "visual_odometry restarted";
+  if (step.dt > params_.max_vo_step_s) {
+    std::snprintf(text, sizeof text, "a gap of %.2f s, over ~max_vo_step %.1f s: visual_odometry restarted across it",
+                  step.dt, params_.max_vo_step_s);
+    return text;
+  }
   if (std::abs(step.dd_obs) > params_.max_vo_speed_mps * step.dt) {
     std::snprintf(text, sizeof text, "a jump of %.1f m in %.2f s, over ~max_vo_speed %.0f m/s", std::abs(step.dd_obs),
                   step.dt, params_.max_vo_speed_mps);

@@ -235,23 +235,34 @@ void StereoDepth::process(const sensor_msgs::ImageConstPtr& left, const sensor_m
 void StereoDepth::noteLeftImage() {
   ++left_count_;
   const double now = ros::WallTime::now().toSec(), last = last_left_wall_.exchange(now);
-  if (last > 0.0 && now - last > params_.input_check_s) {
+  const bool gap = last > 0.0 && now - last > params_.input_check_s;
+  if (gap) {
     ROS_WARN("stereo_depth: images arrive again on %s after %.1f s without any (the camera stopped, or the "
              "player or its /clock paused)", left_sub_.getTopic().c_str(), now - last);
   }
+  if (ros::Time::isSimTime()) checkClock(now, last > 0.0 && !gap);
 }
 
-void StereoDepth::checkClock(int images) {
+void StereoDepth::checkClock(double wall_s, bool steady) {
+  std::lock_guard<std::mutex> lock(clock_mutex_);
   const ros::Time now = ros::Time::now();
-  const bool stood_still = clock_checked_ && now == last_check_time_;
-  last_check_time_ = now;
-  clock_checked_ = true;
-  if (stood_still && ros::Time::isSimTime()) {
-    ROS_WARN("stereo_depth: /use_sim_time is true but /clock has not advanced in %.0f s (it stands at %.3f s) "
-             "while %d images arrived on %s: the nodes' time stands still, and tf lookups wait; is the player "
-             "paused, or not publishing /clock (rosbag play --clock)?",
-             params_.input_check_s, now.toSec(), images, left_sub_.getTopic().c_str());
+  if (steady && now == clock_seen_) {
+    if (!clock_warned_ && wall_s - clock_still_since_ > params_.input_check_s) {
+      clock_warned_ = true;
+      ROS_WARN("stereo_depth: /use_sim_time is true but /clock has not advanced for %.1f s (it stands at %.3f s) "
+               "while images kept arriving on %s: the nodes' time stands still, and tf lookups wait; is the player "
+               "paused, or not publishing /clock (rosbag play --clock)?",
+               wall_s - clock_still_since_, now.toSec(), left_sub_.getTopic().c_str());
+    }
+    return;
   }
+  if (clock_warned_ && steady) {
+    ROS_INFO("stereo_depth: /clock advances again (%.3f s, %.1f s after it stopped)", now.toSec(),
+             wall_s - clock_still_since_);
+  }
+  clock_seen_ = now;
+  clock_still_since_ = wall_s;
+  clock_warned_ = false;
 }
 
 void StereoDepth::checkArrivals(const ros::WallTimerEvent&) {
@@ -260,16 +271,9 @@ void StereoDepth::checkArrivals(const ros::WallTimerEvent&) {
   const int synced = synced_count_.exchange(0);
   {
     std::lock_guard<std::mutex> lock(connect_mutex_);
-    if (!subscribed_) {
-      clock_checked_ = false;
-      return;
-    }
+    if (!subscribed_) return;
   }
-  if (left == 0 && right == 0) {
-    clock_checked_ = false;  // a pause of the images and the clock together is the player's: said on resuming
-    return;
-  }
-  checkClock(left);
+  if (left == 0 && right == 0) return;
   const double period = params_.input_check_s;
   if (left_info == 0 || right_info == 0) {
     const std::string missing = left_info == 0 && right_info == 0

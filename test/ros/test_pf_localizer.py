@@ -242,7 +242,19 @@ class PfLocalizerCiSmall(unittest.TestCase):
         t = rospy.Time.from_sec(gap_stamp)
         feat_pub.publish(cutter.message(np.zeros(cutter.shape, dtype=np.int8), t))
         odom_pub.publish(self.odometry(compose(extra, 10 * step), t))
-        self.wait_pose(gap_stamp)
+        before = self.wait_pose(gap_stamp)
+        # A 3 s gap over which the odometry shows the car at rest, as a respawned
+        # visual_odometry's does when its restart message was lost: the step is unobserved
+        # (over ~max_vo_step), so the particles go on at their own speeds, not stop.
+        speed = math.hypot(*relative(odom[-2], odom[-1])[:2]) / SCALE / (stamps[-1] - stamps[-2])
+        rest_stamp = gap_stamp + 3.0
+        t = rospy.Time.from_sec(rest_stamp)
+        feat_pub.publish(cutter.message(np.zeros(cutter.shape, dtype=np.int8), t))
+        odom_pub.publish(self.odometry(compose(extra, 10 * step), t))
+        after = self.wait_pose(rest_stamp)
+        moved = math.hypot(after.position.x - before.position.x, after.position.y - before.position.y)
+        rospy.loginfo('over the gap at rest: moved %.1f m at %.1f m/s', moved, speed)
+        self.assertGreater(moved, 0.85 * 3.0 * speed, 'the filter took the odometry at rest over a gap for a stop')
         rospy.sleep(1.0)  # rosout is relayed by a separate connection
         with self.cond:
             logs = list(self.logs)
@@ -252,6 +264,8 @@ class PfLocalizerCiSmall(unittest.TestCase):
         malformed = '%d cells for %dx%d' % (rows * cols - 5, cols, rows)
         self.assertTrue(any(malformed in m for m in logs), 'no message about the malformed top view')
         self.assertTrue(any('gap of 1.00 s' in m for m in logs), 'no message about the gap in vo/odometry')
+        self.assertTrue(any('unobserved (a gap of 3.00 s, over ~max_vo_step' in m for m in logs),
+                        'no message about the unobserved step over the gap')
 
     def check_global(self):
         """global_localization re-initializes with the global particle count."""

@@ -60,8 +60,9 @@ class StereoDepth {
   void checkArrivals(const ros::WallTimerEvent& event);
   /// Counts a left image, and says so when images come again after more than ~input_check_s without.
   void noteLeftImage();
-  /// Under /use_sim_time, warns when images arrived in a check period in which ROS time stood still.
-  void checkClock(int images);
+  /// Under /use_sim_time, warns when images keep arriving (steady) for ~input_check_s of wall time
+  /// while ROS time stands still, and says when it goes on again.
+  void checkClock(double wall_s, bool steady);
 
   ros::NodeHandle nh_, pnh_;
   StereoDepthParams params_;
@@ -79,8 +80,10 @@ class StereoDepth {
   std::atomic<int> left_count_{0}, right_count_{0}, left_info_count_{0}, right_info_count_{0},
       synced_count_{0};
   std::atomic<double> last_left_wall_{0.0};  // wall s of the last left image; 0: none since subscribing
-  ros::Time last_check_time_;                // ROS time at the last check that saw images ...
-  bool clock_checked_ = false;               // ... if that check was the one before this
+  std::mutex clock_mutex_;
+  ros::Time clock_seen_;           // the ROS time at the last left image ...
+  double clock_still_since_ = 0.0;  // ... unchanged since this wall time (s)
+  bool clock_warned_ = false;
 };
 
 }  // namespace satloc
