@@ -184,7 +184,7 @@ def first_message(case, log_text, error, folder=''):
     time, the run's folder, or roslaunch's command line."""
     for line in (log_text + '\n' + (error or '')).splitlines():
         if case.message and re.search(case.message, line, re.I):
-            line = re.sub(r'^\[[^\]]*\] \[[0-9.]*\]: ', '', line).replace(folder.rstrip('/') + '/', '')
+            line = re.sub(r'^\[[^\]]*\] \[[0-9., ]*\]: ', '', line).replace(folder.rstrip('/') + '/', '')
             return line.split(', cmd ')[0].strip()[:200]
     return ''
 
