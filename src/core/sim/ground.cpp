@@ -1,7 +1,9 @@
 #include "satloc/sim/ground.h"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
+#include <cstdint>
 #include <memory>
 #include <random>
 #include <vector>
@@ -39,22 +41,42 @@ Eigen::Vector2d Terrain::gradient(double x, double y) const {
 
 namespace {
 
-/// sin and cos together by quadrant reduction and Taylor polynomials on [-pi/4, pi/4]
-/// (error below 1e-9): the terrain is evaluated several times per pixel, and libm's
-/// sincos was a quarter of the render time on hilly worlds.
-inline void fast_sincos(double x, double* s, double* c) {
-  const double k = std::nearbyint(x * (2.0 / M_PI));
-  const double r = (x - k * 1.57079632673412561417) - k * 6.07710050650619224932e-11;
-  const double r2 = r * r;
-  const double sr = r * (1.0 + r2 * (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 -
-                                                                                        r2 / 39916800.0)))));
-  const double cr = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 - r2 / 3628800.0))));
-  switch (static_cast<int64_t>(k) & 3) {
-    case 0: *s = sr; *c = cr; break;
-    case 1: *s = cr; *c = -sr; break;
-    case 2: *s = -sr; *c = -cr; break;
-    default: *s = -cr; *c = sr; break;
-  }
+// sin and cos of four arguments at once by quadrant reduction and Taylor polynomials on
+// [-pi/4, pi/4] (error below 1e-9): the terrain is evaluated at every ground pixel, and
+// libm's sincos was a quarter of the render time on hilly worlds. In GCC vector types
+// (two SSE2 operations or one AVX operation each), lane by lane the IEEE operations of
+// the scalar version that came before (the same bits: see test_sim.cpp), with the
+// quadrant's switch as selects.
+using V4d = double __attribute__((vector_size(32)));
+using V4l = int64_t __attribute__((vector_size(32)));
+
+inline void fast_sincos4(V4d x, V4d* s, V4d* c) {
+  // nearbyint() by the 1.5 * 2^52 shift (exact below 2^51, in the default rounding mode);
+  // the shifted value's low mantissa bits are the quadrant k mod 4, also for k < 0.
+  constexpr double kShift = 6755399441055744.0;
+  const V4d y = x * (2.0 / M_PI);
+  V4d shifted = y + kShift;
+  V4l bits;
+  __builtin_memcpy(&bits, &shifted, sizeof bits);
+  const V4d k = shifted - kShift;
+  const V4d r = (x - k * 1.57079632673412561417) - k * 6.07710050650619224932e-11;
+  const V4d r2 = r * r;
+  const V4d sr = r * (1.0 + r2 * (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 -
+                                                                                         r2 / 39916800.0)))));
+  const V4d cr = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 - r2 / 3628800.0))));
+  // Quadrant q: sin = (q odd ? cr : sr), negated for q = 2, 3; cos = (q odd ? sr : cr),
+  // negated for q = 1, 2. Negation flips the sign bit, as unary minus does.
+  const V4l q = bits & 3;
+  const V4l odd = (q & 1) != 0;
+  constexpr int64_t kSign = INT64_MIN;  // the sign bit
+  const V4l sign = {kSign, kSign, kSign, kSign};
+  V4l sr_bits, cr_bits;
+  __builtin_memcpy(&sr_bits, &sr, sizeof sr_bits);
+  __builtin_memcpy(&cr_bits, &cr, sizeof cr_bits);
+  const V4l s_bits = ((odd & cr_bits) | (~odd & sr_bits)) ^ (((q & 2) != 0) & sign);
+  const V4l c_bits = ((odd & sr_bits) | (~odd & cr_bits)) ^ ((((q + 1) & 2) != 0) & sign);
+  __builtin_memcpy(s, &s_bits, sizeof *s);
+  __builtin_memcpy(c, &c_bits, sizeof *c);
 }
 
 }  // namespace
@@ -62,12 +84,17 @@ inline void fast_sincos(double x, double* s, double* c) {
 double Terrain::height_gradient(double x, double y, Eigen::Vector2d* g) const {
   g->setZero();
   if (amplitude_ == 0.0) return 0.0;
+  // The three waves' sin and cos in one vector pass (the fourth lane is unused); the sums
+  // then run wave by wave.
+  const V4d kx = {k_[0].x(), k_[1].x(), k_[2].x(), 0.0};
+  const V4d ky = {k_[0].y(), k_[1].y(), k_[2].y(), 0.0};
+  const V4d phase = {phase_[0], phase_[1], phase_[2], 0.0};
+  V4d s, c;
+  fast_sincos4(kx * x + ky * y + phase, &s, &c);
   double z = 0.0;
   for (int i = 0; i < 3; ++i) {
-    double s, c;
-    fast_sincos(k_[i].x() * x + k_[i].y() * y + phase_[i], &s, &c);
-    z += weight_[i] * s;
-    *g += amplitude_ * weight_[i] * c * k_[i];
+    z += weight_[i] * s[i];
+    *g += amplitude_ * weight_[i] * c[i] * k_[i];
   }
   return amplitude_ * z;
 }

@@ -1,0 +1,89 @@
+// The terrain's vectorized height and gradient against the scalar implementation it
+// replaced: the same bits at every point (every dataset was rendered with the scalar one).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <random>
+
+#include "satloc/sim/ground.h"
+
+using satloc::sim::Terrain;
+
+namespace {
+
+/// The scalar terrain as it was: the waves drawn as Terrain's constructor draws them,
+/// one sin/cos (quadrant reduction, Taylor polynomials, a switch) per wave.
+struct ScalarTerrain {
+  double amplitude;
+  double kx[3], ky[3], phase[3], weight[3];
+
+  ScalarTerrain(double amplitude_m, double wavelength_m, uint32_t seed) : amplitude(amplitude_m) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> angle(0.0, 2.0 * M_PI);
+    std::uniform_real_distribution<double> scale(0.7, 1.4);
+    double total = 0.0;
+    for (int i = 0; i < 3; ++i) {
+      const double a = angle(rng);
+      const double k = 2.0 * M_PI / (wavelength_m * scale(rng));
+      kx[i] = std::cos(a) * k;
+      ky[i] = std::sin(a) * k;
+      phase[i] = angle(rng);
+      weight[i] = 1.0 / (1.0 + i);
+      total += weight[i];
+    }
+    for (double& w : weight) w /= total;
+  }
+
+  static void sincos(double x, double* s, double* c) {
+    const double k = std::nearbyint(x * (2.0 / M_PI));
+    const double r = (x - k * 1.57079632673412561417) - k * 6.07710050650619224932e-11;
+    const double r2 = r * r;
+    const double sr = r * (1.0 + r2 * (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 -
+                                                                                          r2 / 39916800.0)))));
+    const double cr = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 - r2 / 3628800.0))));
+    switch (static_cast<int64_t>(k) & 3) {
+      case 0: *s = sr; *c = cr; break;
+      case 1: *s = cr; *c = -sr; break;
+      case 2: *s = -sr; *c = -cr; break;
+      default: *s = -cr; *c = sr; break;
+    }
+  }
+
+  double height_gradient(double x, double y, double* gx, double* gy) const {
+    double z = 0.0;
+    *gx = *gy = 0.0;
+    for (int i = 0; i < 3; ++i) {
+      double s, c;
+      sincos(kx[i] * x + ky[i] * y + phase[i], &s, &c);
+      z += weight[i] * s;
+      const double f = amplitude * weight[i] * c;
+      *gx += f * kx[i];
+      *gy += f * ky[i];
+    }
+    return amplitude * z;
+  }
+};
+
+}  // namespace
+
+TEST(SimTerrain, VectorHeightAndGradientHaveTheBitsOfTheScalarOnes) {
+  for (uint32_t seed : {1u, 4u, 77u}) {
+    const Terrain terrain(3.0 + seed, 150.0 + 10.0 * seed, seed);
+    const ScalarTerrain ref(3.0 + seed, 150.0 + 10.0 * seed, seed);
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> coord(-6000.0, 6000.0);
+    for (int i = 0; i < 100000; ++i) {
+      // Points up to 6 km out, and every 7th near the origin (small arguments).
+      const double x = i % 7 == 0 ? coord(rng) * 1e-3 : coord(rng);
+      const double y = coord(rng);
+      Eigen::Vector2d g;
+      const double z = terrain.height_gradient(x, y, &g);
+      double gx, gy;
+      const double z_ref = ref.height_gradient(x, y, &gx, &gy);
+      ASSERT_EQ(z, z_ref) << "seed " << seed << " at (" << x << ", " << y << ")";
+      ASSERT_EQ(g.x(), gx) << "seed " << seed << " at (" << x << ", " << y << ")";
+      ASSERT_EQ(g.y(), gy) << "seed " << seed << " at (" << x << ", " << y << ")";
+    }
+  }
+}
