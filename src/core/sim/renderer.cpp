@@ -87,6 +87,13 @@ struct GroundGuess {
   }
 };
 
+/// A ray's ground hit (ground_hit()'s results), found before the rest of its trace.
+struct GroundPoint {
+  double t = 0.0;
+  Eigen::Vector2d g{0.0, 0.0};
+  bool hit = false;
+};
+
 struct Culled {
   const Primitive* p;
   int u0, u1, v0, v1;
@@ -99,16 +106,19 @@ struct Hit {
   bool ground_pending = false;  ///< a ground sample: its colour comes from the row's batch
 };
 
-/// A ground sample waiting for its albedo: the albedo of all ground samples of an image
-/// row is evaluated in one batch (Scene::ground_batch), then shaded here.
+/// The ground samples of an image row waiting for their colour: their footprint, normal
+/// and haze are computed in one loop over them (which vectorizes), their albedo in one
+/// batch (Scene::ground_batch), then they are shaded (shade_ground()).
 struct GroundQueue {
-  std::vector<double> x, y, footprint;
-  std::vector<Vector3d> normal;
-  std::vector<float> haze;
+  // Queued by trace(): the hit point, the ray's distance and direction, the terrain gradient.
+  std::vector<double> x, y, t, dx, dy, dz, gx, gy;
   std::vector<int> slot;  ///< where the colour goes in the row's sample buffer
+  // Computed by shade_ground().
+  std::vector<double> footprint, nx, ny, nz, haze_arg;
   std::vector<SurfaceSample> albedo;
   void clear() {
-    x.clear(), y.clear(), footprint.clear(), normal.clear(), haze.clear(), slot.clear();
+    for (auto* v : {&x, &y, &t, &dx, &dy, &dz, &gx, &gy}) v->clear();
+    slot.clear();
   }
 };
 
@@ -117,18 +127,17 @@ struct GroundQueue {
 constexpr int kBand = 8;
 constexpr int kTile = 32;
 
-/// One ray through the scene. `pixel_angle` (radians per pixel) sets the texture filter.
-/// With `colour`, a ground hit is queued in `queue` (slot `slot`) instead of shaded;
-/// without it, only the depth and the label are found. `sky` caches the sky colour of
-/// this sample (the same for both cameras of a stereo pair).
+/// One ray through the scene, whose ground hit `ground` is known. `pixel_angle` (radians
+/// per pixel) sets the texture filter. With `colour`, a ground hit is queued in `queue`
+/// (slot `slot`) instead of shaded; without it, only the depth and the label are found.
+/// `sky` caches the sky colour of this sample (the same for both cameras of a stereo pair).
 Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, const Vector3d& o,
-          const Vector3d& d, double pixel_angle, const RenderSettings& settings, bool colour, GroundGuess* guess,
-          GroundQueue* queue, int slot, Vector3f* sky, uint8_t* sky_known) {
+          const Vector3d& d, const GroundPoint& ground, double pixel_angle, const RenderSettings& settings,
+          bool colour, GroundQueue* queue, int slot, Vector3f* sky, uint8_t* sky_known) {
   Hit hit;
-  double tg = 0.0;
-  Eigen::Vector2d g;
-  const bool on_ground = ground_hit(scene.terrain(), o, d, settings.max_range, &tg, &g, guess->next());
-  guess->push(on_ground ? tg : -1.0);
+  const double tg = ground.t;
+  const Eigen::Vector2d& g = ground.g;
+  const bool on_ground = ground.hit;
   double best = on_ground ? tg : settings.max_range;
   const Primitive* obj = nullptr;
   Vector3d obj_n;
@@ -154,11 +163,11 @@ Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, 
   }
   hit.t = best;
   const Vector3d x = o + best * d;
-  const double dist = best * d.norm();
-  const float haze = static_cast<float>(1.0 - std::exp(-dist / settings.haze_m));
   if (obj) {
     hit.label = obj->label;
     if (!colour) return hit;
+    const double dist = best * d.norm();
+    const float haze = static_cast<float>(1.0 - std::exp(-dist / settings.haze_m));
     const double cosine = std::max(0.05, std::abs(obj_n.dot(d)) / d.norm());
     const Vector3f albedo = primitive_albedo(*obj, x, obj_n, dist * pixel_angle / std::sqrt(cosine));
     const Vector3f c = scene.shade(albedo, obj_n);
@@ -169,27 +178,53 @@ Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, 
     hit.label = scene.roads().on_road(x.x(), x.y()) ? kLabelRoad : kLabelOther;
     return hit;
   }
-  const Vector3d n = Vector3d(-g.x(), -g.y(), 1.0).normalized();
-  const double cosine = std::max(0.02, std::abs(n.dot(d)) / d.norm());
   queue->x.push_back(x.x());
   queue->y.push_back(x.y());
-  // Geometric mean of the across and along (foreshortened) footprints.
-  queue->footprint.push_back(dist * pixel_angle / std::sqrt(cosine));
-  queue->normal.push_back(n);
-  queue->haze.push_back(haze);
+  queue->t.push_back(best);
+  queue->dx.push_back(d.x());
+  queue->dy.push_back(d.y());
+  queue->dz.push_back(d.z());
+  queue->gx.push_back(g.x());
+  queue->gy.push_back(g.y());
   queue->slot.push_back(slot);
   hit.ground_pending = true;
   return hit;
 }
 
+/// The footprint, unit normal and haze exponent of `n` queued ground samples: a loop
+/// that vectorizes (SSE2, and AVX2 where the CPU has it: the same values), in the
+/// operations, and their order, of Eigen's norm(), normalized() and dot() on one sample.
+__attribute__((target_clones("avx2", "default"))) void ground_geometry(
+    int n, const double* t, const double* dx, const double* dy, const double* dz, const double* gx,
+    const double* gy, double pixel_angle, double haze_m, double* footprint, double* nx, double* ny, double* nz,
+    double* haze_arg) {
+  for (int i = 0; i < n; ++i) {
+    const double dnorm = std::sqrt(dx[i] * dx[i] + dy[i] * dy[i] + dz[i] * dz[i]);
+    const double dist = t[i] * dnorm;
+    const double ax = -gx[i], ay = -gy[i];
+    const double len = std::sqrt(ax * ax + ay * ay + 1.0);
+    const double ux = ax / len, uy = ay / len, uz = 1.0 / len;
+    const double cosine = std::max(0.02, std::abs(ux * dx[i] + uy * dy[i] + uz * dz[i]) / dnorm);
+    // Geometric mean of the across and along (foreshortened) footprints.
+    footprint[i] = dist * pixel_angle / std::sqrt(cosine);
+    nx[i] = ux, ny[i] = uy, nz[i] = uz;
+    haze_arg[i] = -dist / haze_m;
+  }
+}
+
 /// Shades the queued ground samples into `colours`; returns their labels in queue->albedo.
-void shade_ground(const Scene& scene, GroundQueue* q, Vector3f* colours) {
+void shade_ground(const Scene& scene, const RenderSettings& settings, double pixel_angle, GroundQueue* q,
+                  Vector3f* colours) {
   const int n = static_cast<int>(q->x.size());
+  for (auto* v : {&q->footprint, &q->nx, &q->ny, &q->nz, &q->haze_arg}) v->resize(static_cast<size_t>(n));
+  ground_geometry(n, q->t.data(), q->dx.data(), q->dy.data(), q->dz.data(), q->gx.data(), q->gy.data(), pixel_angle,
+                  settings.haze_m, q->footprint.data(), q->nx.data(), q->ny.data(), q->nz.data(), q->haze_arg.data());
   q->albedo.resize(static_cast<size_t>(n));
   scene.ground_batch(n, q->x.data(), q->y.data(), q->footprint.data(), q->albedo.data());
   for (int i = 0; i < n; ++i) {
-    const Vector3f c = scene.shade(q->albedo[i].albedo, q->normal[i]);
-    colours[q->slot[i]] = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * q->haze[i];
+    const float haze = static_cast<float>(1.0 - std::exp(q->haze_arg[i]));
+    const Vector3f c = scene.shade(q->albedo[i].albedo, Vector3d(q->nx[i], q->ny[i], q->nz[i]));
+    colours[q->slot[i]] = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * haze;
   }
 }
 
@@ -297,8 +332,16 @@ struct ViewSetup {
   }
 };
 
+/// The rays of one image row of a view and their ground hits: per pixel the centre ray,
+/// with supersampling also the samples (pixel u, sub-row j, column i at u spp + j ss + i).
+struct RowRays {
+  std::vector<Vector3d> centre_dir, sample_dir;
+  std::vector<GroundPoint> centre, sample;
+};
+
 /// Per-thread buffers of one image row.
 struct RowBuffers {
+  std::vector<RowRays> rays;  ///< per view
   std::vector<Vector3f> colours, sky;
   std::vector<float> linear, noise;
   std::vector<int32_t> index;
@@ -310,7 +353,7 @@ struct RowBuffers {
 /// Renders row v of a view. `share_sky`: the sky colours in `buf` are those of this
 /// row's samples in another view with the same orientation (stereo pair).
 void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings& settings, int v, bool share_sky,
-                RowBuffers* buf) {
+                const RowRays& rays, RowBuffers* buf) {
   static const GammaTable gamma;
   const CameraModel& cam = *view.cam;
   const int ss = std::max(1, settings.supersample);
@@ -328,35 +371,28 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
   const std::vector<const Culled*>* band_tiles = &view.tiles[static_cast<size_t>(v / kBand) * view.tiles_per_row];
   std::vector<int>& pending_label = buf->pending_label;
   pending_label.clear();
-  GroundGuess t_ground;
-  std::vector<GroundGuess> t_sample(static_cast<size_t>(ss));  // one chain per sub-row
   for (int u = 0; u < cam.width; ++u) {
     const std::vector<const Culled*>& objects = band_tiles[u / kTile];
-    const Vector3d centre = view.R * Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
     const int s0 = u * spp;
     Hit h;
     if (ss == 1) {
-      h = trace(scene, objects, u, view.o, centre, pixel_angle, settings, true, &t_ground, &buf->queue, s0,
-                &buf->sky[s0], &buf->sky_known[s0]);
+      h = trace(scene, objects, u, view.o, rays.centre_dir[u], rays.centre[u], pixel_angle, settings, true,
+                &buf->queue, s0, &buf->sky[s0], &buf->sky_known[s0]);
       if (!h.ground_pending) buf->colours[s0] = h.colour;
     } else {
-      h = trace(scene, objects, u, view.o, centre, pixel_angle, settings, false, &t_ground, nullptr, 0, nullptr,
-                nullptr);
-      for (int j = 0; j < ss; ++j)
-        for (int i = 0; i < ss; ++i) {
-          const double du = (i + 0.5) / ss - 0.5, dv = (j + 0.5) / ss - 0.5;
-          const Vector3d d = view.R * Vector3d((u + du - cam.cx) / cam.fx, (v + dv - cam.cy) / cam.fy, 1.0);
-          const int k = s0 + j * ss + i;
-          const Hit hs = trace(scene, objects, u, view.o, d, pixel_angle, settings, true, &t_sample[j], &buf->queue, k,
-                               &buf->sky[k], &buf->sky_known[k]);
-          if (!hs.ground_pending) buf->colours[k] = hs.colour;
-        }
+      h = trace(scene, objects, u, view.o, rays.centre_dir[u], rays.centre[u], pixel_angle, settings, false,
+                nullptr, 0, nullptr, nullptr);
+      for (int k = s0; k < s0 + spp; ++k) {
+        const Hit hs = trace(scene, objects, u, view.o, rays.sample_dir[k], rays.sample[k], pixel_angle, settings,
+                             true, &buf->queue, k, &buf->sky[k], &buf->sky_known[k]);
+        if (!hs.ground_pending) buf->colours[k] = hs.colour;
+      }
     }
     depth[u] = std::isfinite(h.t) ? static_cast<float>(h.t) : 0.0f;
     label[u] = h.label;
     if (h.ground_pending) pending_label.push_back(u);
   }
-  shade_ground(scene, &buf->queue, buf->colours.data());
+  shade_ground(scene, settings, pixel_angle, &buf->queue, buf->colours.data());
   for (size_t i = 0; i < pending_label.size(); ++i) label[pending_label[i]] = buf->queue.albedo[i].label;
   const SensorModel& sensor = *view.sensor;
   buf->linear.resize(3 * static_cast<size_t>(cam.width));
@@ -378,6 +414,57 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
              sensor.noise_seed, buf->noise.data(), buf->index.data(), rgb);
 }
 
+/// The rays of row v of each view and their ground hits. Each ray's Newton iteration
+/// starts from the hits of the two rays before it in its chain (the pixel's centre rays
+/// along the row; with supersampling also one chain per sub-row), so a chain is one long
+/// dependency; the chains of the views (and sub-rows) advance together here, where the
+/// processor overlaps them, each in its own order (the hits do not depend on it).
+void ground_rows(const Scene& scene, const std::vector<const ViewSetup*>& views, const RenderSettings& settings,
+                 int v, RowBuffers* buf) {
+  const CameraModel& cam = *views[0]->cam;
+  const int ss = std::max(1, settings.supersample);
+  const int spp = ss * ss;
+  const size_t n = views.size();
+  buf->rays.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    RowRays& r = buf->rays[i];
+    const Eigen::Matrix3d& R = views[i]->R;
+    r.centre_dir.resize(static_cast<size_t>(cam.width));
+    r.centre.resize(static_cast<size_t>(cam.width));
+    for (int u = 0; u < cam.width; ++u) r.centre_dir[u] = R * Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
+    if (ss == 1) continue;
+    r.sample_dir.resize(static_cast<size_t>(cam.width) * spp);
+    r.sample.resize(static_cast<size_t>(cam.width) * spp);
+    for (int u = 0; u < cam.width; ++u)
+      for (int j = 0; j < ss; ++j)
+        for (int k = 0; k < ss; ++k) {
+          const double du = (k + 0.5) / ss - 0.5, dv = (j + 0.5) / ss - 0.5;
+          r.sample_dir[static_cast<size_t>(u) * spp + j * ss + k] =
+              R * Vector3d((u + du - cam.cx) / cam.fx, (v + dv - cam.cy) / cam.fy, 1.0);
+        }
+  }
+  // One chain for the centre rays and one per sub-row, per view.
+  std::vector<GroundGuess> guesses(n * static_cast<size_t>(1 + (ss > 1 ? ss : 0)));
+  const Terrain& terrain = scene.terrain();
+  auto step = [&](const Vector3d& o, const Vector3d& d, GroundGuess* guess, GroundPoint* p) {
+    p->hit = ground_hit(terrain, o, d, settings.max_range, &p->t, &p->g, guess->next());
+    guess->push(p->hit ? p->t : -1.0);
+  };
+  for (int u = 0; u < cam.width; ++u)
+    for (size_t i = 0; i < n; ++i) {
+      RowRays& r = buf->rays[i];
+      const Vector3d& o = views[i]->o;
+      GroundGuess* chain = &guesses[i * (1 + (ss > 1 ? ss : 0))];
+      step(o, r.centre_dir[u], chain, &r.centre[u]);
+      if (ss == 1) continue;
+      for (int j = 0; j < ss; ++j)
+        for (int k = 0; k < ss; ++k) {
+          const size_t q = static_cast<size_t>(u) * spp + j * ss + k;
+          step(o, r.sample_dir[q], chain + 1 + j, &r.sample[q]);
+        }
+    }
+}
+
 /// Renders several views of one instant in one parallel loop over their bands; views
 /// with the same orientation and camera share their sky colours row by row.
 void render_views(const Scene& scene, const std::vector<const ViewSetup*>& views, const RenderSettings& settings) {
@@ -394,8 +481,11 @@ void render_views(const Scene& scene, const std::vector<const ViewSetup*>& views
     if (!buffers) buffers = std::make_unique<RowBuffers>();
     RowBuffers* buf = buffers.get();
     for (int b = range.start; b < range.end; ++b)
-      for (int v = b * kBand; v < std::min(cam.height, (b + 1) * kBand); ++v)
-        for (size_t i = 0; i < views.size(); ++i) render_row(scene, *views[i], settings, v, shares[i], buf);
+      for (int v = b * kBand; v < std::min(cam.height, (b + 1) * kBand); ++v) {
+        ground_rows(scene, views, settings, v, buf);
+        for (size_t i = 0; i < views.size(); ++i)
+          render_row(scene, *views[i], settings, v, shares[i], buf->rays[i], buf);
+      }
   }, bands);
 }
 
