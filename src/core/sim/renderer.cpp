@@ -16,21 +16,38 @@ using Eigen::Vector3f;
 
 namespace {
 
-Vector3f sky_colour(const Vector3d& dir_unit, uint32_t seed) {
-  const float up = static_cast<float>(std::clamp(dir_unit.z(), 0.0, 1.0));
-  const Vector3f horizon(0.78f, 0.82f, 0.88f), zenith(0.22f, 0.36f, 0.68f);
-  Vector3f c = horizon + (zenith - horizon) * std::sqrt(up);
-  // Clouds on a virtual plane: texture without parallax (they are at infinity anyway).
-  if (dir_unit.z() > 0.01) {
-    const double k = 1.0 / dir_unit.z();
-    const float cloud = std::clamp(2.0f * (value_noise(dir_unit.x() * k, dir_unit.y() * k, 1.2, seed + 91u) +
-                                           0.5f * value_noise(dir_unit.x() * k, dir_unit.y() * k, 0.4, seed + 92u)) -
+/// The sky colours (RGB at rgb[3 i]) of `n` rays (not unit): a gradient from the horizon
+/// to the zenith, and clouds on a virtual plane (texture without parallax: they are at
+/// infinity anyway). A loop over the rays that vectorizes (SSE2, and AVX2 where the CPU
+/// has it: the same values); the direction is normalized as Eigen's normalized() does.
+__attribute__((target_clones("avx2", "default"))) void sky_colours(int n, const double* dx, const double* dy,
+                                                                   const double* dz, uint32_t seed, float* rgb) {
+  const float horizon[3] = {0.78f, 0.82f, 0.88f}, zenith[3] = {0.22f, 0.36f, 0.68f};
+  for (int i = 0; i < n; ++i) {
+    const double len = std::sqrt(dx[i] * dx[i] + dy[i] * dy[i] + dz[i] * dz[i]);
+    const double ux = dx[i] / len, uy = dy[i] / len, uz = dz[i] / len;
+    const float up = std::sqrt(static_cast<float>(std::clamp(uz, 0.0, 1.0)));
+    // Clouds above 0.01 (a select, not a branch, so that the loop vectorizes).
+    const bool clouds = uz > 0.01;
+    const double k = 1.0 / (clouds ? uz : 1.0);
+    const float cloud = std::clamp(2.0f * (value_noise(ux * k, uy * k, 1.2, seed + 91u) +
+                                           0.5f * value_noise(ux * k, uy * k, 0.4, seed + 92u)) -
                                        1.6f,
                                    0.0f, 1.0f);
-    c = c + (Vector3f(0.95f, 0.95f, 0.95f) - c) * cloud;
+    for (int ch = 0; ch < 3; ++ch) {
+      const float c = horizon[ch] + (zenith[ch] - horizon[ch]) * up;
+      rgb[3 * i + ch] = clouds ? c + (0.95f - c) * cloud : c;
+    }
   }
-  return c;
 }
+
+/// Sky samples of an image row waiting for their colour (sky_colours() of the row at once).
+struct SkyQueue {
+  std::vector<double> dx, dy, dz;
+  std::vector<int> slot;
+  std::vector<float> rgb;
+  void clear() { dx.clear(), dy.clear(), dz.clear(), slot.clear(); }
+};
 
 /// Ray against the terrain: the exact plane for flat worlds, Newton's method on hills
 /// (the hills are smooth and gentle, so it converges in a few steps from the plane hit).
@@ -104,6 +121,7 @@ struct Hit {
   uint8_t label = kLabelSky;
   Vector3f colour{0, 0, 0};
   bool ground_pending = false;  ///< a ground sample: its colour comes from the row's batch
+  bool sky_pending = false;     ///< a sky sample whose colour comes from the row's sky batch
 };
 
 /// The ground samples of an image row waiting for their colour: their footprint, normal
@@ -130,10 +148,12 @@ constexpr int kTile = 32;
 /// One ray through the scene, whose ground hit `ground` is known. `pixel_angle` (radians
 /// per pixel) sets the texture filter. With `colour`, a ground hit is queued in `queue`
 /// (slot `slot`) instead of shaded; without it, only the depth and the label are found.
-/// `sky` caches the sky colour of this sample (the same for both cameras of a stereo pair).
+/// `sky` caches the sky colour of this sample (the same for both cameras of a stereo pair);
+/// when it is not known yet, the sample is queued in `sky_queue`.
 Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, const Vector3d& o,
           const Vector3d& d, const GroundPoint& ground, double pixel_angle, const RenderSettings& settings,
-          bool colour, GroundQueue* queue, int slot, Vector3f* sky, uint8_t* sky_known) {
+          bool colour, GroundQueue* queue, SkyQueue* sky_queue, int slot, const Vector3f* sky,
+          const uint8_t* sky_known) {
   Hit hit;
   const double tg = ground.t;
   const Eigen::Vector2d& g = ground.g;
@@ -153,11 +173,15 @@ Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, 
   }
   if (!obj && !on_ground) {
     if (colour) {
-      if (!*sky_known) {
-        *sky = sky_colour(d.normalized(), scene.seed());
-        *sky_known = 1;
+      if (*sky_known) {
+        hit.colour = *sky;
+      } else {
+        sky_queue->dx.push_back(d.x());
+        sky_queue->dy.push_back(d.y());
+        sky_queue->dz.push_back(d.z());
+        sky_queue->slot.push_back(slot);
+        hit.sky_pending = true;
       }
-      hit.colour = *sky;
     }
     return hit;
   }
@@ -348,6 +372,7 @@ struct RowBuffers {
   std::vector<uint8_t> sky_known;
   std::vector<int> pending_label;  ///< pixels whose label is that of their queued ground sample (ss == 1)
   GroundQueue queue;
+  SkyQueue sky_queue;
 };
 
 /// Renders row v of a view. `share_sky`: the sky colours in `buf` are those of this
@@ -365,6 +390,7 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
   buf->sky.resize(samples);
   if (!share_sky) buf->sky_known.assign(samples, 0);
   buf->queue.clear();
+  buf->sky_queue.clear();
   auto* rgb = view.out->rgb.ptr<uint8_t>(v);
   auto* depth = view.out->depth.ptr<float>(v);
   auto* label = view.out->label.ptr<uint8_t>(v);
@@ -377,15 +403,15 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
     Hit h;
     if (ss == 1) {
       h = trace(scene, objects, u, view.o, rays.centre_dir[u], rays.centre[u], pixel_angle, settings, true,
-                &buf->queue, s0, &buf->sky[s0], &buf->sky_known[s0]);
-      if (!h.ground_pending) buf->colours[s0] = h.colour;
+                &buf->queue, &buf->sky_queue, s0, &buf->sky[s0], &buf->sky_known[s0]);
+      if (!h.ground_pending && !h.sky_pending) buf->colours[s0] = h.colour;
     } else {
       h = trace(scene, objects, u, view.o, rays.centre_dir[u], rays.centre[u], pixel_angle, settings, false,
-                nullptr, 0, nullptr, nullptr);
+                nullptr, nullptr, 0, nullptr, nullptr);
       for (int k = s0; k < s0 + spp; ++k) {
         const Hit hs = trace(scene, objects, u, view.o, rays.sample_dir[k], rays.sample[k], pixel_angle, settings,
-                             true, &buf->queue, k, &buf->sky[k], &buf->sky_known[k]);
-        if (!hs.ground_pending) buf->colours[k] = hs.colour;
+                             true, &buf->queue, &buf->sky_queue, k, &buf->sky[k], &buf->sky_known[k]);
+        if (!hs.ground_pending && !hs.sky_pending) buf->colours[k] = hs.colour;
       }
     }
     depth[u] = std::isfinite(h.t) ? static_cast<float>(h.t) : 0.0f;
@@ -393,6 +419,15 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
     if (h.ground_pending) pending_label.push_back(u);
   }
   shade_ground(scene, settings, pixel_angle, &buf->queue, buf->colours.data());
+  SkyQueue& sq = buf->sky_queue;
+  const int n_sky = static_cast<int>(sq.slot.size());
+  sq.rgb.resize(3 * static_cast<size_t>(n_sky));
+  sky_colours(n_sky, sq.dx.data(), sq.dy.data(), sq.dz.data(), scene.seed(), sq.rgb.data());
+  for (int i = 0; i < n_sky; ++i) {
+    const int k = sq.slot[i];
+    buf->sky[k] = buf->colours[k] = Vector3f(sq.rgb[3 * i], sq.rgb[3 * i + 1], sq.rgb[3 * i + 2]);
+    buf->sky_known[k] = 1;
+  }
   for (size_t i = 0; i < pending_label.size(); ++i) label[pending_label[i]] = buf->queue.albedo[i].label;
   const SensorModel& sensor = *view.sensor;
   buf->linear.resize(3 * static_cast<size_t>(cam.width));
