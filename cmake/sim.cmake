@@ -16,9 +16,9 @@ else()
   message(WARNING "satloc: pybind11 not found (Debian package pybind11-dev); the simulator is not built")
 endif()
 
-# The simulator's per-point loops (ground textures, exposure) vectorize only when
+# The simulator's per-point loops (ground and object textures, sky, exposure) vectorize only when
 # floating-point operations may be evaluated speculatively (they never trap here) and
 # sqrt need not set errno; neither option changes a computed value.
 set_source_files_properties(${PROJECT_SOURCE_DIR}/src/core/sim/ground.cpp
-  ${PROJECT_SOURCE_DIR}/src/core/sim/renderer.cpp PROPERTIES
+  ${PROJECT_SOURCE_DIR}/src/core/sim/renderer.cpp ${PROJECT_SOURCE_DIR}/src/core/sim/primitives.cpp PROPERTIES
   COMPILE_OPTIONS "-fno-trapping-math;-fno-math-errno")

@@ -63,4 +63,10 @@ double horizontal_radius(const Primitive& p);
 Eigen::Vector3f primitive_albedo(const Primitive& p, const Eigen::Vector3d& x, const Eigen::Vector3d& n,
                                  double footprint);
 
+/// primitive_albedo() of `n` surface points at once (solid prims[i], point x[i], normal
+/// normal[i], footprint[i]): out[i] gets the same values. The noise of the common
+/// materials is evaluated in loops over the points, which the compiler vectorizes.
+void primitive_albedo_batch(int n, const Primitive* const* prims, const Eigen::Vector3d* x,
+                            const Eigen::Vector3d* normal, const double* footprint, Eigen::Vector3f* out);
+
 }  // namespace satloc::sim

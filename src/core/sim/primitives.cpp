@@ -1,9 +1,12 @@
 #include "satloc/sim/primitives.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <memory>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "satloc/sim/noise.h"
 
@@ -149,11 +152,28 @@ bool hit_ellipsoid(const Vector3d& o, const Vector3d& d, const Vector3d& h, doub
   return true;
 }
 
+// Inlined into the vectorized loops of primitive_albedo_batch().
+#define SATLOC_SIM_INLINE inline __attribute__((always_inline))
+
 /// Value noise on a 3D surface point: two 2D lookups on skewed planes, so that walls of
 /// any orientation and horizontal faces all get texture.
+SATLOC_SIM_INLINE float surface_noise(double x, double y, double z, double wavelength, double fp, int octaves,
+                                      uint32_t seed) {
+  return 0.5f * (fbm(x + 0.61 * z, y + 1.37 * z, wavelength, octaves, fp, seed) +
+                 fbm(y - 0.83 * z + 31.7, x + 1.11 * z - 7.3, wavelength, octaves, fp, seed + 5u));
+}
+
 float surface_noise(const Vector3d& x, double wavelength, double fp, int octaves, uint32_t seed) {
-  return 0.5f * (fbm(x.x() + 0.61 * x.z(), x.y() + 1.37 * x.z(), wavelength, octaves, fp, seed) +
-                 fbm(x.y() - 0.83 * x.z() + 31.7, x.x() + 1.11 * x.z() - 7.3, wavelength, octaves, fp, seed + 5u));
+  return surface_noise(x.x(), x.y(), x.z(), wavelength, fp, octaves, seed);
+}
+
+/// The foliage's two noise factors: leaf brightness and the darkening of the holes.
+SATLOC_SIM_INLINE void leaves_noise(double x, double y, double z, double fp, uint32_t seed, float* leaf,
+                                    float* shade) {
+  float b = 0.f;
+  const float holes = speckles(x + 0.4 * z, y - 0.6 * z, 0.12, 0.55, fp, seed, &b);
+  *leaf = 1.0f + 1.1f * surface_noise(x, y, z, 0.35, fp, 4, seed + 1u);
+  *shade = 1.0f - 0.75f * holes * b;
 }
 
 Vector3f facade(const Primitive& p, const Vector3d& x, const Vector3d& n, double fp) {
@@ -201,10 +221,9 @@ bool intersect(const Primitive& p, const Vector3d& o, const Vector3d& d, double 
 Vector3f primitive_albedo(const Primitive& p, const Vector3d& x, const Vector3d& n, double fp) {
   switch (p.material) {
     case Material::kLeaves: {
-      float b = 0.f;
-      const float holes = speckles(x.x() + 0.4 * x.z(), x.y() - 0.6 * x.z(), 0.12, 0.55, fp, p.seed, &b);
-      const float leaf = 1.0f + 1.1f * surface_noise(x, 0.35, fp, 4, p.seed + 1u);
-      return p.colour * leaf * (1.0f - 0.75f * holes * b);
+      float leaf, shade;
+      leaves_noise(x.x(), x.y(), x.z(), fp, p.seed, &leaf, &shade);
+      return p.colour * leaf * shade;
     }
     case Material::kBark: {
       const float stripes = fbm(std::atan2(x.y() - p.centre.y(), x.x() - p.centre.x()) * 0.3, x.z(), 0.12, 3,
@@ -223,6 +242,88 @@ Vector3f primitive_albedo(const Primitive& p, const Vector3d& x, const Vector3d&
     }
     case Material::kPaint:
     default: return p.colour * (1.0f + 0.15f * surface_noise(x, 0.3, fp, 3, p.seed));
+  }
+}
+
+}  // namespace satloc::sim
+
+namespace satloc::sim {
+namespace {
+
+// The noise of many points in loops that vectorize; the AVX2 clone is chosen at run time
+// where the CPU has it (the same values: no FMA, IEEE operations in the same order).
+#define SATLOC_SIM_CLONES __attribute__((target_clones("avx2", "default")))
+
+/// Points of one material, gathered for a kernel.
+struct MaterialPoints {
+  std::vector<int> index;
+  std::vector<double> x, y, z, fp;
+  std::vector<uint32_t> seed;
+  std::vector<float> a, b;  ///< the kernel's results
+  void clear() { index.clear(), x.clear(), y.clear(), z.clear(), fp.clear(), seed.clear(); }
+  int size() const { return static_cast<int>(index.size()); }
+};
+
+SATLOC_SIM_CLONES void leaves_kernel(int n, const double* x, const double* y, const double* z, const double* fp,
+                                     const uint32_t* seed, float* leaf, float* shade) {
+  for (int i = 0; i < n; ++i) leaves_noise(x[i], y[i], z[i], fp[i], seed[i], &leaf[i], &shade[i]);
+}
+
+SATLOC_SIM_CLONES void paint_kernel(int n, const double* x, const double* y, const double* z, const double* fp,
+                                    const uint32_t* seed, float* out) {
+  for (int i = 0; i < n; ++i) out[i] = surface_noise(x[i], y[i], z[i], 0.3, fp[i], 3, seed[i]);
+}
+
+SATLOC_SIM_CLONES void metal_kernel(int n, const double* x, const double* y, const double* z, const double* fp,
+                                    const uint32_t* seed, float* out) {
+  for (int i = 0; i < n; ++i) out[i] = surface_noise(x[i], y[i], z[i], 0.2, fp[i], 3, seed[i]);
+}
+
+SATLOC_SIM_CLONES void glass_kernel(int n, const double* x, const double* y, const double* z, const double* fp,
+                                    const uint32_t* seed, float* out) {
+  for (int i = 0; i < n; ++i) out[i] = surface_noise(x[i], y[i], z[i], 0.6, fp[i], 2, seed[i]);
+}
+
+}  // namespace
+
+void primitive_albedo_batch(int n, const Primitive* const* prims, const Vector3d* x, const Vector3d* normal,
+                            const double* footprint, Vector3f* out) {
+  // Per thread across calls, on the heap (see ground_albedo_batch()).
+  thread_local std::unique_ptr<std::array<MaterialPoints, 4>> thread_points;
+  if (!thread_points) thread_points = std::make_unique<std::array<MaterialPoints, 4>>();
+  auto& groups = *thread_points;  // leaves, paint, metal, glass
+  for (MaterialPoints& g : groups) g.clear();
+  for (int i = 0; i < n; ++i) {
+    const Material m = prims[i]->material;
+    const int group = m == Material::kLeaves ? 0 : m == Material::kPaint ? 1 : m == Material::kMetal ? 2
+                                                 : m == Material::kGlass ? 3 : -1;
+    if (group < 0) {
+      out[i] = primitive_albedo(*prims[i], x[i], normal[i], footprint[i]);
+      continue;
+    }
+    MaterialPoints& g = groups[static_cast<size_t>(group)];
+    g.index.push_back(i), g.x.push_back(x[i].x()), g.y.push_back(x[i].y()), g.z.push_back(x[i].z());
+    g.fp.push_back(footprint[i]), g.seed.push_back(prims[i]->seed);
+  }
+  for (size_t k = 0; k < groups.size(); ++k) {
+    MaterialPoints& g = groups[k];
+    g.a.resize(static_cast<size_t>(g.size()));
+    g.b.resize(static_cast<size_t>(g.size()));
+    const double *gx = g.x.data(), *gy = g.y.data(), *gz = g.z.data(), *gf = g.fp.data();
+    if (k == 0) leaves_kernel(g.size(), gx, gy, gz, gf, g.seed.data(), g.a.data(), g.b.data());
+    if (k == 1) paint_kernel(g.size(), gx, gy, gz, gf, g.seed.data(), g.a.data());
+    if (k == 2) metal_kernel(g.size(), gx, gy, gz, gf, g.seed.data(), g.a.data());
+    if (k == 3) glass_kernel(g.size(), gx, gy, gz, gf, g.seed.data(), g.a.data());
+    // The albedo from the noise, as primitive_albedo() composes it.
+    for (int j = 0; j < g.size(); ++j) {
+      const int i = g.index[static_cast<size_t>(j)];
+      const Primitive& p = *prims[i];
+      const float a = g.a[static_cast<size_t>(j)];
+      if (k == 0) out[i] = p.colour * a * g.b[static_cast<size_t>(j)];
+      if (k == 1) out[i] = p.colour * (1.0f + 0.15f * a);
+      if (k == 2) out[i] = p.colour * (1.0f + 0.3f * a);
+      if (k == 3) out[i] = Vector3f(0.03f, 0.035f, 0.045f) * (1.0f + 0.6f * a);
+    }
   }
 }
 

@@ -41,6 +41,18 @@ __attribute__((target_clones("avx2", "default"))) void sky_colours(int n, const 
   }
 }
 
+/// Object samples of an image row waiting for their albedo (primitive_albedo_batch() of
+/// the row at once), then shaded.
+struct ObjectQueue {
+  std::vector<const Primitive*> prim;
+  std::vector<Vector3d> x, normal;
+  std::vector<double> footprint;
+  std::vector<float> haze;
+  std::vector<int> slot;
+  std::vector<Vector3f> albedo;
+  void clear() { prim.clear(), x.clear(), normal.clear(), footprint.clear(), haze.clear(), slot.clear(); }
+};
+
 /// Sky samples of an image row waiting for their colour (sky_colours() of the row at once).
 struct SkyQueue {
   std::vector<double> dx, dy, dz;
@@ -122,6 +134,7 @@ struct Hit {
   Vector3f colour{0, 0, 0};
   bool ground_pending = false;  ///< a ground sample: its colour comes from the row's batch
   bool sky_pending = false;     ///< a sky sample whose colour comes from the row's sky batch
+  bool object_pending = false;  ///< an object sample whose colour comes from the row's object batch
 };
 
 /// The ground samples of an image row waiting for their colour: their footprint, normal
@@ -152,8 +165,8 @@ constexpr int kTile = 32;
 /// when it is not known yet, the sample is queued in `sky_queue`.
 Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, const Vector3d& o,
           const Vector3d& d, const GroundPoint& ground, double pixel_angle, const RenderSettings& settings,
-          bool colour, GroundQueue* queue, SkyQueue* sky_queue, int slot, const Vector3f* sky,
-          const uint8_t* sky_known) {
+          bool colour, GroundQueue* queue, SkyQueue* sky_queue, ObjectQueue* object_queue, int slot,
+          const Vector3f* sky, const uint8_t* sky_known) {
   Hit hit;
   const double tg = ground.t;
   const Eigen::Vector2d& g = ground.g;
@@ -193,9 +206,13 @@ Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, 
     const double dist = best * d.norm();
     const float haze = static_cast<float>(1.0 - std::exp(-dist / settings.haze_m));
     const double cosine = std::max(0.05, std::abs(obj_n.dot(d)) / d.norm());
-    const Vector3f albedo = primitive_albedo(*obj, x, obj_n, dist * pixel_angle / std::sqrt(cosine));
-    const Vector3f c = scene.shade(albedo, obj_n);
-    hit.colour = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * haze;
+    object_queue->prim.push_back(obj);
+    object_queue->x.push_back(x);
+    object_queue->normal.push_back(obj_n);
+    object_queue->footprint.push_back(dist * pixel_angle / std::sqrt(cosine));
+    object_queue->haze.push_back(haze);
+    object_queue->slot.push_back(slot);
+    hit.object_pending = true;
     return hit;
   }
   if (!colour) {
@@ -233,6 +250,17 @@ __attribute__((target_clones("avx2", "default"))) void ground_geometry(
     footprint[i] = dist * pixel_angle / std::sqrt(cosine);
     nx[i] = ux, ny[i] = uy, nz[i] = uz;
     haze_arg[i] = -dist / haze_m;
+  }
+}
+
+/// Shades the queued object samples into `colours`.
+void shade_objects(const Scene& scene, ObjectQueue* q, Vector3f* colours) {
+  const int n = static_cast<int>(q->prim.size());
+  q->albedo.resize(static_cast<size_t>(n));
+  primitive_albedo_batch(n, q->prim.data(), q->x.data(), q->normal.data(), q->footprint.data(), q->albedo.data());
+  for (int i = 0; i < n; ++i) {
+    const Vector3f c = scene.shade(q->albedo[i], q->normal[i]);
+    colours[q->slot[i]] = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * q->haze[i];
   }
 }
 
@@ -373,6 +401,7 @@ struct RowBuffers {
   std::vector<int> pending_label;  ///< pixels whose label is that of their queued ground sample (ss == 1)
   GroundQueue queue;
   SkyQueue sky_queue;
+  ObjectQueue object_queue;
 };
 
 /// Renders row v of a view. `share_sky`: the sky colours in `buf` are those of this
@@ -391,6 +420,7 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
   if (!share_sky) buf->sky_known.assign(samples, 0);
   buf->queue.clear();
   buf->sky_queue.clear();
+  buf->object_queue.clear();
   auto* rgb = view.out->rgb.ptr<uint8_t>(v);
   auto* depth = view.out->depth.ptr<float>(v);
   auto* label = view.out->label.ptr<uint8_t>(v);
@@ -403,15 +433,16 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
     Hit h;
     if (ss == 1) {
       h = trace(scene, objects, u, view.o, rays.centre_dir[u], rays.centre[u], pixel_angle, settings, true,
-                &buf->queue, &buf->sky_queue, s0, &buf->sky[s0], &buf->sky_known[s0]);
-      if (!h.ground_pending && !h.sky_pending) buf->colours[s0] = h.colour;
+                &buf->queue, &buf->sky_queue, &buf->object_queue, s0, &buf->sky[s0], &buf->sky_known[s0]);
+      if (!h.ground_pending && !h.sky_pending && !h.object_pending) buf->colours[s0] = h.colour;
     } else {
       h = trace(scene, objects, u, view.o, rays.centre_dir[u], rays.centre[u], pixel_angle, settings, false,
-                nullptr, nullptr, 0, nullptr, nullptr);
+                nullptr, nullptr, nullptr, 0, nullptr, nullptr);
       for (int k = s0; k < s0 + spp; ++k) {
         const Hit hs = trace(scene, objects, u, view.o, rays.sample_dir[k], rays.sample[k], pixel_angle, settings,
-                             true, &buf->queue, &buf->sky_queue, k, &buf->sky[k], &buf->sky_known[k]);
-        if (!hs.ground_pending && !hs.sky_pending) buf->colours[k] = hs.colour;
+                             true, &buf->queue, &buf->sky_queue, &buf->object_queue, k, &buf->sky[k],
+                             &buf->sky_known[k]);
+        if (!hs.ground_pending && !hs.sky_pending && !hs.object_pending) buf->colours[k] = hs.colour;
       }
     }
     depth[u] = std::isfinite(h.t) ? static_cast<float>(h.t) : 0.0f;
@@ -419,6 +450,7 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
     if (h.ground_pending) pending_label.push_back(u);
   }
   shade_ground(scene, settings, pixel_angle, &buf->queue, buf->colours.data());
+  shade_objects(scene, &buf->object_queue, buf->colours.data());
   SkyQueue& sq = buf->sky_queue;
   const int n_sky = static_cast<int>(sq.slot.size());
   sq.rgb.resize(3 * static_cast<size_t>(n_sky));

@@ -1,12 +1,14 @@
-// The terrain's vectorized height and gradient against the scalar implementation it
-// replaced: the same bits at every point (every dataset was rendered with the scalar one).
+// The simulator's vectorized paths against the scalar code they replaced or batch: the
+// same bits at every point (every dataset was rendered with the scalar code).
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdint>
 #include <random>
+#include <vector>
 
 #include "satloc/sim/ground.h"
+#include "satloc/sim/primitives.h"
 
 using satloc::sim::Terrain;
 
@@ -86,4 +88,48 @@ TEST(SimTerrain, VectorHeightAndGradientHaveTheBitsOfTheScalarOnes) {
       ASSERT_EQ(g.y(), gy) << "seed " << seed << " at (" << x << ", " << y << ")";
     }
   }
+}
+
+TEST(SimPrimitives, AlbedoBatchGivesTheAlbedoOfEachPoint) {
+  using satloc::sim::Material;
+  using satloc::sim::Primitive;
+  using satloc::sim::Shape;
+  std::vector<Primitive> prims;
+  for (int m = 0; m <= 7; ++m)
+    for (int k = 0; k < 3; ++k) {
+      Primitive p;
+      p.shape = Shape::kBox;
+      p.centre = Eigen::Vector3d(10.0 * m, -5.0 * k, 3.0);
+      p.set_yaw(0.3 * k + 0.1 * m);
+      p.half = Eigen::Vector3d(2.0, 1.5, 3.0);
+      p.colour = Eigen::Vector3f(0.2f + 0.05f * k, 0.4f, 0.3f);
+      p.material = static_cast<Material>(m);
+      p.seed = 100u * m + k;
+      prims.push_back(p);
+    }
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> off(-3.0, 3.0), fp(0.0005, 0.5);
+  std::uniform_int_distribution<int> pick(0, static_cast<int>(prims.size()) - 1), face(0, 5);
+  const int n = 20000;
+  std::vector<const Primitive*> which(n);
+  std::vector<Eigen::Vector3d> x(n), normal(n);
+  std::vector<double> footprint(n);
+  for (int i = 0; i < n; ++i) {
+    which[i] = &prims[static_cast<size_t>(pick(rng))];
+    x[i] = which[i]->centre + Eigen::Vector3d(off(rng), off(rng), off(rng));
+    Eigen::Vector3d nrm = Eigen::Vector3d::Zero();
+    const int f = face(rng);
+    nrm[f / 2] = f % 2 ? 1.0 : -1.0;  // walls, roofs and undersides
+    normal[i] = nrm;
+    footprint[i] = fp(rng);
+  }
+  std::vector<Eigen::Vector3f> out(n);
+  satloc::sim::primitive_albedo_batch(n, which.data(), x.data(), normal.data(), footprint.data(), out.data());
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3f ref = satloc::sim::primitive_albedo(*which[i], x[i], normal[i], footprint[i]);
+    for (int ch = 0; ch < 3; ++ch)
+      ASSERT_EQ(out[i][ch], ref[ch]) << "point " << i << " material " << static_cast<int>(which[i]->material);
+  }
+  // Textured materials vary between points (the comparison is not of constants).
+  EXPECT_NE(out[0], out[1]);
 }
