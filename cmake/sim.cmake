@@ -20,5 +20,6 @@ endif()
 # floating-point operations may be evaluated speculatively (they never trap here) and
 # sqrt need not set errno; neither option changes a computed value.
 set_source_files_properties(${PROJECT_SOURCE_DIR}/src/core/sim/ground.cpp
-  ${PROJECT_SOURCE_DIR}/src/core/sim/renderer.cpp ${PROJECT_SOURCE_DIR}/src/core/sim/primitives.cpp PROPERTIES
+  ${PROJECT_SOURCE_DIR}/src/core/sim/renderer.cpp ${PROJECT_SOURCE_DIR}/src/core/sim/render_queues.cpp
+  ${PROJECT_SOURCE_DIR}/src/core/sim/primitives.cpp PROPERTIES
   COMPILE_OPTIONS "-fno-trapping-math;-fno-math-errno")

@@ -8,58 +8,15 @@
 #include <opencv2/core/utility.hpp>
 
 #include "satloc/sim/noise.h"
+#include "satloc/sim/render_queues.h"
 
 namespace satloc::sim {
 
 using Eigen::Vector3d;
 using Eigen::Vector3f;
+using namespace render_detail;
 
 namespace {
-
-/// The sky colours (RGB at rgb[3 i]) of `n` rays (not unit): a gradient from the horizon
-/// to the zenith, and clouds on a virtual plane (texture without parallax: they are at
-/// infinity anyway). A loop over the rays that vectorizes (SSE2, and AVX2 where the CPU
-/// has it: the same values); the direction is normalized as Eigen's normalized() does.
-__attribute__((target_clones("avx2", "default"))) void sky_colours(int n, const double* dx, const double* dy,
-                                                                   const double* dz, uint32_t seed, float* rgb) {
-  const float horizon[3] = {0.78f, 0.82f, 0.88f}, zenith[3] = {0.22f, 0.36f, 0.68f};
-  for (int i = 0; i < n; ++i) {
-    const double len = std::sqrt(dx[i] * dx[i] + dy[i] * dy[i] + dz[i] * dz[i]);
-    const double ux = dx[i] / len, uy = dy[i] / len, uz = dz[i] / len;
-    const float up = std::sqrt(static_cast<float>(std::clamp(uz, 0.0, 1.0)));
-    // Clouds above 0.01 (a select, not a branch, so that the loop vectorizes).
-    const bool clouds = uz > 0.01;
-    const double k = 1.0 / (clouds ? uz : 1.0);
-    const float cloud = std::clamp(2.0f * (value_noise(ux * k, uy * k, 1.2, seed + 91u) +
-                                           0.5f * value_noise(ux * k, uy * k, 0.4, seed + 92u)) -
-                                       1.6f,
-                                   0.0f, 1.0f);
-    for (int ch = 0; ch < 3; ++ch) {
-      const float c = horizon[ch] + (zenith[ch] - horizon[ch]) * up;
-      rgb[3 * i + ch] = clouds ? c + (0.95f - c) * cloud : c;
-    }
-  }
-}
-
-/// Object samples of an image row waiting for their albedo (primitive_albedo_batch() of
-/// the row at once), then shaded.
-struct ObjectQueue {
-  std::vector<const Primitive*> prim;
-  std::vector<Vector3d> x, normal;
-  std::vector<double> footprint;
-  std::vector<float> haze;
-  std::vector<int> slot;
-  std::vector<Vector3f> albedo;
-  void clear() { prim.clear(), x.clear(), normal.clear(), footprint.clear(), haze.clear(), slot.clear(); }
-};
-
-/// Sky samples of an image row waiting for their colour (sky_colours() of the row at once).
-struct SkyQueue {
-  std::vector<double> dx, dy, dz;
-  std::vector<int> slot;
-  std::vector<float> rgb;
-  void clear() { dx.clear(), dy.clear(), dz.clear(), slot.clear(); }
-};
 
 /// Ray against the terrain: the exact plane for flat worlds, Newton's method on hills
 /// (the hills are smooth and gentle, so it converges in a few steps from the plane hit).
@@ -135,22 +92,6 @@ struct Hit {
   bool ground_pending = false;  ///< a ground sample: its colour comes from the row's batch
   bool sky_pending = false;     ///< a sky sample whose colour comes from the row's sky batch
   bool object_pending = false;  ///< an object sample whose colour comes from the row's object batch
-};
-
-/// The ground samples of an image row waiting for their colour: their footprint, normal
-/// and haze are computed in one loop over them (which vectorizes), their albedo in one
-/// batch (Scene::ground_batch), then they are shaded (shade_ground()).
-struct GroundQueue {
-  // Queued by trace(): the hit point, the ray's distance and direction, the terrain gradient.
-  std::vector<double> x, y, t, dx, dy, dz, gx, gy;
-  std::vector<int> slot;  ///< where the colour goes in the row's sample buffer
-  // Computed by shade_ground().
-  std::vector<double> footprint, nx, ny, nz, haze_arg;
-  std::vector<SurfaceSample> albedo;
-  void clear() {
-    for (auto* v : {&x, &y, &t, &dx, &dy, &dz, &gx, &gy}) v->clear();
-    slot.clear();
-  }
 };
 
 /// Culled objects per image band (kBand rows) and per tile of kTile columns, in the
@@ -232,54 +173,6 @@ Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, 
   return hit;
 }
 
-/// The footprint, unit normal and haze exponent of `n` queued ground samples: a loop
-/// that vectorizes (SSE2, and AVX2 where the CPU has it: the same values), in the
-/// operations, and their order, of Eigen's norm(), normalized() and dot() on one sample.
-__attribute__((target_clones("avx2", "default"))) void ground_geometry(
-    int n, const double* t, const double* dx, const double* dy, const double* dz, const double* gx,
-    const double* gy, double pixel_angle, double haze_m, double* footprint, double* nx, double* ny, double* nz,
-    double* haze_arg) {
-  for (int i = 0; i < n; ++i) {
-    const double dnorm = std::sqrt(dx[i] * dx[i] + dy[i] * dy[i] + dz[i] * dz[i]);
-    const double dist = t[i] * dnorm;
-    const double ax = -gx[i], ay = -gy[i];
-    const double len = std::sqrt(ax * ax + ay * ay + 1.0);
-    const double ux = ax / len, uy = ay / len, uz = 1.0 / len;
-    const double cosine = std::max(0.02, std::abs(ux * dx[i] + uy * dy[i] + uz * dz[i]) / dnorm);
-    // Geometric mean of the across and along (foreshortened) footprints.
-    footprint[i] = dist * pixel_angle / std::sqrt(cosine);
-    nx[i] = ux, ny[i] = uy, nz[i] = uz;
-    haze_arg[i] = -dist / haze_m;
-  }
-}
-
-/// Shades the queued object samples into `colours`.
-void shade_objects(const Scene& scene, ObjectQueue* q, Vector3f* colours) {
-  const int n = static_cast<int>(q->prim.size());
-  q->albedo.resize(static_cast<size_t>(n));
-  primitive_albedo_batch(n, q->prim.data(), q->x.data(), q->normal.data(), q->footprint.data(), q->albedo.data());
-  for (int i = 0; i < n; ++i) {
-    const Vector3f c = scene.shade(q->albedo[i], q->normal[i]);
-    colours[q->slot[i]] = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * q->haze[i];
-  }
-}
-
-/// Shades the queued ground samples into `colours`; returns their labels in queue->albedo.
-void shade_ground(const Scene& scene, const RenderSettings& settings, double pixel_angle, GroundQueue* q,
-                  Vector3f* colours) {
-  const int n = static_cast<int>(q->x.size());
-  for (auto* v : {&q->footprint, &q->nx, &q->ny, &q->nz, &q->haze_arg}) v->resize(static_cast<size_t>(n));
-  ground_geometry(n, q->t.data(), q->dx.data(), q->dy.data(), q->dz.data(), q->gx.data(), q->gy.data(), pixel_angle,
-                  settings.haze_m, q->footprint.data(), q->nx.data(), q->ny.data(), q->nz.data(), q->haze_arg.data());
-  q->albedo.resize(static_cast<size_t>(n));
-  scene.ground_batch(n, q->x.data(), q->y.data(), q->footprint.data(), q->albedo.data());
-  for (int i = 0; i < n; ++i) {
-    const float haze = static_cast<float>(1.0 - std::exp(q->haze_arg[i]));
-    const Vector3f c = scene.shade(q->albedo[i].albedo, Vector3d(q->nx[i], q->ny[i], q->nz[i]));
-    colours[q->slot[i]] = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * haze;
-  }
-}
-
 std::vector<Culled> cull(const Scene& scene, const std::vector<Primitive>& dynamic, const CameraModel& cam,
                          const Eigen::Isometry3d& map_T_optical, double range) {
   const Eigen::Isometry3d optical_T_map = map_T_optical.inverse();
@@ -338,24 +231,6 @@ struct GammaTable {
     for (size_t i = 0; i < v.size(); ++i) v[i] = 255.0f * std::pow(static_cast<float>(i) / 4096.0f, 1.0f / 2.2f);
   }
 };
-
-/// 8-bit values of `n` linear sample values of image row v (pixel u, channel ch at
-/// 3 u + ch): the gamma table plus read noise, approximately Gaussian from one hash per
-/// pixel and channel (the sum of its four bytes, Irwin-Hall, scaled to unit variance). A loop that vectorizes (SSE2, and AVX2
-/// where the CPU has it: the same values).
-__attribute__((target_clones("avx2", "default"))) void expose_row(int n, const float* linear, const float* gamma,
-                                                                  float sigma, int v, uint32_t seed, float* noise,
-                                                                  int32_t* index, uint8_t* out) {
-  for (int i = 0; i < n; ++i) {
-    index[i] = static_cast<int32_t>(std::min(std::max(linear[i], 0.0f), 1.0f) * 4096.0f);
-    const uint32_t h = hash_lattice(i, v, seed);  // pixel_noise(u, v, ch) with i = 3 u + ch
-    const auto s = static_cast<float>(static_cast<int32_t>((h & 0xFF) + ((h >> 8) & 0xFF) + ((h >> 16) & 0xFF) +
-                                                           (h >> 24)));
-    noise[i] = sigma * ((s - 510.0f) * (1.0f / 147.2f));  // sd sqrt(4 (256^2 - 1) / 12)
-  }
-  for (int i = 0; i < n; ++i)
-    out[i] = static_cast<uint8_t>(std::min(std::max(gamma[index[i]] + noise[i] + 0.5f, 0.0f), 255.0f));
-}
 
 /// The part of a view that does not change from row to row.
 struct ViewSetup {
@@ -451,15 +326,7 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
   }
   shade_ground(scene, settings, pixel_angle, &buf->queue, buf->colours.data());
   shade_objects(scene, &buf->object_queue, buf->colours.data());
-  SkyQueue& sq = buf->sky_queue;
-  const int n_sky = static_cast<int>(sq.slot.size());
-  sq.rgb.resize(3 * static_cast<size_t>(n_sky));
-  sky_colours(n_sky, sq.dx.data(), sq.dy.data(), sq.dz.data(), scene.seed(), sq.rgb.data());
-  for (int i = 0; i < n_sky; ++i) {
-    const int k = sq.slot[i];
-    buf->sky[k] = buf->colours[k] = Vector3f(sq.rgb[3 * i], sq.rgb[3 * i + 1], sq.rgb[3 * i + 2]);
-    buf->sky_known[k] = 1;
-  }
+  shade_sky(scene, &buf->sky_queue, buf->colours.data(), buf->sky.data(), buf->sky_known.data());
   for (size_t i = 0; i < pending_label.size(); ++i) label[pending_label[i]] = buf->queue.albedo[i].label;
   const SensorModel& sensor = *view.sensor;
   buf->linear.resize(3 * static_cast<size_t>(cam.width));

@@ -1,0 +1,72 @@
+#pragma once
+/// @file
+/// Internal to the renderer (renderer.cpp): the samples of an image row queued by the
+/// traces, and the loops over them that shade them in batches (they vectorize, and give
+/// the values that shading each sample on its own gave).
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "satloc/sim/renderer.h"
+
+namespace satloc::sim::render_detail {
+
+using Eigen::Vector3d;
+using Eigen::Vector3f;
+
+/// Object samples of an image row waiting for their albedo (primitive_albedo_batch() of
+/// the row at once), then shaded.
+struct ObjectQueue {
+  std::vector<const Primitive*> prim;
+  std::vector<Vector3d> x, normal;
+  std::vector<double> footprint;
+  std::vector<float> haze;
+  std::vector<int> slot;
+  std::vector<Vector3f> albedo;
+  void clear() { prim.clear(), x.clear(), normal.clear(), footprint.clear(), haze.clear(), slot.clear(); }
+};
+
+/// Sky samples of an image row waiting for their colour (sky_colours() of the row at once).
+struct SkyQueue {
+  std::vector<double> dx, dy, dz;
+  std::vector<int> slot;
+  std::vector<float> rgb;
+  void clear() { dx.clear(), dy.clear(), dz.clear(), slot.clear(); }
+};
+
+/// The ground samples of an image row waiting for their colour: their footprint, normal
+/// and haze are computed in one loop over them (which vectorizes), their albedo in one
+/// batch (Scene::ground_batch), then they are shaded (shade_ground()).
+struct GroundQueue {
+  // Queued by trace(): the hit point, the ray's distance and direction, the terrain gradient.
+  std::vector<double> x, y, t, dx, dy, dz, gx, gy;
+  std::vector<int> slot;  ///< where the colour goes in the row's sample buffer
+  // Computed by shade_ground().
+  std::vector<double> footprint, nx, ny, nz, haze_arg;
+  std::vector<SurfaceSample> albedo;
+  void clear() {
+    for (auto* v : {&x, &y, &t, &dx, &dy, &dz, &gx, &gy}) v->clear();
+    slot.clear();
+  }
+};
+
+/// Shades the queued object samples into `colours` (indexed by slot).
+void shade_objects(const Scene& scene, ObjectQueue* q, Vector3f* colours);
+
+/// Shades the queued ground samples into `colours`; returns their labels in q->albedo.
+void shade_ground(const Scene& scene, const RenderSettings& settings, double pixel_angle, GroundQueue* q,
+                  Vector3f* colours);
+
+/// The sky colours of the queued sky samples, into `colours` and the row's sky cache
+/// (`sky`, `sky_known`).
+void shade_sky(const Scene& scene, SkyQueue* q, Vector3f* colours, Vector3f* sky, uint8_t* sky_known);
+
+/// 8-bit values of `n` linear sample values of image row v (pixel u, channel ch at
+/// 3 u + ch): the gamma table plus read noise, approximately Gaussian from one hash per
+/// pixel and channel (the sum of its four bytes, Irwin-Hall, scaled to unit variance). A loop that vectorizes (SSE2, and AVX2
+/// where the CPU has it: the same values).
+void expose_row(int n, const float* linear, const float* gamma, float sigma, int v, uint32_t seed, float* noise,
+                int32_t* index, uint8_t* out);
+
+}  // namespace satloc::sim::render_detail
