@@ -8,29 +8,15 @@
 #include <opencv2/core/utility.hpp>
 
 #include "satloc/sim/noise.h"
+#include "satloc/sim/render_queues.h"
 
 namespace satloc::sim {
 
 using Eigen::Vector3d;
 using Eigen::Vector3f;
+using namespace render_detail;
 
 namespace {
-
-Vector3f sky_colour(const Vector3d& dir_unit, uint32_t seed) {
-  const float up = static_cast<float>(std::clamp(dir_unit.z(), 0.0, 1.0));
-  const Vector3f horizon(0.78f, 0.82f, 0.88f), zenith(0.22f, 0.36f, 0.68f);
-  Vector3f c = horizon + (zenith - horizon) * std::sqrt(up);
-  // Clouds on a virtual plane: texture without parallax (they are at infinity anyway).
-  if (dir_unit.z() > 0.01) {
-    const double k = 1.0 / dir_unit.z();
-    const float cloud = std::clamp(2.0f * (value_noise(dir_unit.x() * k, dir_unit.y() * k, 1.2, seed + 91u) +
-                                           0.5f * value_noise(dir_unit.x() * k, dir_unit.y() * k, 0.4, seed + 92u)) -
-                                       1.6f,
-                                   0.0f, 1.0f);
-    c = c + (Vector3f(0.95f, 0.95f, 0.95f) - c) * cloud;
-  }
-  return c;
-}
 
 /// Ray against the terrain: the exact plane for flat worlds, Newton's method on hills
 /// (the hills are smooth and gentle, so it converges in a few steps from the plane hit).
@@ -87,6 +73,13 @@ struct GroundGuess {
   }
 };
 
+/// A ray's ground hit (ground_hit()'s results), found before the rest of its trace.
+struct GroundPoint {
+  double t = 0.0;
+  Eigen::Vector2d g{0.0, 0.0};
+  bool hit = false;
+};
+
 struct Culled {
   const Primitive* p;
   int u0, u1, v0, v1;
@@ -97,19 +90,8 @@ struct Hit {
   uint8_t label = kLabelSky;
   Vector3f colour{0, 0, 0};
   bool ground_pending = false;  ///< a ground sample: its colour comes from the row's batch
-};
-
-/// A ground sample waiting for its albedo: the albedo of all ground samples of an image
-/// row is evaluated in one batch (Scene::ground_batch), then shaded here.
-struct GroundQueue {
-  std::vector<double> x, y, footprint;
-  std::vector<Vector3d> normal;
-  std::vector<float> haze;
-  std::vector<int> slot;  ///< where the colour goes in the row's sample buffer
-  std::vector<SurfaceSample> albedo;
-  void clear() {
-    x.clear(), y.clear(), footprint.clear(), normal.clear(), haze.clear(), slot.clear();
-  }
+  bool sky_pending = false;     ///< a sky sample whose colour comes from the row's sky batch
+  bool object_pending = false;  ///< an object sample whose colour comes from the row's object batch
 };
 
 /// Culled objects per image band (kBand rows) and per tile of kTile columns, in the
@@ -117,18 +99,19 @@ struct GroundQueue {
 constexpr int kBand = 8;
 constexpr int kTile = 32;
 
-/// One ray through the scene. `pixel_angle` (radians per pixel) sets the texture filter.
-/// With `colour`, a ground hit is queued in `queue` (slot `slot`) instead of shaded;
-/// without it, only the depth and the label are found. `sky` caches the sky colour of
-/// this sample (the same for both cameras of a stereo pair).
+/// One ray through the scene, whose ground hit `ground` is known. `pixel_angle` (radians
+/// per pixel) sets the texture filter. With `colour`, a ground hit is queued in `queue`
+/// (slot `slot`) instead of shaded; without it, only the depth and the label are found.
+/// `sky` caches the sky colour of this sample (the same for both cameras of a stereo pair);
+/// when it is not known yet, the sample is queued in `sky_queue`.
 Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, const Vector3d& o,
-          const Vector3d& d, double pixel_angle, const RenderSettings& settings, bool colour, GroundGuess* guess,
-          GroundQueue* queue, int slot, Vector3f* sky, uint8_t* sky_known) {
+          const Vector3d& d, const GroundPoint& ground, double pixel_angle, const RenderSettings& settings,
+          bool colour, GroundQueue* queue, SkyQueue* sky_queue, ObjectQueue* object_queue, int slot,
+          const Vector3f* sky, const uint8_t* sky_known) {
   Hit hit;
-  double tg = 0.0;
-  Eigen::Vector2d g;
-  const bool on_ground = ground_hit(scene.terrain(), o, d, settings.max_range, &tg, &g, guess->next());
-  guess->push(on_ground ? tg : -1.0);
+  const double tg = ground.t;
+  const Eigen::Vector2d& g = ground.g;
+  const bool on_ground = ground.hit;
   double best = on_ground ? tg : settings.max_range;
   const Primitive* obj = nullptr;
   Vector3d obj_n;
@@ -144,53 +127,50 @@ Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, 
   }
   if (!obj && !on_ground) {
     if (colour) {
-      if (!*sky_known) {
-        *sky = sky_colour(d.normalized(), scene.seed());
-        *sky_known = 1;
+      if (*sky_known) {
+        hit.colour = *sky;
+      } else {
+        sky_queue->dx.push_back(d.x());
+        sky_queue->dy.push_back(d.y());
+        sky_queue->dz.push_back(d.z());
+        sky_queue->slot.push_back(slot);
+        hit.sky_pending = true;
       }
-      hit.colour = *sky;
     }
     return hit;
   }
   hit.t = best;
   const Vector3d x = o + best * d;
-  const double dist = best * d.norm();
-  const float haze = static_cast<float>(1.0 - std::exp(-dist / settings.haze_m));
   if (obj) {
     hit.label = obj->label;
     if (!colour) return hit;
+    const double dist = best * d.norm();
+    const float haze = static_cast<float>(1.0 - std::exp(-dist / settings.haze_m));
     const double cosine = std::max(0.05, std::abs(obj_n.dot(d)) / d.norm());
-    const Vector3f albedo = primitive_albedo(*obj, x, obj_n, dist * pixel_angle / std::sqrt(cosine));
-    const Vector3f c = scene.shade(albedo, obj_n);
-    hit.colour = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * haze;
+    object_queue->prim.push_back(obj);
+    object_queue->x.push_back(x);
+    object_queue->normal.push_back(obj_n);
+    object_queue->footprint.push_back(dist * pixel_angle / std::sqrt(cosine));
+    object_queue->haze.push_back(haze);
+    object_queue->slot.push_back(slot);
+    hit.object_pending = true;
     return hit;
   }
   if (!colour) {
     hit.label = scene.roads().on_road(x.x(), x.y()) ? kLabelRoad : kLabelOther;
     return hit;
   }
-  const Vector3d n = Vector3d(-g.x(), -g.y(), 1.0).normalized();
-  const double cosine = std::max(0.02, std::abs(n.dot(d)) / d.norm());
   queue->x.push_back(x.x());
   queue->y.push_back(x.y());
-  // Geometric mean of the across and along (foreshortened) footprints.
-  queue->footprint.push_back(dist * pixel_angle / std::sqrt(cosine));
-  queue->normal.push_back(n);
-  queue->haze.push_back(haze);
+  queue->t.push_back(best);
+  queue->dx.push_back(d.x());
+  queue->dy.push_back(d.y());
+  queue->dz.push_back(d.z());
+  queue->gx.push_back(g.x());
+  queue->gy.push_back(g.y());
   queue->slot.push_back(slot);
   hit.ground_pending = true;
   return hit;
-}
-
-/// Shades the queued ground samples into `colours`; returns their labels in queue->albedo.
-void shade_ground(const Scene& scene, GroundQueue* q, Vector3f* colours) {
-  const int n = static_cast<int>(q->x.size());
-  q->albedo.resize(static_cast<size_t>(n));
-  scene.ground_batch(n, q->x.data(), q->y.data(), q->footprint.data(), q->albedo.data());
-  for (int i = 0; i < n; ++i) {
-    const Vector3f c = scene.shade(q->albedo[i].albedo, q->normal[i]);
-    colours[q->slot[i]] = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * q->haze[i];
-  }
 }
 
 std::vector<Culled> cull(const Scene& scene, const std::vector<Primitive>& dynamic, const CameraModel& cam,
@@ -252,24 +232,6 @@ struct GammaTable {
   }
 };
 
-/// 8-bit values of `n` linear sample values of image row v (pixel u, channel ch at
-/// 3 u + ch): the gamma table plus read noise, approximately Gaussian from one hash per
-/// pixel and channel (the sum of its four bytes, Irwin-Hall, scaled to unit variance). A loop that vectorizes (SSE2, and AVX2
-/// where the CPU has it: the same values).
-__attribute__((target_clones("avx2", "default"))) void expose_row(int n, const float* linear, const float* gamma,
-                                                                  float sigma, int v, uint32_t seed, float* noise,
-                                                                  int32_t* index, uint8_t* out) {
-  for (int i = 0; i < n; ++i) {
-    index[i] = static_cast<int32_t>(std::min(std::max(linear[i], 0.0f), 1.0f) * 4096.0f);
-    const uint32_t h = hash_lattice(i, v, seed);  // pixel_noise(u, v, ch) with i = 3 u + ch
-    const auto s = static_cast<float>(static_cast<int32_t>((h & 0xFF) + ((h >> 8) & 0xFF) + ((h >> 16) & 0xFF) +
-                                                           (h >> 24)));
-    noise[i] = sigma * ((s - 510.0f) * (1.0f / 147.2f));  // sd sqrt(4 (256^2 - 1) / 12)
-  }
-  for (int i = 0; i < n; ++i)
-    out[i] = static_cast<uint8_t>(std::min(std::max(gamma[index[i]] + noise[i] + 0.5f, 0.0f), 255.0f));
-}
-
 /// The part of a view that does not change from row to row.
 struct ViewSetup {
   const CameraModel* cam;
@@ -297,20 +259,30 @@ struct ViewSetup {
   }
 };
 
+/// The rays of one image row of a view and their ground hits: per pixel the centre ray,
+/// with supersampling also the samples (pixel u, sub-row j, column i at u spp + j ss + i).
+struct RowRays {
+  std::vector<Vector3d> centre_dir, sample_dir;
+  std::vector<GroundPoint> centre, sample;
+};
+
 /// Per-thread buffers of one image row.
 struct RowBuffers {
+  std::vector<RowRays> rays;  ///< per view
   std::vector<Vector3f> colours, sky;
   std::vector<float> linear, noise;
   std::vector<int32_t> index;
   std::vector<uint8_t> sky_known;
   std::vector<int> pending_label;  ///< pixels whose label is that of their queued ground sample (ss == 1)
   GroundQueue queue;
+  SkyQueue sky_queue;
+  ObjectQueue object_queue;
 };
 
 /// Renders row v of a view. `share_sky`: the sky colours in `buf` are those of this
 /// row's samples in another view with the same orientation (stereo pair).
 void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings& settings, int v, bool share_sky,
-                RowBuffers* buf) {
+                const RowRays& rays, RowBuffers* buf) {
   static const GammaTable gamma;
   const CameraModel& cam = *view.cam;
   const int ss = std::max(1, settings.supersample);
@@ -322,41 +294,39 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
   buf->sky.resize(samples);
   if (!share_sky) buf->sky_known.assign(samples, 0);
   buf->queue.clear();
+  buf->sky_queue.clear();
+  buf->object_queue.clear();
   auto* rgb = view.out->rgb.ptr<uint8_t>(v);
   auto* depth = view.out->depth.ptr<float>(v);
   auto* label = view.out->label.ptr<uint8_t>(v);
   const std::vector<const Culled*>* band_tiles = &view.tiles[static_cast<size_t>(v / kBand) * view.tiles_per_row];
   std::vector<int>& pending_label = buf->pending_label;
   pending_label.clear();
-  GroundGuess t_ground;
-  std::vector<GroundGuess> t_sample(static_cast<size_t>(ss));  // one chain per sub-row
   for (int u = 0; u < cam.width; ++u) {
     const std::vector<const Culled*>& objects = band_tiles[u / kTile];
-    const Vector3d centre = view.R * Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
     const int s0 = u * spp;
     Hit h;
     if (ss == 1) {
-      h = trace(scene, objects, u, view.o, centre, pixel_angle, settings, true, &t_ground, &buf->queue, s0,
-                &buf->sky[s0], &buf->sky_known[s0]);
-      if (!h.ground_pending) buf->colours[s0] = h.colour;
+      h = trace(scene, objects, u, view.o, rays.centre_dir[u], rays.centre[u], pixel_angle, settings, true,
+                &buf->queue, &buf->sky_queue, &buf->object_queue, s0, &buf->sky[s0], &buf->sky_known[s0]);
+      if (!h.ground_pending && !h.sky_pending && !h.object_pending) buf->colours[s0] = h.colour;
     } else {
-      h = trace(scene, objects, u, view.o, centre, pixel_angle, settings, false, &t_ground, nullptr, 0, nullptr,
-                nullptr);
-      for (int j = 0; j < ss; ++j)
-        for (int i = 0; i < ss; ++i) {
-          const double du = (i + 0.5) / ss - 0.5, dv = (j + 0.5) / ss - 0.5;
-          const Vector3d d = view.R * Vector3d((u + du - cam.cx) / cam.fx, (v + dv - cam.cy) / cam.fy, 1.0);
-          const int k = s0 + j * ss + i;
-          const Hit hs = trace(scene, objects, u, view.o, d, pixel_angle, settings, true, &t_sample[j], &buf->queue, k,
-                               &buf->sky[k], &buf->sky_known[k]);
-          if (!hs.ground_pending) buf->colours[k] = hs.colour;
-        }
+      h = trace(scene, objects, u, view.o, rays.centre_dir[u], rays.centre[u], pixel_angle, settings, false,
+                nullptr, nullptr, nullptr, 0, nullptr, nullptr);
+      for (int k = s0; k < s0 + spp; ++k) {
+        const Hit hs = trace(scene, objects, u, view.o, rays.sample_dir[k], rays.sample[k], pixel_angle, settings,
+                             true, &buf->queue, &buf->sky_queue, &buf->object_queue, k, &buf->sky[k],
+                             &buf->sky_known[k]);
+        if (!hs.ground_pending && !hs.sky_pending && !hs.object_pending) buf->colours[k] = hs.colour;
+      }
     }
     depth[u] = std::isfinite(h.t) ? static_cast<float>(h.t) : 0.0f;
     label[u] = h.label;
     if (h.ground_pending) pending_label.push_back(u);
   }
-  shade_ground(scene, &buf->queue, buf->colours.data());
+  shade_ground(scene, settings, pixel_angle, &buf->queue, buf->colours.data());
+  shade_objects(scene, &buf->object_queue, buf->colours.data());
+  shade_sky(scene, &buf->sky_queue, buf->colours.data(), buf->sky.data(), buf->sky_known.data());
   for (size_t i = 0; i < pending_label.size(); ++i) label[pending_label[i]] = buf->queue.albedo[i].label;
   const SensorModel& sensor = *view.sensor;
   buf->linear.resize(3 * static_cast<size_t>(cam.width));
@@ -378,6 +348,57 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
              sensor.noise_seed, buf->noise.data(), buf->index.data(), rgb);
 }
 
+/// The rays of row v of each view and their ground hits. Each ray's Newton iteration
+/// starts from the hits of the two rays before it in its chain (the pixel's centre rays
+/// along the row; with supersampling also one chain per sub-row), so a chain is one long
+/// dependency; the chains of the views (and sub-rows) advance together here, where the
+/// processor overlaps them, each in its own order (the hits do not depend on it).
+void ground_rows(const Scene& scene, const std::vector<const ViewSetup*>& views, const RenderSettings& settings,
+                 int v, RowBuffers* buf) {
+  const CameraModel& cam = *views[0]->cam;
+  const int ss = std::max(1, settings.supersample);
+  const int spp = ss * ss;
+  const size_t n = views.size();
+  buf->rays.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    RowRays& r = buf->rays[i];
+    const Eigen::Matrix3d& R = views[i]->R;
+    r.centre_dir.resize(static_cast<size_t>(cam.width));
+    r.centre.resize(static_cast<size_t>(cam.width));
+    for (int u = 0; u < cam.width; ++u) r.centre_dir[u] = R * Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
+    if (ss == 1) continue;
+    r.sample_dir.resize(static_cast<size_t>(cam.width) * spp);
+    r.sample.resize(static_cast<size_t>(cam.width) * spp);
+    for (int u = 0; u < cam.width; ++u)
+      for (int j = 0; j < ss; ++j)
+        for (int k = 0; k < ss; ++k) {
+          const double du = (k + 0.5) / ss - 0.5, dv = (j + 0.5) / ss - 0.5;
+          r.sample_dir[static_cast<size_t>(u) * spp + j * ss + k] =
+              R * Vector3d((u + du - cam.cx) / cam.fx, (v + dv - cam.cy) / cam.fy, 1.0);
+        }
+  }
+  // One chain for the centre rays and one per sub-row, per view.
+  std::vector<GroundGuess> guesses(n * static_cast<size_t>(1 + (ss > 1 ? ss : 0)));
+  const Terrain& terrain = scene.terrain();
+  auto step = [&](const Vector3d& o, const Vector3d& d, GroundGuess* guess, GroundPoint* p) {
+    p->hit = ground_hit(terrain, o, d, settings.max_range, &p->t, &p->g, guess->next());
+    guess->push(p->hit ? p->t : -1.0);
+  };
+  for (int u = 0; u < cam.width; ++u)
+    for (size_t i = 0; i < n; ++i) {
+      RowRays& r = buf->rays[i];
+      const Vector3d& o = views[i]->o;
+      GroundGuess* chain = &guesses[i * (1 + (ss > 1 ? ss : 0))];
+      step(o, r.centre_dir[u], chain, &r.centre[u]);
+      if (ss == 1) continue;
+      for (int j = 0; j < ss; ++j)
+        for (int k = 0; k < ss; ++k) {
+          const size_t q = static_cast<size_t>(u) * spp + j * ss + k;
+          step(o, r.sample_dir[q], chain + 1 + j, &r.sample[q]);
+        }
+    }
+}
+
 /// Renders several views of one instant in one parallel loop over their bands; views
 /// with the same orientation and camera share their sky colours row by row.
 void render_views(const Scene& scene, const std::vector<const ViewSetup*>& views, const RenderSettings& settings) {
@@ -394,8 +415,11 @@ void render_views(const Scene& scene, const std::vector<const ViewSetup*>& views
     if (!buffers) buffers = std::make_unique<RowBuffers>();
     RowBuffers* buf = buffers.get();
     for (int b = range.start; b < range.end; ++b)
-      for (int v = b * kBand; v < std::min(cam.height, (b + 1) * kBand); ++v)
-        for (size_t i = 0; i < views.size(); ++i) render_row(scene, *views[i], settings, v, shares[i], buf);
+      for (int v = b * kBand; v < std::min(cam.height, (b + 1) * kBand); ++v) {
+        ground_rows(scene, views, settings, v, buf);
+        for (size_t i = 0; i < views.size(); ++i)
+          render_row(scene, *views[i], settings, v, shares[i], buf->rays[i], buf);
+      }
   }, bands);
 }
 
