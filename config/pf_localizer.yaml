@@ -154,6 +154,10 @@ sigma_vo_scale: 0.0            # per nominal frame; random walk of each particle
                                # follows s times the VO speed (with vo_gain_v 1: VO's accelerations at once, and the
                                # map selects the s that undoes VO's scale error); 0: s stays 1
 sigma_vo_scale_init: 0.0       # std dev of s about 1 at initialization (known and global); see the urban aids
+vo_scale_start_sigma: 0.0      # m; > 0: s stays 1 (no spread, no walk) until the whole cloud's position std dev has been
+                               # under this for vo_scale_start_frames frames in a row after the global phase; then s is
+                               # drawn from N(1, sigma_vo_scale_init) and walks (0: from initialization)
+vo_scale_start_frames: 10      # frames in a row for vo_scale_start_sigma
 vo_scale_min: 0.8              # bounds of s
 vo_scale_max: 1.25
 

@@ -1,11 +1,13 @@
 // Known-answer tests of the speed model with a per-particle VO scale factor
 // (MotionParams::sigma_vo_scale): the predicted moments of s and v, the bounds of s, and a
-// filter on a synthetic corridor that learns a 3 % VO scale error from the map.
+// filter on a synthetic corridor that learns a 3 % VO scale error from the map, and the
+// deferred start of the scale model (LocalizerParams::vo_scale_start_sigma_m).
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
+#include "satloc/pf/localizer.h"
 #include "satloc/pf/particle_filter.h"
 #include "satloc/pf/synthetic.h"
 
@@ -95,16 +97,24 @@ struct CorridorRun {
   double mean_scale = 0.0;  ///< weighted mean s over the last 5 s
 };
 
-CorridorRun runCorridor(const MotionParams& motion) {
+SyntheticWorld corridor() {
   SyntheticWorldParams wp;
   wp.width_m = 400.0, wp.height_m = 60.0, wp.roads_x = 0, wp.roads_y = 1, wp.seed = 3;
-  const SyntheticWorld world = makeSyntheticWorld(wp);
+  return makeSyntheticWorld(wp);
+}
+
+std::shared_ptr<const PfMap> corridorMap(const SyntheticWorld& world) {
+  return std::make_shared<const PfMap>(buildPfMap(world.grid, world.road, world.features, satloc::maps::LayerParams{}));
+}
+
+CorridorRun runCorridor(const MotionParams& motion) {
+  const SyntheticWorld world = corridor();
   PfParams params;
   params.motion = motion;
   params.weight.s_I = 0.1;
   params.seed = 5;
   ParticleFilter pf(params);
-  pf.setMap(std::make_shared<const PfMap>(buildPfMap(world.grid, world.road, world.features, satloc::maps::LayerParams{})));
+  pf.setMap(corridorMap(world));
   Pose2 truth{-180.0, world.road_y[0], 0.0};
   pf.initKnown(0.0, truth, Eigen::Vector3d(0.25, 0.25, 3e-4).asDiagonal(), 10.0 * 1.03, 2000);
   std::mt19937_64 rng(9);
@@ -154,4 +164,97 @@ TEST(PfSpeedModel, TheMapCorrectsAThreePercentVoScaleErrorOnACorridor) {
   const CorridorRun plain = runCorridor(trackingMotion());
   EXPECT_NEAR(plain.mean_scale, 1.0, 1e-9);
   EXPECT_GT(plain.max_err_m, 3.0);
+}
+
+namespace {
+
+struct ScaleMoments {
+  double mean = 0.0, sd = 0.0;
+  bool all_one = true;
+};
+
+ScaleMoments scaleMoments(const std::vector<double>& s) {
+  ScaleMoments m;
+  for (double v : s) m.mean += v, m.all_one = m.all_one && v == 1.0;
+  m.mean /= static_cast<double>(s.size());
+  for (double v : s) m.sd += (v - m.mean) * (v - m.mean);
+  m.sd = std::sqrt(m.sd / static_cast<double>(s.size()));
+  return m;
+}
+
+}  // namespace
+
+TEST(PfSpeedModel, TheScaleModelStartsOnceTheCloudHasConverged) {
+  // The corridor of above, from a 3 m start: s stays exactly 1 until the cloud's position std
+  // dev has been under 1 m for 5 frames in a row; that frame spreads s by N(0, 0.03) about 1,
+  // then the walk lets the map select s = 1 / 1.03.
+  const SyntheticWorld world = corridor();
+  LocalizerParams lp;
+  lp.pf.motion = trackingMotion();
+  lp.pf.motion.sigma_vo_scale = 0.001;
+  lp.pf.motion.sigma_vo_scale_init = 0.03;
+  lp.pf.weight.s_I = 0.1;
+  lp.pf.seed = 5;
+  lp.vo_scale_start_sigma_m = 1.0;
+  lp.vo_scale_start_frames = 5;
+  Localizer loc(lp);
+  loc.setMap(corridorMap(world));
+  Pose2 truth{-180.0, world.road_y[0], 0.0};
+  loc.initKnown(0.0, truth, Eigen::Vector3d(9.0, 9.0, 3e-4).asDiagonal(), 10.0 * 1.03, 2000);
+  EXPECT_FALSE(loc.voScaleStarted());
+  EXPECT_GT(loc.cloudSigma(), 2.0);
+  std::mt19937_64 rng(9);
+  int below = 0, started_at = -1;
+  double scale_sum = 0.0;
+  for (int k = 1; k <= 300; ++k) {
+    const double t = 0.1 * k, v = 10.0 + 4.0 * std::sin(2.0 * M_PI * t / 10.0);
+    truth.x += 0.1 * v;
+    FrameInput in;
+    in.stamp = t;
+    in.step = OdometryStep{0.1, 1.03 * 0.1 * v, 0.0};
+    in.top_view = syntheticTopView(world, truth, TopViewParams{}, rng);
+    const bool before = loc.voScaleStarted();
+    const double sigma_before = loc.cloudSigma();
+    loc.update(in);
+    const ScaleMoments m = scaleMoments(loc.filter().particles().vo_scale);
+    if (!before) {
+      // The rule counts the cloud after this frame's resampling.
+      below = loc.cloudSigma() < 1.0 ? below + 1 : 0;  // the spread leaves the positions as they are
+      ASSERT_EQ(loc.voScaleStarted(), below >= 5) << "frame " << k << ", cloud sd " << sigma_before;
+      if (!loc.voScaleStarted()) {
+        ASSERT_TRUE(m.all_one) << "frame " << k;
+      } else {
+        started_at = k;
+        EXPECT_NEAR(m.mean, 1.0, 0.004);
+        EXPECT_NEAR(m.sd, 0.03, 0.003);
+      }
+    }
+    if (k > 250) scale_sum += m.mean;
+  }
+  ASSERT_GT(started_at, 5);
+  EXPECT_LT(started_at, 100);
+  EXPECT_NEAR(scale_sum / 50.0, 1.0 / 1.03, 0.005);
+  EXPECT_LT(std::hypot(loc.online().x - truth.x, loc.online().y - truth.y), 0.5);
+}
+
+TEST(PfSpeedModel, TheScaleModelWaitsWhileTheCloudIsWide) {
+  // A bound no cloud meets: with the walk on, s stays exactly 1 and the speed is VO's own.
+  const SyntheticWorld world = corridor();
+  LocalizerParams lp;
+  lp.pf.motion = trackingMotion();
+  lp.pf.motion.sigma_vo_scale = 0.01;
+  lp.pf.motion.sigma_vo_scale_init = 0.03;
+  lp.vo_scale_start_sigma_m = 1e-9;
+  Localizer loc(lp);
+  loc.setMap(corridorMap(world));
+  loc.initKnown(0.0, Pose2{-180.0, world.road_y[0], 0.0}, Eigen::Matrix3d::Identity(), 10.0, 500);
+  std::mt19937_64 rng(9);
+  for (int k = 1; k <= 30; ++k) {
+    FrameInput in;
+    in.stamp = 0.1 * k;
+    in.step = OdometryStep{0.1, 1.0, 0.0};
+    loc.update(in);
+  }
+  EXPECT_FALSE(loc.voScaleStarted());
+  EXPECT_TRUE(scaleMoments(loc.filter().particles().vo_scale).all_one);
 }

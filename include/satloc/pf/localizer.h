@@ -44,6 +44,14 @@ struct LocalizerParams {
   /// The global phase's resampling keeps each hypothesis alive (see hypotheses.h) when
   /// global_hypotheses.enabled; tracking then resamples as `pf` says.
   HypothesisParams global_hypotheses;
+  /// When the VO scale model starts (MotionParams::sigma_vo_scale, sigma_vo_scale_init). 0: at
+  /// initialization. > 0: each particle's s stays 1 (no spread, no walk) until the whole cloud's
+  /// position std dev has been under this (m) for vo_scale_start_frames frames in a row after the
+  /// global phase; then s is drawn from N(1, sigma_vo_scale_init), clipped, and the walk begins.
+  /// A wide spread at the start, while the position is still unknown, lets the map pair a wrong
+  /// position with a wrong s (pf_localizer.test: 8.7 and 13.8 m off, seeds 2 and 3).
+  double vo_scale_start_sigma_m = 0.0;
+  int vo_scale_start_frames = 10;
 };
 
 /// The observations of one frame.
@@ -74,6 +82,8 @@ class Localizer {
   void initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d& cov, double v, std::size_t count);
   void initGlobal(double stamp, double v, std::size_t count);
   bool initialized() const { return filter_.initialized(); }
+  /// False while the VO scale model waits for a converged cloud (vo_scale_start_sigma_m).
+  bool voScaleStarted() const { return scale_started_; }
   /// Global localization in the middle of a drive (a kidnapped filter): as initGlobal, but
   /// the online and smoothed paths so far are kept, and the later ones follow them.
   /// @throws as initGlobal.
@@ -97,6 +107,9 @@ class Localizer {
 
  private:
   void estimate(OdometryStep step);
+  /// Starts the VO scale model once the cloud has converged (vo_scale_start_sigma_m).
+  void startVoScale();
+  void resetVoScale();
   /// The filter's parameters for the current phase.
   PfParams phaseParams() const;
 
@@ -109,6 +122,8 @@ class Localizer {
   bool global_phase_ = false;
   bool global_init_ = false;  ///< the last initialization was global
   int converged_frames_ = 0;  ///< consecutive frames of the global phase with a converged cloud
+  bool scale_started_ = true;  ///< the VO scale model's spread and walk are on (vo_scale_start_sigma_m)
+  int scale_frames_ = 0;       ///< consecutive tracking frames with a cloud under vo_scale_start_sigma_m
 };
 
 }  // namespace satloc::pf

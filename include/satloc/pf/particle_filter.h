@@ -117,6 +117,10 @@ class ParticleFilter {
   /// Sets every particle's speed (m/s), e.g. from the first VO step when the start speed is
   /// unknown.
   void setSpeed(double v);
+  /// Adds N(0, sigma) to each particle's VO scale factor s, clipped to [vo_scale_min,
+  /// vo_scale_max] (the RNG of the filter: deterministic). @throws std::invalid_argument for
+  /// sigma < 0.
+  void spreadVoScales(double sigma);
   /// The stamp of the current frame (s).
   double stamp() const { return stamp_; }
 

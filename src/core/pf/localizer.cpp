@@ -16,6 +16,7 @@ void Localizer::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d
   speed_from_vo_ = v < 0.0;
   global_phase_ = false;
   global_init_ = false;
+  resetVoScale();
   filter_.setParams(phaseParams());
   filter_.initKnown(stamp, mean, cov, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
@@ -29,6 +30,7 @@ void Localizer::initGlobal(double stamp, double v, std::size_t count) {
   global_phase_ = true;
   global_init_ = true;
   converged_frames_ = 0;
+  resetVoScale();
   filter_.setParams(phaseParams());
   filter_.initGlobal(stamp, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
@@ -74,7 +76,22 @@ void Localizer::update(const FrameInput& in) {
       filter_.setParams(phaseParams());
     }
   }
+  startVoScale();
   estimate(in.step);
+}
+
+void Localizer::resetVoScale() {
+  scale_started_ = params_.vo_scale_start_sigma_m <= 0.0;
+  scale_frames_ = 0;
+}
+
+void Localizer::startVoScale() {
+  if (scale_started_ || global_phase_) return;
+  scale_frames_ = cloudSigma() < params_.vo_scale_start_sigma_m ? scale_frames_ + 1 : 0;
+  if (scale_frames_ < params_.vo_scale_start_frames) return;
+  scale_started_ = true;
+  filter_.setParams(phaseParams());
+  filter_.spreadVoScales(params_.pf.motion.sigma_vo_scale_init);
 }
 
 void Localizer::setPfParams(const PfParams& params) {
@@ -103,6 +120,10 @@ PfParams Localizer::phaseParams() const {
     p.motion.sigma_vo_scale = 0.0;  // each particle's VO scale factor stays as it is (1)
     p.weight.vo_weight = 0.0;
     p.resample.hypotheses = params_.global_hypotheses;
+  }
+  if (!scale_started_) {  // s stays 1 until the cloud has converged
+    p.motion.sigma_vo_scale = 0.0;
+    p.motion.sigma_vo_scale_init = 0.0;
   }
   return p;
 }

@@ -152,11 +152,16 @@ void ParticleFilter::initKnown(double stamp, const Pose2& mean, const Eigen::Mat
 }
 
 void ParticleFilter::drawVoScales() {
-  const MotionParams& m = params_.motion;
   particles_.vo_scale.assign(particles_.size(), 1.0);
-  if (m.sigma_vo_scale_init <= 0.0) return;
-  std::normal_distribution<double> normal(1.0, m.sigma_vo_scale_init);
-  for (double& s : particles_.vo_scale) s = std::min(m.vo_scale_max, std::max(m.vo_scale_min, normal(rng_)));
+  spreadVoScales(params_.motion.sigma_vo_scale_init);
+}
+
+void ParticleFilter::spreadVoScales(double sigma) {
+  if (!(sigma >= 0.0)) throw std::invalid_argument("spreadVoScales: sigma must be >= 0");
+  if (sigma == 0.0) return;
+  const MotionParams& m = params_.motion;
+  std::normal_distribution<double> normal(0.0, sigma);
+  for (double& s : particles_.vo_scale) s = std::min(m.vo_scale_max, std::max(m.vo_scale_min, s + normal(rng_)));
 }
 
 Pose2 ParticleFilter::randomRoadPose(std::mt19937_64& rng) const {

@@ -67,6 +67,10 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("global_kld", core->global_kld, core->global_kld);
   pnh.param("global_until_frames", core->global_until_frames, core->global_until_frames);
   require(core->global_until_frames >= 1, "global_until_frames must be >= 1");
+  pnh.param("vo_scale_start_sigma", core->vo_scale_start_sigma_m, core->vo_scale_start_sigma_m);
+  pnh.param("vo_scale_start_frames", core->vo_scale_start_frames, core->vo_scale_start_frames);
+  require(core->vo_scale_start_sigma_m >= 0.0 && core->vo_scale_start_frames >= 1,
+          "vo_scale_start_sigma must be >= 0 and vo_scale_start_frames >= 1");
   pf::HypothesisParams& h = core->global_hypotheses;
   pnh.param("global_hypotheses", h.enabled, h.enabled);
   pnh.param("hypothesis_cell_m", h.cell_m, h.cell_m);
