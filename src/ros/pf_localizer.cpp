@@ -213,7 +213,11 @@ void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGrid
   addObservations(&in, features);
   try {
     const auto start = std::chrono::steady_clock::now();
+    const bool scale_before = localizer_->voScaleStarted();
     localizer_->update(in);
+    if (!scale_before && localizer_->voScaleStarted()) {
+      ROS_INFO("pf_localizer: the VO scale model starts at %.3f (the cloud has converged)", frame.stamp);
+    }
     last_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   } catch (const std::exception& e) {
     ROS_ERROR_THROTTLE(5.0, "pf_localizer: frame %.3f failed: %s", frame.stamp, e.what());

@@ -223,6 +223,7 @@ TEST(PfSpeedModel, TheScaleModelStartsOnceTheCloudHasConverged) {
       ASSERT_EQ(loc.voScaleStarted(), below >= 5) << "frame " << k << ", cloud sd " << sigma_before;
       if (!loc.voScaleStarted()) {
         ASSERT_TRUE(m.all_one) << "frame " << k;
+        ASSERT_EQ(loc.voScaleWalk(), 0.0);
       } else {
         started_at = k;
         EXPECT_NEAR(m.mean, 1.0, 0.004);
@@ -257,4 +258,34 @@ TEST(PfSpeedModel, TheScaleModelWaitsWhileTheCloudIsWide) {
   }
   EXPECT_FALSE(loc.voScaleStarted());
   EXPECT_TRUE(scaleMoments(loc.filter().particles().vo_scale).all_one);
+}
+
+TEST(PfSpeedModel, TheEarlyWalkOfTheScaleFades) {
+  // No map: the weights stay equal, nothing is resampled, and s is a plain random walk whose
+  // std dev at tracking frame k is 0.001 + 0.009 exp(-k / 10). After K frames
+  // Var[s] = sum_{k < K} sigma_k^2 (frame k + 1 moves with the walk set after frame k).
+  LocalizerParams lp;
+  lp.pf.motion = trackingMotion();
+  lp.pf.motion.sigma_vo_scale = 0.001;
+  lp.pf.motion.vo_scale_min = 0.5;
+  lp.pf.motion.vo_scale_max = 1.5;
+  lp.sigma_vo_scale_early = 0.01;
+  lp.vo_scale_early_frames = 10.0;
+  Localizer loc(lp);
+  loc.initKnown(0.0, Pose2{}, Eigen::Matrix3d::Identity(), 10.0, 20000);
+  const auto walk = [](int k) { return 0.001 + 0.009 * std::exp(-k / 10.0); };
+  EXPECT_DOUBLE_EQ(loc.voScaleWalk(), walk(0));
+  double variance = 0.0;
+  for (int k = 1; k <= 20; ++k) {
+    variance += walk(k - 1) * walk(k - 1);
+    FrameInput in;
+    in.stamp = 0.1 * k;
+    in.step = OdometryStep{0.1, 1.0, 0.0};
+    loc.update(in);
+    ASSERT_FALSE(loc.filter().stats().resampled);
+    EXPECT_NEAR(loc.voScaleWalk(), walk(k), 1e-12);
+  }
+  const ScaleMoments m = scaleMoments(loc.filter().particles().vo_scale);
+  EXPECT_NEAR(m.mean, 1.0, 4.0 * std::sqrt(variance / 20000));
+  EXPECT_NEAR(m.sd * m.sd, variance, 0.03 * variance);  // 6.2e-4, against 2e-5 for the late walk alone
 }

@@ -52,6 +52,14 @@ struct LocalizerParams {
   /// position with a wrong s (pf_localizer.test: 8.7 and 13.8 m off, seeds 2 and 3).
   double vo_scale_start_sigma_m = 0.0;
   int vo_scale_start_frames = 10;
+  /// A faster walk of s while the scale is new: k tracking frames after the scale model has
+  /// started, the walk's std dev per nominal frame is sigma_vo_scale + (sigma_vo_scale_early -
+  /// sigma_vo_scale) exp(-k / vo_scale_early_frames). s is a constant of the VO, so the walk
+  /// that lets the map find it (a 3 % error within 20 s) need not last: later, where the map
+  /// cannot tell positions along the road apart, a fast walk lets s follow the wrong one.
+  /// 0: the walk is sigma_vo_scale throughout.
+  double sigma_vo_scale_early = 0.0;
+  double vo_scale_early_frames = 100.0;
 };
 
 /// The observations of one frame.
@@ -84,6 +92,9 @@ class Localizer {
   bool initialized() const { return filter_.initialized(); }
   /// False while the VO scale model waits for a converged cloud (vo_scale_start_sigma_m).
   bool voScaleStarted() const { return scale_started_; }
+  /// The walk of s per nominal frame in force now (sigma_vo_scale_early; 0 in the global phase
+  /// and before the scale model starts).
+  double voScaleWalk() const { return filter_.params().motion.sigma_vo_scale; }
   /// Global localization in the middle of a drive (a kidnapped filter): as initGlobal, but
   /// the online and smoothed paths so far are kept, and the later ones follow them.
   /// @throws as initGlobal.
@@ -107,8 +118,9 @@ class Localizer {
 
  private:
   void estimate(OdometryStep step);
-  /// Starts the VO scale model once the cloud has converged (vo_scale_start_sigma_m).
-  void startVoScale();
+  /// Starts the VO scale model once the cloud has converged (vo_scale_start_sigma_m), then
+  /// sets the walk of its age (sigma_vo_scale_early).
+  void updateVoScale();
   void resetVoScale();
   /// The filter's parameters for the current phase.
   PfParams phaseParams() const;
@@ -124,6 +136,7 @@ class Localizer {
   int converged_frames_ = 0;  ///< consecutive frames of the global phase with a converged cloud
   bool scale_started_ = true;  ///< the VO scale model's spread and walk are on (vo_scale_start_sigma_m)
   int scale_frames_ = 0;       ///< consecutive tracking frames with a cloud under vo_scale_start_sigma_m
+  int scale_age_ = 0;          ///< tracking frames since the scale model started (sigma_vo_scale_early)
 };
 
 }  // namespace satloc::pf

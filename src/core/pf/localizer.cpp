@@ -76,17 +76,23 @@ void Localizer::update(const FrameInput& in) {
       filter_.setParams(phaseParams());
     }
   }
-  startVoScale();
+  updateVoScale();
   estimate(in.step);
 }
 
 void Localizer::resetVoScale() {
   scale_started_ = params_.vo_scale_start_sigma_m <= 0.0;
   scale_frames_ = 0;
+  scale_age_ = 0;
 }
 
-void Localizer::startVoScale() {
-  if (scale_started_ || global_phase_) return;
+void Localizer::updateVoScale() {
+  if (global_phase_) return;
+  if (scale_started_) {
+    ++scale_age_;
+    if (params_.sigma_vo_scale_early > 0.0) filter_.setParams(phaseParams());
+    return;
+  }
   scale_frames_ = cloudSigma() < params_.vo_scale_start_sigma_m ? scale_frames_ + 1 : 0;
   if (scale_frames_ < params_.vo_scale_start_frames) return;
   scale_started_ = true;
@@ -124,6 +130,9 @@ PfParams Localizer::phaseParams() const {
   if (!scale_started_) {  // s stays 1 until the cloud has converged
     p.motion.sigma_vo_scale = 0.0;
     p.motion.sigma_vo_scale_init = 0.0;
+  } else if (params_.sigma_vo_scale_early > 0.0 && !global_phase_) {
+    const double late = p.motion.sigma_vo_scale, fade = std::exp(-scale_age_ / params_.vo_scale_early_frames);
+    p.motion.sigma_vo_scale = late + (params_.sigma_vo_scale_early - late) * fade;
   }
   return p;
 }

@@ -71,6 +71,10 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("vo_scale_start_frames", core->vo_scale_start_frames, core->vo_scale_start_frames);
   require(core->vo_scale_start_sigma_m >= 0.0 && core->vo_scale_start_frames >= 1,
           "vo_scale_start_sigma must be >= 0 and vo_scale_start_frames >= 1");
+  pnh.param("sigma_vo_scale_early", core->sigma_vo_scale_early, core->sigma_vo_scale_early);
+  pnh.param("vo_scale_early_frames", core->vo_scale_early_frames, core->vo_scale_early_frames);
+  require(core->sigma_vo_scale_early >= 0.0 && core->vo_scale_early_frames > 0.0,
+          "sigma_vo_scale_early must be >= 0 and vo_scale_early_frames > 0");
   pf::HypothesisParams& h = core->global_hypotheses;
   pnh.param("global_hypotheses", h.enabled, h.enabled);
   pnh.param("hypothesis_cell_m", h.cell_m, h.cell_m);
