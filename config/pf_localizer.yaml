@@ -41,11 +41,8 @@ global_kld: true               # KLD-sampling after the global phase, so the 50k
 #   0.73 / 0.75 / 0.72 deg, smoothed ATE 0.38 / 0.36 / 0.38 m; ci_small --init global 4.6-4.9 s;
 # - pf_localizer.test (VO 3 % long, 0.5 deg/s yaw drift), final error 0.58 / 1.62 / 0.52 m (seeds 4, 5:
 #   0.86, 1.48 m);
-# - localize --lockstep (seed 1): urban --init global converged after 10.3 s, ATE 0.69 m, max 3.15 m,
-#   heading max 1.83 deg; demo --init global 6.3 s, ATE 0.32 m, max 1.06 m, heading max 0.64 deg;
-#   paper_2km --init known ATE 0.33 m, max 1.05 m, heading max 0.72 deg, smoothed ATE 0.34 m;
-# - urban's global phase: median 94 ms a frame at 50k particles (pf_replay, load 1.4-1.9; 186 ms at
-#   load 1.6-3.3 and 250-350 ms at 5-8, with other jobs on the 2 cores).
+# - localize --lockstep on urban --init global (seed 1): converged after 10.3 s, ATE 0.69 m, max 3.15 m,
+#   heading max 1.83 deg; the global phase's median 186 ms a frame at 50k particles (load 1.6-3.3).
 # With the old defaults (global_s_I 0.3, no background, no hypotheses) urban locks 140-300 m off
 # (views on crosswalks beat the truth within 1-4 s). What the others are for, and what failed:
 # - global_chamfer_background 1.0, global_s_I 1.0, global_hypotheses true, road_heading_share 0.8
