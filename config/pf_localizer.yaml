@@ -39,10 +39,7 @@ global_kld: true               # KLD-sampling after the global phase, so the 50k
 #   heading max 0.56 / 0.61 / 0.65 deg;
 # - paper_2km --init known: ATE 0.33 / 0.33 / 0.35 m, max 1.05 / 1.43 / 1.16 m, heading max
 #   0.73 / 0.75 / 0.72 deg, smoothed ATE 0.38 / 0.36 / 0.38 m; ci_small --init global 4.6-4.9 s;
-# - pf_localizer.test (VO 3 % long, 0.5 deg/s yaw drift), final error 0.58 / 1.62 / 0.52 m (seeds 4, 5:
-#   0.86, 1.48 m);
-# - localize --lockstep on urban --init global (seed 1): converged after 10.3 s, ATE 0.69 m, max 3.15 m,
-#   heading max 1.83 deg; the global phase's median 186 ms a frame at 50k particles (load 1.6-3.3).
+# - pf_localizer.test (VO 3 % long, 0.5 deg/s yaw drift), final error 0.58 / 1.62 / 0.52 m.
 # With the old defaults (global_s_I 0.3, no background, no hypotheses) urban locks 140-300 m off
 # (views on crosswalks beat the truth within 1-4 s). What the others are for, and what failed:
 # - global_chamfer_background 1.0, global_s_I 1.0, global_hypotheses true, road_heading_share 0.8
