@@ -158,6 +158,21 @@ vo_scale_start_sigma: 0.0      # m; > 0: s stays 1 (no spread, no walk) until th
                                # under this for vo_scale_start_frames frames in a row after the global phase; then s is
                                # drawn from N(1, sigma_vo_scale_init) and walks (0: from initialization)
 vo_scale_start_frames: 10      # frames in a row for vo_scale_start_sigma
+sigma_vo_scale_early: 0.0      # per nominal frame; k tracking frames after s started, its walk is sigma_vo_scale +
+                               # (this - sigma_vo_scale) exp(-k / vo_scale_early_frames): fast enough to find VO's scale
+                               # error early, slow later where the map cannot tell positions along the road apart (0: off)
+vo_scale_early_frames: 200.0   # frames; the fading of sigma_vo_scale_early
+# A candidate for the defaults, not yet them: the urban aids' config M (above) with vo_gain_v 1,
+# sigma_vo_scale 0.0001, sigma_vo_scale_init 0.03, vo_scale_start_sigma 1.0, sigma_vo_scale_early
+# 0.003. It meets every figure of issue 8: localize --lockstep, seed 1, urban --init global
+# converged after 10.3 s, ATE 0.69 m, max 3.15 m, heading max 1.83 deg; demo --init global 6.3 s,
+# 0.32 / 1.06 m, 0.64 deg; paper_2km --init known 0.33 / 1.05 m, 0.72 deg, smoothed 0.34 m;
+# pf_replay seeds 1-3 agree (urban heading max up to 1.93 deg), and pf_localizer.test ends
+# 0.52-1.62 m off (seeds 1-5). But the fault suite's kill_nodelet_manager (a 4.6 s blackout of
+# all vision on demo) fails with it twice in two runs: after the blackout the cloud locks 12-25 m
+# along the road and stays there for tens of seconds (with these defaults it passes, at most 2.3 m
+# 5 s after), since with vo_gain_v 1 nothing carries a speed correction forward; and the kidnapped
+# drive is found 16 s after the jump, against 8 s.
 vo_scale_min: 0.8              # bounds of s
 vo_scale_max: 1.25
 

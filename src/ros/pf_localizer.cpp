@@ -296,9 +296,10 @@ bool PfLocalizer::maybeInitialize(double stamp) {
                           kLayerTopics[0], kLayerTopics[1]);
         return false;
       }
+      const std::string kept = localizer_->initialized() ? "; " + keepTrajectories(stamp) : "";
       localizer_->initGlobal(stamp, params_.init_speed_mps, static_cast<std::size_t>(params_.particles_global));
       global_requested_ = false;
-      ROS_INFO("pf_localizer: global localization with %d particles", params_.particles_global);
+      ROS_INFO("pf_localizer: global localization with %d particles%s", params_.particles_global, kept.c_str());
     } else if (params_.init_pose) {
       const double sxy = params_.init_sigma_xy_m, syaw = params_.init_sigma_yaw_rad;
       localizer_->initKnown(stamp, *params_.init_pose, Eigen::Vector3d(sxy * sxy, sxy * sxy, syaw * syaw).asDiagonal(),
@@ -387,6 +388,8 @@ void PfLocalizer::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedCo
   }
   const ros::Time time = last_frame_ ? last_frame_->time : msg->header.stamp;
   const double stamp = time.toSec();
+  // A new initialpose mid-run (rviz's 2D Pose Estimate, a bag loop) starts the paths over: keep them.
+  const std::string kept = localizer_->initialized() ? "; " + keepTrajectories(stamp) : "";
   try {
     localizer_->initKnown(stamp, {p.position.x, p.position.y, yawOf(p.orientation)}, cov, params_.init_speed_mps,
                           static_cast<std::size_t>(params_.particles_known));
@@ -399,8 +402,8 @@ void PfLocalizer::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedCo
   global_requested_ = false;
   lost_monitor_.reset();
   path_.poses.clear();
-  ROS_INFO("pf_localizer: initialized at [%.2f, %.2f, %.3f rad] with %d particles", p.position.x, p.position.y,
-           yawOf(p.orientation), params_.particles_known);
+  ROS_INFO("pf_localizer: initialized at [%.2f, %.2f, %.3f rad] with %d particles%s", p.position.x, p.position.y,
+           yawOf(p.orientation), params_.particles_known, kept.c_str());
   publish(time);
 }
 

@@ -157,14 +157,8 @@ void PfLocalizer::publishDiagnostics(double stamp) {
 }
 
 void PfLocalizer::restartTimeLine(const Frame& frame, double back_s) {
-  std::string kept = "the filter was not initialized";
+  const std::string kept = keepTrajectories(frame.stamp);
   if (localizer_->initialized()) {
-    char suffix[48];
-    std::snprintf(suffix, sizeof suffix, ".before_%.3f", frame.stamp);
-    const std::string error = params_.output_dir.empty() ? "" : save(suffix);
-    kept = params_.output_dir.empty() ? "no ~output_dir to keep the trajectories in"
-           : error.empty()            ? "the trajectories so far are in trajectory_pf_*" + std::string(suffix) + ".tum"
-                                      : "keeping the trajectories so far failed: " + error;
     try {
       localizer_->initKnown(frame.stamp, localizer_->online(), localizer_->onlineCovariance() +
                             Eigen::Matrix3d(Eigen::Vector3d(1.0, 1.0, 0.01).asDiagonal()),
@@ -178,6 +172,16 @@ void PfLocalizer::restartTimeLine(const Frame& frame, double back_s) {
   last_frame_ = frame;
   path_.poses.clear();
   if (localizer_->initialized()) publish(frame.time);
+}
+
+std::string PfLocalizer::keepTrajectories(double stamp) {
+  if (!localizer_->initialized()) return "the filter was not initialized";
+  if (params_.output_dir.empty()) return "no ~output_dir to keep the trajectories in";
+  char suffix[48];
+  std::snprintf(suffix, sizeof suffix, ".before_%.3f", stamp);
+  const std::string error = save(suffix);
+  return error.empty() ? "the trajectories so far are in trajectory_pf_*" + std::string(suffix) + ".tum"
+                       : "keeping the trajectories so far failed: " + error;
 }
 
 std::string PfLocalizer::save(const std::string& suffix) {

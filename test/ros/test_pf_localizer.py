@@ -12,10 +12,12 @@ one checked. Then global_localization re-initializes with 50000 particles, and t
 played again with gps/fix at the true position: the fixes must pin the filter down within
 10 frames.
 """
+import glob
 import json
 import math
 import os
 import threading
+import time
 import unittest
 
 import numpy as np
@@ -183,7 +185,7 @@ class PfLocalizerCiSmall(unittest.TestCase):
         self.check_outputs(stamps[-1], last, odom[-1], len(stamps) - 1)
         self.check_saved(len(stamps))
         self.check_bad_input(feat_pub, odom_pub, cutter, stamps, odom)
-        self.check_global()
+        self.check_global(len(stamps))
         self.check_gps_after_global(feat_pub, odom_pub, cutter, stamps, gt, odom)
 
     def write_result(self, stamps, gt, pf_error, vo_error):
@@ -267,18 +269,25 @@ class PfLocalizerCiSmall(unittest.TestCase):
         self.assertTrue(any('unobserved (a gap of 3.00 s, over ~max_vo_step' in m for m in logs),
                         'no message about the unobserved step over the gap')
 
-    def check_global(self):
-        """global_localization re-initializes with the global particle count."""
+    def check_global(self, frames):
+        """global_localization re-initializes with the global particle count, and keeps the
+        trajectories so far in trajectory_pf_*.before_<stamp>.tum (at least the drive's frames)."""
         rospy.wait_for_service('global_localization', timeout=10)
+        called = time.time() - 1.0
         rospy.ServiceProxy('global_localization', Empty)()
         deadline = rospy.Time.now() + rospy.Duration(10)
         while rospy.Time.now() < deadline:
             with self.cond:
                 values = {kv.key: kv.value for kv in self.last['info'].status[0].values}
             if values['particles'] == '50000':
-                return
+                break
             rospy.sleep(0.05)
-        self.fail('global_localization did not re-initialize with 50000 particles')
+        else:
+            self.fail('global_localization did not re-initialize with 50000 particles')
+        kept = [p for p in glob.glob(os.path.join(rospy.get_param('~output_dir'), 'trajectory_pf_online.before_*.tum'))
+                if os.path.getmtime(p) >= called]
+        self.assertEqual(len(kept), 1, 'the trajectory before global_localization was not kept')
+        self.assertGreaterEqual(len(np.loadtxt(kept[0], comments='#')), frames, kept[0])
 
     def check_gps_after_global(self, feat_pub, odom_pub, cutter, stamps, gt, odom):
         """After global_localization, the drive again (30 s later, the same drifted VO and top

@@ -83,6 +83,9 @@ class PfLocalizer {
   /// A jump back in time (a bag loop, a clock set back): the trajectories so far are kept
   /// (save with a suffix) and the filter starts a new time line around its last estimate.
   void restartTimeLine(const Frame& frame, double back_s);
+  /// Before a re-initialization: the trajectories so far to trajectory_pf_*.before_<stamp>.tum;
+  /// returns what became of them, for the message.
+  std::string keepTrajectories(double stamp);
 
   ros::NodeHandle nh_, pnh_;
   PfLocalizerParams params_;

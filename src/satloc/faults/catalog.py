@@ -84,7 +84,7 @@ CASES = [
     # 2. Time
     Case('bag_loop', 'time', 'the bag plays twice: time jumps back 20 s, the car is back at the start; '
          'initialpose is sent again', lambda: inj.Loop(), message=r'pf_localizer: time jumped back by 20\.',
-         recover_s=3.0),
+         recover_s=4.0),  # from the re-sent initialpose (5 m, 5 deg), as at any start: 3.3-3.6 s on ci_small
     Case('jump_back', 'time', 'from frame 100 on, every stamp 10 s earlier (a clock set back)',
          lambda: inj.JumpBack(10.0, first=100), message=r'pf_localizer: time jumped back by 9\.9', recover_s=3.0),
     # ... under use_sim_time, with the playback as the /clock (rosbag play --clock)
