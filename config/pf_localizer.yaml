@@ -162,6 +162,12 @@ sigma_vo_scale_early: 0.0      # per nominal frame; k tracking frames after s st
                                # (this - sigma_vo_scale) exp(-k / vo_scale_early_frames): fast enough to find VO's scale
                                # error early, slow later where the map cannot tell positions along the road apart (0: off)
 vo_scale_early_frames: 200.0   # frames; the fading of sigma_vo_scale_early
+reacquire_vo_gain_v: -1.0      # after a step VO did not see (a blackout, a VO restart), tracking takes this vo_gain_v
+                               # until the cloud's position std dev has been under reacquire_until_sigma for
+                               # reacquire_frames frames in a row: a speed memory lets the cloud that the gap spread
+                               # drift to the truth (< 0: off, vo_gain_v throughout)
+reacquire_until_sigma: 1.0     # m
+reacquire_frames: 30           # frames in a row
 # A candidate for the defaults, not yet them: the urban aids' config M (above) with vo_gain_v 1,
 # sigma_vo_scale 0.0001, sigma_vo_scale_init 0.03, vo_scale_start_sigma 1.0, sigma_vo_scale_early
 # 0.003. It meets every figure of issue 8: localize --lockstep, seed 1, urban --init global

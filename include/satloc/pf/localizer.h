@@ -60,6 +60,16 @@ struct LocalizerParams {
   /// 0: the walk is sigma_vo_scale throughout.
   double sigma_vo_scale_early = 0.0;
   double vo_scale_early_frames = 100.0;
+  /// After a step that VO did not see (a blackout, a VO restart), tracking takes this
+  /// MotionParams::vo_gain_v, until the whole cloud's position std dev has been under
+  /// reacquire_until_sigma_m for reacquire_frames frames in a row. With vo_gain_v 1 the
+  /// particles' speeds all follow VO again at once, so the cloud that the gap spread along the
+  /// road hardly diffuses, and it stays on the first place the map favours (demo, 4.6 s
+  /// without vision: 12-25 m off for tens of seconds); a speed memory (0) lets it drift to the
+  /// truth. < 0: off (vo_gain_v throughout).
+  double reacquire_vo_gain_v = -1.0;
+  double reacquire_until_sigma_m = 1.0;
+  int reacquire_frames = 30;
 };
 
 /// The observations of one frame.
@@ -92,6 +102,8 @@ class Localizer {
   bool initialized() const { return filter_.initialized(); }
   /// False while the VO scale model waits for a converged cloud (vo_scale_start_sigma_m).
   bool voScaleStarted() const { return scale_started_; }
+  /// True from a step VO did not see until the cloud has converged again (reacquire_vo_gain_v).
+  bool reacquiring() const { return reacquire_; }
   /// The walk of s per nominal frame in force now (sigma_vo_scale_early; 0 in the global phase
   /// and before the scale model starts).
   double voScaleWalk() const { return filter_.params().motion.sigma_vo_scale; }
@@ -122,6 +134,8 @@ class Localizer {
   /// sets the walk of its age (sigma_vo_scale_early).
   void updateVoScale();
   void resetVoScale();
+  /// Starts (unobserved step) or ends (converged cloud) the reacquisition after a gap.
+  void updateReacquire(const OdometryStep& step);
   /// The filter's parameters for the current phase.
   PfParams phaseParams() const;
 
@@ -137,6 +151,8 @@ class Localizer {
   bool scale_started_ = true;  ///< the VO scale model's spread and walk are on (vo_scale_start_sigma_m)
   int scale_frames_ = 0;       ///< consecutive tracking frames with a cloud under vo_scale_start_sigma_m
   int scale_age_ = 0;          ///< tracking frames since the scale model started (sigma_vo_scale_early)
+  bool reacquire_ = false;     ///< after an unobserved step, until the cloud converges (reacquire_vo_gain_v)
+  int reacquire_count_ = 0;    ///< consecutive frames of the reacquisition with a converged cloud
 };
 
 }  // namespace satloc::pf

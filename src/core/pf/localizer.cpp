@@ -77,10 +77,26 @@ void Localizer::update(const FrameInput& in) {
     }
   }
   updateVoScale();
+  updateReacquire(in.step);
   estimate(in.step);
 }
 
+void Localizer::updateReacquire(const OdometryStep& step) {
+  if (params_.reacquire_vo_gain_v < 0.0) return;
+  const bool was = reacquire_;
+  if (!step.observed && step.dt > 0.0) {
+    reacquire_ = true;
+    reacquire_count_ = 0;
+  } else if (reacquire_) {
+    reacquire_count_ = cloudSigma() < params_.reacquire_until_sigma_m ? reacquire_count_ + 1 : 0;
+    if (reacquire_count_ >= params_.reacquire_frames) reacquire_ = false;
+  }
+  if (reacquire_ != was) filter_.setParams(phaseParams());
+}
+
 void Localizer::resetVoScale() {
+  reacquire_ = false;
+  reacquire_count_ = 0;
   scale_started_ = params_.vo_scale_start_sigma_m <= 0.0;
   scale_frames_ = 0;
   scale_age_ = 0;
@@ -133,6 +149,10 @@ PfParams Localizer::phaseParams() const {
   } else if (params_.sigma_vo_scale_early > 0.0 && !global_phase_) {
     const double late = p.motion.sigma_vo_scale, fade = std::exp(-scale_age_ / params_.vo_scale_early_frames);
     p.motion.sigma_vo_scale = late + (params_.sigma_vo_scale_early - late) * fade;
+  }
+  if (reacquire_ && !global_phase_) {  // a speed memory while the cloud finds the place again
+    p.motion.vo_gain_v = params_.reacquire_vo_gain_v;
+    p.motion.sigma_vo_scale = 0.0;  // s waits: its walk would take up the gap's error
   }
   return p;
 }

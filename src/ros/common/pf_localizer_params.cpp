@@ -75,6 +75,11 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("vo_scale_early_frames", core->vo_scale_early_frames, core->vo_scale_early_frames);
   require(core->sigma_vo_scale_early >= 0.0 && core->vo_scale_early_frames > 0.0,
           "sigma_vo_scale_early must be >= 0 and vo_scale_early_frames > 0");
+  pnh.param("reacquire_vo_gain_v", core->reacquire_vo_gain_v, core->reacquire_vo_gain_v);
+  pnh.param("reacquire_until_sigma", core->reacquire_until_sigma_m, core->reacquire_until_sigma_m);
+  pnh.param("reacquire_frames", core->reacquire_frames, core->reacquire_frames);
+  require(core->reacquire_vo_gain_v <= 1.0 && core->reacquire_until_sigma_m > 0.0 && core->reacquire_frames >= 1,
+          "reacquire_vo_gain_v must be <= 1 (< 0: off), reacquire_until_sigma > 0 and reacquire_frames >= 1");
   pf::HypothesisParams& h = core->global_hypotheses;
   pnh.param("global_hypotheses", h.enabled, h.enabled);
   pnh.param("hypothesis_cell_m", h.cell_m, h.cell_m);

@@ -1,0 +1,95 @@
+// Known-answer tests of the reacquisition after a step that VO did not see
+// (LocalizerParams::reacquire_vo_gain_v): the speed memory it keeps, and when it ends.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "satloc/pf/localizer.h"
+
+using namespace satloc::pf;
+
+namespace {
+
+LocalizerParams reacquireParams(double reacquire_gain) {
+  LocalizerParams lp;
+  lp.pf.motion.sigma_theta_rad = 0.0;
+  lp.pf.motion.sigma_v_mps = 0.2;
+  lp.pf.motion.vo_gain_v = 1.0;
+  lp.pf.motion.sigma_accel_unobserved = 1.0;
+  lp.pf.weight.vo_weight = 0.0;  // no map and no VO factor: the weights stay equal
+  lp.pf.seed = 3;
+  lp.reacquire_vo_gain_v = reacquire_gain;
+  return lp;
+}
+
+struct Moments {
+  double mean = 0.0, sd = 0.0;
+};
+
+Moments speedMoments(const Localizer& loc) {
+  const std::vector<double>& v = loc.filter().particles().v;
+  Moments m;
+  for (double x : v) m.mean += x;
+  m.mean /= static_cast<double>(v.size());
+  for (double x : v) m.sd += (x - m.mean) * (x - m.mean);
+  m.sd = std::sqrt(m.sd / static_cast<double>(v.size()));
+  return m;
+}
+
+FrameInput frame(double stamp, double dt, double dd, bool observed) {
+  FrameInput in;
+  in.stamp = stamp;
+  in.step = OdometryStep{dt, dd, 0.0};
+  in.step.observed = observed;
+  return in;
+}
+
+}  // namespace
+
+TEST(PfReacquire, TheSpeedSpreadOfAGapIsKeptWhileReacquiring) {
+  // A 2 s gap spreads the speeds by N(0, (1 m/s^2 * 2 s)^2) about 10 m/s. The next frame's VO
+  // says 10 m/s. Reacquiring with vo_gain_v 0: v' = v + e_v, sd sqrt(2^2 + 0.2^2) = 2.01.
+  // Without it (vo_gain_v 1): v' = v_obs + e_v, sd 0.2.
+  const int N = 20000;
+  for (const double gain : {0.0, -1.0}) {
+    Localizer loc(reacquireParams(gain));
+    loc.initKnown(0.0, Pose2{}, Eigen::Matrix3d::Identity(), 10.0, N);
+    EXPECT_FALSE(loc.reacquiring());
+    loc.update(frame(2.0, 2.0, 0.0, false));
+    EXPECT_NEAR(speedMoments(loc).sd, 2.0, 0.03);
+    EXPECT_EQ(loc.reacquiring(), gain == 0.0);
+    loc.update(frame(2.1, 0.1, 1.0, true));
+    ASSERT_FALSE(loc.filter().stats().resampled);
+    const Moments m = speedMoments(loc);
+    const double sd = gain == 0.0 ? std::hypot(2.0, 0.2) : 0.2;
+    EXPECT_NEAR(m.mean, 10.0, 4.0 * sd / std::sqrt(N)) << "reacquire_vo_gain_v " << gain;
+    EXPECT_NEAR(m.sd, sd, 0.02 * sd) << "reacquire_vo_gain_v " << gain;
+  }
+}
+
+TEST(PfReacquire, ReacquisitionEndsAfterItsFramesOfAConvergedCloud) {
+  // A cloud far under reacquire_until_sigma_m: the frame of the gap starts the reacquisition,
+  // and after reacquire_frames observed frames in a row the tracking vo_gain_v is back.
+  LocalizerParams lp = reacquireParams(0.0);
+  lp.reacquire_until_sigma_m = 1000.0;
+  lp.reacquire_frames = 7;
+  Localizer loc(lp);
+  loc.initKnown(0.0, Pose2{}, Eigen::Matrix3d::Identity() * 1e-4, 10.0, 500);
+  EXPECT_EQ(loc.filter().params().motion.vo_gain_v, 1.0);
+  loc.update(frame(1.5, 1.5, 15.0, false));
+  for (int k = 1; k <= 7; ++k) {
+    ASSERT_TRUE(loc.reacquiring()) << "frame " << k;
+    EXPECT_EQ(loc.filter().params().motion.vo_gain_v, 0.0);
+    EXPECT_EQ(loc.filter().params().motion.sigma_vo_scale, 0.0);
+    loc.update(frame(1.5 + 0.1 * k, 0.1, 1.0, true));
+  }
+  EXPECT_FALSE(loc.reacquiring());
+  EXPECT_EQ(loc.filter().params().motion.vo_gain_v, 1.0);
+  // A second gap starts it over; a re-initialization ends it.
+  loc.update(frame(3.0, 1.2, 12.0, false));
+  EXPECT_TRUE(loc.reacquiring());
+  loc.initKnown(3.1, Pose2{}, Eigen::Matrix3d::Identity(), 10.0, 500);
+  EXPECT_FALSE(loc.reacquiring());
+  EXPECT_EQ(loc.filter().params().motion.vo_gain_v, 1.0);
+}
