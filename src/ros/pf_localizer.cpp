@@ -213,10 +213,17 @@ void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGrid
   addObservations(&in, features);
   try {
     const auto start = std::chrono::steady_clock::now();
-    const bool scale_before = localizer_->voScaleStarted();
+    const bool scale_before = localizer_->voScaleStarted(), reacquiring_before = localizer_->reacquiring();
     localizer_->update(in);
     if (!scale_before && localizer_->voScaleStarted()) {
       ROS_INFO("pf_localizer: the VO scale model starts at %.3f (the cloud has converged)", frame.stamp);
+    }
+    if (reacquiring_before != localizer_->reacquiring()) {
+      ROS_INFO("pf_localizer: %s at %.3f", reacquiring_before ? "reacquired (the cloud has converged again; the tracking "
+                                                              "speed model is back)"
+                                                            : "reacquiring after the step VO did not see (a speed memory, "
+                                                              "~reacquire_vo_gain_v, until the cloud converges again)",
+               frame.stamp);
     }
     last_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   } catch (const std::exception& e) {

@@ -148,3 +148,38 @@ def test_the_stereo_time_bound_applies_to_1024x768_frames_only(tmp_path):
     assert rows['sim.mr_sgbm.ms_median'].rstrip().endswith('NOT MET')
     assert rows['timing_1024x768.mr_sgbm_ms_median'].rstrip().endswith('ok')
     assert rows['middlebury_aloe.mr_sgbm.ms_median'].rstrip().endswith('350')
+
+
+def test_blackouts_cut_only_the_vision_messages_of_the_window(tmp_path):
+    rosbag = pytest.importorskip('rosbag')
+    import rospy
+    from nav_msgs.msg import OccupancyGrid, Odometry
+    import pf_blackouts
+    src, dst = str(tmp_path / 'in.bag'), str(tmp_path / 'out.bag')
+    with rosbag.Bag(src, 'w') as bag:
+        bag.write('/satloc/map/road', OccupancyGrid(), rospy.Time(100))
+        for k in range(50):  # 5 s at 10 Hz, from t0 = 100 s
+            stamp = rospy.Time.from_sec(100.0 + 0.1 * k)
+            for topic, msg in (('/satloc/vo/odometry', Odometry()), ('/satloc/topview/features', OccupancyGrid())):
+                msg.header.stamp = stamp
+                bag.write(topic, msg, stamp)
+    pf_blackouts.cut_blackout(src, dst, 1.0, 2.0)  # drops the frames at 1.0 .. 2.9 s
+    with rosbag.Bag(dst) as bag:
+        kept = [(t, m.header.stamp.to_sec() - 100.0) for t, m, _ in bag.read_messages()
+                if t != '/satloc/map/road']
+        assert sum(1 for t, _, _ in bag.read_messages(topics=['/satloc/map/road'])) == 1
+    odom = [round(s, 3) for t, s in kept if t.endswith('odometry')]
+    assert odom == [round(0.1 * k, 3) for k in range(50) if not 10 <= k < 30]
+    assert len(kept) == 2 * 30
+
+
+def test_blackouts_judge_the_window_from_5_to_40_s_after_the_blackout():
+    import pf_blackouts
+    # errors of 10 m during the blackout at 20-24.6 s and up to 29.6 s, then 1 m, and 4 m at 70 s
+    rows = [(0.1 * k, 10.0 if 200 <= k < 296 else (4.0 if k == 700 else 1.0)) for k in range(1000)]
+    row = pf_blackouts.judge(rows, 20.0, 4.6, 3.0)
+    assert row['passed'] and row['max_after_m'] == 1.0 and row['final_m'] == 1.0
+    rows[400] = (40.0, 3.5)  # within 5-40 s after: fails
+    row = pf_blackouts.judge(rows, 20.0, 4.6, 3.0)
+    assert not row['passed'] and row['max_after_m'] == 3.5
+    assert not pf_blackouts.judge(rows[:250], 20.0, 4.6, 3.0)['passed']  # no frames after it: not passed

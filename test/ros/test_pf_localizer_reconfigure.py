@@ -2,11 +2,14 @@
 """rostest: pf_localizer's noise and weights change at run time through dynamic_reconfigure.
 
 Known answers: pf/info first reports config/pf_localizer.yaml's values; after a reconfigure
-the next frames report the new ones; and with no map (all weights equal) and vo_gain_v = 1,
+the next frames report the new ones; and with no map and the VO factor off (all weights equal:
+with vo_weight 1 resampling keeps the particles whose speed noise is small) and vo_gain_v = 1,
 each frame adds independent along-track noise dt * sigma_v, so after n frames the particles'
 x spread is sqrt(s0^2 + n (dt sigma_v)^2): the new sigma's, not the old one's. Each particle's
 VO scale factor s (std dev sigma_vo_scale_init about 1, a negligible walk) also moves it by s d
-after a distance d, which adds sigma_vo_scale_init^2 (d1^2 - d0^2) to the variance.
+after a distance d, which adds sigma_vo_scale_init^2 (d1^2 - d0^2) to the variance; but only
+when s is spread from the start (vo_scale_start_sigma 0): otherwise s waits for a cloud within
+vo_scale_start_sigma, and with no map the 5 m start cloud never gets there, so s stays 1.
 """
 import math
 import threading
@@ -79,16 +82,19 @@ class PfReconfigure(unittest.TestCase):
         self.assertIsNotNone(before, 'no pf/particles for frame %d' % self.frame)
 
         client = Client('pf_localizer', timeout=10.0)
-        applied = client.update_configuration({'sigma_v_mps': 8.0, 'vo_gain_v': 1.0, 'chamfer_weight': 0.0})
+        applied = client.update_configuration({'sigma_v_mps': 8.0, 'vo_gain_v': 1.0, 'chamfer_weight': 0.0,
+                                               'vo_weight': 0.0})
         self.assertAlmostEqual(applied['sigma_v_mps'], 8.0)
         frames = 20
         for _ in range(frames):
             info, key = self.step()
         self.assertAlmostEqual(float(info['sigma_v_mps']), 8.0, places=5)
         self.assertAlmostEqual(float(info['chamfer_weight']), 0.0, places=5)
+        self.assertEqual(info.get('resampled'), 'false')
         rospy.sleep(0.3)
         d0, d1 = SPEED * 0.1 * (self.frame - frames), SPEED * 0.1 * self.frame
-        scale = self.config.get('sigma_vo_scale_init', 0.0) ** 2 * (d1 ** 2 - d0 ** 2)
+        spread_from_start = self.config.get('vo_scale_start_sigma', 0.0) <= 0.0
+        scale = self.config.get('sigma_vo_scale_init', 0.0) ** 2 * (d1 ** 2 - d0 ** 2) if spread_from_start else 0.0
         expected = math.sqrt(before ** 2 + frames * (0.1 * 8.0) ** 2 + scale)
         old = math.sqrt(before ** 2 + frames * (0.1 * self.config['sigma_v_mps']) ** 2 + scale)
         self.assertGreater(expected - old, 0.5)
