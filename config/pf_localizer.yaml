@@ -64,6 +64,16 @@ global_kld: true               # KLD-sampling after the global phase, so the 50k
 #   heading max 2.49 deg (s 0.977 after 100 s); early walk fading over 100 frames to 0.0001: the
 #   test fails with seed 3 (4.9 m; 6.6 m with sigma_vo_scale_init 0.01; 6.4 m with 0.01 and the
 #   fading over 200 frames).
+# - Blackouts: with vo_gain_v 1 the cloud that a blackout spread along the road locked on the first
+#   place the map favoured (the fault suite's kill_nodelet_manager, 4.6 s without vision on demo:
+#   12-25 m off in two runs). Hence the reacquisition (reacquire_vo_gain_v 0): a speed memory until
+#   the cloud has converged again. bench/pf_blackouts.py (4.6 s cut out of the recorded inputs at
+#   each start; passed: under 3 m from 5 to 40 s after): demo 5 of 7 and paper_2km 4 of 5 with it,
+#   3 of 7 and 2 of 5 without it, 5 of 7 and 4 of 5 under the old defaults. The rest lock on a place
+#   10-13 m along the road (demo's dashed lines repeat about so), or are 3.3 m off. On urban (known
+#   start, blackouts at 20-120 s) 4-5 of 6 are lost under each of the three: the car turns by 70-90
+#   deg at an intersection during three of them, which dead reckoning cannot follow, and only a new
+#   global localization (lost_relocalize) would find it.
 road_heading_share: 0.8        # share of the poses drawn on the road (global start, recovery) that take the road's direction, either way
 road_heading_sigma_rad: 0.1    # rad; heading noise about the road's direction
 global_hypotheses: true        # in the global phase, resample each hypothesis with its own total weight (a lighter right one survives)
@@ -164,6 +174,13 @@ sigma_vo_scale_early: 0.003    # per nominal frame; k tracking frames after s st
                                # (this - sigma_vo_scale) exp(-k / vo_scale_early_frames): fast enough to find VO's scale
                                # error early, slow later where the map cannot tell positions along the road apart (0: off)
 vo_scale_early_frames: 200.0   # frames; the fading of sigma_vo_scale_early
+reacquire_vo_gain_v: 0.0       # after a step VO did not see (a blackout, a VO restart), tracking takes this vo_gain_v
+                               # until the cloud's position std dev has been under reacquire_until_sigma for
+                               # reacquire_frames frames in a row: a speed memory lets the cloud that the gap spread
+                               # drift to the truth, where with vo_gain_v 1 it stays on the first place the map
+                               # favours (< 0: off, vo_gain_v throughout); see the blackouts below
+reacquire_until_sigma: 1.0     # m
+reacquire_frames: 30           # frames in a row
 vo_scale_min: 0.8              # bounds of s
 vo_scale_max: 1.25
 
