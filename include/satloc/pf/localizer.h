@@ -133,7 +133,8 @@ class Localizer {
   /// Starts the VO scale model once the cloud has converged (vo_scale_start_sigma_m), then
   /// sets the walk of its age (sigma_vo_scale_early).
   void updateVoScale();
-  void resetVoScale();
+  /// At an initialization: the VO scale model waits again, and no reacquisition is on.
+  void resetTrackingModels();
   /// Starts (unobserved step) or ends (converged cloud) the reacquisition after a gap.
   void updateReacquire(const OdometryStep& step);
   /// The filter's parameters for the current phase.

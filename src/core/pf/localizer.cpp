@@ -16,7 +16,7 @@ void Localizer::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d
   speed_from_vo_ = v < 0.0;
   global_phase_ = false;
   global_init_ = false;
-  resetVoScale();
+  resetTrackingModels();
   filter_.setParams(phaseParams());
   filter_.initKnown(stamp, mean, cov, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
@@ -30,7 +30,7 @@ void Localizer::initGlobal(double stamp, double v, std::size_t count) {
   global_phase_ = true;
   global_init_ = true;
   converged_frames_ = 0;
-  resetVoScale();
+  resetTrackingModels();
   filter_.setParams(phaseParams());
   filter_.initGlobal(stamp, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
@@ -94,7 +94,7 @@ void Localizer::updateReacquire(const OdometryStep& step) {
   if (reacquire_ != was) filter_.setParams(phaseParams());
 }
 
-void Localizer::resetVoScale() {
+void Localizer::resetTrackingModels() {
   reacquire_ = false;
   reacquire_count_ = 0;
   scale_started_ = params_.vo_scale_start_sigma_m <= 0.0;
@@ -178,7 +178,12 @@ void Localizer::estimate(OdometryStep step) {
   // updates dominate).
   const std::vector<double> w = filter_.weights();
   const Particles& P = filter_.particles();
-  if (!step.observed) step.dtheta_obs = 0.0;  // the modes' own updates find the new heading
+  if (!step.observed && step.dt > 0.0) {
+    // The tracks' prediction across a step VO did not see is a guess (a 5 s blackout: 6-12 m
+    // off), and the switching rule would hold it for frames: the estimate starts over from
+    // this frame's modes, as the particles do.
+    tracker_.reset();
+  }
   if (step.dt > 0.0 && !w.empty()) {
     double v = 0.0;
     for (std::size_t i = 0; i < P.size(); ++i) v += w[i] * P.v[i];
