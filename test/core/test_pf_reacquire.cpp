@@ -93,3 +93,22 @@ TEST(PfReacquire, ReacquisitionEndsAfterItsFramesOfAConvergedCloud) {
   EXPECT_FALSE(loc.reacquiring());
   EXPECT_EQ(loc.filter().params().motion.vo_gain_v, 1.0);
 }
+
+TEST(PfReacquire, TheOnlineEstimateStartsOverFromTheModesAfterAGap) {
+  // A 4 s gap with 2 m/s^2 of speed noise spreads the cloud along x by 16 m (sd). The tracks'
+  // prediction across it is the mean speed's 40 m; after the gap the estimate is the heaviest
+  // mode of the particles exactly (a fresh track), not a blend of that guess and the mode.
+  LocalizerParams lp = reacquireParams(-1.0);
+  lp.pf.motion.sigma_accel_unobserved = 2.0;
+  lp.pf.motion.sigma_yaw_rate_unobserved = 0.0;
+  Localizer loc(lp);
+  loc.initKnown(0.0, Pose2{}, Eigen::Matrix3d::Identity() * 1e-2, 10.0, 5000);
+  for (int k = 1; k <= 5; ++k) loc.update(frame(0.1 * k, 0.1, 1.0, true));
+  loc.update(frame(4.5, 4.0, 0.0, false));
+  const std::vector<Mode> modes = extractModes(loc.filter().particles(), loc.filter().weights(), ModeParams{});
+  ASSERT_FALSE(modes.empty());
+  EXPECT_GT(std::abs(modes[0].mean.x - 45.0), 1.0);  // the heaviest mode is not where the tracks predict
+  EXPECT_NEAR(loc.online().x, modes[0].mean.x, 1e-9);
+  EXPECT_NEAR(loc.online().y, modes[0].mean.y, 1e-9);
+  EXPECT_EQ(loc.tracker().switches(), 0);
+}
