@@ -9,6 +9,7 @@
 
 #include "satloc/sim/noise.h"
 #include "satloc/sim/render_queues.h"
+#include "satloc/sim/terrain_rays.h"
 
 namespace satloc::sim {
 
@@ -17,68 +18,6 @@ using Eigen::Vector3f;
 using namespace render_detail;
 
 namespace {
-
-/// Ray against the terrain: the exact plane for flat worlds, Newton's method on hills
-/// (the hills are smooth and gentle, so it converges in a few steps from the plane hit).
-/// Also returns the terrain gradient at the hit, for the surface normal.
-bool ground_hit(const Terrain& terrain, const Vector3d& o, const Vector3d& d, double t_max, double* t,
-                Eigen::Vector2d* g, double t_guess) {
-  if (terrain.flat()) {
-    g->setZero();
-    if (d.z() >= -1e-12) return false;
-    *t = -o.z() / d.z();
-    return *t > 0.0 && *t < t_max;
-  }
-  if (d.z() >= -1e-9) return false;  // an upward ray passes over gentle hills
-  // Start from the neighbouring pixels' hits when there are (1-2 steps instead of 3-5).
-  double tt = t_guess;
-  if (!(tt > 0.0)) {
-    Eigen::Vector2d g0;
-    tt = (terrain.height_gradient(o.x(), o.y(), &g0) - o.z()) / d.z();
-  }
-  for (int it = 0; it < 12; ++it) {
-    const Vector3d p = o + tt * d;
-    const double f = p.z() - terrain.height_gradient(p.x(), p.y(), g);
-    if (std::abs(f) < 1e-6) {
-      *t = tt;
-      return tt < t_max;
-    }
-    const double df = d.z() - g->dot(d.head<2>());
-    if (df > -1e-9) return false;
-    const double step = f / df;
-    tt -= step;
-    if (tt <= 0.0 || tt > 4.0 * t_max) return false;
-    // After a step this small the next one would be below 1e-9 m (Newton's error goes
-    // with the step squared times the hills' small curvature): accept without another
-    // evaluation; the gradient, for the normal, is that of a point 0.1 mm away.
-    if (std::abs(step) < 1e-4) {
-      *t = tt;
-      return tt < t_max;
-    }
-  }
-  return false;
-}
-
-/// The ground hits of the previous two samples along an image row: their linear
-/// extrapolation starts Newton's method within micrometres of the next hit.
-struct GroundGuess {
-  double t1 = -1.0, t2 = -1.0;
-  double next() const {
-    const double e = 2.0 * t1 - t2;
-    return t1 > 0.0 && t2 > 0.0 && e > 0.0 ? e : t1;
-  }
-  void push(double t) {
-    t2 = t1;
-    t1 = t;
-  }
-};
-
-/// A ray's ground hit (ground_hit()'s results), found before the rest of its trace.
-struct GroundPoint {
-  double t = 0.0;
-  Eigen::Vector2d g{0.0, 0.0};
-  bool hit = false;
-};
 
 struct Culled {
   const Primitive* p;
@@ -105,7 +44,7 @@ constexpr int kTile = 32;
 /// `sky` caches the sky colour of this sample (the same for both cameras of a stereo pair);
 /// when it is not known yet, the sample is queued in `sky_queue`.
 Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, const Vector3d& o,
-          const Vector3d& d, const GroundPoint& ground, double pixel_angle, const RenderSettings& settings,
+          const Vector3d& d, const TerrainHit& ground, double pixel_angle, const RenderSettings& settings,
           bool colour, GroundQueue* queue, SkyQueue* sky_queue, ObjectQueue* object_queue, int slot,
           const Vector3f* sky, const uint8_t* sky_known) {
   Hit hit;
@@ -263,12 +202,14 @@ struct ViewSetup {
 /// with supersampling also the samples (pixel u, sub-row j, column i at u spp + j ss + i).
 struct RowRays {
   std::vector<Vector3d> centre_dir, sample_dir;
-  std::vector<GroundPoint> centre, sample;
+  std::vector<TerrainHit> centre, sample;
 };
 
 /// Per-thread buffers of one image row.
 struct RowBuffers {
   std::vector<RowRays> rays;  ///< per view
+  std::vector<Vector3d> chain_dir;  ///< the rays of one sub-row's chain (supersampling)
+  std::vector<TerrainHit> chain;
   std::vector<Vector3f> colours, sky;
   std::vector<float> linear, noise;
   std::vector<int32_t> index;
@@ -348,17 +289,16 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
              sensor.noise_seed, buf->noise.data(), buf->index.data(), rgb);
 }
 
-/// The rays of row v of each view and their ground hits. Each ray's Newton iteration
-/// starts from the hits of the two rays before it in its chain (the pixel's centre rays
-/// along the row; with supersampling also one chain per sub-row), so a chain is one long
-/// dependency; the chains of the views (and sub-rows) advance together here, where the
-/// processor overlaps them, each in its own order (the hits do not depend on it).
+/// The rays of row v of each view and their ground hits (terrain_hits_along() of each
+/// chain: the pixels' centre rays along the row, and with supersampling one chain per
+/// sub-row).
 void ground_rows(const Scene& scene, const std::vector<const ViewSetup*>& views, const RenderSettings& settings,
                  int v, RowBuffers* buf) {
   const CameraModel& cam = *views[0]->cam;
   const int ss = std::max(1, settings.supersample);
   const int spp = ss * ss;
   const size_t n = views.size();
+  const Terrain& terrain = scene.terrain();
   buf->rays.resize(n);
   for (size_t i = 0; i < n; ++i) {
     RowRays& r = buf->rays[i];
@@ -366,37 +306,31 @@ void ground_rows(const Scene& scene, const std::vector<const ViewSetup*>& views,
     r.centre_dir.resize(static_cast<size_t>(cam.width));
     r.centre.resize(static_cast<size_t>(cam.width));
     for (int u = 0; u < cam.width; ++u) r.centre_dir[u] = R * Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
+    terrain_hits_along(terrain, views[i]->o, cam.width, r.centre_dir.data(), settings.max_range, r.centre.data());
     if (ss == 1) continue;
     r.sample_dir.resize(static_cast<size_t>(cam.width) * spp);
     r.sample.resize(static_cast<size_t>(cam.width) * spp);
-    for (int u = 0; u < cam.width; ++u)
-      for (int j = 0; j < ss; ++j)
+    std::vector<Vector3d>& chain_dir = buf->chain_dir;
+    std::vector<TerrainHit>& chain = buf->chain;
+    chain_dir.resize(static_cast<size_t>(cam.width) * ss);
+    chain.resize(chain_dir.size());
+    for (int j = 0; j < ss; ++j) {
+      const double dv = (j + 0.5) / ss - 0.5;
+      for (int u = 0; u < cam.width; ++u)
         for (int k = 0; k < ss; ++k) {
-          const double du = (k + 0.5) / ss - 0.5, dv = (j + 0.5) / ss - 0.5;
-          r.sample_dir[static_cast<size_t>(u) * spp + j * ss + k] =
-              R * Vector3d((u + du - cam.cx) / cam.fx, (v + dv - cam.cy) / cam.fy, 1.0);
+          const double du = (k + 0.5) / ss - 0.5;
+          chain_dir[static_cast<size_t>(u) * ss + k] = R * Vector3d((u + du - cam.cx) / cam.fx, (v + dv - cam.cy) / cam.fy, 1.0);
         }
-  }
-  // One chain for the centre rays and one per sub-row, per view.
-  std::vector<GroundGuess> guesses(n * static_cast<size_t>(1 + (ss > 1 ? ss : 0)));
-  const Terrain& terrain = scene.terrain();
-  auto step = [&](const Vector3d& o, const Vector3d& d, GroundGuess* guess, GroundPoint* p) {
-    p->hit = ground_hit(terrain, o, d, settings.max_range, &p->t, &p->g, guess->next());
-    guess->push(p->hit ? p->t : -1.0);
-  };
-  for (int u = 0; u < cam.width; ++u)
-    for (size_t i = 0; i < n; ++i) {
-      RowRays& r = buf->rays[i];
-      const Vector3d& o = views[i]->o;
-      GroundGuess* chain = &guesses[i * (1 + (ss > 1 ? ss : 0))];
-      step(o, r.centre_dir[u], chain, &r.centre[u]);
-      if (ss == 1) continue;
-      for (int j = 0; j < ss; ++j)
+      terrain_hits_along(terrain, views[i]->o, static_cast<int>(chain_dir.size()), chain_dir.data(), settings.max_range,
+                         chain.data());
+      for (int u = 0; u < cam.width; ++u)
         for (int k = 0; k < ss; ++k) {
-          const size_t q = static_cast<size_t>(u) * spp + j * ss + k;
-          step(o, r.sample_dir[q], chain + 1 + j, &r.sample[q]);
+          const size_t q = static_cast<size_t>(u) * spp + j * ss + k, c = static_cast<size_t>(u) * ss + k;
+          r.sample_dir[q] = chain_dir[c];
+          r.sample[q] = chain[c];
         }
     }
+  }
 }
 
 /// Renders several views of one instant in one parallel loop over their bands; views
