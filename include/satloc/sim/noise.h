@@ -34,6 +34,11 @@ inline float hash_unit(int32_t x, int32_t y, uint32_t seed) {
   return static_cast<float>(hash_lattice(x, y, seed) >> 8) * (1.0f / 16777216.0f);
 }
 
+// Divisions are written as products with reciprocals throughout: the texture loops are
+// bound by them otherwise (a vector division takes several times a product's time), and
+// the compiler folds the reciprocal of a constant (it may not turn x / c into x * (1 / c)
+// itself, which differs in the last bit).
+
 namespace noise_detail {
 inline float smooth(float t) { return t * t * (3.0f - 2.0f * t); }
 inline float lerp(float a, float b, float t) { return a + (b - a) * t; }
@@ -45,10 +50,10 @@ inline int32_t floor_int(double g) {
 }
 }  // namespace noise_detail
 
-/// Smooth value noise in [0, 1] with features of size `wavelength` metres.
-inline float value_noise(double x, double y, double wavelength, uint32_t seed) {
-  const double gx = x / wavelength;
-  const double gy = y / wavelength;
+/// Smooth value noise in [0, 1] with features of size 1 / `inverse_wavelength` metres.
+inline float value_noise_inv(double x, double y, double inverse_wavelength, uint32_t seed) {
+  const double gx = x * inverse_wavelength;
+  const double gy = y * inverse_wavelength;
   const int32_t ix = noise_detail::floor_int(gx);
   const int32_t iy = noise_detail::floor_int(gy);
   const auto fx = static_cast<double>(ix);
@@ -62,6 +67,11 @@ inline float value_noise(double x, double y, double wavelength, uint32_t seed) {
   return noise_detail::lerp(noise_detail::lerp(a, b, tx), noise_detail::lerp(c, d, tx), ty);
 }
 
+/// Smooth value noise in [0, 1] with features of size `wavelength` metres.
+inline float value_noise(double x, double y, double wavelength, uint32_t seed) {
+  return value_noise_inv(x, y, 1.0 / wavelength, seed);
+}
+
 /// Weight in [0, 1] of a detail of size `wavelength` seen through a pixel of size
 /// `footprint`: 1 when the detail spans two pixels or more, 0 below one pixel.
 inline float detail_weight(double wavelength, double footprint) {
@@ -69,6 +79,17 @@ inline float detail_weight(double wavelength, double footprint) {
   // by zero, which gives the weight 1.
   const double r = wavelength / (footprint > 0.0 ? footprint : 0.0) - 1.0;
   return static_cast<float>(std::min(std::max(r, 0.0), 1.0));
+}
+
+/// detail_weight() from the reciprocal of the footprint (infinite for a footprint <= 0).
+inline float detail_weight_inv(double wavelength, double inverse_footprint) {
+  const double r = wavelength * inverse_footprint - 1.0;
+  return static_cast<float>(std::min(std::max(r, 0.0), 1.0));
+}
+
+/// 1 / footprint, infinite for a footprint <= 0 (every detail shows).
+inline double inverse_footprint(double footprint) {
+  return 1.0 / (footprint > 0.0 ? footprint : 0.0);
 }
 
 /// Fractal sum of `octaves` value-noise octaves, from `wavelength` down by halves, each
@@ -83,15 +104,17 @@ inline float fbm(double x, double y, double wavelength, int octaves, double foot
   float amplitude = 0.5f;
   float norm = 0.0f;
   float previous = 1.0f;
-  double w = wavelength;
+  double w = wavelength, inv_w = 1.0 / wavelength;
+  const double inv_fp = inverse_footprint(footprint);
 #pragma GCC unroll 8
   for (int k = 0; k < octaves; ++k) {
     norm += previous > 0.0f ? amplitude : 0.0f;
-    const float weight = detail_weight(w, footprint);
-    sum += amplitude * weight * (value_noise(x, y, w, seed + 7919u * static_cast<uint32_t>(k)) - 0.5f);
+    const float weight = detail_weight_inv(w, inv_fp);
+    sum += amplitude * weight * (value_noise_inv(x, y, inv_w, seed + 7919u * static_cast<uint32_t>(k)) - 0.5f);
     previous = weight;
     amplitude *= 0.5f;
     w *= 0.5;
+    inv_w *= 2.0;
   }
   return sum / norm;
 }
@@ -101,30 +124,32 @@ inline float fbm(double x, double y, double wavelength, int octaves, double foot
 /// `density` is the share of cells that hold a speckle.
 inline float speckles(double x, double y, double cell, double density, double footprint, uint32_t seed,
                      float* brightness) {
-  const double gx = x / cell;
-  const double gy = y / cell;
+  const double gx = x * (1.0 / cell);
+  const double gy = y * (1.0 / cell);
   const int32_t ix = noise_detail::floor_int(gx);
   const int32_t iy = noise_detail::floor_int(gy);
   const uint32_t h = hash_lattice(ix, iy, seed);
   // (small unsigned fields go through int32_t: the same value, and vectorizable)
-  const float present = static_cast<float>(static_cast<int32_t>(h & 0xFFFFu)) / 65535.0f;
-  *brightness = static_cast<float>(static_cast<int32_t>((h >> 16) & 0xFFu)) / 255.0f;
+  const float present = static_cast<float>(static_cast<int32_t>(h & 0xFFFFu)) * (1.0f / 65535.0f);
+  *brightness = static_cast<float>(static_cast<int32_t>((h >> 16) & 0xFFu)) * (1.0f / 255.0f);
   // Radius 0.2-0.4 cells, centre jittered by at most 0.1 cell: the speckle never leaves
-  // its own cell, so one hash lookup suffices.
-  const double radius = cell * (0.2 + 0.2 * static_cast<double>(static_cast<int32_t>((h >> 24) & 0xFu)) / 15.0);
-  const double jx = 0.5 + 0.2 * (static_cast<double>(static_cast<int32_t>((h >> 28) & 0x3u)) / 3.0 - 0.5);
-  const double jy = 0.5 + 0.2 * (static_cast<double>(static_cast<int32_t>((h >> 30) & 0x3u)) / 3.0 - 0.5);
-  const double mean_cover = density * 3.14159 * radius * radius / (cell * cell);
-  const double dx = (gx - ix - jx) * cell;
-  const double dy = (gy - iy - jy) * cell;
-  const double dist = std::sqrt(dx * dx + dy * dy);
-  const double edge = std::max(footprint, 1e-4);
-  const double cover = std::clamp((radius - dist) / edge + 0.5, 0.0, 1.0);
+  // its own cell, so one hash lookup suffices. Within the cell, in float (in cells: the
+  // position in the cell is exact to 1e-7 of it).
+  const float radius = 0.2f + 0.2f * static_cast<float>(static_cast<int32_t>((h >> 24) & 0xFu)) * (1.0f / 15.0f);
+  const float jx = 0.5f + 0.2f * (static_cast<float>(static_cast<int32_t>((h >> 28) & 0x3u)) * (1.0f / 3.0f) - 0.5f);
+  const float jy = 0.5f + 0.2f * (static_cast<float>(static_cast<int32_t>((h >> 30) & 0x3u)) * (1.0f / 3.0f) - 0.5f);
+  const float mean_cover = static_cast<float>(density * 3.14159) * radius * radius;
+  const float dx = static_cast<float>(gx - ix) - jx;
+  const float dy = static_cast<float>(gy - iy) - jy;
+  const float dist = std::sqrt(dx * dx + dy * dy);
+  // The footprint in cells (and its reciprocal, the edge's, at least 1e-4 m).
+  const auto t = static_cast<float>(footprint * (1.0 / cell));
+  const auto inv_edge = static_cast<float>(cell / std::max(footprint, 1e-4));
+  const float cover = std::clamp((radius - dist) * inv_edge + 0.5f, 0.0f, 1.0f);
   // Blend towards the mean as the footprint approaches the cell size; above it only the
   // average survives. (Selects, not early returns, so that loops over points vectorize.)
-  const double t = footprint / cell;
-  const double blended = present > density ? 0.0 : cover * (1.0 - t) + mean_cover * t;
-  return static_cast<float>(footprint >= cell ? mean_cover : blended);
+  const float blended = present > static_cast<float>(density) ? 0.0f : cover * (1.0f - t) + mean_cover * t;
+  return footprint >= cell ? mean_cover : blended;
 }
 
 /// Fraction of the pixel interval [p - footprint/2, p + footprint/2] covered by the band
@@ -140,12 +165,12 @@ inline float band_coverage(double p, double a, double b, double footprint) {
 inline float cracks(double x, double y, double wavelength, double width, double footprint, uint32_t seed) {
   // The noise gradient is about 1/wavelength, so |n - 0.5| * wavelength approximates the
   // distance in metres to the zero crossing; thin cracks fade with their pixel coverage.
-  const double n = value_noise(x, y, wavelength, seed) - 0.5;
-  const double n2 = value_noise(x + 17.3, y - 5.1, wavelength * 0.37, seed + 1u) - 0.5;
-  const double dist = std::abs(n + 0.35 * n2) * wavelength * 1.6;
-  const double w = std::max(width, footprint);
-  const double strength = width / w;
-  return static_cast<float>(strength * std::clamp(1.0 - dist / w, 0.0, 1.0));
+  const float n = value_noise(x, y, wavelength, seed) - 0.5f;
+  const float n2 = value_noise(x + 17.3, y - 5.1, wavelength * 0.37, seed + 1u) - 0.5f;
+  const float dist = std::abs(n + 0.35f * n2) * static_cast<float>(wavelength * 1.6);
+  const auto inv_w = static_cast<float>(1.0 / std::max(width, footprint));
+  const float strength = static_cast<float>(width) * inv_w;
+  return strength * std::clamp(1.0f - dist * inv_w, 0.0f, 1.0f);
 }
 
 }  // namespace satloc::sim
