@@ -161,6 +161,27 @@ inline float band_coverage(double p, double a, double b, double footprint) {
   return static_cast<float>(std::clamp((hi - lo) / footprint, 0.0, 1.0));
 }
 
+/// A pixel footprint (metres) with its reciprocal, for the band_coverage() of many bands
+/// at one point (one division instead of one per band).
+struct Footprint {
+  double size, inverse;
+  explicit Footprint(double s) : size(s), inverse(1.0 / s) {}
+};
+
+/// band_coverage() with the footprint's reciprocal.
+inline float band_coverage(double p, double a, double b, const Footprint& f) {
+  if (f.size <= 1e-6) return (p >= a && p < b) ? 1.0f : 0.0f;
+  const double lo = std::max(a, p - 0.5 * f.size);
+  const double hi = std::min(b, p + 0.5 * f.size);
+  return static_cast<float>(std::clamp((hi - lo) * f.inverse, 0.0, 1.0));
+}
+
+/// x modulo m with the sign of x, as std::fmod (within rounding; no call into libm),
+/// for |x / m| < 2^63.
+inline double wrap(double x, double m) {
+  return x - static_cast<double>(static_cast<int64_t>(x * (1.0 / m))) * m;
+}
+
 /// Thin dark crack lines where ridged noise crosses zero; returns the darkening in [0, 1].
 inline float cracks(double x, double y, double wavelength, double width, double footprint, uint32_t seed) {
   // The noise gradient is about 1/wavelength, so |n - 0.5| * wavelength approximates the

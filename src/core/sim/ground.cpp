@@ -133,11 +133,11 @@ SATLOC_SIM_INLINE AsphaltNoise asphalt_noise(double x, double y, double fp, uint
 }
 
 /// Asphalt colour from its noise: repair patches, cracks and tyre polish added.
-Vec3 asphalt(const Road& road, const RoadHit& hit, const AsphaltNoise& noise, double fp, uint32_t seed) {
+Vec3 asphalt(const Road& road, const RoadHit& hit, const AsphaltNoise& noise, const Footprint& fp, uint32_t seed) {
   const uint32_t s = seed ^ road.seed;
   float tone = noise.tone;
   // Repair patches: rectangles in road coordinates (darker, fresher asphalt).
-  const double ps = std::floor(hit.s / 7.0);
+  const double ps = std::floor(hit.s * (1.0 / 7.0));
   const float patch = hash_unit(static_cast<int32_t>(ps), road.lanes, s + 15u);
   if (patch < 0.12f) {
     const double u = hit.s - ps * 7.0;
@@ -148,7 +148,7 @@ Vec3 asphalt(const Road& road, const RoadHit& hit, const AsphaltNoise& noise, do
   if (noise.crack_zone > 0.55f) tone *= 1.0f - 0.7f * noise.crack;
   // Tyre polish: slightly lighter bands where wheels run, 0.8 m either side of lane centres.
   const double lane_w = road.width / std::max(1, road.lanes);
-  const double in_lane = std::fmod(hit.offset + 0.5 * road.width + 100.0 * lane_w, lane_w) - 0.5 * lane_w;
+  const double in_lane = wrap(hit.offset + 0.5 * road.width + 100.0 * lane_w, lane_w) - 0.5 * lane_w;
   const float polish = band_coverage(std::abs(in_lane), 0.55, 1.05, fp);
   tone *= 1.0f + 0.12f * polish;
   return Vec3(tone, tone, tone * 1.04f);
@@ -158,7 +158,7 @@ Vec3 asphalt(const Road& road, const RoadHit& hit, const AsphaltNoise& noise, do
 /// metres back from the junction, `across` metres from the lane centre. The head (1.2 m
 /// long, 0.9 m wide at its base) points at the stop line, which ends 5 m from the
 /// junction; the shaft is 3 m long and 0.16 m wide.
-float lane_arrow(double from_stop, double across, double fp) {
+float lane_arrow(double from_stop, double across, const Footprint& fp) {
   constexpr double kTip = 5.8, kBase = 7.0, kTail = 10.0;
   const double half_head = 0.45 * std::clamp((from_stop - kTip) / (kBase - kTip), 0.0, 1.0);
   const float head = band_coverage(from_stop, kTip, kBase, fp) * band_coverage(across, -half_head, half_head, fp);
@@ -167,7 +167,7 @@ float lane_arrow(double from_stop, double across, double fp) {
 }
 
 /// Lane paint coverage in [0, 1]; sets `yellow` for a centre line of a two-way road.
-float paint(const Road& road, double length, const RoadHit& hit, double x, double y, double fp, uint32_t seed,
+float paint(const Road& road, double length, const RoadHit& hit, double x, double y, const Footprint& fp, uint32_t seed,
             bool* yellow) {
   const double half = 0.5 * road.width;
   const double d = hit.offset;
@@ -184,7 +184,7 @@ float paint(const Road& road, double length, const RoadHit& hit, double x, doubl
     if (centre && !road.centre_line) continue;
     const bool dashed = centre ? road.centre_dashed : true;
     float c = band_coverage(d, pos - 0.06, pos + 0.06, fp);
-    if (dashed) c *= band_coverage(std::fmod(hit.s, 12.0), 0.0, 3.0, fp);
+    if (dashed) c *= band_coverage(wrap(hit.s, 12.0), 0.0, 3.0, fp);
     if (c > cover) {
       cover = c;
       *yellow = centre && road.lanes == 2 && road.side == RoadSide::kShoulder;
@@ -201,12 +201,12 @@ float paint(const Road& road, double length, const RoadHit& hit, double x, doubl
     const double arriving = end == 0 ? d : -d;
     if (from_end <= 5.5) {
       const float along = band_coverage(from_end, 0.0, 3.0, fp);
-      const float bars = band_coverage(std::fmod(d + half + 100.0, 1.0), 0.0, 0.5, fp);
+      const float bars = band_coverage(wrap(d + half + 100.0, 1.0), 0.0, 0.5, fp);
       cover = std::max(cover, along * bars);
       if (arriving > 0.0) cover = std::max(cover, band_coverage(from_end, 4.6, 5.0, fp));
     } else if (arriving > 0.0 && road.lanes % 2 == 0) {
       // Lanes of the arriving half start at the centre line when the lane count is even.
-      cover = std::max(cover, lane_arrow(from_end, std::fmod(arriving, lane_w) - 0.5 * lane_w, fp));
+      cover = std::max(cover, lane_arrow(from_end, wrap(arriving, lane_w) - 0.5 * lane_w, fp));
     }
   }
   if (cover <= 0.0f) return 0.0f;  // most road pixels: skip the wear noise
@@ -246,9 +246,9 @@ SATLOC_SIM_INLINE Vec3 concrete_noise(double x, double y, double fp, uint32_t se
   return c;
 }
 
-Vec3 concrete(const RoadHit& hit, double across, const Vec3& noise, double fp) {
+Vec3 concrete(const RoadHit& hit, double across, const Vec3& noise, const Footprint& fp) {
   // Slab joints every 1.5 m along the road and along the middle of the walk.
-  const float joint = std::max(band_coverage(std::fmod(hit.s + 1000.0, 1.5), 0.0, 0.012, fp),
+  const float joint = std::max(band_coverage(wrap(hit.s + 1000.0, 1.5), 0.0, 0.012, fp),
                                band_coverage(across, 0.99, 1.0, fp));
   return noise * (1.0f - 0.6f * joint);
 }
@@ -276,12 +276,13 @@ uint32_t asphalt_seed(const RoadNetwork& roads, const RoadHit& hit, uint32_t see
 /// The albedo from the textures of the point: the layout of asphalt, paint, curb,
 /// sidewalk, shoulder and grass across the road.
 SurfaceSample compose(const RoadNetwork& roads, const RoadHit& hit, const Textures& tex, double x, double y,
-                      double footprint, uint32_t seed) {
+                      double footprint_m, uint32_t seed) {
   SurfaceSample out;
   if (hit.road < 0) {
     out.albedo = tex.grass;
     return out;
   }
+  const Footprint footprint(footprint_m);
   const Road& road = roads.roads()[hit.road];
   const double half = 0.5 * road.width;
   const double beyond = hit.distance - half;  // metres beyond the asphalt edge

@@ -192,13 +192,14 @@ Vector3f facade(const Primitive& p, const Vector3d& x, const Vector3d& n, double
   const double u = std::abs(ln.x()) > std::abs(ln.y()) ? ly : lx;  // along the wall
   const double z = x.z() - (p.centre.z() - p.half.z());                 // above the wall's base
   const double cell = 2.7;
-  const double fu = std::fmod(u + 1000.0 * cell, cell);
-  const double fz = std::fmod(z, 3.1);
-  const float window = band_coverage(fu, 0.7, 2.0, fp) * band_coverage(fz, 0.9, 2.3, fp) *
+  const double fu = wrap(u + 1000.0 * cell, cell);
+  const double fz = wrap(z, 3.1);
+  const Footprint f(fp);
+  const float window = band_coverage(fu, 0.7, 2.0, f) * band_coverage(fz, 0.9, 2.3, f) *
                        (z > 0.5 && z < 2.0 * p.half.z() - 0.6 ? 1.0f : 0.0f);
-  const float frame = band_coverage(fu, 0.62, 0.7, fp) + band_coverage(fu, 2.0, 2.08, fp);
+  const float frame = band_coverage(fu, 0.62, 0.7, f) + band_coverage(fu, 2.0, 2.08, f);
   const float glass = 0.04f + 0.1f * value_noise(u, z, 1.7, p.seed + 4u);
-  c = c * (1.0f - 0.5f * std::min(1.0f, frame * band_coverage(fz, 0.9, 2.3, fp)));
+  c = c * (1.0f - 0.5f * std::min(1.0f, frame * band_coverage(fz, 0.9, 2.3, f)));
   return c * (1.0f - window) + Vector3f(glass, glass * 1.1f, glass * 1.3f) * window;
 }
 

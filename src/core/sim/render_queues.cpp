@@ -36,23 +36,25 @@ __attribute__((target_clones("avx2", "default"))) void sky_colours(int n, const 
 }
 
 /// The footprint, unit normal and haze exponent of `n` queued ground samples: a loop
-/// that vectorizes (SSE2, and AVX2 where the CPU has it: the same values), in the
-/// operations, and their order, of Eigen's norm(), normalized() and dot() on one sample.
+/// that vectorizes (SSE2, and AVX2 where the CPU has it: the same values).
 __attribute__((target_clones("avx2", "default"))) void ground_geometry(
     int n, const double* t, const double* dx, const double* dy, const double* dz, const double* gx,
     const double* gy, double pixel_angle, double haze_m, double* footprint, double* nx, double* ny, double* nz,
     double* haze_arg) {
+  const double inv_haze = -1.0 / haze_m;
   for (int i = 0; i < n; ++i) {
     const double dnorm = std::sqrt(dx[i] * dx[i] + dy[i] * dy[i] + dz[i] * dz[i]);
     const double dist = t[i] * dnorm;
     const double ax = -gx[i], ay = -gy[i];
-    const double len = std::sqrt(ax * ax + ay * ay + 1.0);
-    const double ux = ax / len, uy = ay / len, uz = 1.0 / len;
-    const double cosine = std::max(0.02, std::abs(ux * dx[i] + uy * dy[i] + uz * dz[i]) / dnorm);
+    const double uz = 1.0 / std::sqrt(ax * ax + ay * ay + 1.0);
+    const double ux = ax * uz, uy = ay * uz;
+    // The footprint's cosine and root in float (a footprint to 1e-7 of itself is plenty).
+    const float cosine =
+        std::max(0.02f, static_cast<float>(std::abs(ux * dx[i] + uy * dy[i] + uz * dz[i])) / static_cast<float>(dnorm));
     // Geometric mean of the across and along (foreshortened) footprints.
-    footprint[i] = dist * pixel_angle / std::sqrt(cosine);
+    footprint[i] = static_cast<float>(dist * pixel_angle) / std::sqrt(cosine);
     nx[i] = ux, ny[i] = uy, nz[i] = uz;
-    haze_arg[i] = -dist / haze_m;
+    haze_arg[i] = dist * inv_haze;
   }
 }
 
