@@ -37,6 +37,6 @@ void terrain_hits_along(const Terrain& terrain, const Eigen::Vector3d& o, int n,
                         double t_max, TerrainHit* out);
 
 /// Rays between exact nodes in terrain_hits_along().
-constexpr int kTerrainSpan = 16;
+constexpr int kTerrainSpan = 32;
 
 }  // namespace satloc::sim

@@ -79,8 +79,9 @@ bool hit_box(const Vector3d& o, const Vector3d& d, const Vector3d& h, double t_m
       if (std::abs(o[a]) > h[a]) return false;
       continue;
     }
-    double ta = (-h[a] - o[a]) / d[a];
-    double tb = (h[a] - o[a]) / d[a];
+    const double inv = 1.0 / d[a];  // one division for both slab planes
+    double ta = (-h[a] - o[a]) * inv;
+    double tb = (h[a] - o[a]) * inv;
     double s = -1.0;
     if (ta > tb) {
       std::swap(ta, tb);
@@ -138,7 +139,8 @@ bool hit_cylinder(const Vector3d& o, const Vector3d& d, const Vector3d& h, doubl
 
 bool hit_ellipsoid(const Vector3d& o, const Vector3d& d, const Vector3d& h, double t_min, double t_max,
                    double* t, Vector3d* n) {
-  const Vector3d os = o.cwiseQuotient(h), ds = d.cwiseQuotient(h);
+  const Vector3d inv_h = h.cwiseInverse();  // three divisions, not six
+  const Vector3d os = o.cwiseProduct(inv_h), ds = d.cwiseProduct(inv_h);
   const double a = ds.squaredNorm();
   const double b = 2.0 * os.dot(ds);
   const double c = os.squaredNorm() - 1.0;

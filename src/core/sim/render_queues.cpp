@@ -81,7 +81,7 @@ void shade_ground(const Scene& scene, const RenderSettings& settings, double pix
   q->albedo.resize(static_cast<size_t>(n));
   scene.ground_batch(n, q->x.data(), q->y.data(), q->footprint.data(), q->albedo.data());
   for (int i = 0; i < n; ++i) {
-    const float haze = static_cast<float>(1.0 - std::exp(q->haze_arg[i]));
+    const float haze = 1.0f - std::exp(static_cast<float>(q->haze_arg[i]));
     const Vector3f c = scene.shade(q->albedo[i].albedo, Vector3d(q->nx[i], q->ny[i], q->nz[i]));
     colours[q->slot[i]] = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * haze;
   }

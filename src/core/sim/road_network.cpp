@@ -127,8 +127,10 @@ void RoadNetwork::build_index() {
 RoadHit RoadNetwork::nearest(double x, double y) const {
   RoadHit hit;
   if (roads_.empty()) return hit;
-  const int cx = static_cast<int>(std::floor((x - min_.x()) / cell_));
-  const int cy = static_cast<int>(std::floor((y - min_.y()) / cell_));
+  // (cell_ is a power of two: the product by its reciprocal is the quotient.)
+  const double inv_cell = 1.0 / cell_;
+  const int cx = static_cast<int>(std::floor((x - min_.x()) * inv_cell));
+  const int cy = static_cast<int>(std::floor((y - min_.y()) * inv_cell));
   if (cx < 0 || cy < 0 || cx >= nx_ || cy >= ny_) return hit;
   // Best distance per road so that the second road (junction overlap) can be found.
   double best = 1e18;
