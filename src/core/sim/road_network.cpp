@@ -68,8 +68,8 @@ double segment_distance(double ax, double ay, double dx, double dy, double len2,
 void RoadNetwork::build_index() {
   // A segment is listed in a cell only if it can decide a query there: be the nearest
   // (its smallest edge distance over the cell is not above the largest one of the best
-  // segment for the cell), or have asphalt in the cell (a second road at a junction), and
-  // lie within reach. Over a square cell the distance to a segment is largest at a corner
+  // segment for the cell), or have asphalt in the cell where another road's segment can
+  // be the nearest (a second road at a junction), and lie within reach. Over a square cell the distance to a segment is largest at a corner
   // (it is convex) and at least the distance from the centre minus the half diagonal.
   // The margin is far above rounding: a segment left out is beaten by another at every
   // point of the cell, so queries give what the scan of all segments gives.
@@ -98,11 +98,9 @@ void RoadNetwork::build_index() {
         b = std::min(b, worst - g.half);
       }
   }
-  // Two passes: count per cell, then fill (one flat array, segments in index order).
-  cell_start_.assign(cells + 1, 0);
-  for (int pass = 0; pass < 2; ++pass) {
-    std::vector<int> fill(cell_start_.begin(), cell_start_.end() - 1);
-    if (pass == 1) cell_segments_.resize(static_cast<size_t>(cell_start_.back()));
+  // Every (segment, cell) within reach, with the segment's least edge distance over the
+  // cell and whether it can be the nearest there.
+  auto visit = [&](auto&& fn) {
     for (size_t k = 0; k < segments_.size(); ++k) {
       const Segment& g = segments_[k];
       int x0, x1, y0, y1;
@@ -114,14 +112,35 @@ void RoadNetwork::build_index() {
                                                  min_.y() + (y + 0.5) * cell_);
           const double least = std::max(0.0, centre - half_diagonal) - g.half;
           if (least > reach_ + kMargin) continue;
-          if (least > best_worst[c] + kMargin && least > kMargin) continue;
-          if (pass == 0) ++cell_start_[c + 1];
-          else cell_segments_[static_cast<size_t>(fill[c]++)] = static_cast<int>(k);
+          fn(k, c, least <= best_worst[c] + kMargin, least <= kMargin);
         }
     }
-    if (pass == 0)
-      for (size_t c = 1; c < cell_start_.size(); ++c) cell_start_[c] += cell_start_[c - 1];
-  }
+  };
+  // The road of the segments that can be the nearest in each cell (-1: none, -2: more
+  // than one road). A segment kept only for its asphalt in the cell matters as a second
+  // road, so only where a segment of another road can be the nearest: the other
+  // segments of the only road that can be nearest are never the nearest nor the second.
+  std::vector<int> nearest_road(cells, -1);
+  visit([&](size_t k, size_t c, bool can_be_nearest, bool) {
+    if (!can_be_nearest) return;
+    int& r = nearest_road[c];
+    const int road = segments_[k].road;
+    r = r == -1 || r == road ? road : -2;
+  });
+  auto listed = [&](size_t k, size_t c, bool can_be_nearest, bool asphalt) {
+    return can_be_nearest || (asphalt && nearest_road[c] != segments_[k].road);
+  };
+  // Count per cell, then fill (one flat array, segments in index order).
+  cell_start_.assign(cells + 1, 0);
+  visit([&](size_t k, size_t c, bool can_be_nearest, bool asphalt) {
+    if (listed(k, c, can_be_nearest, asphalt)) ++cell_start_[c + 1];
+  });
+  for (size_t c = 1; c < cell_start_.size(); ++c) cell_start_[c] += cell_start_[c - 1];
+  std::vector<int> fill(cell_start_.begin(), cell_start_.end() - 1);
+  cell_segments_.resize(static_cast<size_t>(cell_start_.back()));
+  visit([&](size_t k, size_t c, bool can_be_nearest, bool asphalt) {
+    if (listed(k, c, can_be_nearest, asphalt)) cell_segments_[static_cast<size_t>(fill[c]++)] = static_cast<int>(k);
+  });
 }
 
 RoadHit RoadNetwork::nearest(double x, double y) const {
