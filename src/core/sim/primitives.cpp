@@ -79,8 +79,9 @@ bool hit_box(const Vector3d& o, const Vector3d& d, const Vector3d& h, double t_m
       if (std::abs(o[a]) > h[a]) return false;
       continue;
     }
-    double ta = (-h[a] - o[a]) / d[a];
-    double tb = (h[a] - o[a]) / d[a];
+    const double inv = 1.0 / d[a];  // one division for both slab planes
+    double ta = (-h[a] - o[a]) * inv;
+    double tb = (h[a] - o[a]) * inv;
     double s = -1.0;
     if (ta > tb) {
       std::swap(ta, tb);
@@ -138,7 +139,8 @@ bool hit_cylinder(const Vector3d& o, const Vector3d& d, const Vector3d& h, doubl
 
 bool hit_ellipsoid(const Vector3d& o, const Vector3d& d, const Vector3d& h, double t_min, double t_max,
                    double* t, Vector3d* n) {
-  const Vector3d os = o.cwiseQuotient(h), ds = d.cwiseQuotient(h);
+  const Vector3d inv_h = h.cwiseInverse();  // three divisions, not six
+  const Vector3d os = o.cwiseProduct(inv_h), ds = d.cwiseProduct(inv_h);
   const double a = ds.squaredNorm();
   const double b = 2.0 * os.dot(ds);
   const double c = os.squaredNorm() - 1.0;
@@ -192,13 +194,14 @@ Vector3f facade(const Primitive& p, const Vector3d& x, const Vector3d& n, double
   const double u = std::abs(ln.x()) > std::abs(ln.y()) ? ly : lx;  // along the wall
   const double z = x.z() - (p.centre.z() - p.half.z());                 // above the wall's base
   const double cell = 2.7;
-  const double fu = std::fmod(u + 1000.0 * cell, cell);
-  const double fz = std::fmod(z, 3.1);
-  const float window = band_coverage(fu, 0.7, 2.0, fp) * band_coverage(fz, 0.9, 2.3, fp) *
+  const double fu = wrap(u + 1000.0 * cell, cell);
+  const double fz = wrap(z, 3.1);
+  const Footprint f(fp);
+  const float window = band_coverage(fu, 0.7, 2.0, f) * band_coverage(fz, 0.9, 2.3, f) *
                        (z > 0.5 && z < 2.0 * p.half.z() - 0.6 ? 1.0f : 0.0f);
-  const float frame = band_coverage(fu, 0.62, 0.7, fp) + band_coverage(fu, 2.0, 2.08, fp);
+  const float frame = band_coverage(fu, 0.62, 0.7, f) + band_coverage(fu, 2.0, 2.08, f);
   const float glass = 0.04f + 0.1f * value_noise(u, z, 1.7, p.seed + 4u);
-  c = c * (1.0f - 0.5f * std::min(1.0f, frame * band_coverage(fz, 0.9, 2.3, fp)));
+  c = c * (1.0f - 0.5f * std::min(1.0f, frame * band_coverage(fz, 0.9, 2.3, f)));
   return c * (1.0f - window) + Vector3f(glass, glass * 1.1f, glass * 1.3f) * window;
 }
 
