@@ -178,7 +178,7 @@ reacquire_vo_gain_v: 0.0       # after a step VO did not see (a blackout, a VO r
                                # until the cloud's position std dev has been under reacquire_until_sigma for
                                # reacquire_frames frames in a row: a speed memory lets the cloud that the gap spread
                                # drift to the truth, where with vo_gain_v 1 it stays on the first place the map
-                               # favours (< 0: off, vo_gain_v throughout); see the blackouts below
+                               # favours (< 0: off, vo_gain_v throughout); see the blackouts in the aids above
 reacquire_until_sigma: 1.0     # m
 reacquire_frames: 30           # frames in a row
 vo_scale_min: 0.8              # bounds of s
