@@ -55,7 +55,7 @@ TEST(PfReacquire, TheSpeedSpreadOfAGapIsKeptWhileReacquiring) {
   for (const double gain : {0.0, -1.0}) {
     Localizer loc(reacquireParams(gain));
     loc.initKnown(0.0, Pose2{}, Eigen::Matrix3d::Identity(), 10.0, N);
-    EXPECT_FALSE(loc.reacquiring());
+    EXPECT_EQ(loc.reacquiring(), gain == 0.0);  // a known start reacquires too
     loc.update(frame(2.0, 2.0, 0.0, false));
     EXPECT_NEAR(speedMoments(loc).sd, 2.0, 0.03);
     EXPECT_EQ(loc.reacquiring(), gain == 0.0);
@@ -69,29 +69,30 @@ TEST(PfReacquire, TheSpeedSpreadOfAGapIsKeptWhileReacquiring) {
 }
 
 TEST(PfReacquire, ReacquisitionEndsAfterItsFramesOfAConvergedCloud) {
-  // A cloud far under reacquire_until_sigma_m: the frame of the gap starts the reacquisition,
-  // and after reacquire_frames observed frames in a row the tracking vo_gain_v is back.
+  // A cloud far under reacquire_until_sigma_m: a known start and a gap each start the
+  // reacquisition, and after reacquire_frames observed frames in a row the tracking vo_gain_v is
+  // back.
   LocalizerParams lp = reacquireParams(0.0);
   lp.reacquire_until_sigma_m = 1000.0;
   lp.reacquire_frames = 7;
   Localizer loc(lp);
   loc.initKnown(0.0, Pose2{}, Eigen::Matrix3d::Identity() * 1e-4, 10.0, 500);
-  EXPECT_EQ(loc.filter().params().motion.vo_gain_v, 1.0);
-  loc.update(frame(1.5, 1.5, 15.0, false));
-  for (int k = 1; k <= 7; ++k) {
-    ASSERT_TRUE(loc.reacquiring()) << "frame " << k;
-    EXPECT_EQ(loc.filter().params().motion.vo_gain_v, 0.0);
-    EXPECT_EQ(loc.filter().params().motion.sigma_vo_scale, 0.0);
-    loc.update(frame(1.5 + 0.1 * k, 0.1, 1.0, true));
-  }
-  EXPECT_FALSE(loc.reacquiring());
-  EXPECT_EQ(loc.filter().params().motion.vo_gain_v, 1.0);
-  // A second gap starts it over; a re-initialization ends it.
-  loc.update(frame(3.0, 1.2, 12.0, false));
-  EXPECT_TRUE(loc.reacquiring());
-  loc.initKnown(3.1, Pose2{}, Eigen::Matrix3d::Identity(), 10.0, 500);
-  EXPECT_FALSE(loc.reacquiring());
-  EXPECT_EQ(loc.filter().params().motion.vo_gain_v, 1.0);
+  double t = 0.0;
+  const auto expectSevenFrames = [&](const char* what) {
+    for (int k = 1; k <= 7; ++k) {
+      ASSERT_TRUE(loc.reacquiring()) << what << ", frame " << k;
+      EXPECT_EQ(loc.filter().params().motion.vo_gain_v, 0.0);
+      EXPECT_EQ(loc.filter().params().motion.sigma_vo_scale, 0.0);
+      t += 0.1;
+      loc.update(frame(t, 0.1, 1.0, true));
+    }
+    EXPECT_FALSE(loc.reacquiring()) << what;
+    EXPECT_EQ(loc.filter().params().motion.vo_gain_v, 1.0) << what;
+  };
+  expectSevenFrames("after the known start");
+  t += 1.5;
+  loc.update(frame(t, 1.5, 15.0, false));
+  expectSevenFrames("after the gap");
 }
 
 TEST(PfReacquire, TheOnlineEstimateStartsOverFromTheModesAfterAGap) {

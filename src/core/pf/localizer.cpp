@@ -17,6 +17,9 @@ void Localizer::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d
   global_phase_ = false;
   global_init_ = false;
   resetTrackingModels();
+  // A known start is a cloud that must find the place, as after a gap (ci_small, a 5 m start:
+  // the online error peaked at 3.6 m at 2-3 s with the VO speed at once, 1.5 m with a speed memory).
+  reacquire_ = params_.reacquire_vo_gain_v >= 0.0;
   filter_.setParams(phaseParams());
   filter_.initKnown(stamp, mean, cov, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
@@ -103,7 +106,8 @@ void Localizer::resetTrackingModels() {
 }
 
 void Localizer::updateVoScale() {
-  if (global_phase_) return;
+  // s waits while the speed has a memory (a reacquisition): it neither starts nor ages then.
+  if (global_phase_ || reacquire_) return;
   if (scale_started_) {
     ++scale_age_;
     if (params_.sigma_vo_scale_early > 0.0) filter_.setParams(phaseParams());
