@@ -174,11 +174,12 @@ sigma_vo_scale_early: 0.003    # per nominal frame; k tracking frames after s st
                                # (this - sigma_vo_scale) exp(-k / vo_scale_early_frames): fast enough to find VO's scale
                                # error early, slow later where the map cannot tell positions along the road apart (0: off)
 vo_scale_early_frames: 200.0   # frames; the fading of sigma_vo_scale_early
-reacquire_vo_gain_v: 0.0       # after a step VO did not see (a blackout, a VO restart), tracking takes this vo_gain_v
-                               # until the cloud's position std dev has been under reacquire_until_sigma for
-                               # reacquire_frames frames in a row: a speed memory lets the cloud that the gap spread
-                               # drift to the truth, where with vo_gain_v 1 it stays on the first place the map
-                               # favours (< 0: off, vo_gain_v throughout); see the blackouts in the aids above
+reacquire_vo_gain_v: 0.0       # after a known start and after a step VO did not see (a blackout, a VO restart),
+                               # tracking takes this vo_gain_v until the cloud's position std dev has been under
+                               # reacquire_until_sigma for reacquire_frames frames in a row, and the VO scale model
+                               # waits: a speed memory lets a wide cloud drift to the truth, where with vo_gain_v 1
+                               # it stays on the first place the map favours (ci_small's 5 m start peaked at 3.6 m
+                               # at 2-3 s, 1.5 m with it; < 0: off); see the blackouts in the aids above
 reacquire_until_sigma: 1.0     # m
 reacquire_frames: 30           # frames in a row
 vo_scale_min: 0.8              # bounds of s
