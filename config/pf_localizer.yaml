@@ -68,9 +68,9 @@ global_kld: true               # KLD-sampling after the global phase, so the 50k
 #   place the map favoured (the fault suite's kill_nodelet_manager, 4.6 s without vision on demo:
 #   12-25 m off in two runs). Hence the reacquisition (reacquire_vo_gain_v 0): a speed memory until
 #   the cloud has converged again. bench/pf_blackouts.py (4.6 s cut out of the recorded inputs at
-#   each start; passed: under 3 m from 5 to 40 s after): demo 5 of 7 and paper_2km 4 of 5 with it,
-#   3 of 7 and 2 of 5 without it, 5 of 7 and 4 of 5 under the old defaults. The rest lock on a place
-#   10-13 m along the road (demo's dashed lines repeat about so), or are 3.3 m off. On urban (known
+#   each start; passed: under 3 m from 5 to 40 s after): demo 4 of 7 and paper_2km 4 of 5 with it,
+#   3 of 7 and 2 of 5 without it, 5 of 7 and 4 of 5 under the old defaults. The rest are 4.1 m off,
+#   lock on a place 8-13 m along the road (demo's dashed lines repeat about so), or are 3.5 m off. On urban (known
 #   start, blackouts at 20-120 s) 4-5 of 6 are lost under each of the three: the car turns by 70-90
 #   deg at an intersection during three of them, which dead reckoning cannot follow, and only a new
 #   global localization (lost_relocalize) would find it.
