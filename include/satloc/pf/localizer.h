@@ -60,8 +60,8 @@ struct LocalizerParams {
   /// 0: the walk is sigma_vo_scale throughout.
   double sigma_vo_scale_early = 0.0;
   double vo_scale_early_frames = 100.0;
-  /// After a step that VO did not see (a blackout, a VO restart), tracking takes this
-  /// MotionParams::vo_gain_v, until the whole cloud's position std dev has been under
+  /// After a known start and after a step that VO did not see (a blackout, a VO restart),
+  /// tracking takes this MotionParams::vo_gain_v (and the VO scale model waits), until the whole cloud's position std dev has been under
   /// reacquire_until_sigma_m for reacquire_frames frames in a row. With vo_gain_v 1 the
   /// particles' speeds all follow VO again at once, so the cloud that the gap spread along the
   /// road hardly diffuses, and it stays on the first place the map favours (demo, 4.6 s
@@ -102,7 +102,8 @@ class Localizer {
   bool initialized() const { return filter_.initialized(); }
   /// False while the VO scale model waits for a converged cloud (vo_scale_start_sigma_m).
   bool voScaleStarted() const { return scale_started_; }
-  /// True from a step VO did not see until the cloud has converged again (reacquire_vo_gain_v).
+  /// True from a known start or a step VO did not see until the cloud has converged
+  /// (reacquire_vo_gain_v).
   bool reacquiring() const { return reacquire_; }
   /// The walk of s per nominal frame in force now (sigma_vo_scale_early; 0 in the global phase
   /// and before the scale model starts).
