@@ -23,3 +23,20 @@ set_source_files_properties(${PROJECT_SOURCE_DIR}/src/core/sim/ground.cpp
   ${PROJECT_SOURCE_DIR}/src/core/sim/renderer.cpp ${PROJECT_SOURCE_DIR}/src/core/sim/render_queues.cpp
   ${PROJECT_SOURCE_DIR}/src/core/sim/primitives.cpp PROPERTIES
   COMPILE_OPTIONS "-fno-trapping-math;-fno-math-errno")
+
+# The renderer on this machine's vector units (AVX2 where the CPU has it): 9 % less CPU a
+# stereo pair on a 2-core EPYC (0.197-0.202 against 0.220-0.223 s, paper_2km, same session).
+# Two flags keep it safe. -ffp-contract=off forbids fused multiply-adds, so the images are bit
+# for bit those of a portable build (paper_2km pairs 100 and 900 hash the same). And Eigen's
+# fixed-size objects keep the 16-byte alignment of the rest of satloc_core, which shares them
+# (the simulator has no dynamic-size Eigen objects; capping EIGEN_MAX_ALIGN_BYTES instead cost
+# 25 %). Only for builds that run where they are built: -DSATLOC_NATIVE_SIM=OFF for binaries
+# that ship to other machines.
+option(SATLOC_NATIVE_SIM "Compile the simulator for the building machine's CPU (-march=native)" ON)
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-march=native SATLOC_HAVE_MARCH_NATIVE)
+if(SATLOC_NATIVE_SIM AND SATLOC_HAVE_MARCH_NATIVE)
+  file(GLOB satloc_sim_sources ${PROJECT_SOURCE_DIR}/src/core/sim/*.cpp)
+  set_property(SOURCE ${satloc_sim_sources} APPEND PROPERTY COMPILE_OPTIONS
+    -march=native -ffp-contract=off -DEIGEN_MAX_STATIC_ALIGN_BYTES=16)
+endif()

@@ -133,3 +133,42 @@ TEST(SimPrimitives, AlbedoBatchGivesTheAlbedoOfEachPoint) {
   // Textured materials vary between points (the comparison is not of constants).
   EXPECT_NE(out[0], out[1]);
 }
+
+// The renderer skips intersect() for rays that miss a sphere of bounding_radius() about the
+// centre: every hit of 100000 random rays on random solids lies within that radius, and the
+// radius is the one of the solid's farthest point (corner, rim, longest axis). The renderer's
+// intersect_from() gives what intersect() gives.
+TEST(SimPrimitives, BoundingRadiusHoldsEveryHit) {
+  using satloc::sim::Primitive;
+  using satloc::sim::Shape;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0), size(0.05, 6.0);
+  Primitive p;
+  p.half = Eigen::Vector3d(3.0, 4.0, 12.0);
+  EXPECT_DOUBLE_EQ(satloc::sim::bounding_radius(p), 13.0);
+  p.shape = Shape::kCylinder;
+  EXPECT_DOUBLE_EQ(satloc::sim::bounding_radius(p), std::hypot(3.0, 12.0));
+  p.shape = Shape::kEllipsoid;
+  EXPECT_DOUBLE_EQ(satloc::sim::bounding_radius(p), 12.0);
+  int hits = 0;
+  for (int i = 0; i < 100000; ++i) {
+    p.shape = static_cast<Shape>(i % 3);
+    p.centre = Eigen::Vector3d(10 * unit(rng), 10 * unit(rng), 3 * unit(rng));
+    p.half = Eigen::Vector3d(size(rng), size(rng), size(rng));
+    if (p.shape != Shape::kBox) p.half.y() = p.half.x();
+    p.set_yaw(M_PI * unit(rng));
+    const Eigen::Vector3d o(40 * unit(rng), 40 * unit(rng), 5 * unit(rng));
+    const Eigen::Vector3d d = p.centre + 8 * Eigen::Vector3d(unit(rng), unit(rng), unit(rng)) - o;
+    double t = 0.0, t_from = 0.0;
+    Eigen::Vector3d n(0, 0, 0), n_from(0, 0, 0);
+    const bool hit = satloc::sim::intersect(p, o, d, 1e-3, 1e9, &t, &n);
+    // The renderer's form, from the origin in the solid's frame: the same bits.
+    ASSERT_EQ(satloc::sim::intersect_from(p, satloc::sim::local_point(p, o), d, 1e-3, 1e9, &t_from, &n_from), hit);
+    if (!hit) continue;
+    ASSERT_EQ(t_from, t);
+    ASSERT_EQ(n_from, n);
+    ++hits;
+    ASSERT_LE(((o + t * d) - p.centre).norm(), satloc::sim::bounding_radius(p) * (1.0 + 1e-9)) << i;
+  }
+  EXPECT_GT(hits, 10000);  // (18572)
+}

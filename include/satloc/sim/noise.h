@@ -166,6 +166,8 @@ inline float band_coverage(double p, double a, double b, double footprint) {
 struct Footprint {
   double size, inverse;
   explicit Footprint(double s) : size(s), inverse(1.0 / s) {}
+  /// With the reciprocal `inverse_s` = 1 / s already known (computed in a vector loop).
+  Footprint(double s, double inverse_s) : size(s), inverse(inverse_s) {}
 };
 
 /// band_coverage() with the footprint's reciprocal.
@@ -180,6 +182,11 @@ inline float band_coverage(double p, double a, double b, const Footprint& f) {
 /// for |x / m| < 2^63.
 inline double wrap(double x, double m) {
   return x - static_cast<double>(static_cast<int64_t>(x * (1.0 / m))) * m;
+}
+
+/// wrap(x, m) with the reciprocal `inverse_m` = 1 / m given (the same value, no division).
+inline double wrap(double x, double m, double inverse_m) {
+  return x - static_cast<double>(static_cast<int64_t>(x * inverse_m)) * m;
 }
 
 /// Thin dark crack lines where ridged noise crosses zero; returns the darkening in [0, 1].

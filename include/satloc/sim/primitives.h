@@ -55,8 +55,21 @@ std::vector<Primitive> primitives_from_rows(const double* rows, int count);
 bool intersect(const Primitive& p, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t_min,
                double t_max, double* t, Eigen::Vector3d* normal);
 
+/// The point `x` in the solid's own frame (centre at 0, axes along the yawed box).
+Eigen::Vector3d local_point(const Primitive& p, const Eigen::Vector3d& x);
+
+/// intersect() of the ray whose origin in the solid's frame is `local_origin`
+/// (local_point() of the origin): the same result, for rays that share their origin
+/// (a view's), whose local origin is found once per solid.
+bool intersect_from(const Primitive& p, const Eigen::Vector3d& local_origin, const Eigen::Vector3d& d,
+                    double t_min, double t_max, double* t, Eigen::Vector3d* normal);
+
 /// Largest horizontal distance of the solid from its centre (for culling and indexing).
 double horizontal_radius(const Primitive& p);
+
+/// Radius of the smallest sphere about the centre that holds the solid (a ray that
+/// misses the sphere misses the solid).
+double bounding_radius(const Primitive& p);
 
 /// Albedo (linear RGB) of the solid's surface point `x` with normal `n`, filtered to a
 /// pixel footprint of `footprint` metres.

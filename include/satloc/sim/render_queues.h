@@ -17,6 +17,9 @@ using Eigen::Vector3f;
 
 /// Object samples of an image row waiting for their albedo (primitive_albedo_batch() of
 /// the row at once), then shaded.
+///
+/// The queues' arrays keep the row's sample count and are written by index (no push_back
+/// per array and sample in trace()).
 struct ObjectQueue {
   std::vector<const Primitive*> prim;
   std::vector<Vector3d> x, normal;
@@ -24,7 +27,18 @@ struct ObjectQueue {
   std::vector<float> haze;
   std::vector<int> slot;
   std::vector<Vector3f> albedo;
-  void clear() { prim.clear(), x.clear(), normal.clear(), footprint.clear(), haze.clear(), slot.clear(); }
+  int n = 0;  ///< queued samples
+  /// Empties the queue, with room for `samples`.
+  void reset(size_t samples) {
+    n = 0;
+    if (slot.size() >= samples) return;
+    prim.resize(samples), x.resize(samples), normal.resize(samples), footprint.resize(samples);
+    haze.resize(samples), slot.resize(samples);
+  }
+  void add(const Primitive* p, const Vector3d& px, const Vector3d& pn, double fp, float h, int s) {
+    prim[n] = p, x[n] = px, normal[n] = pn, footprint[n] = fp, haze[n] = h, slot[n] = s;
+    ++n;
+  }
 };
 
 /// Sky samples of an image row waiting for their colour (sky_colours() of the row at once).
@@ -32,7 +46,16 @@ struct SkyQueue {
   std::vector<double> dx, dy, dz;
   std::vector<int> slot;
   std::vector<float> rgb;
-  void clear() { dx.clear(), dy.clear(), dz.clear(), slot.clear(); }
+  int n = 0;  ///< queued samples
+  /// Empties the queue, with room for `samples`.
+  void reset(size_t samples) {
+    n = 0;
+    if (slot.size() < samples) dx.resize(samples), dy.resize(samples), dz.resize(samples), slot.resize(samples);
+  }
+  void add(const Vector3d& d, int s) {
+    dx[n] = d.x(), dy[n] = d.y(), dz[n] = d.z(), slot[n] = s;
+    ++n;
+  }
 };
 
 /// The ground samples of an image row waiting for their colour: their footprint, normal
@@ -45,9 +68,18 @@ struct GroundQueue {
   // Computed by shade_ground().
   std::vector<double> footprint, nx, ny, nz, haze_arg;
   std::vector<SurfaceSample> albedo;
-  void clear() {
-    for (auto* v : {&x, &y, &t, &dx, &dy, &dz, &gx, &gy}) v->clear();
-    slot.clear();
+  int n = 0;  ///< queued samples
+  /// Empties the queue, with room for `samples`.
+  void reset(size_t samples) {
+    n = 0;
+    if (slot.size() >= samples) return;
+    for (auto* v : {&x, &y, &t, &dx, &dy, &dz, &gx, &gy}) v->resize(samples);
+    slot.resize(samples);
+  }
+  void add(const Vector3d& p, double pt, const Vector3d& d, const Eigen::Vector2d& g, int s) {
+    x[n] = p.x(), y[n] = p.y(), t[n] = pt, dx[n] = d.x(), dy[n] = d.y(), dz[n] = d.z();
+    gx[n] = g.x(), gy[n] = g.y(), slot[n] = s;
+    ++n;
   }
 };
 

@@ -5,6 +5,7 @@
 /// satellite image and the road mask.
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <opencv2/core.hpp>
@@ -63,7 +64,12 @@ class Scene {
 
   /// Lit colour of a surface of `albedo` and unit normal `n`: sun plus sky light, the sky
   /// term weaker on faces turned away from the zenith.
-  Eigen::Vector3f shade(const Eigen::Vector3f& albedo, const Eigen::Vector3d& n) const;
+  /// (Inline: the renderer calls it for every sample.)
+  Eigen::Vector3f shade(const Eigen::Vector3f& albedo, const Eigen::Vector3d& n) const {
+    const double direct = std::max(0.0, n.dot(sun_));
+    const double sky = 0.42 * (0.75 + 0.25 * n.z());
+    return albedo * static_cast<float>(sky + 0.78 * direct);
+  }
 
   /// Indices of static primitives whose horizontal footprint may touch the square of
   /// half side `r` around (x, y).

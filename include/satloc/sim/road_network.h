@@ -61,6 +61,10 @@ class RoadNetwork {
   const std::vector<Road>& roads() const { return roads_; }
   /// Arc length of each road.
   double length(int road) const { return cum_[road].back(); }
+  /// Width of one lane of a road (width / lanes, at least one lane) and its reciprocal,
+  /// computed once: the road texture needs both at every asphalt sample.
+  double lane_width(int road) const { return lanes_[road].width; }
+  double inverse_lane_width(int road) const { return lanes_[road].inverse; }
 
  private:
   /// A centre-line segment with what a query needs, stored contiguously.
@@ -79,7 +83,12 @@ class RoadNetwork {
 
   std::vector<Road> roads_;
   std::vector<std::vector<double>> cum_;  ///< cumulative arc length per road point
+  struct Lane {
+    double width, inverse;
+  };
+  std::vector<Lane> lanes_;  ///< per road
   double cell_ = 1.0;  ///< index cell side, metres
+  double inv_cell_ = 1.0;  ///< 1 / cell_ (a division at the head of every query otherwise)
   double reach_;
   Eigen::Vector2d min_;
   int nx_ = 0, ny_ = 0;

@@ -115,9 +115,17 @@ struct AsphaltNoise {
   float crack = 0.f;       ///< crack darkening there
 };
 
+/// Whether the cracks show at a point of the asphalt (its crack zone noise).
+SATLOC_SIM_INLINE bool crack_zone_shows(float crack_zone) { return crack_zone > 0.55f; }
+
+/// The crack darkening of the asphalt, where crack_zone_shows().
+SATLOC_SIM_INLINE float asphalt_cracks(double x, double y, double fp, uint32_t s) {
+  return cracks(x, y, 1.8, 0.012, fp, s + 18u);
+}
+
 /// Asphalt noise: tone patches, fine grain, light and dark grit, cracks. Grit and cracks
 /// are what gives FAST/ORB corners on an unmarked road. `s` is the world seed ^ the road's.
-SATLOC_SIM_INLINE AsphaltNoise asphalt_noise(double x, double y, double fp, uint32_t s) {
+SATLOC_SIM_INLINE AsphaltNoise asphalt_noise_uncracked(double x, double y, double fp, uint32_t s) {
   AsphaltNoise a;
   float tone = 0.085f * (1.0f + 0.5f * fbm(x, y, 6.0, 2, fp, s + 11u));
   tone *= 1.0f + 0.8f * fbm(x, y, 0.16, 4, fp, s + 12u);
@@ -128,12 +136,20 @@ SATLOC_SIM_INLINE AsphaltNoise asphalt_noise(double x, double y, double fp, uint
   const float stones = speckles(x + 0.011, y - 0.007, 0.05, 0.25, fp, s + 14u, &bright2);
   a.tone = tone * (1.0f + stones * (2.2f * bright2 - 0.9f));
   a.crack_zone = value_noise(x, y, 9.0, s + 17u);
-  a.crack = cracks(x, y, 1.8, 0.012, fp, s + 18u);
+  return a;
+}
+
+/// The whole asphalt noise (crack 0 where the cracks do not show).
+SATLOC_SIM_INLINE AsphaltNoise asphalt_noise(double x, double y, double fp, uint32_t s) {
+  AsphaltNoise a = asphalt_noise_uncracked(x, y, fp, s);
+  a.crack = crack_zone_shows(a.crack_zone) ? asphalt_cracks(x, y, fp, s) : 0.0f;
   return a;
 }
 
 /// Asphalt colour from its noise: repair patches, cracks and tyre polish added.
-Vec3 asphalt(const Road& road, const RoadHit& hit, const AsphaltNoise& noise, const Footprint& fp, uint32_t seed) {
+Vec3 asphalt(const RoadNetwork& roads, const RoadHit& hit, const AsphaltNoise& noise, const Footprint& fp,
+             uint32_t seed) {
+  const Road& road = roads.roads()[hit.road];
   const uint32_t s = seed ^ road.seed;
   float tone = noise.tone;
   // Repair patches: rectangles in road coordinates (darker, fresher asphalt).
@@ -145,10 +161,11 @@ Vec3 asphalt(const Road& road, const RoadHit& hit, const AsphaltNoise& noise, co
     const float cover = band_coverage(u, 1.0, 4.5, fp) * band_coverage(hit.offset, lo, lo + 2.2, fp);
     tone *= 1.0f - 0.35f * cover;
   }
-  if (noise.crack_zone > 0.55f) tone *= 1.0f - 0.7f * noise.crack;
+  if (crack_zone_shows(noise.crack_zone)) tone *= 1.0f - 0.7f * noise.crack;
   // Tyre polish: slightly lighter bands where wheels run, 0.8 m either side of lane centres.
-  const double lane_w = road.width / std::max(1, road.lanes);
-  const double in_lane = wrap(hit.offset + 0.5 * road.width + 100.0 * lane_w, lane_w) - 0.5 * lane_w;
+  const double lane_w = roads.lane_width(hit.road);
+  const double in_lane =
+      wrap(hit.offset + 0.5 * road.width + 100.0 * lane_w, lane_w, roads.inverse_lane_width(hit.road)) - 0.5 * lane_w;
   const float polish = band_coverage(std::abs(in_lane), 0.55, 1.05, fp);
   tone *= 1.0f + 0.12f * polish;
   return Vec3(tone, tone, tone * 1.04f);
@@ -167,8 +184,10 @@ float lane_arrow(double from_stop, double across, const Footprint& fp) {
 }
 
 /// Lane paint coverage in [0, 1]; sets `yellow` for a centre line of a two-way road.
-float paint(const Road& road, double length, const RoadHit& hit, double x, double y, const Footprint& fp, uint32_t seed,
+float paint(const RoadNetwork& roads, const RoadHit& hit, double x, double y, const Footprint& fp, uint32_t seed,
             bool* yellow) {
+  const Road& road = roads.roads()[hit.road];
+  const double length = roads.length(hit.road);
   const double half = 0.5 * road.width;
   const double d = hit.offset;
   float cover = 0.f;
@@ -177,7 +196,7 @@ float paint(const Road& road, double length, const RoadHit& hit, double x, doubl
     cover = std::max(cover, band_coverage(d, half - 0.35, half - 0.23, fp));
     cover = std::max(cover, band_coverage(d, -half + 0.23, -half + 0.35, fp));
   }
-  const double lane_w = road.width / std::max(1, road.lanes);
+  const double lane_w = roads.lane_width(hit.road);
   for (int k = 1; k < road.lanes; ++k) {
     const double pos = -half + k * lane_w;
     const bool centre = (2 * k == road.lanes);
@@ -206,7 +225,8 @@ float paint(const Road& road, double length, const RoadHit& hit, double x, doubl
       if (arriving > 0.0) cover = std::max(cover, band_coverage(from_end, 4.6, 5.0, fp));
     } else if (arriving > 0.0 && road.lanes % 2 == 0) {
       // Lanes of the arriving half start at the centre line when the lane count is even.
-      cover = std::max(cover, lane_arrow(from_end, wrap(arriving, lane_w) - 0.5 * lane_w, fp));
+      const double across = wrap(arriving, lane_w, roads.inverse_lane_width(hit.road)) - 0.5 * lane_w;
+      cover = std::max(cover, lane_arrow(from_end, across, fp));
     }
   }
   if (cover <= 0.0f) return 0.0f;  // most road pixels: skip the wear noise
@@ -276,22 +296,21 @@ uint32_t asphalt_seed(const RoadNetwork& roads, const RoadHit& hit, uint32_t see
 /// The albedo from the textures of the point: the layout of asphalt, paint, curb,
 /// sidewalk, shoulder and grass across the road.
 SurfaceSample compose(const RoadNetwork& roads, const RoadHit& hit, const Textures& tex, double x, double y,
-                      double footprint_m, uint32_t seed) {
+                      const Footprint& footprint, uint32_t seed) {
   SurfaceSample out;
   if (hit.road < 0) {
     out.albedo = tex.grass;
     return out;
   }
-  const Footprint footprint(footprint_m);
   const Road& road = roads.roads()[hit.road];
   const double half = 0.5 * road.width;
   const double beyond = hit.distance - half;  // metres beyond the asphalt edge
   if (beyond < 0.0) {
     out.label = kLabelRoad;
-    Vec3 c = asphalt(road, hit, tex.asphalt, footprint, seed);
+    Vec3 c = asphalt(roads, hit, tex.asphalt, footprint, seed);
     if (hit.second_road < 0) {  // no paint where two roads overlap (junctions)
       bool yellow = false;
-      const float p = paint(road, roads.length(hit.road), hit, x, y, footprint, seed, &yellow);
+      const float p = paint(roads, hit, x, y, footprint, seed, &yellow);
       const Vec3 colour = yellow ? Vec3(0.62f, 0.45f, 0.08f) : Vec3(0.68f, 0.68f, 0.66f);
       c = mix(c, colour, p);
     }
@@ -313,7 +332,7 @@ SurfaceSample compose(const RoadNetwork& roads, const RoadHit& hit, const Textur
     // Ragged asphalt edge blending into the gravel.
     const float ragged = value_noise(x, y, 0.25, seed + 71u);
     const float t = std::clamp(static_cast<float>(beyond / 0.25) - ragged, 0.f, 1.f);
-    out.albedo = mix(asphalt(road, hit, tex.asphalt, footprint, seed) * 0.9f, tex.gravel, t);
+    out.albedo = mix(asphalt(roads, hit, tex.asphalt, footprint, seed) * 0.9f, tex.gravel, t);
     return out;
   }
   const float t = std::clamp(static_cast<float>((beyond - road.shoulder_m) / 0.8), 0.f, 1.f);
@@ -326,15 +345,24 @@ SurfaceSample compose(const RoadNetwork& roads, const RoadHit& hit, const Textur
 // operations in the same order), so the build stays portable.
 #define SATLOC_SIM_CLONES __attribute__((target_clones("avx2", "default")))
 
+/// The points of a texture, written by index into arrays kept at the row's size (no
+/// push_back per array and point).
 struct Points {
   std::vector<int> index;
   std::vector<double> x, y, fp;
   std::vector<uint32_t> seed;
-  void clear() { index.clear(), x.clear(), y.clear(), fp.clear(), seed.clear(); }
-  void add(int i, double px, double py, double pf, uint32_t s) {
-    index.push_back(i), x.push_back(px), y.push_back(py), fp.push_back(pf), seed.push_back(s);
+  int n = 0;
+  /// Empties the list, with room for `count` points.
+  void reset(int count) {
+    n = 0;
+    const auto c = static_cast<size_t>(count);
+    if (index.size() < c) index.resize(c), x.resize(c), y.resize(c), fp.resize(c), seed.resize(c);
   }
-  int size() const { return static_cast<int>(index.size()); }
+  void add(int i, double px, double py, double pf, uint32_t s) {
+    index[n] = i, x[n] = px, y[n] = py, fp[n] = pf, seed[n] = s;
+    ++n;
+  }
+  int size() const { return n; }
 };
 
 SATLOC_SIM_CLONES void grass_kernel(int n, const double* x, const double* y, const double* fp, uint32_t seed,
@@ -361,12 +389,19 @@ SATLOC_SIM_CLONES void concrete_kernel(int n, const double* x, const double* y, 
   }
 }
 
+/// asphalt_noise() of `n` points without the cracks (crack = 0): asphalt_crack_kernel()
+/// adds them where they show (crack_zone_shows()), in a loop over those points only.
 SATLOC_SIM_CLONES void asphalt_kernel(int n, const double* x, const double* y, const double* fp,
                                       const uint32_t* seed, float* out) {
   for (int i = 0; i < n; ++i) {
-    const AsphaltNoise a = asphalt_noise(x[i], y[i], fp[i], seed[i]);
-    out[3 * i] = a.tone, out[3 * i + 1] = a.crack_zone, out[3 * i + 2] = a.crack;
+    const AsphaltNoise a = asphalt_noise_uncracked(x[i], y[i], fp[i], seed[i]);
+    out[3 * i] = a.tone, out[3 * i + 1] = a.crack_zone, out[3 * i + 2] = 0.0f;
   }
+}
+
+SATLOC_SIM_CLONES void asphalt_crack_kernel(int n, const double* x, const double* y, const double* fp,
+                                            const uint32_t* seed, float* out) {
+  for (int i = 0; i < n; ++i) out[i] = asphalt_cracks(x[i], y[i], fp[i], seed[i]);
 }
 
 }  // namespace
@@ -379,7 +414,7 @@ SurfaceSample ground_albedo(const RoadNetwork& roads, double x, double y, double
   if (need & kGravel) tex.gravel = gravel(x, y, footprint, seed);
   if (need & kConcrete) tex.concrete = concrete_noise(x, y, footprint, seed);
   if (need & kAsphalt) tex.asphalt = asphalt_noise(x, y, footprint, asphalt_seed(roads, hit, seed));
-  return compose(roads, hit, tex, x, y, footprint, seed);
+  return compose(roads, hit, tex, x, y, Footprint(footprint), seed);
 }
 
 void ground_albedo_batch(const RoadNetwork& roads, int n, const double* x, const double* y, const double* footprint,
@@ -390,8 +425,9 @@ void ground_albedo_batch(const RoadNetwork& roads, int n, const double* x, const
   struct Buffers {
     std::vector<RoadHit> hits;
     std::vector<Textures> tex;
-    Points grass_pts, gravel_pts, concrete_pts, asphalt_pts;
+    Points grass_pts, gravel_pts, concrete_pts, asphalt_pts, cracked_pts;
     std::vector<float> values;
+    std::vector<double> inverse_fp;
   };
   thread_local std::unique_ptr<Buffers> thread_buffers;
   if (!thread_buffers) thread_buffers = std::make_unique<Buffers>();
@@ -403,7 +439,7 @@ void ground_albedo_batch(const RoadNetwork& roads, int n, const double* x, const
   std::vector<float>& values = b.values;
   hits.resize(static_cast<size_t>(n));
   tex.resize(static_cast<size_t>(n));
-  for (Points* p : {&grass_pts, &gravel_pts, &concrete_pts, &asphalt_pts}) p->clear();
+  for (Points* p : {&grass_pts, &gravel_pts, &concrete_pts, &asphalt_pts}) p->reset(n);
   for (int i = 0; i < n; ++i) {
     hits[i] = roads.nearest(x[i], y[i]);
     const uint8_t need = textures_needed(roads, hits[i]);
@@ -427,7 +463,21 @@ void ground_albedo_batch(const RoadNetwork& roads, int n, const double* x, const
   run(asphalt_pts,
       [&](const Points& p) { asphalt_kernel(p.size(), p.x.data(), p.y.data(), p.fp.data(), p.seed.data(), values.data()); },
       [](Textures* t, const float* v) { t->asphalt = AsphaltNoise{v[0], v[1], v[2]}; });
-  for (int i = 0; i < n; ++i) out[i] = compose(roads, hits[i], tex[i], x[i], y[i], footprint[i], seed);
+  Points& cracked = b.cracked_pts;
+  cracked.reset(asphalt_pts.size());
+  for (int k = 0; k < asphalt_pts.size(); ++k)
+    if (crack_zone_shows(values[3 * static_cast<size_t>(k) + 1]))
+      cracked.add(asphalt_pts.index[k], asphalt_pts.x[k], asphalt_pts.y[k], asphalt_pts.fp[k], asphalt_pts.seed[k]);
+  values.resize(static_cast<size_t>(cracked.size()));
+  asphalt_crack_kernel(cracked.size(), cracked.x.data(), cracked.y.data(), cracked.fp.data(), cracked.seed.data(),
+                       values.data());
+  for (int k = 0; k < cracked.size(); ++k) tex[cracked.index[k]].asphalt.crack = values[k];
+  // The footprints' reciprocals in a loop that vectorizes (the quotients of Footprint's).
+  b.inverse_fp.resize(static_cast<size_t>(n));
+  double* inverse = b.inverse_fp.data();
+  for (int i = 0; i < n; ++i) inverse[i] = 1.0 / footprint[i];
+  for (int i = 0; i < n; ++i)
+    out[i] = compose(roads, hits[i], tex[i], x[i], y[i], Footprint(footprint[i], inverse[i]), seed);
 }
 
 }  // namespace satloc::sim

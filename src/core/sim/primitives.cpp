@@ -54,15 +54,17 @@ double horizontal_radius(const Primitive& p) {
   return std::max(p.half.x(), p.half.y());
 }
 
-namespace {
-
-/// Ray into the solid's local frame (centre at 0, axes along the yawed box).
-void to_local(const Primitive& p, const Vector3d& o, const Vector3d& d, Vector3d* lo, Vector3d* ld) {
-  const double c = p.cos_yaw, s = p.sin_yaw;
-  const Vector3d r = o - p.centre;
-  *lo = Vector3d(c * r.x() + s * r.y(), -s * r.x() + c * r.y(), r.z());
-  *ld = Vector3d(c * d.x() + s * d.y(), -s * d.x() + c * d.y(), d.z());
+double bounding_radius(const Primitive& p) {
+  const Vector3d& h = p.half;
+  switch (p.shape) {
+    case Shape::kBox: return h.norm();
+    case Shape::kCylinder: return std::hypot(h.x(), h.z());
+    case Shape::kEllipsoid: return h.maxCoeff();
+  }
+  return h.norm();
 }
+
+namespace {
 
 Vector3d to_world_dir(const Primitive& p, const Vector3d& n) {
   const double c = p.cos_yaw, s = p.sin_yaw;
@@ -207,10 +209,23 @@ Vector3f facade(const Primitive& p, const Vector3d& x, const Vector3d& n, double
 
 }  // namespace
 
+Vector3d local_point(const Primitive& p, const Vector3d& x) {
+  const double c = p.cos_yaw, s = p.sin_yaw;
+  const Vector3d r = x - p.centre;
+  return Vector3d(c * r.x() + s * r.y(), -s * r.x() + c * r.y(), r.z());
+}
+
 bool intersect(const Primitive& p, const Vector3d& o, const Vector3d& d, double t_min, double t_max, double* t,
                Vector3d* normal) {
-  Vector3d lo, ld, ln;
-  to_local(p, o, d, &lo, &ld);
+  return intersect_from(p, local_point(p, o), d, t_min, t_max, t, normal);
+}
+
+bool intersect_from(const Primitive& p, const Vector3d& lo, const Vector3d& d, double t_min, double t_max, double* t,
+                    Vector3d* normal) {
+  // The direction turned into the solid's frame (as local_point() turns a point, without the shift).
+  const double c = p.cos_yaw, s = p.sin_yaw;
+  const Vector3d ld(c * d.x() + s * d.y(), -s * d.x() + c * d.y(), d.z());
+  Vector3d ln;
   bool hit = false;
   switch (p.shape) {
     case Shape::kBox: hit = hit_box(lo, ld, p.half, t_min, t_max, t, &ln); break;

@@ -36,11 +36,14 @@ __attribute__((target_clones("avx2", "default"))) void sky_colours(int n, const 
 }
 
 /// The footprint, unit normal and haze exponent of `n` queued ground samples: a loop
-/// that vectorizes (SSE2, and AVX2 where the CPU has it: the same values).
+/// that vectorizes (SSE2, and AVX2 where the CPU has it: the same values). The arrays do
+/// not overlap (__restrict: without it, the overlap tests of its 12 arrays were more than
+/// the compiler makes, and the loop stayed scalar).
 __attribute__((target_clones("avx2", "default"))) void ground_geometry(
-    int n, const double* t, const double* dx, const double* dy, const double* dz, const double* gx,
-    const double* gy, double pixel_angle, double haze_m, double* footprint, double* nx, double* ny, double* nz,
-    double* haze_arg) {
+    int n, const double* __restrict t, const double* __restrict dx, const double* __restrict dy,
+    const double* __restrict dz, const double* __restrict gx, const double* __restrict gy, double pixel_angle,
+    double haze_m, double* __restrict footprint, double* __restrict nx, double* __restrict ny,
+    double* __restrict nz, double* __restrict haze_arg) {
   const double inv_haze = -1.0 / haze_m;
   for (int i = 0; i < n; ++i) {
     const double dnorm = std::sqrt(dx[i] * dx[i] + dy[i] * dy[i] + dz[i] * dz[i]);
@@ -62,7 +65,7 @@ __attribute__((target_clones("avx2", "default"))) void ground_geometry(
 
 /// Shades the queued object samples into `colours`.
 void shade_objects(const Scene& scene, ObjectQueue* q, Vector3f* colours) {
-  const int n = static_cast<int>(q->prim.size());
+  const int n = q->n;
   q->albedo.resize(static_cast<size_t>(n));
   primitive_albedo_batch(n, q->prim.data(), q->x.data(), q->normal.data(), q->footprint.data(), q->albedo.data());
   for (int i = 0; i < n; ++i) {
@@ -74,7 +77,7 @@ void shade_objects(const Scene& scene, ObjectQueue* q, Vector3f* colours) {
 /// Shades the queued ground samples into `colours`; returns their labels in queue->albedo.
 void shade_ground(const Scene& scene, const RenderSettings& settings, double pixel_angle, GroundQueue* q,
                   Vector3f* colours) {
-  const int n = static_cast<int>(q->x.size());
+  const int n = q->n;
   for (auto* v : {&q->footprint, &q->nx, &q->ny, &q->nz, &q->haze_arg}) v->resize(static_cast<size_t>(n));
   ground_geometry(n, q->t.data(), q->dx.data(), q->dy.data(), q->dz.data(), q->gx.data(), q->gy.data(), pixel_angle,
                   settings.haze_m, q->footprint.data(), q->nx.data(), q->ny.data(), q->nz.data(), q->haze_arg.data());
@@ -88,7 +91,7 @@ void shade_ground(const Scene& scene, const RenderSettings& settings, double pix
 }
 
 void shade_sky(const Scene& scene, SkyQueue* q, Vector3f* colours, Vector3f* sky, uint8_t* sky_known) {
-  const int n = static_cast<int>(q->slot.size());
+  const int n = q->n;
   q->rgb.resize(3 * static_cast<size_t>(n));
   sky_colours(n, q->dx.data(), q->dy.data(), q->dz.data(), scene.seed(), q->rgb.data());
   for (int i = 0; i < n; ++i) {
@@ -108,8 +111,11 @@ __attribute__((target_clones("avx2", "default"))) void expose_row(int n, const f
                                                            (h >> 24)));
     noise[i] = sigma * ((s - 510.0f) * (1.0f / 147.2f));  // sd sqrt(4 (256^2 - 1) / 12)
   }
-  for (int i = 0; i < n; ++i)
-    out[i] = static_cast<uint8_t>(std::min(std::max(gamma[index[i]] + noise[i] + 0.5f, 0.0f), 255.0f));
+  // The table lookup on its own, then the rest in loops that vectorize: as one loop it
+  // stayed scalar, with two branches per value (three quarters of this function's time).
+  for (int i = 0; i < n; ++i) noise[i] += gamma[index[i]];
+  for (int i = 0; i < n; ++i) index[i] = static_cast<int32_t>(std::min(std::max(noise[i] + 0.5f, 0.0f), 255.0f));
+  for (int i = 0; i < n; ++i) out[i] = static_cast<uint8_t>(index[i]);
 }
 
 }  // namespace satloc::sim::render_detail

@@ -22,6 +22,20 @@ namespace {
 struct Culled {
   const Primitive* p;
   int u0, u1, v0, v1;
+  /// The centre minus the camera's origin, and |that|^2 - R^2 for a radius R a little
+  /// above bounding_radius(): where it is positive (the camera outside the sphere), a
+  /// ray from the origin misses the sphere when misses_sphere() says so.
+  Vector3d oc;
+  double outside;
+  Vector3d local_origin;  ///< local_point() of the camera's origin
+
+  /// True when the ray along `d` (squared length `dd`) surely misses the solid. Exact:
+  /// the margin in R (1e-4 m) is far above the rounding of the test at 250 m.
+  bool misses_sphere(const Vector3d& d, double dd) const {
+    if (!(outside > 0.0)) return false;
+    const double along = oc.dot(d);
+    return along <= 0.0 || outside * dd > along * along;
+  }
 };
 
 struct Hit {
@@ -43,10 +57,11 @@ constexpr int kTile = 32;
 /// (slot `slot`) instead of shaded; without it, only the depth and the label are found.
 /// `sky` caches the sky colour of this sample (the same for both cameras of a stereo pair);
 /// when it is not known yet, the sample is queued in `sky_queue`.
-Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, const Vector3d& o,
-          const Vector3d& d, const TerrainHit& ground, double pixel_angle, const RenderSettings& settings,
-          bool colour, GroundQueue* queue, SkyQueue* sky_queue, ObjectQueue* object_queue, int slot,
-          const Vector3f* sky, const uint8_t* sky_known) {
+inline __attribute__((always_inline)) Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u,
+                                                const Vector3d& o, const Vector3d& d, const TerrainHit& ground,
+                                                double pixel_angle, const RenderSettings& settings, bool colour,
+                                                GroundQueue* queue, SkyQueue* sky_queue, ObjectQueue* object_queue,
+                                                int slot, const Vector3f* sky, const uint8_t* sky_known) {
   Hit hit;
   const double tg = ground.t;
   const Eigen::Vector2d& g = ground.g;
@@ -54,11 +69,12 @@ Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, 
   double best = on_ground ? tg : settings.max_range;
   const Primitive* obj = nullptr;
   Vector3d obj_n;
+  const double dd = objects.empty() ? 0.0 : d.squaredNorm();
   for (const Culled* c : objects) {
-    if (u < c->u0 || u > c->u1) continue;
+    if (u < c->u0 || u > c->u1 || c->misses_sphere(d, dd)) continue;
     double t;
     Vector3d n;
-    if (intersect(*c->p, o, d, 1e-3, best, &t, &n)) {
+    if (intersect_from(*c->p, c->local_origin, d, 1e-3, best, &t, &n)) {
       best = t;
       obj = c->p;
       obj_n = n;
@@ -69,10 +85,7 @@ Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, 
       if (*sky_known) {
         hit.colour = *sky;
       } else {
-        sky_queue->dx.push_back(d.x());
-        sky_queue->dy.push_back(d.y());
-        sky_queue->dz.push_back(d.z());
-        sky_queue->slot.push_back(slot);
+        sky_queue->add(d, slot);
         hit.sky_pending = true;
       }
     }
@@ -86,12 +99,7 @@ Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, 
     const double dist = best * d.norm();
     const float haze = static_cast<float>(1.0 - std::exp(-dist / settings.haze_m));
     const double cosine = std::max(0.05, std::abs(obj_n.dot(d)) / d.norm());
-    object_queue->prim.push_back(obj);
-    object_queue->x.push_back(x);
-    object_queue->normal.push_back(obj_n);
-    object_queue->footprint.push_back(dist * pixel_angle / std::sqrt(cosine));
-    object_queue->haze.push_back(haze);
-    object_queue->slot.push_back(slot);
+    object_queue->add(obj, x, obj_n, dist * pixel_angle / std::sqrt(cosine), haze, slot);
     hit.object_pending = true;
     return hit;
   }
@@ -99,15 +107,7 @@ Hit trace(const Scene& scene, const std::vector<const Culled*>& objects, int u, 
     hit.label = scene.roads().on_road(x.x(), x.y()) ? kLabelRoad : kLabelOther;
     return hit;
   }
-  queue->x.push_back(x.x());
-  queue->y.push_back(x.y());
-  queue->t.push_back(best);
-  queue->dx.push_back(d.x());
-  queue->dy.push_back(d.y());
-  queue->dz.push_back(d.z());
-  queue->gx.push_back(g.x());
-  queue->gy.push_back(g.y());
-  queue->slot.push_back(slot);
+  queue->add(x, best, d, g, slot);
   hit.ground_pending = true;
   return hit;
 }
@@ -152,7 +152,9 @@ std::vector<Culled> cull(const Scene& scene, const std::vector<Primitive>& dynam
         if ((za < kNear) != (zb < kNear)) extend(q[k] + (q[j] - q[k]) * ((kNear - za) / (zb - za)));
       }
     }
-    Culled c{p, 0, 0, 0, 0};
+    const double radius = bounding_radius(*p) * (1.0 + 1e-6) + 1e-4;
+    Culled c{p, 0, 0, 0, 0, p->centre - o, 0.0, local_point(*p, o)};
+    c.outside = c.oc.squaredNorm() - radius * radius;
     c.u0 = std::max(0, static_cast<int>(std::floor(umin)) - 1);
     c.u1 = std::min(cam.width - 1, static_cast<int>(std::ceil(umax)) + 1);
     c.v0 = std::max(0, static_cast<int>(std::floor(vmin)) - 1);
@@ -211,13 +213,28 @@ struct RowBuffers {
   std::vector<Vector3d> chain_dir;  ///< the rays of one sub-row's chain (supersampling)
   std::vector<TerrainHit> chain;
   std::vector<Vector3f> colours, sky;
-  std::vector<float> linear, noise;
+  std::vector<float> linear, noise, gain;
   std::vector<int32_t> index;
   std::vector<uint8_t> sky_known;
   std::vector<int> pending_label;  ///< pixels whose label is that of their queued ground sample (ss == 1)
   GroundQueue queue;
   SkyQueue sky_queue;
   ObjectQueue object_queue;
+  /// Per image column u of the camera `columns_of`: (u - cx) / fx, the x of the pixel
+  /// ray, and (u - cx)^2, for the vignetting (the same for every row: no division per pixel).
+  std::vector<double> column_x, column_r2;
+  CameraModel columns_of{0, 0, 0, 0, 0, 0};
+
+  void set_columns(const CameraModel& cam) {
+    if (cam.width == columns_of.width && cam.cx == columns_of.cx && cam.fx == columns_of.fx) return;
+    columns_of = cam;
+    column_x.resize(static_cast<size_t>(cam.width));
+    column_r2.resize(static_cast<size_t>(cam.width));
+    for (int u = 0; u < cam.width; ++u) {
+      column_x[u] = (u - cam.cx) / cam.fx;
+      column_r2[u] = (u - cam.cx) * (u - cam.cx);
+    }
+  }
 };
 
 /// Renders row v of a view. `share_sky`: the sky colours in `buf` are those of this
@@ -234,9 +251,9 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
   buf->colours.resize(samples);
   buf->sky.resize(samples);
   if (!share_sky) buf->sky_known.assign(samples, 0);
-  buf->queue.clear();
-  buf->sky_queue.clear();
-  buf->object_queue.clear();
+  buf->queue.reset(samples);
+  buf->sky_queue.reset(samples);
+  buf->object_queue.reset(samples);
   auto* rgb = view.out->rgb.ptr<uint8_t>(v);
   auto* depth = view.out->depth.ptr<float>(v);
   auto* label = view.out->label.ptr<uint8_t>(v);
@@ -271,6 +288,15 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
   for (size_t i = 0; i < pending_label.size(); ++i) label[pending_label[i]] = buf->queue.albedo[i].label;
   const SensorModel& sensor = *view.sensor;
   buf->linear.resize(3 * static_cast<size_t>(cam.width));
+  buf->set_columns(cam);
+  const double row_r2 = (v - cam.cy) * (v - cam.cy);
+  // The vignetting gains first, in a loop that vectorizes (a division per pixel).
+  buf->gain.resize(static_cast<size_t>(cam.width));
+  float* gain = buf->gain.data();
+  const double* column_r2 = buf->column_r2.data();
+  const double exposure = sensor.gain, vignetting = sensor.vignetting;
+  for (int u = 0; u < cam.width; ++u)
+    gain[u] = static_cast<float>(exposure * (1.0 - vignetting * ((column_r2[u] + row_r2) / rmax2)));
   for (int u = 0; u < cam.width; ++u) {
     Vector3f c(0, 0, 0);
     if (ss == 1) {
@@ -279,9 +305,7 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
       for (int k = 0; k < spp; ++k) c += buf->colours[u * spp + k];
       c /= static_cast<float>(spp);
     }
-    const double r2 = ((u - cam.cx) * (u - cam.cx) + (v - cam.cy) * (v - cam.cy)) / rmax2;
-    const float g = static_cast<float>(sensor.gain * (1.0 - sensor.vignetting * r2));
-    for (int ch = 0; ch < 3; ++ch) buf->linear[3 * u + ch] = c[ch] * g;
+    for (int ch = 0; ch < 3; ++ch) buf->linear[3 * u + ch] = c[ch] * gain[u];
   }
   buf->noise.resize(buf->linear.size());
   buf->index.resize(buf->linear.size());
@@ -300,12 +324,14 @@ void ground_rows(const Scene& scene, const std::vector<const ViewSetup*>& views,
   const size_t n = views.size();
   const Terrain& terrain = scene.terrain();
   buf->rays.resize(n);
+  buf->set_columns(cam);
+  const double row_y = (v - cam.cy) / cam.fy;
   for (size_t i = 0; i < n; ++i) {
     RowRays& r = buf->rays[i];
     const Eigen::Matrix3d& R = views[i]->R;
     r.centre_dir.resize(static_cast<size_t>(cam.width));
     r.centre.resize(static_cast<size_t>(cam.width));
-    for (int u = 0; u < cam.width; ++u) r.centre_dir[u] = R * Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
+    for (int u = 0; u < cam.width; ++u) r.centre_dir[u] = R * Vector3d(buf->column_x[u], row_y, 1.0);
     terrain_hits_along(terrain, views[i]->o, cam.width, r.centre_dir.data(), settings.max_range, r.centre.data());
     if (ss == 1) continue;
     r.sample_dir.resize(static_cast<size_t>(cam.width) * spp);

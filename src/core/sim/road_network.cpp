@@ -32,6 +32,8 @@ RoadNetwork::RoadNetwork(std::vector<Road> roads, double reach_m)
       cum.push_back(cum.back() + ab.norm());
     }
     cum_.push_back(std::move(cum));
+    const double lane_w = road.width / std::max(1, road.lanes);
+    lanes_.push_back({lane_w, 1.0 / lane_w});
     for (const auto& p : road.points) {
       min_ = min_.cwiseMin(p);
       max = max.cwiseMax(p);
@@ -46,6 +48,7 @@ RoadNetwork::RoadNetwork(std::vector<Road> roads, double reach_m)
   // where the network is so large that the index would pass 4 million cells.
   cell_ = 1.0;
   while ((max.x() - min_.x()) * (max.y() - min_.y()) > 4e6 * cell_ * cell_) cell_ *= 2.0;
+  inv_cell_ = 1.0 / cell_;
   nx_ = static_cast<int>(std::ceil((max.x() - min_.x()) / cell_));
   ny_ = static_cast<int>(std::ceil((max.y() - min_.y()) / cell_));
   build_index();
@@ -147,7 +150,7 @@ RoadHit RoadNetwork::nearest(double x, double y) const {
   RoadHit hit;
   if (roads_.empty()) return hit;
   // (cell_ is a power of two: the product by its reciprocal is the quotient.)
-  const double inv_cell = 1.0 / cell_;
+  const double inv_cell = inv_cell_;
   const int cx = static_cast<int>(std::floor((x - min_.x()) * inv_cell));
   const int cy = static_cast<int>(std::floor((y - min_.y()) * inv_cell));
   if (cx < 0 || cy < 0 || cx >= nx_ || cy >= ny_) return hit;

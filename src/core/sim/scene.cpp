@@ -97,10 +97,4 @@ void Scene::statics_near(double x, double y, double r, std::vector<int>* out) co
   out->erase(std::unique(out->begin(), out->end()), out->end());
 }
 
-Vector3f Scene::shade(const Vector3f& albedo, const Vector3d& n) const {
-  const double direct = std::max(0.0, n.dot(sun_));
-  const double sky = 0.42 * (0.75 + 0.25 * n.z());
-  return albedo * static_cast<float>(sky + 0.78 * direct);
-}
-
 }  // namespace satloc::sim
