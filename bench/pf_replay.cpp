@@ -198,8 +198,10 @@ int run(const ros::NodeHandle& pnh) {
     const double dt = in.stamp - rec.odometry[k - 1]->header.stamp.toSec();
     if (!(dt > 0.0)) continue;
     in.step = stepBetween(planar(*rec.odometry[k - 1]), planar(*rec.odometry[k]), dt);
-    // As the node does: a VO restart (twist covariance -1) or a gap over ~max_vo_step is unobserved.
-    if (rec.odometry[k]->twist.covariance[0] < 0.0 || dt > params.max_vo_step_s) in.step.observed = false;
+    // The node's rule (a VO restart is marked by twist covariance -1).
+    if (!pf::untrustedStep(in.step, rec.odometry[k]->twist.covariance[0] < 0.0, params.vo_limits).empty()) {
+      in.step = {dt, 0.0, 0.0, false};
+    }
     if (const auto* f = matchFeatures(rec, in.stamp, params.stamp_tolerance_s, &cursor)) in.top_view = featurePoints(*f);
     const auto start = std::chrono::steady_clock::now();
     loc.update(in);

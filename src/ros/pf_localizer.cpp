@@ -195,7 +195,7 @@ void PfLocalizer::processFrame(const Frame& frame, const nav_msgs::OccupancyGrid
   pf::FrameInput in;
   in.stamp = frame.stamp;
   in.step = stepBetween(last_frame_->odom, frame.odom, dt);
-  const std::string untrusted = untrustedStep(frame, in.step);
+  const std::string untrusted = pf::untrustedStep(in.step, frame.restart, params_.vo_limits);
   if (!untrusted.empty()) {
     ROS_WARN_THROTTLE(5.0, "pf_localizer: the VO step into %.3f is unobserved (%s): the particles move by their own "
                       "speeds", frame.stamp, untrusted.c_str());
@@ -259,27 +259,6 @@ bool PfLocalizer::reportLost(double stamp) {
     ROS_INFO("pf_localizer: re-converged at %.3f, %.1f s after it was lost", stamp, stamp - lost_monitor_.lostSince());
   }
   return false;
-}
-
-std::string PfLocalizer::untrustedStep(const Frame& frame, const pf::OdometryStep& step) const {
-  char text[160];
-  if (frame.restart) return "visual_odometry restarted";
-  if (step.dt > params_.max_vo_step_s) {
-    std::snprintf(text, sizeof text, "a gap of %.2f s, over ~max_vo_step %.1f s: visual_odometry restarted across it",
-                  step.dt, params_.max_vo_step_s);
-    return text;
-  }
-  if (std::abs(step.dd_obs) > params_.max_vo_speed_mps * step.dt) {
-    std::snprintf(text, sizeof text, "a jump of %.1f m in %.2f s, over ~max_vo_speed %.0f m/s", std::abs(step.dd_obs),
-                  step.dt, params_.max_vo_speed_mps);
-    return text;
-  }
-  if (std::abs(step.dtheta_obs) > params_.max_vo_yaw_rate * step.dt) {
-    std::snprintf(text, sizeof text, "a turn of %.2f rad in %.2f s, over ~max_vo_yaw_rate %.1f rad/s",
-                  std::abs(step.dtheta_obs), step.dt, params_.max_vo_yaw_rate);
-    return text;
-  }
-  return "";
 }
 
 void PfLocalizer::addObservations(pf::FrameInput* in, const nav_msgs::OccupancyGridConstPtr& features) {

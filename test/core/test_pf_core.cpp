@@ -75,6 +75,21 @@ TEST(PfMotion, RandomWalkKeepsTheSpeedAtGainZero) {
   EXPECT_DOUBLE_EQ(t, M_PI / 2);
 }
 
+TEST(PfMotion, UntrustedStepNamesEachLimitAndTrustsTheRest) {
+  const StepLimits limits;  // 1 s, 70 m/s, 3 rad/s
+  EXPECT_EQ(untrustedStep({0.1, 1.5, 0.02, true}, false, limits), "");
+  EXPECT_EQ(untrustedStep({0.1, 1.5, 0.02, true}, true, limits), "visual_odometry restarted");
+  EXPECT_NE(untrustedStep({1.2, 15.0, 0.0, true}, false, limits).find("~max_vo_step"), std::string::npos);
+  EXPECT_NE(untrustedStep({0.1, -7.5, 0.0, true}, false, limits).find("~max_vo_speed"), std::string::npos);
+  EXPECT_NE(untrustedStep({0.1, 1.5, -0.31, true}, false, limits).find("~max_vo_yaw_rate"), std::string::npos);
+  const double nan = std::nan("");
+  EXPECT_NE(untrustedStep({0.1, nan, 0.0, true}, false, limits).find("not finite"), std::string::npos);
+  EXPECT_NE(untrustedStep({0.1, 1.5, nan, true}, false, limits).find("not finite"), std::string::npos);
+  // Just under each limit the step is trusted: 6.99 m and 0.299 rad in 0.1 s, a gap of 1 s.
+  EXPECT_EQ(untrustedStep({0.1, 6.99, 0.299, true}, false, limits), "");
+  EXPECT_EQ(untrustedStep({1.0, 10.0, 0.0, true}, false, limits), "");
+}
+
 TEST(PfResampling, LowVarianceIsUnbiased) {
   const std::vector<double> w = {0.1, 0.25, 0.05, 0.4, 0.2, 0.0};
   const std::size_t count = 37;

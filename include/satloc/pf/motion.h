@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <random>
+#include <string>
 #include <vector>
 
 namespace satloc::pf {
@@ -105,6 +106,19 @@ inline void predictOne(double* x, double* y, double* theta, double* v, double* v
   *x += step.dt * *v * std::cos(*theta);
   *y += step.dt * *v * std::sin(*theta);
 }
+
+/// When a VO step is not to be trusted (the node's ~max_vo_step, ~max_vo_speed, ~max_vo_yaw_rate).
+struct StepLimits {
+  double max_step_s = 1.0;        ///< a step over a longer gap: VO restarted across it
+  double max_speed_mps = 70.0;    ///< a faster step is a jump
+  double max_yaw_rate = 3.0;      ///< rad/s; a step turning faster is a jump too
+};
+
+/// Why the filter should take `step` as unobserved (OdometryStep::observed false), or "" when
+/// VO saw it: VO restarted (`vo_restarted`, its twist covariance -1), a step that is not finite,
+/// a gap over the limit, or a jump in distance or yaw. One rule for pf_localizer and the replay
+/// bench (which reads recorded odometry as it is).
+std::string untrustedStep(const OdometryStep& step, bool vo_restarted, const StepLimits& limits);
 
 /// A seed for the RNG of one parallel chunk: a pure function of (seed, frame, chunk), so
 /// results do not depend on the number of threads.

@@ -48,8 +48,6 @@ class PfLocalizer {
     pf::Pose2 odom;  ///< odom -> base_link, planar
     bool restart = false;  ///< visual_odometry restarted here (twist covariance -1): no step into it
   };
-  /// Why the VO step into frame cannot be trusted ("" = it can); the step is then unobserved.
-  std::string untrustedStep(const Frame& frame, const pf::OdometryStep& step) const;
   void readParameters();
   /// dynamic_reconfigure: applies the new noise and weights, or keeps the old ones if invalid.
   void onReconfigure(PfLocalizerConfig& config, uint32_t level);

@@ -24,9 +24,7 @@ struct PfLocalizerParams {
   double transform_tolerance_s = 0.1;
   double max_vo_gap_s = 0.5;                ///< a larger gap between VO messages is reported
   double max_time_jump_back_s = 1.0;        ///< VO this much older than the last restarts the time line
-  double max_vo_speed_mps = 70.0;           ///< a VO step faster than this is a jump: unobserved
-  double max_vo_yaw_rate = 3.0;             ///< rad/s; a VO step turning faster is a jump too
-  double max_vo_step_s = 1.0;               ///< a VO step over a longer gap is unobserved (VO restarted over it)
+  pf::StepLimits vo_limits;                 ///< ~max_vo_step, ~max_vo_speed, ~max_vo_yaw_rate: unobserved steps
   double features_timeout_s = 1.0;          ///< a frame waits this long (VO time) for its top view
   double stamp_tolerance_s = 0.005;         ///< top view and VO stamps closer than this match
   double distance_max_m = 10.0;             ///< map_server's distance_max_m (I_MDT full scale)

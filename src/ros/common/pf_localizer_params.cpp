@@ -157,11 +157,12 @@ void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
   pnh.param("max_vo_gap", p->max_vo_gap_s, p->max_vo_gap_s);
   pnh.param("max_time_jump_back", p->max_time_jump_back_s, p->max_time_jump_back_s);
   require(p->max_time_jump_back_s > 0.0, "max_time_jump_back must be > 0 (s)");
-  pnh.param("max_vo_speed", p->max_vo_speed_mps, p->max_vo_speed_mps);
-  pnh.param("max_vo_yaw_rate", p->max_vo_yaw_rate, p->max_vo_yaw_rate);
-  require(p->max_vo_speed_mps > 0.0 && p->max_vo_yaw_rate > 0.0, "max_vo_speed and max_vo_yaw_rate must be > 0");
-  pnh.param("max_vo_step", p->max_vo_step_s, p->max_vo_step_s);
-  require(p->max_vo_step_s > 0.0, "max_vo_step must be > 0 (s)");
+  pnh.param("max_vo_speed", p->vo_limits.max_speed_mps, p->vo_limits.max_speed_mps);
+  pnh.param("max_vo_yaw_rate", p->vo_limits.max_yaw_rate, p->vo_limits.max_yaw_rate);
+  require(p->vo_limits.max_speed_mps > 0.0 && p->vo_limits.max_yaw_rate > 0.0,
+          "max_vo_speed and max_vo_yaw_rate must be > 0");
+  pnh.param("max_vo_step", p->vo_limits.max_step_s, p->vo_limits.max_step_s);
+  require(p->vo_limits.max_step_s > 0.0, "max_vo_step must be > 0 (s)");
   pnh.param("features_timeout", p->features_timeout_s, p->features_timeout_s);
   pnh.param("stamp_tolerance", p->stamp_tolerance_s, p->stamp_tolerance_s);
   require(p->transform_tolerance_s >= 0.0 && p->max_vo_gap_s > 0.0 && p->features_timeout_s >= 0.0 &&
