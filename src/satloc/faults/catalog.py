@@ -105,16 +105,20 @@ CASES = [
            (lambda node=node: inj.Kill(node, first=60)), message=r'%s.*(process has died|restarting)' % node,
            kills=node, nodelets=False, respawn=True, recover_s=8.0)
       for node in ('map_server', 'stereo_depth', 'visual_odometry', 'topview_builder', 'cloud_mapper')],
-    # The manager takes 4 nodelets with it, and all vision is out for 5 s (75 m at 15 m/s): on
-    # the demo drive, so that the filter has the time to find its place again.
     Case('kill_pf_localizer', 'processes', 'kill -9 pf_localizer at frame 60, respawn and resume on',
          lambda: inj.Kill('pf_localizer', first=60), message=r'pf_localizer: resumed from the pose saved',
          kills='pf_localizer', nodelets=False, respawn=True, recover_s=8.0, quick=True,
          config={'pf_localizer': {'resume': True}}),
+    # The manager takes 4 nodelets with it, and all vision is out for 4.6-5.0 s (70 m at 15 m/s,
+    # the respawn included): on the demo drive, so that the filter has the time to find its
+    # place again. Judged from 8 s, as the single kills are: 3 s after vision is back. From 5 s
+    # it would be judged 0.0-0.4 s after, on the cloud that 5 s of dead reckoning spread 10 m
+    # along the road, before the satellite factor has chosen among the places the dashed lines
+    # repeat at (under 3 m 0.5-2.2 s after vision was back, in the 2 of 3 runs that failed at 5 s).
     Case('kill_nodelet_manager', 'processes',
          'kill -9 the nodelet manager (4 nodelets) at frame 60 of demo, respawn on',
          lambda: inj.Kill('nodelet_manager', first=60), message=r'nodelet_manager.*(process has died|restarting)',
-         kills='nodelet_manager', respawn=True, recover_s=5.0, dataset='demo'),
+         kills='nodelet_manager', respawn=True, recover_s=8.0, dataset='demo'),
     # 5. Maps: the bundle breaks under the running chain, and map_server/reload is called
     *[Case('map_reload_' + kind, 'maps', 'the bundle breaks at frame 60 (%s), then map_server/reload' % what,
            (lambda kind=kind: inj.MapFault(kind, 'reload', first=60)),
