@@ -26,6 +26,29 @@ class StopRequested(Exception):
     """The run was asked to stop (Ctrl-C, SIGTERM)."""
 
 
+# The chain's own links that lockstep waits on: each subscriber must be connected before the
+# first frame goes out, as nothing is sent again.
+CHAIN_TOPICS = ('stereo/points2', 'vo/odometry', 'topview/features')
+
+
+def inbound_topics(bus_info):
+    """The topics of the connected inbound links in a node's getBusInfo rows
+    ([id, peer, direction, transport, topic, connected, ...], as roscpp and rospy give them)."""
+    return {row[4] for row in bus_info if len(row) > 5 and row[2] == 'i' and row[5]}
+
+
+def _linked_in(master, node, topic):
+    """Whether `node` has a connected inbound link on `topic`; a node that cannot be asked
+    (gone since it registered) does not hold the chain up."""
+    import xmlrpc.client
+    import rosgraph
+    try:
+        code, _, info = xmlrpc.client.ServerProxy(master.lookupNode(node)).getBusInfo('/localize')
+    except (OSError, xmlrpc.client.Error, rosgraph.MasterException):
+        return True
+    return code != 1 or topic in inbound_topics(info)
+
+
 def wait_for(condition, timeout_s, what):
     import rospy
     deadline = time.time() + timeout_s
@@ -312,7 +335,7 @@ class Playback:
         wait_for(self._stereo_taken, 60.0, 'visual_odometry and stereo_depth subscribers on %s' % ', '.join(STEREO_TOPICS))
         # The links inside the chain too: a first frame sent before topview_builder had
         # subscribed stereo/points2 was lost, and lockstep then waited in vain for its top view.
-        wait_for(self._chain_linked, 60.0, 'topview_builder on stereo/points2 and the chain\'s outputs')
+        wait_for(self._chain_linked, 60.0, 'the chain\'s links (%s) and its outputs' % ', '.join(CHAIN_TOPICS))
         time.sleep(0.5)  # registered is not yet connected: let the TCP links come up
         wait_for_map(map_timeout_s)
 
@@ -331,13 +354,22 @@ class Playback:
 
     def _chain_linked(self):
         import rosgraph
-        _, subscribers, _ = rosgraph.Master('/localize').getSystemState()
+        master = rosgraph.Master('/localize')
+        _, subscribers, _ = master.getSystemState()
         subscribers = dict(subscribers)
         # As a nodelet, topview_builder's subscription is its manager's; it subscribes before it
         # advertises topview/features, which the inbox's connection below then vouches for.
         takers = {name('topview_builder'), name('nodelet_manager')}
         linked = bool(takers & set(subscribers.get(name('stereo/points2'), [])))
-        return linked and all(box.sub.get_num_connections() >= 1 for box in self.inbox.values())
+        if not (linked and all(box.sub.get_num_connections() >= 1 for box in self.inbox.values())):
+            return False
+        # Registered is not connected. On a loaded machine lockstep once waited in vain for the
+        # second frame's pf/pose, and map -> odom never came: most likely pf_localizer was not yet
+        # connected to topview/features when the first two top views went out.
+        import rospy
+        topics = [name(t) for t in CHAIN_TOPICS]
+        return all(_linked_in(master, node, topic) for topic in topics for node in subscribers.get(topic, ())
+                   if node != rospy.get_name())
 
     def _publish(self, frame, stamp):
         if self.clock:

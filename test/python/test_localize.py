@@ -107,6 +107,17 @@ def test_lockstep_waits_for_transforms_unless_the_user_says_otherwise():
     assert localize.LOCKSTEP_PARAMS['cloud_mapper']['tf_timeout'] == 30.0  # the base is not modified
 
 
+def test_only_connected_inbound_links_count_as_linked():
+    """getBusInfo rows as roscpp gives them: a subscriber whose link is not up yet is not linked."""
+    from satloc.playback import inbound_topics
+    rows = [[1, 'http://vm:40001/', 'i', 'TCPROS', '/satloc/vo/odometry', True, 'TCPROS connection on port 5'],
+            [2, 'http://vm:40002/', 'i', 'TCPROS', '/satloc/topview/features', False, ''],
+            [3, '/satloc/cloud_mapper', 'o', 'TCPROS', '/satloc/pf/pose', True, ''],
+            [4, 'http://vm:40003/', 'i', 'TCPROS']]
+    assert inbound_topics(rows) == {'/satloc/vo/odometry'}
+    assert inbound_topics([]) == set()
+
+
 def test_frames_are_grouped_by_stamp_and_incomplete_ones_dropped():
     msgs = []
     for sec in (3, 1, 2):
