@@ -28,7 +28,8 @@ DEFAULTS = {
     'orthophoto': None,
     'orthophoto_resolution_m': 0.15,       # grid the orthophoto is resampled to for draping
     'route': {'length_m': 2000, 'speed_kph': {'mean': 48, 'min': 25, 'max': 65}, 'rate_hz': 10,
-              'stops': 0.2},               # stops: share of junctions where the car stops
+              'stops': 0.2,                # share of junctions where the car stops
+              'loops': 0},                 # revisits of roads driven before (issue 12)
     'traffic': {'moving_per_km': 8, 'parked_per_km': 15},
     'scenery': {'trees_per_km': 80, 'buildings_per_km': 10, 'poles_per_km': 20,
                 'bushes_per_km': 40, 'guard_rails': True},
@@ -37,11 +38,21 @@ DEFAULTS = {
     'camera': {'preset': 'bumblebee2'},
     'sensor': {'noise_sigma': 1.2, 'vignetting': 0.25, 'exposure_variation': 0.08,
                'supersample': 1,
+               'exposure_ms': 2.0,         # shutter time: motion blur of the drive's motion
                # plumb_bob k1 k2 p1 p2 k3 of image_raw with --raw (a 3.8 mm lens' barrel)
                'raw_distortion': [-0.28, 0.11, 0.0004, -0.0003, -0.02]},
-    'vehicle': {'lateral_wander_m': 0.15, 'pitch_noise_deg': 0.3, 'roll_noise_deg': 0.2},
+    'vehicle': {'lateral_wander_m': 0.15, 'pitch_noise_deg': 0.3, 'roll_noise_deg': 0.2,
+                # What a car can do (issue 12): the route obeys these on its ground truth.
+                'min_turn_radius_m': 5.0, 'max_yaw_rate_deg_s': 45.0, 'max_lateral_acc_mps2': 3.0,
+                'max_accel_mps2': 2.5, 'max_decel_mps2': 4.0},
+    # The sun of the drive; the satellite capture has its own (another time of day).
+    'lighting': {'sun_elevation_deg': 50.0, 'sun_azimuth_deg': 135.0, 'ambient': 0.42},
     'satellite': {'resolution_m': 0.25, 'blur_px': 1.0, 'misregistration_m': 0.5, 'jpeg_quality': 80,
-                  'appearance_shift': 0.3, 'margin_m': 60, 'patches': False},
+                  'appearance_shift': 0.3, 'margin_m': 60, 'patches': False,
+                  'sun_elevation_deg': 65.0, 'sun_azimuth_deg': 200.0,
+                  # What changed between the capture and the drive (shares, 0-1).
+                  'changes': {'markings_repainted': 0.1, 'markings_missing': 0.05, 'patches': 0.05,
+                              'parked_moved': 0.4}},
     'gps': {'enabled': False, 'rate_hz': 1, 'sigma_m': 5, 'outage_fraction': 0.0},
     'gt_disparity_every': 10,
 }
@@ -51,6 +62,15 @@ CAMERA_PRESETS = {
     # 12 cm baseline; mounted 1.7 m high, facing forward, parallel to the ground.
     'bumblebee2': {'width': 1024, 'height': 768, 'fx': 817.0, 'fy': 817.0, 'cx': 511.5, 'cy': 383.5,
                    'baseline_m': 0.12, 'height_m': 1.7, 'pitch_deg': 0.0},
+    # The KITTI rig's left grey camera (sequence 00's calibration), 1.65 m high.
+    'kitti': {'width': 1242, 'height': 375, 'fx': 718.856, 'fy': 718.856, 'cx': 607.1928, 'cy': 185.2157,
+              'baseline_m': 0.537, 'height_m': 1.65, 'pitch_deg': 0.0},
+    # A low-cost wide-angle rig (VGA, 20 cm baseline), 1.3 m high and tilted 3 deg up.
+    'wide640': {'width': 640, 'height': 480, 'fx': 400.0, 'fy': 400.0, 'cx': 319.5, 'cy': 239.5,
+                'baseline_m': 0.20, 'height_m': 1.3, 'pitch_deg': -3.0},
+    # An HD automotive rig, 30 cm baseline, 1.5 m high.
+    'hd720': {'width': 1280, 'height': 720, 'fx': 900.0, 'fy': 900.0, 'cx': 639.5, 'cy': 359.5,
+              'baseline_m': 0.30, 'height_m': 1.5, 'pitch_deg': 0.0},
 }
 CAMERA_KEYS = ('width', 'height', 'fx', 'fy', 'cx', 'cy', 'baseline_m', 'height_m', 'pitch_deg')
 
@@ -139,7 +159,7 @@ def resolve_camera(camera, source):
         cam[key] = float(value)
     missing = [k for k in CAMERA_KEYS if k not in cam]
     if missing:
-        raise WorldError('%s: camera needs %s (or preset: bumblebee2)' % (source, ', '.join(missing)))
+        raise WorldError('%s: camera needs %s (or a preset: %s)' % (source, ', '.join(missing), ', '.join(CAMERA_PRESETS)))
     cam['width'], cam['height'] = int(cam['width']), int(cam['height'])
     if cam['width'] < 16 or cam['height'] < 16 or cam['fx'] <= 0 or cam['fy'] <= 0 or cam['baseline_m'] <= 0:
         raise WorldError('%s: camera: width/height >= 16 and positive fx, fy, baseline_m are required' % source)
@@ -168,6 +188,19 @@ def _check_ranges(world, source):
     need(int(world['gt_disparity_every']) >= 1, 'gt_disparity_every must be >= 1')
     need(int(world['sensor']['supersample']) >= 1, 'sensor.supersample must be >= 1')
     need(isinstance(world['seed'], int), 'seed must be an integer')
+    need(0 <= world['route']['stops'] <= 1, 'route.stops must be in [0, 1]')
+    need(isinstance(world['route']['loops'], int) and world['route']['loops'] >= 0,
+         'route.loops must be a whole number >= 0')
+    need(world['sensor']['exposure_ms'] >= 0, 'sensor.exposure_ms must be >= 0')
+    veh = world['vehicle']
+    for key in ('min_turn_radius_m', 'max_yaw_rate_deg_s', 'max_lateral_acc_mps2', 'max_accel_mps2',
+                'max_decel_mps2'):
+        need(veh[key] > 0, 'vehicle.%s must be positive' % key)
+    for where, sun in (('lighting', world['lighting']), ('satellite', world['satellite'])):
+        need(0 < sun['sun_elevation_deg'] <= 90, '%s.sun_elevation_deg must be in (0, 90]' % where)
+    need(0 <= world['lighting']['ambient'] <= 2, 'lighting.ambient must be in [0, 2]')
+    for key, share in world['satellite']['changes'].items():
+        need(0 <= share <= 1, 'satellite.changes.%s must be a share in [0, 1]' % key)
 
 
 def load_world(path=None, preset=None, seed=None):

@@ -15,6 +15,7 @@ route:
   speed_kph: {mean: 48, min: 25, max: 65}   # (§10) speed profile (km/h), slower in bends
   rate_hz: 10                    # (§10) camera frame rate (Hz)
   stops: 0.2                     # share of junctions (degree >= 3) where the car stops 2-5 s
+  loops: 0                       # (issue 12) times the route comes back onto roads it drove before
 traffic: {moving_per_km: 8, parked_per_km: 15}   # (§10) cars per km of route / of road
 scenery:                         # (§10) solids per km of road, both sides
   trees_per_km: 80
@@ -24,18 +25,28 @@ scenery:                         # (§10) solids per km of road, both sides
   guard_rails: true              # rails on the outside of rural bends (radius < 250 m)
 markings: {density: 0.3}         # (§10) 0 = bare rural road, 1 = fully marked urban street
 terrain: {hill_amplitude_m: 4, hill_wavelength_m: 500}   # (§10) smooth hills (m); 0 = flat
-camera: {preset: bumblebee2}     # (§10) or {width, height, fx, fy, cx, cy (px), baseline_m,
+camera: {preset: bumblebee2}     # (§10) bumblebee2 | kitti | wide640 | hd720, or {width, height, fx, fy, cx, cy (px), baseline_m,
                                  #   height_m (above ground), pitch_deg (down positive)}
 sensor:
   noise_sigma: 1.2               # read noise (8-bit DN)
   vignetting: 0.25               # brightness loss at the corners (fraction)
   exposure_variation: 0.08       # slow exposure changes (relative standard deviation)
   supersample: 1                 # samples per pixel side (1 = analytic texture pre-filter only)
+  exposure_ms: 2.0               # (issue 12) shutter time (ms): motion blur of the car's motion
   raw_distortion: [-0.28, 0.11, 0.0004, -0.0003, -0.02]   # plumb_bob k1 k2 p1 p2 k3 for --raw
 vehicle:
   lateral_wander_m: 0.15         # standard deviation of the lane-keeping wander (m)
   pitch_noise_deg: 0.3           # suspension pitch noise (deg), plus terrain and braking
   roll_noise_deg: 0.2            # suspension roll noise (deg), plus terrain
+  min_turn_radius_m: 5.0         # (issue 12) tightest turn the car can make (m)
+  max_yaw_rate_deg_s: 45.0       # largest yaw rate of the drive (deg/s, over any 0.5 s)
+  max_lateral_acc_mps2: 3.0      # largest lateral acceleration (m/s^2, over any 0.5 s)
+  max_accel_mps2: 2.5            # largest forward acceleration (m/s^2)
+  max_decel_mps2: 4.0            # largest braking (m/s^2)
+lighting:                        # (issue 12) the sun during the drive
+  sun_elevation_deg: 50.0        # above the horizon (deg, 0-90]
+  sun_azimuth_deg: 135.0         # compass bearing of the sun (deg, clockwise from north)
+  ambient: 0.42                  # sky light on an upward face, relative to the sun's 0.78
 satellite:
   resolution_m: 0.25             # (§10) m/px of satellite.png and road.png
   blur_px: 1.0                   # (§10) Gaussian blur sigma (px)
@@ -44,5 +55,12 @@ satellite:
   appearance_shift: 0.3          # (§10) colour, brightness and contrast change (0 = none)
   margin_m: 60                   # map extent beyond the route's bounding box (m)
   patches: false                 # also write satellite_patches/ (640x640, unknown offsets)
+  sun_elevation_deg: 65.0        # (issue 12) the sun of the capture (another time of day) (deg)
+  sun_azimuth_deg: 200.0         # (issue 12) its compass bearing (deg, clockwise from north)
+  changes:                       # (issue 12) what changed between the capture and the drive (shares 0-1)
+    markings_repainted: 0.1      # markings painted elsewhere since the capture
+    markings_missing: 0.05       # markings worn away or not yet painted at the capture
+    patches: 0.05                # road resurfaced since the capture (darker or lighter asphalt)
+    parked_moved: 0.4            # parked cars gone or elsewhere at the capture
 gps: {enabled: false, rate_hz: 1, sigma_m: 5, outage_fraction: 0.0}   # (§10) gps/fix noise (m)
 gt_disparity_every: 10           # ground-truth disparity of every Nth frame
