@@ -45,11 +45,13 @@ DEFAULTS = {
                 # What a car can do (issue 12): the route obeys these on its ground truth.
                 'min_turn_radius_m': 5.0, 'max_yaw_rate_deg_s': 45.0, 'max_lateral_acc_mps2': 3.0,
                 'max_accel_mps2': 2.5, 'max_decel_mps2': 4.0},
-    # The sun of the drive; the satellite capture has its own (another time of day).
-    'lighting': {'sun_elevation_deg': 50.0, 'sun_azimuth_deg': 135.0, 'ambient': 0.42},
+    # The sun of the drive; the satellite capture has its own (another time of day). An
+    # azimuth of null is drawn from the seed (the drive's), or set 120 deg from the drive's
+    # (the capture's).
+    'lighting': {'sun_elevation_deg': 50.0, 'sun_azimuth_deg': None, 'ambient': 0.42, 'shadows': True},
     'satellite': {'resolution_m': 0.25, 'blur_px': 1.0, 'misregistration_m': 0.5, 'jpeg_quality': 80,
                   'appearance_shift': 0.3, 'margin_m': 60, 'patches': False,
-                  'sun_elevation_deg': 65.0, 'sun_azimuth_deg': 200.0,
+                  'sun_elevation_deg': 65.0, 'sun_azimuth_deg': None,
                   # What changed between the capture and the drive (shares, 0-1).
                   'changes': {'markings_repainted': 0.1, 'markings_missing': 0.05, 'patches': 0.05,
                               'parked_moved': 0.4}},
@@ -198,6 +200,9 @@ def _check_ranges(world, source):
         need(veh[key] > 0, 'vehicle.%s must be positive' % key)
     for where, sun in (('lighting', world['lighting']), ('satellite', world['satellite'])):
         need(0 < sun['sun_elevation_deg'] <= 90, '%s.sun_elevation_deg must be in (0, 90]' % where)
+        az = sun['sun_azimuth_deg']
+        need(az is None or (isinstance(az, (int, float)) and not isinstance(az, bool)),
+             '%s.sun_azimuth_deg must be a number of degrees or null, not %r' % (where, az))
     need(0 <= world['lighting']['ambient'] <= 2, 'lighting.ambient must be in [0, 2]')
     for key, share in world['satellite']['changes'].items():
         need(0 <= share <= 1, 'satellite.changes.%s must be a share in [0, 1]' % key)

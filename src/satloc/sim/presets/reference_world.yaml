@@ -45,8 +45,9 @@ vehicle:
   max_decel_mps2: 4.0            # largest braking (m/s^2)
 lighting:                        # (issue 12) the sun during the drive
   sun_elevation_deg: 50.0        # above the horizon (deg, 0-90]
-  sun_azimuth_deg: 135.0         # compass bearing of the sun (deg, clockwise from north)
+  sun_azimuth_deg: null          # compass bearing of the sun (deg, clockwise from north); null: from the seed
   ambient: 0.42                  # sky light on an upward face, relative to the sun's 0.78
+  shadows: true                  # solids cast shadows on the ground and on each other
 satellite:
   resolution_m: 0.25             # (§10) m/px of satellite.png and road.png
   blur_px: 1.0                   # (§10) Gaussian blur sigma (px)
@@ -56,7 +57,7 @@ satellite:
   margin_m: 60                   # map extent beyond the route's bounding box (m)
   patches: false                 # also write satellite_patches/ (640x640, unknown offsets)
   sun_elevation_deg: 65.0        # (issue 12) the sun of the capture (another time of day) (deg)
-  sun_azimuth_deg: 200.0         # (issue 12) its compass bearing (deg, clockwise from north)
+  sun_azimuth_deg: null          # (issue 12) its compass bearing (deg); null: 120 deg from the drive's
   changes:                       # (issue 12) what changed between the capture and the drive (shares 0-1)
     markings_repainted: 0.1      # markings painted elsewhere since the capture
     markings_missing: 0.05       # markings worn away or not yet painted at the capture
