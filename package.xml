@@ -50,6 +50,7 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-gdal</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>  <!-- the world sweep (make bench BENCH=worlds) -->
   <!-- launch files: rviz, and image_proc's nodelets for the live rectification -->
   <exec_depend>rviz</exec_depend>
   <exec_depend>image_proc</exec_depend>

@@ -17,7 +17,7 @@ debian_packages=(
   libstd-srvs-dev python3-std-srvs librosbag-dev
   python3-sensor-msgs python3-nav-msgs python3-geometry-msgs python3-stereo-msgs
   python3-std-msgs python3-diagnostic-msgs python3-rosgraph-msgs python3-tf2-msgs libtf2-msgs-dev
-  python3-numpy python3-yaml python3-matplotlib python3-tqdm python3-opencv python3-pytest
+  python3-numpy python3-yaml python3-matplotlib python3-tqdm python3-opencv python3-pytest python3-distributed
   python3-venv rviz libgl1-mesa-dri xvfb xauth imagemagick
   libgdal-dev libpng-dev python3-gdal libgeographiclib-dev libyaml-cpp-dev libosmium2-dev python3-pyosmium
   pybind11-dev libnodeletlib-dev libdiagnostic-updater-dev
