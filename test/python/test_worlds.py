@@ -117,10 +117,13 @@ def test_the_small_camera_is_the_preset_scaled_down():
 def test_a_small_drive_lasts_long_enough_to_judge():
     p = dict(draw.draw_params(3, 0), style='rural')
     p['route.speed_kph.mean'] = 72                       # 20 m/s
-    p['route.length_m'] = 2000                           # share 0: the shortest drive, 15 s
+    p['route.length_m'] = 2000                           # share 0: the shortest drive, 12 s
+    assert draw.route_length(p, small=True) == 240
+    p['route.length_m'] = 5000                           # share 1: 18 s, but at most 300 m
     assert draw.route_length(p, small=True) == 300
-    p['route.length_m'] = 5000                           # share 1: 25 s, but at most 450 m
-    assert draw.route_length(p, small=True) == 450
+    p['route.speed_kph.mean'] = 20                       # 12 s at 5.6 m/s: at least 150 m
+    p['route.length_m'] = 2000
+    assert draw.route_length(p, small=True) == 150
 
 
 @pytest.mark.parametrize('args,message', [

@@ -51,10 +51,11 @@ RANGES = {
 }
 INTEGER = {'satellite.jpeg_quality', 'route.speed_kph.min', 'route.speed_kph.mean', 'route.speed_kph.max',
            'route.length_m', 'route.loops'}
-# --small: a drive of 15-25 s (the drawn share of the range) at the drawn mean speed, so that
-# the known start's 10 s grace leaves something to judge, within 150-450 m.
-SMALL_DURATION_S = (15.0, 25.0)
-SMALL_LENGTH_M = (150, 450)
+# --small: a drive of 12-18 s (the drawn share of the range) at the drawn mean speed, within
+# 150-300 m: the known start's 10 s grace must leave something to judge even at 90 km/h (the
+# car is slower than its mean in bends and at junctions, so the drive lasts longer).
+SMALL_DURATION_S = (12.0, 18.0)
+SMALL_LENGTH_M = (150, 300)
 SMALL_CAMERA_WIDTH = 320            # px: every preset scaled to about this width with --small,
 SMALL_CAMERA_MIN_HEIGHT = 160       # but no lower than this (kitti's 1242x375 would be 97 px high)
 MAX_GRADE = 0.15                    # nominal 2 pi A / lambda of the hills (the 8 m at 400 m: 12.6 %)
@@ -104,8 +105,9 @@ def draw_params(seed, index):
         else:
             p[key] = _round(key, rng.uniform(low, high))
     # One uniform draw scales the amplitude below the grade limit of the drawn wavelength.
-    top = min(RANGES['terrain.hill_amplitude_m'][1], MAX_GRADE * p['terrain.hill_wavelength_m'] / (2 * math.pi))
-    p['terrain.hill_amplitude_m'] = round(p['terrain.hill_amplitude_m'] / RANGES['terrain.hill_amplitude_m'][1] * top, 3)
+    highest = RANGES['terrain.hill_amplitude_m'][1]
+    top = min(highest, MAX_GRADE * p['terrain.hill_wavelength_m'] / (2 * math.pi))
+    p['terrain.hill_amplitude_m'] = round(p['terrain.hill_amplitude_m'] / highest * top, 3)
     speeds = sorted(p[k] for k in ('route.speed_kph.min', 'route.speed_kph.mean', 'route.speed_kph.max'))
     p['route.speed_kph.min'], p['route.speed_kph.mean'], p['route.speed_kph.max'] = speeds
     for key in ('camera.preset', 'route.rate_hz', 'scenery.guard_rails'):

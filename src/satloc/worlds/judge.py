@@ -72,12 +72,16 @@ def _pct(values, q):
     return float(np.percentile(v, q)) if v else None
 
 
+# Not "standing out" at an end of their range: directions (circular) and the few loop counts.
+NOT_EXTREME = ('lighting.sun_azimuth_deg', 'satellite.sun_azimuth_deg', 'route.loops')
+
+
 def standout(params, ranges, top=4):
     """The drawn numeric parameters nearest an end of their range, as 'key value (low|high)'."""
     marks = []
     for key, (low, high) in ranges.items():
         value = params.get(key)
-        if value is None or isinstance(value, bool) or high <= low:
+        if key in NOT_EXTREME or value is None or isinstance(value, bool) or high <= low:
             continue
         q = (value - low) / float(high - low)
         if q <= 0.1 or q >= 0.9:
