@@ -6,7 +6,9 @@
 #   WORLDS_WORKERS=K            K worker processes of a local Dask cluster (default 1)
 #   WORLDS_SCHEDULER=tcp://H:P  a running Dask scheduler instead (its workers must see this
 #                               repository, data/ and results/ at the same paths)
-#   WORLDS_SMALL=1              the --small worlds (15-25 s drives, 320 px cameras): a check in minutes
+#   WORLDS_SMALL=1              the --small worlds (12-18 s drives, 320 px cameras): a check in minutes
+#   WORLDS_KEEP_BAGS=1          keep each drive.bag (by default removed once its world is judged: a
+#                               full-size drive is 4.7 MB a frame, a 5 km one at 20 Hz tens of GB)
 # Each world is one task; its result is results/bench/worlds/<seed>/<name>.json, written when
 # it is finished, so an interrupted sweep keeps its finished worlds and a re-run skips them.
 # The runs and their logs are in results/bench/worlds/<seed>/runs/<name>/.
@@ -24,5 +26,6 @@ args=(--seed "${WORLDS_SEED:-1}" --count "${WORLDS_COUNT:-16}" --workers "${WORL
       --data data/worlds --results results/bench)
 [ -n "${WORLDS_SCHEDULER:-}" ] && args+=(--scheduler "$WORLDS_SCHEDULER")
 [ -n "${WORLDS_SMALL:-}" ] && args+=(--small)
+[ -n "${WORLDS_KEEP_BAGS:-}" ] && args+=(--keep-bags)
 echo "bench/worlds.sh: satloc.worlds.sweep ${args[*]}"
 PYTHONPATH=$PWD/src${PYTHONPATH:+:$PYTHONPATH} exec nice -n 10 /usr/bin/python3 -m satloc.worlds.sweep "${args[@]}"

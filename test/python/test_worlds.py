@@ -245,6 +245,7 @@ def fake_command(cmd, log_path, timeout_s):
     gt = line(GT_SECONDS)
     if cmd[1].endswith('simulate'):
         write_tum(os.path.join(out, 'ground_truth.tum'), gt)
+        open(os.path.join(out, 'drive.bag'), 'w').close()
         with open(os.path.join(out, 'drive_stats.json'), 'w') as f:
             json.dump({'max_yaw_rate_deg_s': 12.5, 'max_lateral_acc_mps2': 1.25}, f)
         return 0
@@ -289,6 +290,10 @@ def test_an_interrupted_world_leaves_no_result_and_a_rerun_skips_the_done_ones(t
     with pytest.raises(runner.Interrupted):
         runner.run_world(jobs[1], run_cmd=fake_command)
     assert sweep.read_result(jobs[0]) is not None and sweep.read_result(jobs[1]) is None
+    # The judged world's bag is gone (the ground truth stays); the interrupted one's is kept for the re-run.
+    assert not os.path.exists(os.path.join(jobs[0]['dataset'], 'drive.bag'))
+    assert os.path.isfile(os.path.join(jobs[0]['dataset'], 'ground_truth.tum'))
+    assert os.path.isfile(os.path.join(jobs[1]['dataset'], 'drive.bag'))
     assert len(_calls(tmp_path)) == 5            # world_000: simulate, known, global; world_001: simulate, known
     monkeypatch.delenv('FAKE_INTERRUPT')
     log = []

@@ -6,8 +6,10 @@ A job is a plain dict (it travels to Dask workers); run_world(job) does the work
 sweep passes run_command (a subprocess), the tests a fake that writes the files the real
 commands would. The result goes to job['result'] atomically, and only when the world is
 finished, so an interrupted sweep leaves no half result and a re-run picks the world up
-again. A finished dataset (DATASET/.done) and a finished localize run (OUT/run.json not
-interrupted, with metrics.json) are kept and reused.
+again. A finished dataset (DATASET/.done and its drive.bag) and a finished localize run
+(OUT/run.json not interrupted, with metrics.json) are kept and reused. Once a world is judged
+its drive.bag and gt_disparity/ are removed unless job['keep_bags'] (disk: a full-size drive
+is 4.7 MB a frame).
 
 Each localize starts its own master on a free port (satloc.localize.run); the commands get
 an environment without ROS_MASTER_URI and SATLOC_LOCALIZE_PORT, so that no two runs of a
@@ -104,7 +106,7 @@ def ensure_dataset(job, run_cmd):
     stamp = 'simulated from %s (sha256 %s)\n' % (job['world'], job.get('world_sha256'))
     try:
         with open(done, encoding='utf-8') as f:
-            if f.read() == stamp:
+            if f.read() == stamp and os.path.isfile(os.path.join(job['dataset'], 'drive.bag')):
                 return None
     except OSError:
         pass
@@ -208,7 +210,18 @@ def run_world(job, run_cmd=run_command):
         result['vo_t_err_pct'] = vo.get('kitti_t_err_pct')
     result['timing_s']['total'] = time.time() - start
     atomic_write_text(job['result'], json.dumps(result, indent=1) + '\n')
+    if not job.get('keep_bags'):
+        drop_images(job['dataset'])
     return result
+
+
+def drop_images(dataset):
+    """Removes a judged world's drive.bag and gt_disparity/ (a 5 km drive at 20 Hz in 1024x768 is
+    tens of GB; the world YAML makes them again); the ground truth, map and stats stay."""
+    bag = os.path.join(dataset, 'drive.bag')
+    if os.path.isfile(bag):
+        os.remove(bag)
+    shutil.rmtree(os.path.join(dataset, 'gt_disparity'), ignore_errors=True)
 
 
 def make_job(index, seed, small, world, data_dir, results_dir, params, **extra):

@@ -31,7 +31,7 @@ def param_ranges(small):
     return ranges
 
 
-def plan(seed, count, small, data_root, results_root, shared=None):
+def plan(seed, count, small, data_root, results_root, shared=None, keep_bags=False):
     """Draws the worlds and returns their jobs (runner.make_job), in index order."""
     tag = '%d%s' % (seed, '-small' if small else '')
     paths = draw.draw_worlds(count, seed, os.path.join(data_root, tag, 'worlds'), small, shared)
@@ -41,7 +41,7 @@ def plan(seed, count, small, data_root, results_root, shared=None):
             sha = hashlib.sha256(f.read()).hexdigest()
         jobs.append(runner.make_job(index, seed, small, path, os.path.join(data_root, tag),
                                     os.path.join(results_root, 'worlds', tag), draw.params_of(seed, index, small),
-                                    world_sha256=sha))
+                                    world_sha256=sha, keep_bags=keep_bags))
     return jobs
 
 
@@ -127,12 +127,14 @@ def main(argv=None):
     p.add_argument('--scheduler', default=None, help='a running Dask scheduler, tcp://host:port')
     p.add_argument('--data', default='data/worlds', help='folder of the drawn worlds and their datasets')
     p.add_argument('--results', default='results/bench', help='folder of worlds.json, worlds.png, worlds/')
+    p.add_argument('--keep-bags', action='store_true', help='keep each world\'s drive.bag and gt_disparity/ '
+                   '(by default removed once the world is judged: tens of GB for a long full-size drive)')
     args = p.parse_args(argv)
     if args.count < 1 or args.workers < 1:
         p.error('--count and --workers must be at least 1')
     start = time.time()
     try:
-        jobs = plan(args.seed, args.count, args.small, args.data, args.results)
+        jobs = plan(args.seed, args.count, args.small, args.data, args.results, keep_bags=args.keep_bags)
     except (draw.DrawError, OSError) as e:
         print('worlds sweep: error: %s' % e, file=sys.stderr)
         return 2
