@@ -63,6 +63,8 @@ def test_every_drawn_value_is_within_its_range_over_200_draws():
         assert grade <= draw.MAX_GRADE + 1e-3
         cap = draw.ROUTE_CAP_M.get(p['style'], 5000)
         assert min(2000, cap / 2) - 5 <= draw.route_length(p) <= cap
+        assert draw.route_loops(p) == min(p['route.loops'], draw.LOOPS_CAP.get(p['style'], 2))
+        assert draw.route_loops(p, small=True) == 0
         small = draw.route_length(p, small=True)
         assert small <= min(cap, draw.SMALL_LENGTH_M[1])
         if p['style'] not in draw.ROUTE_CAP_M:
@@ -98,11 +100,38 @@ def test_every_drawn_file_loads_with_the_drawn_values(tmp_path, small):
             assert world['roads']['procedural']['style'] == p['style']
         from satloc.sim.config import CAMERA_PRESETS
         preset = CAMERA_PRESETS[p['camera.preset']]
+        assert world['route']['loops'] == draw.route_loops(p, small)
         if small:
             assert world['camera'] == draw.small_camera(p['camera.preset'])
-            assert world['route']['loops'] == 0
         else:
             assert world['camera'] == preset
+
+
+def _why_no_sim():
+    try:
+        from satloc.sim.native import load
+        load()
+    except ImportError as e:
+        return str(e)
+    return None
+
+
+@needs_shared
+@pytest.mark.skipif(_why_no_sim() is not None and not os.environ.get('SATLOC_STRICT_TESTS'),
+                    reason=str(_why_no_sim()))
+@pytest.mark.parametrize('style', sorted(draw.FILE_STYLES))
+def test_the_real_networks_fit_the_drawn_routes(tmp_path, style):
+    # ROUTE_CAP_M and LOOPS_CAP were measured with simulate's route search: its first three drawn
+    # worlds of each real network (seed 1), full and small, must find their route.
+    from satloc.sim.builder import World
+    indices = [i for i in range(200) if draw.draw_params(1, i)['style'] == style][:3]
+    for index in indices:
+        for small in (False, True):
+            path = tmp_path / ('%d_%d.yaml' % (index, small))
+            path.write_text(yaml.safe_dump(draw.world_doc(draw.draw_params(1, index), small, SHARED)))
+            world = World(load_world(path=str(path)))
+            driven = np.sum(np.hypot(*np.diff(np.array([T[:2, 3] for T in world.poses]), axis=0).T))
+            assert driven >= 0.9 * draw.route_length(draw.draw_params(1, index), small), (index, small)
 
 
 def test_the_small_camera_is_the_preset_scaled_down():

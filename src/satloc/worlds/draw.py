@@ -67,8 +67,10 @@ FILE_STYLES = {
     'osm_small_area': ('osm', os.path.join('osm', 'small_area.osm')),
     'geojson_vegas': ('geojson', os.path.join('spacenet_vegas_img0', 'AOI_2_Vegas_img0.geojson')),
 }
-# The longest route each real network fits (m), from simulate's route search on it.
-ROUTE_CAP_M = {'osm_west_oakland': 2000, 'osm_small_area': 180, 'geojson_vegas': 1500}
+# The longest route each real network fits (m), and the most loops (revisits) it allows, from
+# simulate's route search on it (small_area.osm: 386 m of roads, no room to come back).
+ROUTE_CAP_M = {'osm_west_oakland': 2000, 'osm_small_area': 160, 'geojson_vegas': 1500}
+LOOPS_CAP = {'osm_small_area': 0}
 CHOICES = {
     'style': PROCEDURAL_STYLES + tuple(FILE_STYLES),
     'camera.preset': ('bumblebee2', 'kitti', 'wide640', 'hd720'),
@@ -138,6 +140,12 @@ def route_length(p, small=False):
     return int(round(length / 10.0) * 10)
 
 
+def route_loops(p, small=False):
+    """The drawn loops, none with --small (a 150-300 m drive has no room to come back) and at most
+    LOOPS_CAP on a real network."""
+    return 0 if small else min(p['route.loops'], LOOPS_CAP.get(p['style'], p['route.loops']))
+
+
 def small_camera(preset):
     """The preset's intrinsics scaled to about SMALL_CAMERA_WIDTH px wide, at least
     SMALL_CAMERA_MIN_HEIGHT px high (pixel centres kept)."""
@@ -174,7 +182,7 @@ def world_doc(p, small=False, shared=None):
         'seed': p['seed'],
         'roads': _roads(p, length, shared or shared_data_dir()),
         'route': {'length_m': length, 'speed_kph': get('route.speed_kph.'), 'rate_hz': p['route.rate_hz'],
-                  'stops': p['route.stops'], 'loops': 0 if small else p['route.loops']},
+                  'stops': p['route.stops'], 'loops': route_loops(p, small)},
         'traffic': get('traffic.'),
         'scenery': dict(get('scenery.')),
         'markings': get('markings.'),
@@ -230,6 +238,5 @@ def params_of(seed, index, small=False):
     p = draw_params(seed, index)
     out = {k: p[k] for k in PARAM_KEYS}
     out['route.length_m'] = route_length(p, small)
-    if small:
-        out['route.loops'] = 0
+    out['route.loops'] = route_loops(p, small)
     return out
