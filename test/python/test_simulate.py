@@ -267,11 +267,15 @@ def test_images_are_rich_enough_for_stereo_and_vo(preset):
 
 
 REFERENCE_FRAMES = os.path.join(REPO, 'test', 'data', 'sim_reference_frames.npz')
+# The drive the reference was drawn on (before issue 24 made drives feasible, which moved
+# the poses and so the scenery and traffic drawn after them): the frame's pose, its moving
+# cars, the statics and the sun, as the drive of commit 52a6868 made them.
+REFERENCE_STATES = os.path.join(REPO, 'test', 'data', 'sim_reference_states.npz')
 
 
 @needs_sim
 @pytest.mark.parametrize('preset,frame', [('paper_2km', 700), ('ci_small', 150)])
-def test_frames_match_the_reference_of_the_renderer_before_its_speed_ups(preset, frame):
+def test_frames_match_the_reference_of_the_renderer_before_its_speed_ups(preset, frame, monkeypatch):
     """128x128 crops of the left image of a frame as the renderer drew it before the
     speed-ups of issue 3 (commit 6c818f2; near road, far road and horizon, trees and sky):
     the same images within the sensor noise (1.2 DN). Only the ground hit moved, by
@@ -282,8 +286,14 @@ def test_frames_match_the_reference_of_the_renderer_before_its_speed_ups(preset,
     from satloc.sim.builder import World
     from satloc.sim.config import load_world
     from satloc.sim.simulate import render_pair
-    ref = np.load(REFERENCE_FRAMES)
-    w = World(load_world(preset=preset))
+    from satloc.sim import scenery
+    ref, state = np.load(REFERENCE_FRAMES), np.load(REFERENCE_STATES)
+    world = load_world(preset=preset)
+    world['lighting']['sun_azimuth_deg'] = float(state[preset + '_sun_azimuth_deg'])
+    monkeypatch.setattr(scenery, 'place_statics', lambda *args: (state[preset + '_statics'], []))
+    w = World(world)
+    w.poses[frame] = state[preset + '_pose']
+    w.dynamic_rows = lambda k: state[preset + '_dynamic']
     w.exposure = np.ones(len(w.poses))
     left, _, depth, label = render_pair(w, frame)
     crops = sorted({k.rsplit('_', 1)[0] for k in ref.files if k.startswith('%s_%d_' % (preset, frame))})
@@ -619,10 +629,16 @@ def test_the_car_stops_and_accelerates_within_bounds(preset):
     print('%s: stops of %s frames, acceleration %.2f..%.2f m/s^2' % (preset, list(stops), accel.min(), accel.max()))
     # Each stop lasts the dwell (2-5 s at 10 Hz) with the car at rest, not creeping.
     assert len(stops) >= 1 and np.all((stops >= 20) & (stops <= 51))
-    # The profile's limits: 1.2 m/s^2 up, 2.0 m/s^2 down (speed_profile's a_acc, a_dec).
-    assert accel.max() <= 1.2 + 0.05 and accel.min() >= -2.0 - 0.05
-    # The speed is continuous: no jump of more than 2 m/s^2 * 0.1 s between frames.
-    assert np.max(np.abs(np.diff(w.speed))) <= 0.2 + 1e-6
+    # The profile's limits: route.PLAN_SHARE (80 %) of vehicle.max_accel_mps2 (2.5) up and of
+    # max_decel_mps2 (4) down, and it does use them (it accelerates and brakes firmly).
+    from satloc.sim.route import PLAN_SHARE
+    up = PLAN_SHARE * w.world['vehicle']['max_accel_mps2']
+    down = PLAN_SHARE * w.world['vehicle']['max_decel_mps2']
+    assert up == pytest.approx(2.0) and down == pytest.approx(3.2)
+    assert accel.max() <= up + 0.05 and accel.min() >= -down - 0.05
+    assert accel.max() > 0.8 * up and accel.min() < -0.8 * down
+    # The speed is continuous: no jump of more than 3.2 m/s^2 * 0.1 s between frames.
+    assert np.max(np.abs(np.diff(w.speed))) <= down * 0.1 + 1e-6
 
 
 # ----------------------------------------------------------------------------- more sources

@@ -74,37 +74,16 @@ class World:
 
     def _drive(self):
         w, rng = self.world, self.rng
-        urban = w['roads']['procedural']['style'] == 'urban' or w['roads']['source'] in ('osm', 'geojson')
-        length = float(w['route']['length_m'])
-        walk = route.choose_route(self.net, length, rng, urban)
-        centre, lane_w = route.route_path(self.net, walk)
-        n = min(len(centre), int(length / 0.5) + 1)
-        centre, lane_w = centre[:n], lane_w[:n]
-        s = np.arange(n) * 0.5
-        h, _ = route.heading_and_curvature(centre)
-        # Lateral wander: AR(1) noise smoothed over 20 m, so that it bends the path by
-        # a few centimetres over tens of metres as a driver does, not from step to step.
-        raw = route.smooth_noise(rng, n + 80, 1.0, 0.99)
-        wander = np.convolve(raw, np.ones(40) / 40.0, 'same')[40:40 + n]
-        sigma = w['vehicle']['lateral_wander_m']
-        wander = np.clip(wander * sigma / max(float(np.std(wander)), 1e-9), -2 * sigma, 2 * sigma)
-        off = lane_w / 2.0 + wander
-        ego = centre + np.c_[np.sin(h), -np.cos(h)] * off[:, None]   # right of the centre line
-        heading, _ = route.heading_and_curvature(ego)
-        _, curvature = route.heading_and_curvature(centre)
-        curvature = np.convolve(curvature, np.ones(11) / 11.0, 'same')
-        # Stops before some junctions along the walk.
-        stops, cum = [], 0.0
-        for k, rev in walk[:-1]:
-            cum += float(np.sum(np.hypot(*np.diff(self.net.edges[k]['points'], axis=0).T)))
-            node = self.net.edges[k]['u'] if rev else self.net.edges[k]['v']
-            if cum - 8.0 < s[-1] and self.net.degree(node) >= 3 and rng.random() < w['route']['stops']:
-                stops.append(cum - 8.0)
-        v = route.speed_profile(s, curvature, w['route']['speed_kph'], stops, rng)
-        stop_index = [int(np.argmin(np.abs(s - st))) for st in stops]
-        times, s_k = route.sample_times(s, v, float(w['route']['rate_hz']), float(rng.uniform(2, 5)), stop_index)
-        self.walk, self.centre, self.lane_w, self.path_s = walk, centre, lane_w, s
-        self.times, self.s_k = times, s_k
+        plan = route.plan_drive(self.net, w, rng)
+        s, ego, heading = plan['s'], plan['ego'], plan['heading']
+        times, s_k = route.sample_times(s, plan['speed'], float(w['route']['rate_hz']), float(rng.uniform(2, 5)),
+                                        plan['stop_index'])
+        self.walk, self.centre, self.lane_w = plan['walk'], plan['centre'], plan['lane_w']
+        self.path_curvature, self.revisits = plan['curvature'], plan['revisits']
+        self.path_s = np.arange(len(self.centre)) * 0.5
+        self.times = times
+        # s_k: where the car is along the centre line (the traffic drives along it).
+        self.s_k = np.interp(s_k, plan['ego_at_centre'], self.path_s)
         x = np.interp(s_k, s, ego[:, 0])
         y = np.interp(s_k, s, ego[:, 1])
         yaw = np.interp(s_k, s, heading)

@@ -145,10 +145,16 @@ def _point_at(points, s):
 
 
 def procedural_network(world, rng):
+    """A main road of the route's length plus 300 m with side roads (rural, village, mixed),
+    or a street grid (urban). With route.loops, some side roads come back onto the main
+    road at the next junction (a block), so that the route has roads to come back to; a
+    long route gets a larger area (its extent at least sqrt(400 m x main road length)),
+    so that its main road does not wind over itself."""
     style = world['roads']['procedural']['style']
-    extent = world['roads']['procedural']['extent_m']
     density = world['markings']['density']
     length = world['route']['length_m']
+    loops = int(world['route'].get('loops', 0))
+    extent = [max(float(e), math.sqrt(400.0 * (length + 300.0))) for e in world['roads']['procedural']['extent_m']]
     net = Network()
     if style == 'urban':
         _urban_grid(net, rng, extent, density, length)
@@ -164,7 +170,8 @@ def procedural_network(world, rng):
         cuts, s = [], 80.0
         while s < main_len - 60.0:
             cuts.append(s)
-            s += rng.uniform(60, 120) if village[0] <= s <= village[1] else rng.uniform(250, 500)
+            s += rng.uniform(60, 120) if village[0] <= s <= village[1] else \
+                (rng.uniform(150, 300) if loops else rng.uniform(250, 500))
         # The main road changes style at the village limits, so cut there too.
         limits = [v for v in village if 0.0 < v < main_len]
         pieces = _split_at(main, sorted(set(cuts + limits)))
@@ -172,20 +179,53 @@ def procedural_network(world, rng):
         rural = _rural_attrs(rng, density)
         street = _street_attrs(rng, density, width=7.5)
         bounds = sorted(set(cuts + limits))
+        taken = {}   # bound index -> the side a block road already uses there
         for i, piece in enumerate(pieces):
             mid = cum + 0.5 * _length(piece)
             in_village = village[0] <= mid <= village[1]
             net.add_edge(piece, **(street if in_village else rural))
             cum += _length(piece)
+            if loops and i + 1 < len(bounds) and bounds[i] in cuts:
+                side = _block_road(net, rng, main, bounds[i], bounds[i + 1], in_village, density, taken.get(i, 0.0))
+                if side:
+                    taken[i + 1] = side
+                    continue
             if i < len(bounds) and bounds[i] in cuts:
                 p, h = _point_at(main, bounds[i])
                 side = 1.0 if rng.random() < 0.5 else -1.0
+                side = -taken[i] if i in taken else side
                 branch_h = h + side * rng.uniform(1.2, 1.9)
                 branch_len = rng.uniform(80, 250) if in_village else rng.uniform(150, 400)
                 b = _winding_road(rng, branch_len, extent, p, branch_h, wiggle=0.6)
                 net.add_edge(b, **(_street_attrs(rng, density) if in_village else _rural_attrs(rng, density * 0.5)))
     net.finish(density, rng)
     return net
+
+
+def _block_road(net, rng, main, s_a, s_b, in_village, density, forbid=0.0):
+    """A road leaving the main road at arc length s_a and coming back onto it at s_b, on
+    the outside of the main road's bend between them (not on side `forbid`, where the
+    block before ends); returns its side (+1 left), 0 where none fits."""
+    from satloc.sim.corners import round_corners
+    pa, ha = _point_at(main, s_a)
+    pb, hb = _point_at(main, s_b)
+    bend = (hb - ha + math.pi) % (2 * math.pi) - math.pi
+    if abs(bend) > 1.0 or np.hypot(*(pb - pa)) < 40.0:   # no room for a block there: a side road
+        return 0.0
+    side = -1.0 if bend > 0 else 1.0
+    if side == forbid:
+        if abs(bend) > 0.35:
+            return 0.0
+        side = -side
+    depth = float(rng.uniform(50, 90) if in_village else rng.uniform(70, 120))
+    na = side * np.array([-math.sin(ha), math.cos(ha)])
+    nb = side * np.array([-math.sin(hb), math.cos(hb)])
+    corners = np.array([pa, pa + depth * na, pb + depth * nb, pb])
+    radius = 0.3 * min(depth, float(np.hypot(*(pb - pa))))
+    road, _, _ = round_corners(corners, radius, soft_dev=0.05 * radius)
+    attrs = _street_attrs(rng, density) if in_village else _rural_attrs(rng, density * 0.5)
+    net.add_edge(resample(road, 5.0), **attrs)
+    return side
 
 
 def _urban_grid(net, rng, extent, density, length):

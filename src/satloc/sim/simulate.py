@@ -137,9 +137,14 @@ def simulate(world, out, progress=True, max_frames=None, raw=False):
     with open(os.path.join(out, 'world.yaml'), 'w') as f:
         f.write('# Fully resolved world of this dataset (simulate --world world.yaml regenerates it).\n')
         yaml.safe_dump(resolved_world(world, w.geo_origin), f, sort_keys=False)
+    # What the drive asks of a car, measured on the ground truth as written (issue 24).
+    from satloc.sim import feasibility
+    drive = feasibility.ground_truth_stats(out)
+    feasibility.write_stats(os.path.join(out, 'drive_stats.json'), drive)
     xy = np.array([T[:2, 3] for T in w.poses[:n]])
     return {'frames': n, 'distance_m': float(np.sum(np.hypot(*np.diff(xy, axis=0).T))),
             'duration_s': float(w.times[n - 1]), 'world_s': t_world, 'satellite_s': t_sat,
             'render_s': render_s, 'pairs_per_s': n / max(render_s, 1e-9), 'total_s': time.time() - t0,
             'satellite_px': list(sat.shape[1::-1]), 'misregistration_m': float(math.hypot(*mis)),
-            'statics': int(len(w.statics)), 'moving_cars': len(w.traffic.cars), 'roads': len(w.net.edges)}
+            'statics': int(len(w.statics)), 'moving_cars': len(w.traffic.cars), 'roads': len(w.net.edges),
+            'max_yaw_rate_deg_s': drive['max_yaw_rate_deg_s'], 'max_lateral_acc_mps2': drive['max_lateral_acc_mps2']}
