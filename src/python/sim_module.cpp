@@ -49,6 +49,21 @@ Road road_from_dict(const py::dict& d, size_t index) {
   road.clear_end = get<double>(d, "clear_end", 0.0);
   road.paint_wear = get<float>(d, "paint_wear", 0.3f);
   road.seed = get<uint32_t>(d, "seed", static_cast<uint32_t>(index));
+  // The other capture's changes (satloc.sim.capture): rows (s0, s1, dash_shift, removed)
+  // and (s0, s1, lo, hi, tone).
+  auto rows = [&](const char* key, py::ssize_t columns) {
+    F64 a = d.contains(key) ? d[key].cast<F64>() : F64(std::vector<py::ssize_t>{0, columns});
+    if (a.size() > 0 && (a.ndim() != 2 || a.shape(1) != columns))
+      throw std::invalid_argument("road " + std::to_string(index) + ": " + key + " must be an N x " +
+                                  std::to_string(columns) + " array");
+    return a;
+  };
+  const F64 paint = rows("paint_changes", 4), patches = rows("resurfaced", 5);
+  for (py::ssize_t i = 0; i < (paint.size() ? paint.shape(0) : 0); ++i)
+    road.paint_changes.push_back({paint.at(i, 0), paint.at(i, 1), paint.at(i, 2), paint.at(i, 3) != 0.0});
+  for (py::ssize_t i = 0; i < (patches.size() ? patches.shape(0) : 0); ++i)
+    road.resurfaced.push_back({patches.at(i, 0), patches.at(i, 1), patches.at(i, 2), patches.at(i, 3),
+                               static_cast<float>(patches.at(i, 4))});
   return road;
 }
 

@@ -15,6 +15,22 @@ enum class RoadSide : int {
   kCurb = 1,      ///< village/urban: curb and sidewalk
 };
 
+/// A stretch of a road whose markings differ from the road's own: another capture of the
+/// world (the satellite image) saw them before a repaint or before they were painted.
+struct PaintChange {
+  double s0 = 0.0, s1 = 0.0;  ///< arc-length interval [s0, s1), metres
+  double dash_shift = 0.0;    ///< metres added to the arc length of the dash pattern (>= 0)
+  bool removed = false;       ///< no paint at all in the stretch
+};
+
+/// A resurfaced patch of asphalt: another grey level over an arc-length interval and a
+/// band of lateral offsets.
+struct Resurfacing {
+  double s0 = 0.0, s1 = 0.0;  ///< arc-length interval, metres
+  double lo = 0.0, hi = 0.0;  ///< signed lateral offsets (left of travel positive), metres
+  float tone = 1.f;           ///< multiplies the asphalt's grey level
+};
+
 /// One road between two junctions (or dead ends).
 struct Road {
   std::vector<Eigen::Vector2d> points;  ///< centre line in map, metres (>= 2 points)
@@ -32,6 +48,8 @@ struct Road {
   double clear_end = 0.0;        ///< metres from the last point where the crosswalk begins
   float paint_wear = 0.3f;       ///< 0 = fresh paint, 1 = almost gone
   uint32_t seed = 0;
+  std::vector<PaintChange> paint_changes;  ///< stretches of other markings (none: the road's own)
+  std::vector<Resurfacing> resurfaced;     ///< patches of another asphalt tone (none: the road's own)
 };
 
 /// Result of a nearest-road query.

@@ -161,6 +161,10 @@ Vec3 asphalt(const RoadNetwork& roads, const RoadHit& hit, const AsphaltNoise& n
     const float cover = band_coverage(u, 1.0, 4.5, fp) * band_coverage(hit.offset, lo, lo + 2.2, fp);
     tone *= 1.0f - 0.35f * cover;
   }
+  for (const Resurfacing& r : road.resurfaced) {
+    const float cover = band_coverage(hit.s, r.s0, r.s1, fp) * band_coverage(hit.offset, r.lo, r.hi, fp);
+    tone *= 1.0f + (r.tone - 1.0f) * cover;
+  }
   if (crack_zone_shows(noise.crack_zone)) tone *= 1.0f - 0.7f * noise.crack;
   // Tyre polish: slightly lighter bands where wheels run, 0.8 m either side of lane centres.
   const double lane_w = roads.lane_width(hit.road);
@@ -192,6 +196,12 @@ float paint(const RoadNetwork& roads, const RoadHit& hit, double x, double y, co
   const double d = hit.offset;
   float cover = 0.f;
   *yellow = false;
+  double dash_s = hit.s;
+  for (const PaintChange& change : road.paint_changes) {
+    if (hit.s < change.s0 || hit.s >= change.s1) continue;
+    if (change.removed) return 0.0f;
+    dash_s = hit.s + change.dash_shift;
+  }
   if (road.edge_lines) {
     cover = std::max(cover, band_coverage(d, half - 0.35, half - 0.23, fp));
     cover = std::max(cover, band_coverage(d, -half + 0.23, -half + 0.35, fp));
@@ -203,7 +213,7 @@ float paint(const RoadNetwork& roads, const RoadHit& hit, double x, double y, co
     if (centre && !road.centre_line) continue;
     const bool dashed = centre ? road.centre_dashed : true;
     float c = band_coverage(d, pos - 0.06, pos + 0.06, fp);
-    if (dashed) c *= band_coverage(wrap(hit.s, 12.0), 0.0, 3.0, fp);
+    if (dashed) c *= band_coverage(wrap(dash_s, 12.0), 0.0, 3.0, fp);
     if (c > cover) {
       cover = c;
       *yellow = centre && road.lanes == 2 && road.side == RoadSide::kShoulder;
