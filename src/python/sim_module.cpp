@@ -15,6 +15,7 @@
 #include <opencv2/core/utility.hpp>
 
 #include "satloc/geo/local_frame.h"
+#include "satloc/sim/motion_blur.h"
 #include "satloc/sim/renderer.h"
 
 namespace py = pybind11;
@@ -240,6 +241,29 @@ py::tuple terrain(const Scene& scene, const F64& xy) {
   return py::make_tuple(z, gx, gy);
 }
 
+/// An image blurred by the camera's motion over the exposure (satloc::sim::motion_blur).
+py::array_t<uint8_t> blur(const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& image,
+                          const py::array_t<float, py::array::c_style | py::array::forcecast>& depth,
+                          const py::dict& camera, const F64& rotation, const F64& translation, int max_samples) {
+  if (image.ndim() < 2 || depth.ndim() != 2 || depth.shape(0) != image.shape(0) || depth.shape(1) != image.shape(1))
+    throw std::invalid_argument("motion_blur: expected an H x W (x 3) image and an H x W depth");
+  if (rotation.size() != 3 || translation.size() != 3)
+    throw std::invalid_argument("motion_blur: rotation and translation must have 3 elements");
+  const int h = static_cast<int>(image.shape(0)), w = static_cast<int>(image.shape(1));
+  const int channels = image.ndim() == 3 ? static_cast<int>(image.shape(2)) : 1;
+  const CameraModel cam = camera_from(camera);
+  ExposureMotion motion;
+  for (int i = 0; i < 3; ++i) motion.rotation[i] = rotation.data()[i], motion.translation[i] = translation.data()[i];
+  const cv::Mat in(h, w, CV_8UC(channels), const_cast<uint8_t*>(image.data()));
+  const cv::Mat z(h, w, CV_32F, const_cast<float*>(depth.data()));
+  cv::Mat out;
+  {
+    py::gil_scoped_release release;
+    out = motion_blur(in, z, cam, motion, max_samples);
+  }
+  return to_numpy_u8(out);
+}
+
 /// WGS84 <-> map (GeographicLib's LocalCartesian, the project's map frame).
 py::tuple geo_to_map(double lat0, double lon0, double alt0, const F64& lat, const F64& lon) {
   satloc::geo::LocalFrame frame({lat0, lon0, alt0});
@@ -286,6 +310,8 @@ PYBIND11_MODULE(_sim, m) {
            py::arg("y0"), py::arg("resolution"))
       .def("road_query", &road_query)
       .def("terrain", &terrain);
+  m.def("motion_blur", &blur, py::arg("image"), py::arg("depth"), py::arg("camera"), py::arg("rotation"),
+        py::arg("translation"), py::arg("max_samples") = 9);
   m.def("geo_to_map", &geo_to_map);
   m.def("map_to_geo", &map_to_geo);
 }

@@ -289,6 +289,7 @@ def test_frames_match_the_reference_of_the_renderer_before_its_speed_ups(preset,
     from satloc.sim import scenery
     ref, state = np.load(REFERENCE_FRAMES), np.load(REFERENCE_STATES)
     world = load_world(preset=preset)
+    world['sensor']['exposure_ms'] = 0.0   # nor motion blur (issue 24)
     world['lighting']['sun_azimuth_deg'] = float(state[preset + '_sun_azimuth_deg'])
     monkeypatch.setattr(scenery, 'place_statics', lambda *args: (state[preset + '_statics'], []))
     w = World(world)

@@ -10,7 +10,7 @@ import yaml
 
 from satloc.geo import LocalCartesian
 from satloc.mapbundle import write_bundle
-from satloc.sim import output, satellite
+from satloc.sim import motion_blur, output, satellite
 from satloc.sim.builder import World
 from satloc.sim.writer import WriterProcess
 
@@ -34,7 +34,9 @@ def resolved_world(world, geo_origin):
 
 def render_pair(w, k, cam=None):
     """Left and right images, left depth and labels of frame k (with `cam`, another
-    camera model, e.g. the wider render of --raw)."""
+    camera model, e.g. the wider render of --raw). The images are blurred by the motion
+    over the exposure (sensor.exposure_ms); depth and labels are those of the frame's
+    instant, the middle of the exposure."""
     sensor = w.world['sensor']
     cam = cam or w.world['camera']
     left_T, right_T = w.camera_poses(k)
@@ -42,9 +44,11 @@ def render_pair(w, k, cam=None):
     gain = 1.35 * w.exposure[k]
     ss = int(sensor['supersample'])
     seed = int(w.world['seed']) * 100003 + 2 * k
-    (left, depth, label), (right, _, _) = w.scene.render_pair(
+    (left, depth, label), (right, right_depth, _) = w.scene.render_pair(
         dyn, cam, left_T, right_T, gain, gain * 1.01, sensor['noise_sigma'], sensor['vignetting'],
         seed % 2**31, (seed + 1) % 2**31, ss)
+    if sensor['exposure_ms'] > 0:
+        left, right = motion_blur.blur_pair(w, k, cam, left, right, depth, right_depth, 1e-3 * sensor['exposure_ms'])
     return left, right, depth, label
 
 
