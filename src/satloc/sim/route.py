@@ -45,7 +45,7 @@ from satloc.sim.corners import GeometryError, round_corners
 MAX_TURN_DEG = 100.0   # sharper junction turns are left out of the route
 PLAN_SHARE = 0.8       # the drive is planned at this share of every vehicle limit
 HEADING_M = 12.0       # a road's heading at a junction: over its first / last 12 m
-MARGIN_M = 40.0        # the walk runs this far past the route's length (cut off later)
+MARGIN_M = 40.0        # the walk runs this far (and 5 %) past the route's length (cut off later)
 SWING = 0.35           # share of the lane offset given up in a sharp right turn
 
 
@@ -183,15 +183,17 @@ class NoRoute(WorldError):
 
 
 def choose_route(graph, length, rng, urban, loops=0):
-    """A walk of directed roads of at least `length` m (MARGIN_M more where the network has
-    room): no U-turns, no turn sharper than MAX_TURN_DEG, never into a road from which the
+    """A walk of directed roads of at least `length` m (MARGIN_M and 5 % more where the
+    network has room): no U-turns, no turn sharper than MAX_TURN_DEG, never into a road from which the
     drive cannot be completed. At junctions it prefers to go straight (rural) or turns at
     random (urban, OSM, GeoJSON). Returns (list of (edge index, reversed), revisits)."""
     total = graph.net.total_length()
     if total < length:
         raise WorldError('route.length_m = %.0f m is longer than the road network (%.0f m of roads)'
                          % (length, total))
-    target = length + MARGIN_M if graph.longest() >= length + MARGIN_M else length
+    # Rounded corners make the drive shorter than its walk (some metres a junction turn).
+    extra = MARGIN_M + 0.05 * length
+    target = length + extra if graph.longest() >= length + extra else length
     starts = np.flatnonzero(graph.reach >= target)
     if not len(starts):
         raise NoRoute(length)
