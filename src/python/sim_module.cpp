@@ -8,14 +8,15 @@
 
 #include <algorithm>
 #include <cstring>
+#include <cmath>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
 #include <opencv2/core/utility.hpp>
 
 #include "satloc/geo/local_frame.h"
-#include "satloc/sim/motion_blur.h"
 #include "satloc/sim/renderer.h"
 
 namespace py = pybind11;
@@ -50,21 +51,6 @@ Road road_from_dict(const py::dict& d, size_t index) {
   road.clear_end = get<double>(d, "clear_end", 0.0);
   road.paint_wear = get<float>(d, "paint_wear", 0.3f);
   road.seed = get<uint32_t>(d, "seed", static_cast<uint32_t>(index));
-  // The other capture's changes (satloc.sim.capture): rows (s0, s1, dash_shift, removed)
-  // and (s0, s1, lo, hi, tone).
-  auto rows = [&](const char* key, py::ssize_t columns) {
-    F64 a = d.contains(key) ? d[key].cast<F64>() : F64(std::vector<py::ssize_t>{0, columns});
-    if (a.size() > 0 && (a.ndim() != 2 || a.shape(1) != columns))
-      throw std::invalid_argument("road " + std::to_string(index) + ": " + key + " must be an N x " +
-                                  std::to_string(columns) + " array");
-    return a;
-  };
-  const F64 paint = rows("paint_changes", 4), patches = rows("resurfaced", 5);
-  for (py::ssize_t i = 0; i < (paint.size() ? paint.shape(0) : 0); ++i)
-    road.paint_changes.push_back({paint.at(i, 0), paint.at(i, 1), paint.at(i, 2), paint.at(i, 3) != 0.0});
-  for (py::ssize_t i = 0; i < (patches.size() ? patches.shape(0) : 0); ++i)
-    road.resurfaced.push_back({patches.at(i, 0), patches.at(i, 1), patches.at(i, 2), patches.at(i, 3),
-                               static_cast<float>(patches.at(i, 4))});
   return road;
 }
 
@@ -93,11 +79,19 @@ py::array_t<float> to_numpy_f32(const cv::Mat& m) {
 }
 
 std::unique_ptr<Scene> make_scene(const py::list& roads, double hill_amplitude, double hill_wavelength,
-                                  const F64& statics, uint32_t seed, double sun_azimuth, double sun_elevation) {
+                                  const F64& statics, uint32_t seed, double sun_azimuth, double sun_elevation,
+                                  double ambient, bool shadows) {
   std::vector<Road> rs;
   for (size_t i = 0; i < roads.size(); ++i) rs.push_back(road_from_dict(roads[i].cast<py::dict>(), i));
+  Lighting light;
+  light.sun_azimuth_rad = sun_azimuth;
+  light.sun_elevation_rad = sun_elevation;
+  light.ambient = ambient;
+  light.shadows = shadows;
+  std::vector<Primitive> solids = primitives_from(statics, "statics");
+  py::gil_scoped_release release;  // the shadow casters of a large world take a moment
   return std::make_unique<Scene>(RoadNetwork(std::move(rs)), Terrain(hill_amplitude, hill_wavelength, seed + 101u),
-                                 primitives_from(statics, "statics"), seed, sun_azimuth, sun_elevation);
+                                 std::move(solids), seed, light);
 }
 
 CameraModel camera_from(const py::dict& camera) {
@@ -175,15 +169,27 @@ py::tuple render_pair(const Scene& scene, const F64& dynamic, const py::dict& ca
   return views;
 }
 
+/// The ortho render; `sun_azimuth`, `sun_elevation` (radians, both or neither): the sun
+/// of this capture instead of the scene's.
 py::tuple ortho(const Scene& scene, const F64& extra, double x0, double y0, int width, int height,
-                double resolution, int supersample) {
+                double resolution, int supersample, std::optional<double> sun_azimuth,
+                std::optional<double> sun_elevation) {
   if (width <= 0 || height <= 0 || !(resolution > 0.0))
     throw std::invalid_argument("render_ortho: size and resolution must be positive");
+  if (sun_azimuth.has_value() != sun_elevation.has_value())
+    throw std::invalid_argument("render_ortho: give both sun_azimuth and sun_elevation, or neither");
+  Lighting light = scene.lighting();
+  if (sun_elevation) {
+    if (!(*sun_elevation > 0.0 && *sun_elevation <= M_PI / 2 + 1e-12))
+      throw std::invalid_argument("render_ortho: sun_elevation must be in (0, pi/2] radians");
+    light.sun_azimuth_rad = *sun_azimuth;
+    light.sun_elevation_rad = *sun_elevation;
+  }
   const std::vector<Primitive> ex = primitives_from(extra, "extra");
   OrthoImages o;
   {
     py::gil_scoped_release release;
-    o = render_ortho(scene, ex, x0, y0, width, height, resolution, supersample);
+    o = render_ortho(scene, ex, x0, y0, width, height, resolution, supersample, &light);
   }
   return py::make_tuple(to_numpy_f32(o.rgb), to_numpy_u8(o.road), to_numpy_u8(o.label));
 }
@@ -241,29 +247,6 @@ py::tuple terrain(const Scene& scene, const F64& xy) {
   return py::make_tuple(z, gx, gy);
 }
 
-/// An image blurred by the camera's motion over the exposure (satloc::sim::motion_blur).
-py::array_t<uint8_t> blur(const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& image,
-                          const py::array_t<float, py::array::c_style | py::array::forcecast>& depth,
-                          const py::dict& camera, const F64& rotation, const F64& translation, int max_samples) {
-  if (image.ndim() < 2 || depth.ndim() != 2 || depth.shape(0) != image.shape(0) || depth.shape(1) != image.shape(1))
-    throw std::invalid_argument("motion_blur: expected an H x W (x 3) image and an H x W depth");
-  if (rotation.size() != 3 || translation.size() != 3)
-    throw std::invalid_argument("motion_blur: rotation and translation must have 3 elements");
-  const int h = static_cast<int>(image.shape(0)), w = static_cast<int>(image.shape(1));
-  const int channels = image.ndim() == 3 ? static_cast<int>(image.shape(2)) : 1;
-  const CameraModel cam = camera_from(camera);
-  ExposureMotion motion;
-  for (int i = 0; i < 3; ++i) motion.rotation[i] = rotation.data()[i], motion.translation[i] = translation.data()[i];
-  const cv::Mat in(h, w, CV_8UC(channels), const_cast<uint8_t*>(image.data()));
-  const cv::Mat z(h, w, CV_32F, const_cast<float*>(depth.data()));
-  cv::Mat out;
-  {
-    py::gil_scoped_release release;
-    out = motion_blur(in, z, cam, motion, max_samples);
-  }
-  return to_numpy_u8(out);
-}
-
 /// WGS84 <-> map (GeographicLib's LocalCartesian, the project's map frame).
 py::tuple geo_to_map(double lat0, double lon0, double alt0, const F64& lat, const F64& lon) {
   satloc::geo::LocalFrame frame({lat0, lon0, alt0});
@@ -297,7 +280,8 @@ PYBIND11_MODULE(_sim, m) {
   m.attr("PRIMITIVE_COLUMNS") = kPrimitiveColumns;
   py::class_<Scene>(m, "Scene")
       .def(py::init(&make_scene), py::arg("roads"), py::arg("hill_amplitude"), py::arg("hill_wavelength"),
-           py::arg("statics"), py::arg("seed"), py::arg("sun_azimuth") = 0.8, py::arg("sun_elevation") = 0.9)
+           py::arg("statics"), py::arg("seed"), py::arg("sun_azimuth") = 0.8, py::arg("sun_elevation") = 0.9,
+           py::arg("ambient") = 0.42, py::arg("shadows") = true)
       .def("render", &render, py::arg("dynamic"), py::arg("camera"), py::arg("map_T_optical"),
            py::arg("gain") = 1.0, py::arg("noise_sigma") = 1.2, py::arg("vignetting") = 0.25,
            py::arg("noise_seed") = 0, py::arg("supersample") = 1)
@@ -305,13 +289,19 @@ PYBIND11_MODULE(_sim, m) {
            py::arg("right_pose"), py::arg("left_gain"), py::arg("right_gain"), py::arg("noise_sigma"),
            py::arg("vignetting"), py::arg("left_seed"), py::arg("right_seed"), py::arg("supersample") = 1)
       .def("render_ortho", &ortho, py::arg("extra"), py::arg("x0"), py::arg("y0"), py::arg("width"),
-           py::arg("height"), py::arg("resolution"), py::arg("supersample") = 2)
+           py::arg("height"), py::arg("resolution"), py::arg("supersample") = 2, py::arg("sun_azimuth") = py::none(),
+           py::arg("sun_elevation") = py::none())
       .def("set_albedo_map", &set_albedo_map, py::arg("linear_rgb"), py::arg("valid"), py::arg("x0"),
            py::arg("y0"), py::arg("resolution"))
+      .def_property_readonly("lighting", [](const Scene& s) {
+            const Lighting& l = s.lighting();
+            py::dict d;
+            d["sun_azimuth"] = l.sun_azimuth_rad, d["sun_elevation"] = l.sun_elevation_rad;
+            d["ambient"] = l.ambient, d["shadows"] = l.shadows;
+            return d;
+          }, "the Scene arguments of its light: sun_azimuth, sun_elevation (radians), ambient, shadows")
       .def("road_query", &road_query)
       .def("terrain", &terrain);
-  m.def("motion_blur", &blur, py::arg("image"), py::arg("depth"), py::arg("camera"), py::arg("rotation"),
-        py::arg("translation"), py::arg("max_samples") = 9);
   m.def("geo_to_map", &geo_to_map);
   m.def("map_to_geo", &map_to_geo);
 }

@@ -282,13 +282,15 @@ def test_frames_match_the_reference_of_the_renderer_before_its_speed_ups(preset,
     micrometres, which flips a textured pixel now and then (0.003 % of paper_2km's pixels
     by more than 3 DN), and on hilly ci_small (2x2 samples per pixel) rows at the horizon
     find ground with samples that the old Newton start missed and drew as sky (0.5 % of
-    that crop's pixels by more than 3 DN). Depth and labels are unchanged."""
+    that crop's pixels by more than 3 DN). Depth and labels are unchanged. The reference
+    has no cast shadows (issue 24 added them): rendered with lighting.shadows false."""
     from satloc.sim.builder import World
     from satloc.sim.config import load_world
     from satloc.sim.simulate import render_pair
     from satloc.sim import scenery
     ref, state = np.load(REFERENCE_FRAMES), np.load(REFERENCE_STATES)
     world = load_world(preset=preset)
+    world['lighting']['shadows'] = False
     world['sensor']['exposure_ms'] = 0.0   # nor motion blur (issue 24)
     world['lighting']['sun_azimuth_deg'] = float(state[preset + '_sun_azimuth_deg'])
     monkeypatch.setattr(scenery, 'place_statics', lambda *args: (state[preset + '_statics'], []))

@@ -63,32 +63,34 @@ struct SkyQueue {
 /// batch (Scene::ground_batch), then they are shaded (shade_ground()).
 struct GroundQueue {
   // Queued by trace(): the hit point, the ray's distance and direction, the terrain gradient.
-  std::vector<double> x, y, t, dx, dy, dz, gx, gy;
+  std::vector<double> x, y, z, t, dx, dy, dz, gx, gy;
   std::vector<int> slot;  ///< where the colour goes in the row's sample buffer
   // Computed by shade_ground().
   std::vector<double> footprint, nx, ny, nz, haze_arg;
+  std::vector<float> lit;  ///< 1 in the sun, 0 in shadow
   std::vector<SurfaceSample> albedo;
   int n = 0;  ///< queued samples
   /// Empties the queue, with room for `samples`.
   void reset(size_t samples) {
     n = 0;
     if (slot.size() >= samples) return;
-    for (auto* v : {&x, &y, &t, &dx, &dy, &dz, &gx, &gy}) v->resize(samples);
+    for (auto* v : {&x, &y, &z, &t, &dx, &dy, &dz, &gx, &gy}) v->resize(samples);
     slot.resize(samples);
   }
   void add(const Vector3d& p, double pt, const Vector3d& d, const Eigen::Vector2d& g, int s) {
-    x[n] = p.x(), y[n] = p.y(), t[n] = pt, dx[n] = d.x(), dy[n] = d.y(), dz[n] = d.z();
+    x[n] = p.x(), y[n] = p.y(), z[n] = p.z(), t[n] = pt, dx[n] = d.x(), dy[n] = d.y(), dz[n] = d.z();
     gx[n] = g.x(), gy[n] = g.y(), slot[n] = s;
     ++n;
   }
 };
 
-/// Shades the queued object samples into `colours` (indexed by slot).
-void shade_objects(const Scene& scene, ObjectQueue* q, Vector3f* colours);
+/// Shades the queued object samples into `colours` (indexed by slot), in the shadows of
+/// `shadows`' solids.
+void shade_objects(const Scene& scene, const Shadows& shadows, ObjectQueue* q, Vector3f* colours);
 
 /// Shades the queued ground samples into `colours`; returns their labels in q->albedo.
-void shade_ground(const Scene& scene, const RenderSettings& settings, double pixel_angle, GroundQueue* q,
-                  Vector3f* colours);
+void shade_ground(const Scene& scene, const Shadows& shadows, const RenderSettings& settings, double pixel_angle,
+                  GroundQueue* q, Vector3f* colours);
 
 /// The sky colours of the queued sky samples, into `colours` and the row's sky cache
 /// (`sky`, `sky_known`).

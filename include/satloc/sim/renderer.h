@@ -14,6 +14,7 @@
 #include "satloc/sim/ground.h"
 #include "satloc/sim/primitives.h"
 #include "satloc/sim/road_network.h"
+#include "satloc/sim/shadows.h"
 
 namespace satloc::sim {
 
@@ -44,12 +45,20 @@ class Scene {
  public:
   Scene(RoadNetwork roads, Terrain terrain, std::vector<Primitive> statics, uint32_t seed,
         double sun_azimuth_rad = 0.8, double sun_elevation_rad = 0.9);
+  Scene(RoadNetwork roads, Terrain terrain, std::vector<Primitive> statics, uint32_t seed, const Lighting& lighting);
+  // The shadow casters point into statics_: a move keeps its buffer, a copy would not.
+  Scene(const Scene&) = delete;
+  Scene& operator=(const Scene&) = delete;
+  Scene(Scene&&) = default;
 
   const RoadNetwork& roads() const { return roads_; }
   const Terrain& terrain() const { return terrain_; }
   const std::vector<Primitive>& statics() const { return statics_; }
   uint32_t seed() const { return seed_; }
   const Eigen::Vector3d& sun() const { return sun_; }
+  const Lighting& lighting() const { return lighting_; }
+  /// The static solids' shadow casters (none when lighting().shadows is false).
+  const ShadowCasters* shadow_casters() const { return lighting_.shadows ? &casters_ : nullptr; }
 
   /// Ground albedo and label at (x, y), see ground_albedo(); inside an albedo map, the
   /// map's colour with procedural fine detail.
@@ -62,13 +71,11 @@ class Scene {
   /// at map (x0, y0), `resolution` metres per pixel.
   void set_albedo_map(const cv::Mat& linear_rgb, const cv::Mat& valid, double x0, double y0, double resolution);
 
-  /// Lit colour of a surface of `albedo` and unit normal `n`: sun plus sky light, the sky
-  /// term weaker on faces turned away from the zenith.
+  /// Lit colour of a surface of `albedo` and unit normal `n` (shade_surface() with this
+  /// scene's light); `lit` 0 in shadow (sky light only).
   /// (Inline: the renderer calls it for every sample.)
-  Eigen::Vector3f shade(const Eigen::Vector3f& albedo, const Eigen::Vector3d& n) const {
-    const double direct = std::max(0.0, n.dot(sun_));
-    const double sky = 0.42 * (0.75 + 0.25 * n.z());
-    return albedo * static_cast<float>(sky + 0.78 * direct);
+  Eigen::Vector3f shade(const Eigen::Vector3f& albedo, const Eigen::Vector3d& n, float lit = 1.0f) const {
+    return shade_surface(albedo, n, sun_, lighting_.ambient, lit);
   }
 
   /// Indices of static primitives whose horizontal footprint may touch the square of
@@ -83,7 +90,9 @@ class Scene {
   Terrain terrain_;
   std::vector<Primitive> statics_;
   uint32_t seed_;
+  Lighting lighting_;
   Eigen::Vector3d sun_;
+  ShadowCasters casters_;
   double cell_ = 16.0;
   Eigen::Vector2d min_{0, 0};
   int nx_ = 0, ny_ = 0;
@@ -131,7 +140,8 @@ struct OrthoImages {
 /// Renders `width` x `height` pixels of `resolution` metres whose lower-left corner is at
 /// map (x0, y0); row 0 is the north edge. `extra` adds objects (the cars of that capture).
 /// Each pixel averages supersample^2 samples (area averaging of a real sensor).
+/// `lighting`, when given, replaces the scene's light (a capture at another time of day).
 OrthoImages render_ortho(const Scene& scene, const std::vector<Primitive>& extra, double x0, double y0, int width,
-                         int height, double resolution, int supersample);
+                         int height, double resolution, int supersample, const Lighting* lighting = nullptr);
 
 }  // namespace satloc::sim

@@ -64,28 +64,37 @@ __attribute__((target_clones("avx2", "default"))) void ground_geometry(
 }  // namespace
 
 /// Shades the queued object samples into `colours`.
-void shade_objects(const Scene& scene, ObjectQueue* q, Vector3f* colours) {
+void shade_objects(const Scene& scene, const Shadows& shadows, ObjectQueue* q, Vector3f* colours) {
   const int n = q->n;
   q->albedo.resize(static_cast<size_t>(n));
   primitive_albedo_batch(n, q->prim.data(), q->x.data(), q->normal.data(), q->footprint.data(), q->albedo.data());
+  const Vector3d& sun = scene.sun();
   for (int i = 0; i < n; ++i) {
-    const Vector3f c = scene.shade(q->albedo[i], q->normal[i]);
+    // Faces turned from the sun get no direct light: no shadow test needed.
+    const float lit = q->normal[i].dot(sun) > 0.0 ? shadows.lit(q->x[i], q->prim[i]) : 1.0f;
+    const Vector3f c = scene.shade(q->albedo[i], q->normal[i], lit);
     colours[q->slot[i]] = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * q->haze[i];
   }
 }
 
 /// Shades the queued ground samples into `colours`; returns their labels in queue->albedo.
-void shade_ground(const Scene& scene, const RenderSettings& settings, double pixel_angle, GroundQueue* q,
-                  Vector3f* colours) {
+void shade_ground(const Scene& scene, const Shadows& shadows, const RenderSettings& settings, double pixel_angle,
+                  GroundQueue* q, Vector3f* colours) {
   const int n = q->n;
   for (auto* v : {&q->footprint, &q->nx, &q->ny, &q->nz, &q->haze_arg}) v->resize(static_cast<size_t>(n));
   ground_geometry(n, q->t.data(), q->dx.data(), q->dy.data(), q->dz.data(), q->gx.data(), q->gy.data(), pixel_angle,
                   settings.haze_m, q->footprint.data(), q->nx.data(), q->ny.data(), q->nz.data(), q->haze_arg.data());
   q->albedo.resize(static_cast<size_t>(n));
   scene.ground_batch(n, q->x.data(), q->y.data(), q->footprint.data(), q->albedo.data());
+  q->lit.resize(static_cast<size_t>(n));
+  const Vector3d& sun = scene.sun();
+  for (int i = 0; i < n; ++i) {
+    const Vector3d normal(q->nx[i], q->ny[i], q->nz[i]);
+    q->lit[i] = normal.dot(sun) > 0.0 ? shadows.lit(Vector3d(q->x[i], q->y[i], q->z[i]), nullptr) : 1.0f;
+  }
   for (int i = 0; i < n; ++i) {
     const float haze = 1.0f - std::exp(static_cast<float>(q->haze_arg[i]));
-    const Vector3f c = scene.shade(q->albedo[i].albedo, Vector3d(q->nx[i], q->ny[i], q->nz[i]));
+    const Vector3f c = scene.shade(q->albedo[i].albedo, Vector3d(q->nx[i], q->ny[i], q->nz[i]), q->lit[i]);
     colours[q->slot[i]] = c + (Vector3f(0.70f, 0.74f, 0.80f) - c) * haze;
   }
 }

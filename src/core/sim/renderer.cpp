@@ -239,8 +239,8 @@ struct RowBuffers {
 
 /// Renders row v of a view. `share_sky`: the sky colours in `buf` are those of this
 /// row's samples in another view with the same orientation (stereo pair).
-void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings& settings, int v, bool share_sky,
-                const RowRays& rays, RowBuffers* buf) {
+void render_row(const Scene& scene, const Shadows& shadows, const ViewSetup& view, const RenderSettings& settings,
+                int v, bool share_sky, const RowRays& rays, RowBuffers* buf) {
   static const GammaTable gamma;
   const CameraModel& cam = *view.cam;
   const int ss = std::max(1, settings.supersample);
@@ -282,8 +282,8 @@ void render_row(const Scene& scene, const ViewSetup& view, const RenderSettings&
     label[u] = h.label;
     if (h.ground_pending) pending_label.push_back(u);
   }
-  shade_ground(scene, settings, pixel_angle, &buf->queue, buf->colours.data());
-  shade_objects(scene, &buf->object_queue, buf->colours.data());
+  shade_ground(scene, shadows, settings, pixel_angle, &buf->queue, buf->colours.data());
+  shade_objects(scene, shadows, &buf->object_queue, buf->colours.data());
   shade_sky(scene, &buf->sky_queue, buf->colours.data(), buf->sky.data(), buf->sky_known.data());
   for (size_t i = 0; i < pending_label.size(); ++i) label[pending_label[i]] = buf->queue.albedo[i].label;
   const SensorModel& sensor = *view.sensor;
@@ -360,8 +360,15 @@ void ground_rows(const Scene& scene, const std::vector<const ViewSetup*>& views,
 }
 
 /// Renders several views of one instant in one parallel loop over their bands; views
-/// with the same orientation and camera share their sky colours row by row.
-void render_views(const Scene& scene, const std::vector<const ViewSetup*>& views, const RenderSettings& settings) {
+/// with the same orientation and camera share their sky colours row by row. The
+/// objects of the instant (`dynamic`) cast shadows as the scene's solids do.
+void render_views(const Scene& scene, const std::vector<Primitive>& dynamic,
+                  const std::vector<const ViewSetup*>& views, const RenderSettings& settings) {
+  // The moving objects' casters, for this instant's sun rays (a few dozen solids: far
+  // below a millisecond).
+  const ShadowCasters* statics = scene.shadow_casters();
+  const ShadowCasters moving = statics ? ShadowCasters(dynamic, scene.terrain(), scene.sun()) : ShadowCasters();
+  const Shadows shadows{statics, statics ? &moving : nullptr};
   const CameraModel& cam = *views[0]->cam;
   const int bands = (cam.height + kBand - 1) / kBand;
   std::vector<bool> shares(views.size(), false);
@@ -378,7 +385,7 @@ void render_views(const Scene& scene, const std::vector<const ViewSetup*>& views
       for (int v = b * kBand; v < std::min(cam.height, (b + 1) * kBand); ++v) {
         ground_rows(scene, views, settings, v, buf);
         for (size_t i = 0; i < views.size(); ++i)
-          render_row(scene, *views[i], settings, v, shares[i], buf->rays[i], buf);
+          render_row(scene, shadows, *views[i], settings, v, shares[i], buf->rays[i], buf);
       }
   }, bands);
 }
@@ -390,7 +397,7 @@ ViewImages render_view(const Scene& scene, const std::vector<Primitive>& dynamic
                        const RenderSettings& settings) {
   ViewImages out;
   const ViewSetup view(scene, dynamic, cam, map_T_optical, sensor, &out);
-  render_views(scene, {&view}, settings);
+  render_views(scene, dynamic, {&view}, settings);
   return out;
 }
 
@@ -409,7 +416,7 @@ void render_stereo(const Scene& scene, const std::vector<Primitive>& dynamic, co
                    std::array<ViewImages, 2>* out) {
   const ViewSetup left(scene, dynamic, cam, map_T_left, left_sensor, &(*out)[0]);
   const ViewSetup right(scene, dynamic, cam, map_T_right, right_sensor, &(*out)[1]);
-  render_views(scene, {&left, &right}, settings);
+  render_views(scene, dynamic, {&left, &right}, settings);
 }
 
 }  // namespace satloc::sim

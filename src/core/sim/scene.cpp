@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "satloc/sim/noise.h"
 
@@ -10,11 +11,29 @@ namespace satloc::sim {
 using Eigen::Vector3d;
 using Eigen::Vector3f;
 
+namespace {
+
+Lighting sun_at(double azimuth_rad, double elevation_rad) {
+  Lighting l;
+  l.sun_azimuth_rad = azimuth_rad;
+  l.sun_elevation_rad = elevation_rad;
+  return l;
+}
+
+}  // namespace
+
 Scene::Scene(RoadNetwork roads, Terrain terrain, std::vector<Primitive> statics, uint32_t seed,
              double sun_azimuth_rad, double sun_elevation_rad)
-    : roads_(std::move(roads)), terrain_(terrain), statics_(std::move(statics)), seed_(seed) {
-  sun_ = Vector3d(std::cos(sun_elevation_rad) * std::cos(sun_azimuth_rad),
-                  std::cos(sun_elevation_rad) * std::sin(sun_azimuth_rad), std::sin(sun_elevation_rad));
+    : Scene(std::move(roads), terrain, std::move(statics), seed, sun_at(sun_azimuth_rad, sun_elevation_rad)) {}
+
+Scene::Scene(RoadNetwork roads, Terrain terrain, std::vector<Primitive> statics, uint32_t seed,
+             const Lighting& lighting)
+    : roads_(std::move(roads)), terrain_(terrain), statics_(std::move(statics)), seed_(seed), lighting_(lighting) {
+  if (!(lighting.sun_elevation_rad > 0.0 && lighting.sun_elevation_rad <= M_PI / 2 + 1e-12))
+    throw std::invalid_argument("Scene: the sun's elevation must be in (0, 90] degrees");
+  if (!(lighting.ambient >= 0.0)) throw std::invalid_argument("Scene: the ambient light must be >= 0");
+  sun_ = lighting.sun_direction();
+  if (lighting.shadows) casters_ = ShadowCasters(statics_, terrain_, sun_);
   if (statics_.empty()) return;
   Eigen::Vector2d lo(1e18, 1e18), hi(-1e18, -1e18);
   for (const auto& p : statics_) {

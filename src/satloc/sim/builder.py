@@ -13,6 +13,17 @@ def to_map(geo_origin, lat, lon):
     return np.asarray(x, float), np.asarray(y, float)
 
 
+def compass_to_map(bearing_deg):
+    """A compass bearing (degrees clockwise from north) as a map angle (radians
+    counter-clockwise from east)."""
+    return math.radians(90.0 - float(bearing_deg)) % (2 * math.pi)
+
+
+def map_to_compass(angle_rad):
+    """compass_to_map()'s inverse, in [0, 360) degrees."""
+    return (90.0 - math.degrees(angle_rad)) % 360.0
+
+
 def rot_z(a):
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
@@ -119,9 +130,15 @@ class World:
         area = (lo[0] - 100.0, lo[1] - 100.0, hi[0] + 100.0, hi[1] + 100.0)
         rows, self.parked = scenery.place_statics(self.net, w, self.rng, self.road_scene, self.height, area)
         self.statics = np.array(rows, float).reshape(-1, 14)
-        sun_az = float(self.rng.uniform(0, 2 * math.pi))
+        # Drawn even when the world gives the azimuth, so that the rest of the world (traffic)
+        # is the same whatever the sun.
+        drawn_az = float(self.rng.uniform(0, 2 * math.pi))
+        light = w['lighting']
+        self.sun_azimuth = (drawn_az if light['sun_azimuth_deg'] is None
+                            else compass_to_map(light['sun_azimuth_deg']))
         self.scene = self.native.Scene(self.net.render_roads(), self.hills[0], self.hills[1], self.statics,
-                                       int(w['seed']), sun_az, math.radians(50.0))
+                                       int(w['seed']), self.sun_azimuth, math.radians(light['sun_elevation_deg']),
+                                       float(light['ambient']), bool(light['shadows']))
         if w['orthophoto']:
             self._drape(w['orthophoto'])
         self.traffic = scenery.Traffic(self.centre, self.lane_w, self.s_k, self.times, w, self.rng)
@@ -145,8 +162,9 @@ class World:
             lo, mid = np.percentile(rgb[:, :, c][valid], [1, 50])
             rgb[:, :, c] = np.clip((rgb[:, :, c] - lo) * (0.35 / max(mid - lo, 1.0)), 0, 1)
         # The photo already holds the sunlight: divide by the renderer's flat-ground
-        # irradiance (sky 0.42 + sun 0.78 sin 50 deg) to get back an albedo.
-        linear = rgb ** 2.2 / (0.42 + 0.78 * math.sin(math.radians(50.0)))
+        # irradiance (sky + sun 0.78 sin elevation) to get back an albedo.
+        light = self.world['lighting']
+        linear = rgb ** 2.2 / (light['ambient'] + 0.78 * math.sin(math.radians(light['sun_elevation_deg'])))
         self.scene.set_albedo_map(linear, ortho.valid.astype(np.uint8), float(ortho.origin[0]),
                                   float(ortho.origin[1]), float(ortho.resolution))
 

@@ -48,7 +48,14 @@ def render_satellite(world, rng, supersample=2):
     extra = capture_cars(world, rng)
     # The content is rendered at the shifted place but labelled with the true origin:
     # that is the misregistration of the image against its georeference.
-    rgb, _, label = world.scene.render_ortho(extra, x0 + dx, y0 + dy, w, h, res, supersample)
+    # The capture's own sun (another time of day): by default 120 deg clockwise from the drive's.
+    from satloc.sim.builder import compass_to_map, map_to_compass
+    bearing = sat['sun_azimuth_deg']
+    if bearing is None:
+        bearing = map_to_compass(world.sun_azimuth) + 120.0
+    rgb, _, label = world.scene.render_ortho(extra, x0 + dx, y0 + dy, w, h, res, supersample,
+                                             sun_azimuth=compass_to_map(bearing),
+                                             sun_elevation=math.radians(sat['sun_elevation_deg']))
     shift = float(sat['appearance_shift'])
     gain = 1.0 + shift * rng.uniform(-0.35, 0.35, 3)          # white balance of another sensor
     contrast = 1.0 + shift * rng.uniform(-0.5, 0.3)
