@@ -17,6 +17,7 @@
 #include <opencv2/core/utility.hpp>
 
 #include "satloc/geo/local_frame.h"
+#include "satloc/sim/motion_blur.h"
 #include "satloc/sim/renderer.h"
 
 namespace py = pybind11;
@@ -51,6 +52,21 @@ Road road_from_dict(const py::dict& d, size_t index) {
   road.clear_end = get<double>(d, "clear_end", 0.0);
   road.paint_wear = get<float>(d, "paint_wear", 0.3f);
   road.seed = get<uint32_t>(d, "seed", static_cast<uint32_t>(index));
+  // The other capture's changes (satloc.sim.capture): rows (s0, s1, dash_shift, removed)
+  // and (s0, s1, lo, hi, tone).
+  auto rows = [&](const char* key, py::ssize_t columns) {
+    F64 a = d.contains(key) ? d[key].cast<F64>() : F64(std::vector<py::ssize_t>{0, columns});
+    if (a.size() > 0 && (a.ndim() != 2 || a.shape(1) != columns))
+      throw std::invalid_argument("road " + std::to_string(index) + ": " + key + " must be an N x " +
+                                  std::to_string(columns) + " array");
+    return a;
+  };
+  const F64 paint = rows("paint_changes", 4), patches = rows("resurfaced", 5);
+  for (py::ssize_t i = 0; i < (paint.size() ? paint.shape(0) : 0); ++i)
+    road.paint_changes.push_back({paint.at(i, 0), paint.at(i, 1), paint.at(i, 2), paint.at(i, 3) != 0.0});
+  for (py::ssize_t i = 0; i < (patches.size() ? patches.shape(0) : 0); ++i)
+    road.resurfaced.push_back({patches.at(i, 0), patches.at(i, 1), patches.at(i, 2), patches.at(i, 3),
+                               static_cast<float>(patches.at(i, 4))});
   return road;
 }
 
@@ -247,6 +263,29 @@ py::tuple terrain(const Scene& scene, const F64& xy) {
   return py::make_tuple(z, gx, gy);
 }
 
+/// An image blurred by the camera's motion over the exposure (satloc::sim::motion_blur).
+py::array_t<uint8_t> blur(const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& image,
+                          const py::array_t<float, py::array::c_style | py::array::forcecast>& depth,
+                          const py::dict& camera, const F64& rotation, const F64& translation, int max_samples) {
+  if (image.ndim() < 2 || depth.ndim() != 2 || depth.shape(0) != image.shape(0) || depth.shape(1) != image.shape(1))
+    throw std::invalid_argument("motion_blur: expected an H x W (x 3) image and an H x W depth");
+  if (rotation.size() != 3 || translation.size() != 3)
+    throw std::invalid_argument("motion_blur: rotation and translation must have 3 elements");
+  const int h = static_cast<int>(image.shape(0)), w = static_cast<int>(image.shape(1));
+  const int channels = image.ndim() == 3 ? static_cast<int>(image.shape(2)) : 1;
+  const CameraModel cam = camera_from(camera);
+  ExposureMotion motion;
+  for (int i = 0; i < 3; ++i) motion.rotation[i] = rotation.data()[i], motion.translation[i] = translation.data()[i];
+  const cv::Mat in(h, w, CV_8UC(channels), const_cast<uint8_t*>(image.data()));
+  const cv::Mat z(h, w, CV_32F, const_cast<float*>(depth.data()));
+  cv::Mat out;
+  {
+    py::gil_scoped_release release;
+    out = motion_blur(in, z, cam, motion, max_samples);
+  }
+  return to_numpy_u8(out);
+}
+
 /// WGS84 <-> map (GeographicLib's LocalCartesian, the project's map frame).
 py::tuple geo_to_map(double lat0, double lon0, double alt0, const F64& lat, const F64& lon) {
   satloc::geo::LocalFrame frame({lat0, lon0, alt0});
@@ -302,6 +341,8 @@ PYBIND11_MODULE(_sim, m) {
           }, "the Scene arguments of its light: sun_azimuth, sun_elevation (radians), ambient, shadows")
       .def("road_query", &road_query)
       .def("terrain", &terrain);
+  m.def("motion_blur", &blur, py::arg("image"), py::arg("depth"), py::arg("camera"), py::arg("rotation"),
+        py::arg("translation"), py::arg("max_samples") = 9);
   m.def("geo_to_map", &geo_to_map);
   m.def("map_to_geo", &map_to_geo);
 }
