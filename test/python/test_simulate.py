@@ -632,15 +632,15 @@ def test_the_car_stops_and_accelerates_within_bounds(preset):
     print('%s: stops of %s frames, acceleration %.2f..%.2f m/s^2' % (preset, list(stops), accel.min(), accel.max()))
     # Each stop lasts the dwell (2-5 s at 10 Hz) with the car at rest, not creeping.
     assert len(stops) >= 1 and np.all((stops >= 20) & (stops <= 51))
-    # The profile's limits: route.PLAN_SHARE (80 %) of vehicle.max_accel_mps2 (2.5) up and of
-    # max_decel_mps2 (4) down, and it does use them (it accelerates and brakes firmly).
-    from satloc.sim.route import PLAN_SHARE
-    up = PLAN_SHARE * w.world['vehicle']['max_accel_mps2']
-    down = PLAN_SHARE * w.world['vehicle']['max_decel_mps2']
-    assert up == pytest.approx(2.0) and down == pytest.approx(3.2)
+    # The profile's limits: route.LONG_SHARE (60 %) of vehicle.max_accel_mps2 (2.5) up and of
+    # max_decel_mps2 (4) down, and it does use them (it accelerates and brakes that firmly).
+    from satloc.sim.route import LONG_SHARE
+    up = LONG_SHARE * w.world['vehicle']['max_accel_mps2']
+    down = LONG_SHARE * w.world['vehicle']['max_decel_mps2']
+    assert up == pytest.approx(1.5) and down == pytest.approx(2.4)
     assert accel.max() <= up + 0.05 and accel.min() >= -down - 0.05
     assert accel.max() > 0.8 * up and accel.min() < -0.8 * down
-    # The speed is continuous: no jump of more than 3.2 m/s^2 * 0.1 s between frames.
+    # The speed is continuous: no jump of more than 2.4 m/s^2 * 0.1 s between frames.
     assert np.max(np.abs(np.diff(w.speed))) <= down * 0.1 + 1e-6
 
 

@@ -25,11 +25,13 @@ the ground truth by satloc.sim.feasibility (over 0.5 s windows):
   right turn (the inside one) the car gives up SWING of its lane offset and its wander,
   as a driver swings out when the corner is tighter than the turning circle; more would
   bring it too close to the oncoming traffic.
-- Speed: below the knots' slowly varying target, v <= sqrt(a_lat / k) and v <= w_yaw / k
+- Speed: below the knots' slowly varying target, 3/4 of the mean speed through town
+  junctions (where a street with kerbs meets two others), v <= sqrt(a_lat / k) and v <= w_yaw / k
   on the car path's curvature k (its largest value within 4 m, so that a 0.5 s window
   cannot catch more), zero at the stops, and with forward and backward passes at the
-  accelerations allowed; all at PLAN_SHARE (80 %) of the vehicle limits, the margin that
-  keeps the sampled ground truth within them.
+  accelerations allowed; the bends at PLAN_SHARE (80 %) of the vehicle limits, the margin
+  that keeps the sampled ground truth within them, and braking and accelerating at
+  LONG_SHARE (60 %: 1.5 and 2.4 m/s^2 by default), as a driver who is not in a hurry.
 - route.loops: while revisits are owed, the walk at a junction looks (Dijkstra over the
   directed roads, within 3 km) for the shortest way back onto a road it drove before and
   takes it (a revisit: onto a road driven before, from one that was not).
@@ -41,9 +43,11 @@ import numpy as np
 
 from satloc.sim.config import WorldError
 from satloc.sim.corners import GeometryError, round_corners
+from satloc.sim.network import CURB
 
 MAX_TURN_DEG = 100.0   # sharper junction turns are left out of the route
-PLAN_SHARE = 0.8       # the drive is planned at this share of every vehicle limit
+PLAN_SHARE = 0.8       # the drive's bends are planned at this share of the vehicle's limits
+LONG_SHARE = 0.6       # and its braking and accelerating at this share (a driver's comfort)
 HEADING_M = 12.0       # a road's heading at a junction: over its first / last 12 m
 MARGIN_M = 40.0        # the walk runs this far (and 5 %) past the route's length (cut off later)
 SWING = 0.35           # share of the lane offset given up in a sharp right turn
@@ -53,7 +57,7 @@ def plan_limits(vehicle):
     """The limits the plan uses (SI units): a share of the vehicle's."""
     return {'yaw_rate': PLAN_SHARE * math.radians(vehicle['max_yaw_rate_deg_s']),
             'lat_acc': PLAN_SHARE * vehicle['max_lateral_acc_mps2'],
-            'accel': PLAN_SHARE * vehicle['max_accel_mps2'], 'decel': PLAN_SHARE * vehicle['max_decel_mps2']}
+            'accel': LONG_SHARE * vehicle['max_accel_mps2'], 'decel': LONG_SHARE * vehicle['max_decel_mps2']}
 
 
 def centre_radius(vehicle, lane_offset_max):
@@ -354,13 +358,15 @@ def _plan(net, world, graph, radius, length, loops, rng, attempts=30):
             continue
         s = np.arange(n) * 0.5
         centre_s = np.arange(len(centre)) * 0.5
-        stops = []
-        for (k, rev), end in zip(walk[:-1], ends):
+        stops, town = [], []
+        for (k, rev), end, nxt in zip(walk[:-1], ends, walk[1:]):
             node = net.edges[k]['u'] if rev else net.edges[k]['v']
             at = np.interp(np.interp(end - 8.0, raw_s, centre_s), centre_s, ego_at_centre)
+            if net.degree(node) >= 3 and CURB in (net.edges[k]['side'], net.edges[nxt[0]]['side']):
+                town.append(float(np.interp(np.interp(end, raw_s, centre_s), centre_s, ego_at_centre)))
             if 0.0 < at < s[-1] and net.degree(node) >= 3 and rng.random() < rt['stops']:
                 stops.append(float(at))
-        v = speed_profile(s, curvature, rt['speed_kph'], stops, rng, plan_limits(veh))
+        v = speed_profile(s, curvature, rt['speed_kph'], stops, rng, plan_limits(veh), town)
         last = min(len(centre), int(np.searchsorted(ego_at_centre, s[-1])) + 2)
         return {'walk': walk, 'revisits': revisits, 'centre': centre[:last], 'lane_w': lane_w[:last],
                 'ego_at_centre': ego_at_centre[:last], 's': s, 'ego': ego, 'heading': heading,
@@ -377,10 +383,12 @@ def heading_and_curvature(path):
     return heading, curvature
 
 
-def speed_profile(s, curvature, speed, stops_at, rng, limits):
+def speed_profile(s, curvature, speed, stops_at, rng, limits, junctions=()):
     """Speed (m/s) at arc lengths `s` (every 0.5 m): a slowly varying target within
     [min, max] around the mean, limited in bends by the lateral acceleration and yaw
-    rate allowed, zero at the stop points, with bounded accelerations."""
+    rate allowed, at most 3/4 of the mean (or the minimum) within 6 m of the town
+    `junctions` the car drives through, zero at the stop points, with bounded
+    accelerations."""
     vmin, vmean, vmax = speed['min'] / 3.6, speed['mean'] / 3.6, speed['max'] / 3.6
     knots = np.arange(0.0, s[-1] + 200.0, 150.0)
     target = np.clip(vmean + (vmax - vmin) * 0.3 * rng.normal(size=len(knots)), vmin, vmax)
@@ -392,6 +400,9 @@ def speed_profile(s, curvature, speed, stops_at, rng, limits):
     k = np.max(np.lib.stride_tricks.sliding_window_view(pad, 17), axis=1)
     k = np.maximum(k, 1e-6)
     v = np.minimum(v, np.minimum(np.sqrt(limits['lat_acc'] / k), limits['yaw_rate'] / k))
+    for j in junctions:
+        near = np.abs(s - j) < 6.0
+        v[near] = np.minimum(v[near], max(vmin, 0.75 * vmean))
     for stop in stops_at:
         v[np.argmin(np.abs(s - stop))] = 0.0
     ds = np.diff(s)
