@@ -1,7 +1,8 @@
 """The satellite image: another capture of the same world, and the road mask.
 
 The ortho render is area-averaged (supersampled), then made into a different capture than
-the ground the cameras see: other cars (the parked ones partly moved, other moving ones),
+the ground the cameras see: its own world (satloc.sim.capture: markings repainted or
+missing, resurfaced patches), other cars (the parked ones partly moved, other moving ones),
 a registration error, optical blur, a colour, brightness and contrast shift, and JPEG
 compression. The road mask is the true road geometry on the bundle's grid.
 """
@@ -10,17 +11,15 @@ import math
 import cv2
 import numpy as np
 
-from satloc.sim import scenery
+from satloc.sim import capture, scenery
 
 
 def capture_cars(world, rng):
-    """Cars present at the satellite capture: most parked cars (some moved or gone, some
-    new) and moving cars at random places on the roads."""
-    rows = []
-    for (x, y, yaw, colour) in world.parked:
-        if rng.random() < 0.6:
-            rows += scenery.car(x, y, float(world.height([x], [y])[0]), yaw, scenery.CAR_COLOURS[colour],
-                                int(rng.integers(1, 2**31)))
+    """Cars present at the satellite capture: the parked cars that did not move (the drive's
+    own rows), a share satellite.changes.parked_moved of them elsewhere (half parked at
+    another place along the roads, half gone), and moving cars at random places on the
+    roads."""
+    rows = capture.parked_cars(world, rng).tolist()
     per_km = world.world['traffic']['moving_per_km'] + 0.3 * world.world['traffic']['parked_per_km']
     for e in world.net.edges:
         pts = e['points']
@@ -46,6 +45,7 @@ def render_satellite(world, rng, supersample=2):
     mis = rng.uniform(0, float(sat['misregistration_m']))
     dx, dy = mis * math.cos(angle), mis * math.sin(angle)
     extra = capture_cars(world, rng)
+    scene = capture.capture_scene(world, rng)
     # The content is rendered at the shifted place but labelled with the true origin:
     # that is the misregistration of the image against its georeference.
     # The capture's own sun (another time of day): by default 120 deg clockwise from the drive's.
@@ -53,9 +53,9 @@ def render_satellite(world, rng, supersample=2):
     bearing = sat['sun_azimuth_deg']
     if bearing is None:
         bearing = map_to_compass(world.sun_azimuth) + 120.0
-    rgb, _, label = world.scene.render_ortho(extra, x0 + dx, y0 + dy, w, h, res, supersample,
-                                             sun_azimuth=compass_to_map(bearing),
-                                             sun_elevation=math.radians(sat['sun_elevation_deg']))
+    rgb, _, label = scene.render_ortho(extra, x0 + dx, y0 + dy, w, h, res, supersample,
+                                       sun_azimuth=compass_to_map(bearing),
+                                       sun_elevation=math.radians(sat['sun_elevation_deg']))
     shift = float(sat['appearance_shift'])
     gain = 1.0 + shift * rng.uniform(-0.35, 0.35, 3)          # white balance of another sensor
     contrast = 1.0 + shift * rng.uniform(-0.5, 0.3)
