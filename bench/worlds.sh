@@ -10,7 +10,8 @@
 #   WORLDS_KEEP_BAGS=1          keep each drive.bag (by default removed once its world is judged: a
 #                               full-size drive is 4.7 MB a frame, a 5 km one at 20 Hz tens of GB)
 # Each world is one task; its result is results/bench/worlds/<seed>/<name>.json, written when
-# it is finished, so an interrupted sweep keeps its finished worlds and a re-run skips them.
+# it is finished, so an interrupted sweep keeps its finished worlds and a re-run skips them
+# (those made from the same world YAML by the same commit; after a commit they all run again).
 # The runs and their logs are in results/bench/worlds/<seed>/runs/<name>/.
 set -euo pipefail
 if ! command -v rospack >/dev/null || ! rospack find satloc >/dev/null 2>&1; then

@@ -331,8 +331,11 @@ def test_an_interrupted_world_leaves_no_result_and_a_rerun_skips_the_done_ones(t
     # Only world_001's localize ran again: world_000 was done, world_001's dataset was finished.
     assert len(calls) == 1 and calls[0].startswith('localize') and 'world_001' in calls[0], calls
     assert any('world_000 is done' in x for x in log)
-    # A world whose YAML changed is not done any more.
+    # A world whose YAML changed, or that another commit made, is not done any more.
     assert sweep.read_result(dict(jobs[0], world_sha256='0' * 64)) is None
+    assert sweep.read_result(dict(jobs[0], code='another commit')) is None
+    assert jobs[0]['code'] == subprocess.run(['git', '-C', REPO, 'rev-parse', 'HEAD'], capture_output=True,
+                                             text=True).stdout.strip()
 
 
 @needs_shared

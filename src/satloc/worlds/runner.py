@@ -103,7 +103,7 @@ def _read_json(path):
 def ensure_dataset(job, run_cmd):
     """Simulates the world unless a finished dataset is there; returns an error text or None."""
     done = os.path.join(job['dataset'], '.done')
-    stamp = 'simulated from %s (sha256 %s)\n' % (job['world'], job.get('world_sha256'))
+    stamp = 'simulated from %s (sha256 %s) by commit %s\n' % (job['world'], job.get('world_sha256'), job.get('code'))
     try:
         with open(done, encoding='utf-8') as f:
             if f.read() == stamp and os.path.isfile(os.path.join(job['dataset'], 'drive.bag')):
@@ -179,7 +179,7 @@ def run_world(job, run_cmd=run_command):
     inits = ['known'] + (['global'] if job['global'] else [])
     start = time.time()
     result = {'name': job['name'], 'index': job['index'], 'seed': job['seed'], 'small': job['small'],
-              'world_sha256': job.get('world_sha256'),
+              'world_sha256': job.get('world_sha256'), 'code': job.get('code'),
               'params': job['params'], 'world': job['world'], 'dataset': job['dataset'], 'frames': None,
               'distance_m': None, 'max_yaw_rate_deg_s': None, 'max_lateral_acc_mps2': None,
               'vo_t_err_pct': None, 'known': judge.failed_run(),

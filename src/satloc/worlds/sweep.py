@@ -6,8 +6,9 @@ draws N worlds (satloc.worlds.draw) into DATA/<tag>/worlds/, and runs each world
 done yet as one Dask task (satloc.worlds.runner.run_world: simulate, localize --init known,
 and --init global on every third world), on a LocalCluster of K worker processes of one
 thread each, or on a user's scheduler. A world is done when its result JSON
-RESULTS/worlds/<tag>/<name>.json exists and was made from the same world YAML (its SHA-256),
-so an interrupted sweep keeps the worlds it finished and a re-run skips them.
+RESULTS/worlds/<tag>/<name>.json exists and was made from the same world YAML (its SHA-256) by
+the same commit, so an interrupted sweep keeps the worlds it finished and a re-run skips them,
+while a sweep after a change of the code runs them all again.
 worlds.json is then assembled from the result files alone; worlds.png plots it.
 <tag> is the seed, "<seed>-small" with --small.
 
@@ -31,9 +32,21 @@ def param_ranges(small):
     return ranges
 
 
+def code_version():
+    """The repository's commit (None outside a git checkout): results of other code are not reused."""
+    import subprocess
+    try:
+        r = subprocess.run(['git', '-C', runner.repo_root(), 'rev-parse', 'HEAD'], capture_output=True, text=True,
+                           timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return r.stdout.strip() if r.returncode == 0 else None
+
+
 def plan(seed, count, small, data_root, results_root, shared=None, keep_bags=False):
     """Draws the worlds and returns their jobs (runner.make_job), in index order."""
     tag = '%d%s' % (seed, '-small' if small else '')
+    code = code_version()
     paths = draw.draw_worlds(count, seed, os.path.join(data_root, tag, 'worlds'), small, shared)
     jobs = []
     for index, path in enumerate(paths):
@@ -41,18 +54,19 @@ def plan(seed, count, small, data_root, results_root, shared=None, keep_bags=Fal
             sha = hashlib.sha256(f.read()).hexdigest()
         jobs.append(runner.make_job(index, seed, small, path, os.path.join(data_root, tag),
                                     os.path.join(results_root, 'worlds', tag), draw.params_of(seed, index, small),
-                                    world_sha256=sha, keep_bags=keep_bags))
+                                    world_sha256=sha, code=code, keep_bags=keep_bags))
     return jobs
 
 
 def read_result(job):
-    """The world's result if it is done (made from the same world YAML), else None."""
+    """The world's result if it is done (made from the same world YAML by the same commit), else None."""
     try:
         with open(job['result'], encoding='utf-8') as f:
             result = json.load(f)
     except (OSError, ValueError):
         return None
-    return result if result.get('world_sha256') == job['world_sha256'] else None
+    same = result.get('world_sha256') == job['world_sha256'] and result.get('code') == job.get('code')
+    return result if same else None
 
 
 def _client(scheduler, workers):
