@@ -121,9 +121,10 @@ def split_parked(world):
     return rows[~car], cars
 
 
-def parking_place(world, rng, away_from, tries=20):
+def parking_place(world, rng, taken, tries=20):
     """(x, y, yaw) of a place where a car can park (as scenery.place_statics puts them),
-    inside the satellite image and more than 5 m from `away_from`; None if none found."""
+    inside the satellite image and 6 m or more (a car's length and a gap) from the places
+    `taken` (K x 2); None if none found."""
     edges = world.net.edges
     lengths = np.array([_length(e['points']) for e in edges])
     (x0, y0), (w, h) = world.sat_origin, world.sat_size
@@ -138,7 +139,9 @@ def parking_place(world, rng, away_from, tries=20):
         px, py, ph = scenery._along(e['points'], np.array([s]))
         off = 0.5 * e['width'] + (0.6 if e['side'] == 1 else 0.9)
         x, y = px[0] - math.sin(ph[0]) * side * off, py[0] + math.cos(ph[0]) * side * off
-        if not (x0 < x < x0 + w * res and y0 < y < y0 + h * res) or math.hypot(x - away_from[0], y - away_from[1]) < 5.0:
+        if not (x0 < x < x0 + w * res and y0 < y < y0 + h * res):
+            continue
+        if len(taken) and np.min(np.hypot(taken[:, 0] - x, taken[:, 1] - y)) < 6.0:
             continue
         nearest, _, _, _ = world.road_scene.road_query(np.array([[x, y]]))
         if nearest[0] == k:
@@ -152,14 +155,18 @@ def parked_cars(world, rng):
     place along the roads, the other half gone."""
     moved = float(world.world['satellite']['changes']['parked_moved'])
     _, parked = split_parked(world)
+    # A moved car parks away from every place of the drive's parked cars (their own,
+    # which they left, too) and from the places taken before it.
+    taken = np.array([(x, y) for x, y, _, _ in world.parked], float).reshape(-1, 2)
     rows = []
-    for (x, y, _, colour), car_rows in zip(world.parked, parked):
+    for colour, car_rows in zip([c for _, _, _, c in world.parked], parked):
         if rng.random() >= moved:
             rows += car_rows.tolist()
         elif rng.random() < 0.5:
-            place = parking_place(world, rng, (x, y))
+            place = parking_place(world, rng, taken)
             if place is not None:
                 px, py, yaw = place
+                taken = np.vstack([taken, [px, py]])
                 rows += scenery.car(px, py, float(world.height([px], [py])[0]), yaw, scenery.CAR_COLOURS[colour],
                                     int(rng.integers(1, 2**31)))
     return np.array(rows, float).reshape(-1, 14)
