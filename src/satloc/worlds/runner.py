@@ -7,7 +7,8 @@ sweep passes run_command (a subprocess), the tests a fake that writes the files 
 commands would. The result goes to job['result'] atomically, and only when the world is
 finished, so an interrupted sweep leaves no half result and a re-run picks the world up
 again. A finished dataset (DATASET/.done and its drive.bag) and a finished localize run
-(OUT/run.json not interrupted, with metrics.json) are kept and reused. Once a world is judged
+(OUT/.done and metrics.json) of the same world YAML and commit are kept and reused; a dataset
+made anew drops the runs of the old one. Once a world is judged
 its drive.bag and gt_disparity/ are removed unless job['keep_bags'] (disk: a full-size drive
 is 4.7 MB a frame).
 
@@ -100,16 +101,28 @@ def _read_json(path):
         return None
 
 
+def _stamp(job):
+    """What a finished dataset or run was made from: the world YAML and the commit."""
+    return 'made from %s (sha256 %s) by commit %s\n' % (job['world'], job.get('world_sha256'), job.get('code'))
+
+
+def _read_text(path):
+    try:
+        with open(path, encoding='utf-8') as f:
+            return f.read()
+    except OSError:
+        return None
+
+
 def ensure_dataset(job, run_cmd):
     """Simulates the world unless a finished dataset is there; returns an error text or None."""
     done = os.path.join(job['dataset'], '.done')
-    stamp = 'simulated from %s (sha256 %s) by commit %s\n' % (job['world'], job.get('world_sha256'), job.get('code'))
-    try:
-        with open(done, encoding='utf-8') as f:
-            if f.read() == stamp and os.path.isfile(os.path.join(job['dataset'], 'drive.bag')):
-                return None
-    except OSError:
-        pass
+    stamp = _stamp(job)
+    if _read_text(done) == stamp and os.path.isfile(os.path.join(job['dataset'], 'drive.bag')):
+        return None
+    # Runs on an older dataset are not this one's.
+    shutil.rmtree(job['runs'], ignore_errors=True)
+    os.makedirs(job['logs'], exist_ok=True)
     partial = job['dataset'] + '.partial'
     shutil.rmtree(partial, ignore_errors=True)
     os.makedirs(os.path.dirname(partial), exist_ok=True)
@@ -130,9 +143,9 @@ def ensure_run(job, init, run_cmd):
     """Localizes the dataset with init unless a finished run is there; returns (metrics or None,
     error text or None)."""
     out = run_dir(job, init)
-    run = _read_json(os.path.join(out, 'run.json'))
+    done = os.path.join(out, '.done')
     metrics = _read_json(os.path.join(out, 'metrics.json'))
-    if run is not None and metrics is not None and not run.get('interrupted'):
+    if _read_text(done) == _stamp(job) and metrics is not None:
         return metrics, None
     shutil.rmtree(out, ignore_errors=True)
     os.makedirs(out, exist_ok=True)
@@ -143,6 +156,8 @@ def ensure_run(job, init, run_cmd):
     metrics = _read_json(os.path.join(out, 'metrics.json'))
     if status != 0:
         return metrics, 'localize --init %s failed (exit %d): %s' % (init, status, _log_tail(log))
+    with open(done, 'w', encoding='utf-8') as f:
+        f.write(_stamp(job))
     return metrics, None
 
 
