@@ -98,7 +98,8 @@ def test_ci_small_dataset_is_complete_and_consistent(ci_small):
     bag.close()
     tum = np.loadtxt(os.path.join(out, 'ground_truth.tum'))
     assert tum.shape == (n, 8)
-    assert np.allclose(tum[:, 1], [m.pose.pose.position.x for m in odom])
+    # (ground_truth.tum keeps 6 decimals: a pose a few cm from x = 0 differs by 5e-7 m)
+    assert np.allclose(tum[:, 1], [m.pose.pose.position.x for m in odom], atol=1e-6)
     assert np.allclose(np.diff(tum[:, 0]), 0.1, atol=1e-5)
     # The recorded speed matches the motion between poses.
     step = np.hypot(*np.diff(tum[:, 1:3], axis=0).T) / 0.1
