@@ -341,7 +341,7 @@ def test_an_interrupted_world_leaves_no_result_and_a_rerun_skips_the_done_ones(t
 @needs_shared
 def test_the_dask_sweep_runs_the_real_runner_and_assembles_worlds_json(tmp_path):
     jobs = _jobs(tmp_path, 3)
-    assert sweep.run_pending(jobs, workers=1, run_cmd=fake_command, log=lambda x: None) == {}
+    assert sweep.run_pending(jobs, workers=2, run_cmd=fake_command, log=lambda x: None) == {}
     calls = _calls(tmp_path)
     assert len(calls) == 3 + 3 + 1   # three simulates, three known runs, world_000's global
     # ... in the LocalCluster's worker process, not here.
@@ -368,3 +368,15 @@ def test_the_dask_sweep_runs_the_real_runner_and_assembles_worlds_json(tmp_path)
     from satloc.worlds.plot import plot_worlds
     plot_worlds(doc, str(tmp_path / 'worlds.png'))
     assert (tmp_path / 'worlds.png').stat().st_size > 10000
+
+
+@needs_shared
+def test_a_users_scheduler_runs_the_worlds_and_stays_up(tmp_path):
+    from distributed import Client, LocalCluster
+    jobs = _jobs(tmp_path, 2)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        assert sweep.run_pending(jobs, scheduler=cluster.scheduler_address, run_cmd=fake_command,
+                                 log=lambda x: None) == {}
+        assert all(sweep.read_result(j) is not None for j in jobs)
+        with Client(cluster.scheduler_address) as client:   # the sweep closed its client only
+            assert client.submit(sum, [1, 2]).result() == 3

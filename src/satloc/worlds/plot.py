@@ -7,6 +7,8 @@ parameters, to see which of them the failures gather at.
 """
 import numpy as np
 
+from satloc.worlds.draw import RANGES
+
 SCATTER_KEYS = ('markings.density', 'satellite.blur_px', 'satellite.misregistration_m',
                 'terrain.hill_amplitude_m', 'satellite.resolution_m', 'satellite.appearance_shift')
 
@@ -57,6 +59,7 @@ def plot_worlds(doc, path):
         xs = [np.nan if v is None else float(v) for v in xs]
         ax.scatter(xs, [0.0 if np.isnan(m) else m for m in maxes], c=colours, s=18)
         ax.axhline(5.0, color='k', ls='--', lw=0.8)
+        ax.set_xlim(*RANGES[key])
         ax.set_yscale('symlog', linthresh=10.0)
         ax.set_xlabel(key.split('.', 1)[1], fontsize=8)
         ax.tick_params(labelsize=7)
