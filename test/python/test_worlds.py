@@ -380,3 +380,22 @@ def test_a_users_scheduler_runs_the_worlds_and_stays_up(tmp_path):
         assert all(sweep.read_result(j) is not None for j in jobs)
         with Client(cluster.scheduler_address) as client:   # the sweep closed its client only
             assert client.submit(sum, [1, 2]).result() == 3
+
+
+def test_a_command_does_not_outlive_the_process_that_started_it(tmp_path):
+    # A Dask worker closed by its nanny takes its simulate or localize with it.
+    import threading
+    import time
+    marker = 'sleep 47.%d' % os.getpid()
+    pid = os.fork()
+    if pid == 0:
+        threading.Thread(target=runner.run_command, args=(marker.split(), str(tmp_path / 'log'), 60),
+                         daemon=True).start()
+        time.sleep(1.0)
+        os._exit(0)
+    os.waitpid(pid, 0)
+    time.sleep(0.5)
+    left = subprocess.run(['pgrep', '-f', marker + '$'], capture_output=True, text=True).stdout.split()
+    for p in left:
+        os.kill(int(p), 9)
+    assert (tmp_path / 'log').exists() and left == []

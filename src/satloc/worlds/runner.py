@@ -49,7 +49,11 @@ def command_env():
 
 def run_command(cmd, log_path, timeout_s):
     """Runs cmd with its output in log_path; on a timeout it is sent SIGTERM (localize then
-    stops its roslaunch and writes what it has), and SIGKILL 60 s later. Returns the status."""
+    stops its roslaunch and writes what it has), and SIGKILL 60 s later. Returns the status.
+    The command gets SIGTERM too if the process that started it dies (a Dask worker closed
+    by its nanny), so no simulate or localize outlives its sweep."""
+    if shutil.which('setpriv'):
+        cmd = ['setpriv', '--pdeathsig', 'TERM', '--'] + list(cmd)
     with open(log_path, 'w', encoding='utf-8') as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=command_env())
         try:

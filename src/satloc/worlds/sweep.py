@@ -19,6 +19,7 @@ import argparse
 import hashlib
 import json
 import os
+import signal
 import sys
 import time
 
@@ -147,6 +148,8 @@ def main(argv=None):
     if args.count < 1 or args.workers < 1:
         p.error('--count and --workers must be at least 1')
     start = time.time()
+    # SIGTERM as Ctrl-C: the cluster is closed, its workers' commands stop (runner.run_command).
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         jobs = plan(args.seed, args.count, args.small, args.data, args.results, keep_bags=args.keep_bags)
     except (draw.DrawError, OSError) as e:
