@@ -23,7 +23,9 @@ Road marked_road() {
   return r;
 }
 
-bool painted(const RoadNetwork& net, double x, double y) { return ground_albedo(net, x, y, 0.005, 1).albedo.x() > 0.4f; }
+bool painted(const RoadNetwork& net, double x, double y) {
+  return ground_albedo(net, x, y, 0.005, 1).albedo.x() > 0.4f;
+}
 
 }  // namespace
 
@@ -58,7 +60,8 @@ TEST(SimCaptureChanges, ResurfacedPatchScalesTheAsphaltTone) {
     EXPECT_NEAR(ground_albedo(changed, x, -1.5, 0.01, 1).albedo.x(), 0.6f * a, 1e-6f * a) << x;
     EXPECT_EQ(ground_albedo(changed, x, 1.5, 0.01, 1).albedo.x(), ground_albedo(drive, x, 1.5, 0.01, 1).albedo.x());
   }
-  EXPECT_EQ(ground_albedo(changed, 55.0, -1.5, 0.01, 1).albedo.x(), ground_albedo(drive, 55.0, -1.5, 0.01, 1).albedo.x());
+  EXPECT_EQ(ground_albedo(changed, 55.0, -1.5, 0.01, 1).albedo.x(),
+            ground_albedo(drive, 55.0, -1.5, 0.01, 1).albedo.x());
 }
 
 namespace {

@@ -148,6 +148,7 @@ def test_simulated_frame_is_blurred_where_the_scene_moves_and_its_ground_truth_i
 
     def detail(g):
         return np.abs(cv2.Laplacian(g, cv2.CV_64F))[near].mean()
-    print('frame %d at %.1f m/s: near-road Laplacian %.2f sharp, %.2f blurred' % (k, w.speed[k], detail(g0), detail(g1)))
+    print('frame %d at %.1f m/s: near-road Laplacian %.2f sharp, %.2f blurred'
+          % (k, w.speed[k], detail(g0), detail(g1)))
     assert detail(g1) < 0.8 * detail(g0)
     assert not np.array_equal(sharp_r, blurred_r)

@@ -24,7 +24,8 @@ struct ExposureMotion {
 /// instants along its displacement over the exposure. The samples are at most 1 px apart
 /// on the longest displacement of the pixel's 32 x 32 tile (max(2, ceil(length)) of them,
 /// at most `max_samples`, clamped to 2..255); a tile where no pixel moves 0.25 px is
-/// copied (a neighbour gets at most 3 % of a pixel's weight there). Samples outside the image take the nearest border pixel.
+/// copied (a neighbour gets at most 3 % of a pixel's weight there). Samples outside the
+/// image take the nearest border pixel.
 cv::Mat motion_blur(const cv::Mat& image, const cv::Mat& depth, const CameraModel& camera,
                     const ExposureMotion& motion, int max_samples = 9);
 
