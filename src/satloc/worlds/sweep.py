@@ -155,7 +155,13 @@ def main(argv=None):
     except (draw.DrawError, OSError) as e:
         print('worlds sweep: error: %s' % e, file=sys.stderr)
         return 2
-    failed = run_pending(jobs, args.scheduler, args.workers)
+    try:
+        failed = run_pending(jobs, args.scheduler, args.workers)
+    except KeyboardInterrupt:
+        done = sum(read_result(j) is not None for j in jobs)
+        print('worlds sweep: interrupted with %d of %d worlds done (kept in %s); run it again to go on'
+              % (done, len(jobs), os.path.dirname(jobs[0]['result'])), file=sys.stderr)
+        return 130
     doc, missing = assemble(args.seed, jobs, args.small)
     from satloc.tum import atomic_write_text
     os.makedirs(args.results, exist_ok=True)
