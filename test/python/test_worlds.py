@@ -399,3 +399,26 @@ def test_a_command_does_not_outlive_the_process_that_started_it(tmp_path):
     for p in left:
         os.kill(int(p), 9)
     assert (tmp_path / 'log').exists() and left == []
+
+
+def test_feasibility_check_names_each_broken_limit():
+    from satloc.sim.config import DEFAULTS
+    from satloc.worlds.feasible import violations
+    vehicle = DEFAULTS['vehicle']
+    ok = {'max_yaw_rate_deg_s': 44.9, 'max_lateral_acc_mps2': 2.99, 'max_accel_mps2': 2.5,
+          'max_decel_mps2': 4.0, 'min_turn_radius_m': 5.0}
+    assert violations(ok, vehicle) == []
+    assert violations(dict(ok, min_turn_radius_m=None), vehicle) == []   # a straight drive
+    bad = {'max_yaw_rate_deg_s': 50.0, 'max_lateral_acc_mps2': 3.2, 'max_accel_mps2': 2.6,
+           'max_decel_mps2': 4.5, 'min_turn_radius_m': 4.0}
+    assert violations(bad, vehicle) == ['yaw rate 50.0 deg/s', 'lateral acceleration 3.20 m/s^2',
+                                        'acceleration 2.60 m/s^2', 'braking 4.50 m/s^2', 'turning radius 4.0 m']
+
+
+def test_feasibility_check_builds_drawn_small_worlds_within_the_limits():
+    from satloc.worlds.feasible import check
+    rows = check(3, 24, small=True)
+    assert [r['name'] for r in rows] == ['world_000', 'world_001', 'world_002']
+    for r in rows:
+        assert r['violations'] == [], r
+        assert r['stats']['frames'] > 50 and r['stats']['distance_m'] > 100

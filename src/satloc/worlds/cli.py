@@ -2,7 +2,7 @@
 
   worlds draw --count N --seed S --out DIR [--small]
 writes DIR/world_000.yaml ... world_<N-1>.yaml, drawn deterministically from S over the whole
-space of DESIGN §10 (satloc.worlds.draw). --small draws the same worlds with a 150-250 m route
+space of DESIGN §10 (satloc.worlds.draw). --small draws the same worlds with a 12-18 s drive (150-300 m)
 and a camera of about 320 px wide (the make test regression).
 """
 import argparse
@@ -16,7 +16,7 @@ def parse_args(argv):
     d.add_argument('--count', type=int, required=True, help='how many worlds (>= 1)')
     d.add_argument('--seed', type=int, required=True, help='the draw\'s seed (the same seed, the same files)')
     d.add_argument('--out', required=True, help='folder to write world_000.yaml ... into')
-    d.add_argument('--small', action='store_true', help='a 150-250 m route and a camera about 320 px wide')
+    d.add_argument('--small', action='store_true', help="a 12-18 s drive (150-300 m) and a camera about 320 px wide")
     args = p.parse_args(argv)
     if args.command is None:
         p.error('a command is required: draw')
