@@ -11,15 +11,7 @@ import yaml
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(REPO, 'src'))
 
-from satloc.sim import native  # noqa: E402
-
-try:
-    native.load()
-    WHY_NO_SIM = None
-except ImportError as e:  # the C++ module is built by `make build`
-    WHY_NO_SIM = str(e)
-needs_sim = pytest.mark.skipif(WHY_NO_SIM is not None and not os.environ.get('SATLOC_STRICT_TESTS'),
-                               reason=str(WHY_NO_SIM))
+from sim_marker import needs_sim  # noqa: E402
 
 VILLAGE = {'seed': 5, 'roads': {'procedural': {'style': 'village', 'extent_m': [400, 400]}},
            'route': {'length_m': 150}, 'markings': {'density': 1.0},

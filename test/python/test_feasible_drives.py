@@ -16,17 +16,10 @@ REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 SHARED = os.environ.get('SATLOC_SHARED_DATA', os.path.join(REPO, '..', 'shared', 'data'))
 sys.path.insert(0, os.path.join(REPO, 'src'))
 
-from satloc.sim import native  # noqa: E402
 from satloc.sim.corners import GeometryError, round_corners  # noqa: E402
 from satloc.sim.feasibility import KEYS, drive_stats, ground_truth_stats  # noqa: E402
 
-try:
-    native.load()
-    WHY_NO_SIM = None
-except ImportError as e:  # the C++ module is built by `make build`
-    WHY_NO_SIM = str(e)
-needs_sim = pytest.mark.skipif(WHY_NO_SIM is not None and not os.environ.get('SATLOC_STRICT_TESTS'),
-                               reason=str(WHY_NO_SIM))
+from sim_marker import needs_sim  # noqa: E402
 
 TINY_CAMERA = {'width': 64, 'height': 48, 'fx': 51.0, 'fy': 51.0, 'cx': 31.5, 'cy': 23.5,
                'baseline_m': 0.12, 'height_m': 1.7, 'pitch_deg': 0.0}

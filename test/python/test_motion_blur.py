@@ -11,15 +11,7 @@ import pytest
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(REPO, 'src'))
 
-from satloc.sim import native  # noqa: E402
-
-try:
-    native.load()
-    WHY_NO_SIM = None
-except ImportError as e:  # the C++ module is built by `make build`
-    WHY_NO_SIM = str(e)
-needs_sim = pytest.mark.skipif(WHY_NO_SIM is not None and not os.environ.get('SATLOC_STRICT_TESTS'),
-                               reason=str(WHY_NO_SIM))
+from sim_marker import needs_sim  # noqa: E402
 
 CAM = {'width': 320, 'height': 240, 'fx': 400.0, 'fy': 400.0, 'cx': 159.5, 'cy': 119.5}
 LOW, HIGH = 40, 220

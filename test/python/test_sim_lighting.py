@@ -11,15 +11,7 @@ import yaml
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(REPO, 'src'))
 
-from satloc.sim import native  # noqa: E402
-
-try:
-    native.load()
-    WHY_NO_SIM = None
-except ImportError as e:
-    WHY_NO_SIM = str(e)
-needs_sim = pytest.mark.skipif(WHY_NO_SIM is not None and not os.environ.get('SATLOC_STRICT_TESTS'),
-                               reason=WHY_NO_SIM or '')
+from sim_marker import needs_sim  # noqa: E402
 
 # A short drive among buildings only (no trees, poles, cars): flat, so that a shadow's
 # offset on the ground is the building's height over tan(elevation).

@@ -16,17 +16,7 @@ REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 SHARED = os.environ.get('SATLOC_SHARED_DATA', os.path.join(REPO, '..', 'shared', 'data'))
 sys.path.insert(0, os.path.join(REPO, 'src'))
 
-from satloc.sim import native  # noqa: E402
-
-try:
-    native.load()
-    WHY_NO_SIM = None
-except ImportError as e:  # the C++ module is built by `make build`
-    WHY_NO_SIM = str(e)
-# Under `make test` (SATLOC_STRICT_TESTS=1) the renderer is always built: its absence then
-# fails the tests that need it instead of skipping them.
-needs_sim = pytest.mark.skipif(WHY_NO_SIM is not None and not os.environ.get('SATLOC_STRICT_TESTS'),
-                               reason=str(WHY_NO_SIM))
+from sim_marker import needs_sim  # noqa: E402
 
 
 def run_simulate(*args, timeout=300):
