@@ -248,7 +248,8 @@ def test_the_summary_of_hand_made_worlds():
     assert s['global_success_pct'] == pytest.approx(50.0)      # 1 of 2
     assert s['ate_p50_m'] == pytest.approx(2.5)                # of 1, 2, 3, 4 (e has none)
     assert s['ate_p90_m'] == pytest.approx(3.7)
-    assert s['max_p90_m'] == pytest.approx(8.1)                # of 2, 6, 3, 9
+    assert s['max_p50_m'] == pytest.approx(4.5)                # of 2, 6, 3, 9
+    assert s['max_p90_m'] == pytest.approx(8.1)
     assert [w['name'] for w in s['worst']] == ['e', 'd', 'b']
     assert 'no feasible route' in s['worst'][0]['why']
     assert 'max 9.0 m at 420 m (t 42 s)' in s['worst'][1]['why']

@@ -131,6 +131,7 @@ def summary(worlds, ranges, worst=3):
                                if runs_global else None),
         'ate_p50_m': _pct([k['ate_rmse_m'] for k in known], 50),
         'ate_p90_m': _pct([k['ate_rmse_m'] for k in known], 90),
+        'max_p50_m': _pct([k['max_error_m'] for k in known], 50),   # the worlds issue asks for it; not in DESIGN §9
         'max_p90_m': _pct([k['max_error_m'] for k in known], 90),
         'worst': [{'name': w['name'], 'why': why(w, ranges)} for w in ranked[:worst]],
     }

@@ -123,8 +123,8 @@ def _world_entry(result):
 
 
 def assemble(seed, jobs, small=False):
-    """worlds.json (exactly DESIGN §9's keys) from the done worlds' result files, and the names
-    of the worlds not done."""
+    """worlds.json (DESIGN §9's keys, and the summary's max_p50_m) from the done worlds' result
+    files, and the names of the worlds not done."""
     results = [read_result(j) for j in jobs]
     done = [r for r in results if r is not None]
     missing = [j['name'] for j, r in zip(jobs, results) if r is None]
