@@ -64,7 +64,8 @@ def test_cloud_file_and_counts(built):
     header, n, points = read_ply(str(out / 'cloud.ply'))
     assert 'format binary_little_endian 1.0' in header and 'property uint count' in header
     assert n == len(points) == stats['cloud_points'] > 0
-    assert stats['pairs_used'] == 101 and stats['pairs_without_pose'] == 0  # every 2nd of 201 pairs
+    pairs = len(read_tum(os.path.join(CI_SMALL, 'ground_truth.tum')).stamps)
+    assert stats['pairs_used'] == (pairs + 1) // 2 and stats['pairs_without_pose'] == 0  # every 2nd pair
     # Every valid point merged into exactly one cluster: the counts add up to the points offered,
     # less those each filter reports.
     f = stats['filters']

@@ -109,6 +109,12 @@ def _lines(path):
     return len(read_tum(str(path)).stamps)
 
 
+def _drive_frames():
+    """The frames of the ci_small drive (one ground-truth pose each): the simulator decides how
+    many, from the route's speed profile, so the tests read it instead of fixing it."""
+    return _lines(os.path.join(CI_SMALL, 'ground_truth.tum'))
+
+
 @pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
 def test_rate_1_keeps_the_bags_time_line_and_rate_20_drops_frames(tmp_path):
     """--rate 1 on ci_small (20 s at 512x384) takes the drive's 20 s and drops nothing (the chain
@@ -120,7 +126,8 @@ def test_rate_1_keeps_the_bags_time_line_and_rate_20_drops_frames(tmp_path):
     r = subprocess.run(_localize(out, '--rate', '1', '--quiet'), capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     timing = json.loads((out / 'timing.json').read_text())
-    assert timing['frames'] == 201 and timing['dropped_frames'] == 0, timing['dropped_by_stage']
+    frames = _drive_frames()
+    assert timing['frames'] == frames and timing['dropped_frames'] == 0, timing['dropped_by_stage']
     # paced by the bag's stamps: never faster than the drive, and at most 3 s to drain
     assert drive_s <= timing['wall_s'] <= drive_s + 3.0, timing['wall_s']
     assert json.loads((out / 'run.json').read_text())['mode'] == 'rate'
@@ -131,10 +138,10 @@ def test_rate_1_keeps_the_bags_time_line_and_rate_20_drops_frames(tmp_path):
     assert r.returncode == 0, r.stderr
     timing = json.loads((out / 'timing.json').read_text())
     dropped = timing['dropped_by_stage']
-    assert timing['frames'] == 201 and 20 <= timing['dropped_frames'] < 200, dropped
+    assert timing['frames'] == frames and 20 <= timing['dropped_frames'] < frames - 1, dropped
     assert timing['wall_s'] < drive_s / 4
-    assert _lines(out / 'trajectory_pf_online.tum') == 201 - timing['dropped_frames']
-    assert _lines(out / 'trajectory_vo.tum') == 201 - dropped['vo/odometry']
+    assert _lines(out / 'trajectory_pf_online.tum') == frames - timing['dropped_frames']
+    assert _lines(out / 'trajectory_vo.tum') == frames - dropped['vo/odometry']
     assert json.loads((out / 'metrics.json').read_text())['runtime']['dropped_frames'] == timing['dropped_frames']
 
 
@@ -146,11 +153,12 @@ def test_sigterm_leaves_valid_partial_results(tmp_path):
     import time
     out = tmp_path / 'out'
     run = subprocess.Popen(_localize(out, '--lockstep'), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    frames = _drive_frames()
     seen, deadline = '', time.time() + 300
     while time.time() < deadline:
         chunk = run.stderr.read(64)
         seen += chunk
-        done = re.findall(r'(\d+)/201 \[', seen[-300:])
+        done = re.findall(r'(\d+)/%d \[' % frames, seen[-300:])
         if (done and int(done[-1]) >= 60) or not chunk:
             break
     run.send_signal(signal.SIGTERM)
@@ -158,9 +166,9 @@ def test_sigterm_leaves_valid_partial_results(tmp_path):
     assert run.returncode == 130, seen[-2000:] + err
     assert 'interrupted after' in err and 'partial results in' in err
     info = json.loads((out / 'run.json').read_text())
-    assert info['interrupted'] is True and info['frames_in_bag'] == 201
+    assert info['interrupted'] is True and info['frames_in_bag'] == frames
     played = info['frames_played']
-    assert 60 <= played < 201
+    assert 60 <= played < frames
     timing = json.loads((out / 'timing.json').read_text())
     assert timing['frames'] == played and timing['dropped_frames'] == 0
     assert _lines(out / 'trajectory_vo.tum') == played

@@ -351,7 +351,7 @@ def test_the_dask_sweep_runs_the_real_runner_and_assembles_worlds_json(tmp_path)
     assert missing == []
     assert set(doc) == {'seed', 'count', 'worlds', 'summary'} and doc['seed'] == 7 and doc['count'] == 3
     assert set(doc['summary']) == {'known_success_pct', 'global_success_pct', 'ate_p50_m', 'ate_p90_m',
-                                   'max_p90_m', 'worst'}
+                                   'max_p50_m', 'max_p90_m', 'worst'}
     w0, w1, w2 = doc['worlds']
     assert set(w0) == {'name', 'params', 'frames', 'distance_m', 'max_yaw_rate_deg_s', 'max_lateral_acc_mps2',
                        'vo_t_err_pct', 'known', 'global'}
