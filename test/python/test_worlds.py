@@ -340,6 +340,33 @@ def test_an_interrupted_world_leaves_no_result_and_a_rerun_skips_the_done_ones(t
 
 
 @needs_shared
+def test_an_interrupted_sweep_writes_the_summary_of_the_worlds_done(tmp_path, monkeypatch, capsys):
+    """Ctrl-C (or SIGTERM) after world_000 of 3: exit 130, and worlds.json holds that world
+    alone, with 'count' 3; interrupted before any world, no worlds.json."""
+    def one_then_interrupt(jobs, scheduler=None, workers=1):
+        runner.run_world(jobs[0], run_cmd=fake_command)
+        raise KeyboardInterrupt
+
+    args = ['--seed', '7', '--count', '3', '--small', '--data', str(tmp_path / 'data'),
+            '--results', str(tmp_path / 'results')]
+    monkeypatch.setattr(sweep, 'run_pending', one_then_interrupt)
+    assert sweep.main(args) == 130
+    doc = json.loads((tmp_path / 'results' / 'worlds.json').read_text())
+    assert doc['count'] == 3 and [w['name'] for w in doc['worlds']] == ['world_000']
+    assert doc['summary']['known_success_pct'] == pytest.approx(100.0)
+    assert (tmp_path / 'results' / 'worlds.png').is_file()
+    assert 'interrupted with 1 of 3 worlds done' in capsys.readouterr().err
+
+    def interrupt(jobs, scheduler=None, workers=1):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(sweep, 'run_pending', interrupt)
+    args[args.index('--results') + 1] = str(tmp_path / 'other')
+    assert sweep.main(args) == 130
+    assert not (tmp_path / 'other' / 'worlds.json').exists()
+    assert 'interrupted with 0 of 3 worlds done' in capsys.readouterr().err
+
+
+@needs_shared
 def test_the_dask_sweep_runs_the_real_runner_and_assembles_worlds_json(tmp_path):
     jobs = _jobs(tmp_path, 3)
     assert sweep.run_pending(jobs, workers=2, run_cmd=fake_command, log=lambda x: None) == {}

@@ -133,6 +133,16 @@ def assemble(seed, jobs, small=False):
             'summary': summary}, missing
 
 
+def _write(doc, results):
+    """worlds.json and worlds.png into `results`, and the summary on stdout."""
+    from satloc.tum import atomic_write_text
+    from satloc.worlds.plot import plot_worlds
+    os.makedirs(results, exist_ok=True)
+    atomic_write_text(os.path.join(results, 'worlds.json'), json.dumps(doc, indent=1) + '\n')
+    plot_worlds(doc, os.path.join(results, 'worlds.png'))
+    print(json.dumps(doc['summary'], indent=1))
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog='worlds sweep', description=__doc__.split('\n\n')[0])
     p.add_argument('--seed', type=int, default=1)
@@ -158,17 +168,22 @@ def main(argv=None):
     try:
         failed = run_pending(jobs, args.scheduler, args.workers)
     except KeyboardInterrupt:
-        done = sum(read_result(j) is not None for j in jobs)
-        print('worlds sweep: interrupted with %d of %d worlds done (kept in %s); run it again to go on'
-              % (done, len(jobs), os.path.dirname(jobs[0]['result'])), file=sys.stderr)
+        # worlds.json of the worlds done so far ('count' says how many were asked for), so that
+        # a long sweep stopped early still has its summary; a second Ctrl-C skips it.
+        done, summary = 0, ''
+        try:
+            doc, _ = assemble(args.seed, jobs, args.small)
+            done = len(doc['worlds'])
+            if done:
+                _write(doc, args.results)
+                summary = ', their summary in %s' % os.path.join(args.results, 'worlds.json')
+        except KeyboardInterrupt:
+            done = sum(read_result(j) is not None for j in jobs)
+        print('worlds sweep: interrupted with %d of %d worlds done (kept in %s%s); run it again to go on'
+              % (done, len(jobs), os.path.dirname(jobs[0]['result']), summary), file=sys.stderr)
         return 130
     doc, missing = assemble(args.seed, jobs, args.small)
-    from satloc.tum import atomic_write_text
-    os.makedirs(args.results, exist_ok=True)
-    atomic_write_text(os.path.join(args.results, 'worlds.json'), json.dumps(doc, indent=1) + '\n')
-    from satloc.worlds.plot import plot_worlds
-    plot_worlds(doc, os.path.join(args.results, 'worlds.png'))
-    print(json.dumps(doc['summary'], indent=1))
+    _write(doc, args.results)
     print('worlds sweep: %d of %d worlds done, %.0f s' % (len(doc['worlds']), len(jobs), time.time() - start))
     if missing:
         print('worlds sweep: not done: %s %s' % (', '.join(missing), json.dumps(failed)), file=sys.stderr)
