@@ -253,6 +253,12 @@ def test_the_summary_of_hand_made_worlds():
     assert [w['name'] for w in s['worst']] == ['e', 'd', 'b']
     assert 'no feasible route' in s['worst'][0]['why']
     assert 'max 9.0 m at 420 m (t 42 s)' in s['worst'][1]['why']
+    assert 'global start: max 30.0 m after converging at 0 s' in s['worst'][1]['why']
+    assert 'global start' not in s['worst'][2]['why']         # b had no global run
+    lost = _world('f', _w(1.0, 6.0, False), judge.failed_run())
+    late = _world('g', _w(1.0, 6.0, False), dict(_w(1.0, 2.0, False), converged_after_s=75.0))
+    assert 'global start: never converged' in judge.why(lost, draw.RANGES)
+    assert 'global start: converged after 75 s' in judge.why(late, draw.RANGES)
     assert 'markings.density 0.03 (low)' in s['worst'][1]['why']
 
 

@@ -89,6 +89,15 @@ def standout(params, ranges, top=4):
     return [m for _, m in sorted(marks, reverse=True)[:top]]
 
 
+def _why_global(run):
+    """How a failed global start failed: never converged, late, or off after converging."""
+    if run.get('converged_after_s') is None:
+        return 'global start: never converged'
+    if run['converged_after_s'] > GLOBAL_CONVERGE_S:
+        return 'global start: converged after %.0f s' % run['converged_after_s']
+    return 'global start: max %.1f m after converging at %.0f s' % (run['max_error_m'], run['converged_after_s'])
+
+
 def why(world, ranges):
     """A line on why a world is bad: its error, where, and what stands out in its draw."""
     p = world.get('params') or {}
@@ -106,6 +115,9 @@ def why(world, ranges):
         parts.append('known start: max %.1f m at %.0f m (t %.0f s), ATE %.2f m, heading max %.1f deg'
                      % (known['max_error_m'], where.get('distance_m', math.nan), where.get('t_s', math.nan),
                         known['ate_rmse_m'], known['heading_max_deg']))
+    glob = world.get('global')
+    if glob is not None and not glob.get('success'):
+        parts.append(_why_global(glob))
     if world.get('vo_t_err_pct') is not None:
         parts.append('VO %.2f %%' % world['vo_t_err_pct'])
     stand = standout(p, ranges)
