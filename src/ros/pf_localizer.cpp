@@ -114,9 +114,19 @@ void PfLocalizer::rebuildMap() {
     have_map_ = true;
     ROS_INFO("pf_localizer: map %dx%d cells at %.3f m%s", map->grid.width, map->grid.height,
              map->grid.resolution, layers_[2] ? "" : " (no road mask yet: global localization waits for it)");
+    startWaitingGlobal();
   } catch (const std::exception& e) {
     ROS_ERROR("pf_localizer: the map layers are unusable: %s", e.what());
   }
+}
+
+void PfLocalizer::startWaitingGlobal() {
+  // A global start that waited for the map (its first frames came before a large map was
+  // built) starts at the frame it waited on, and that frame gets its pose: a lockstep player
+  // waits for it, and nothing of the drive is lost.
+  const bool global = params_.init_mode == "global" || global_requested_;
+  if (!global || !layers_[2] || !last_frame_ || localizer_->initialized()) return;
+  if (maybeInitialize(last_frame_->stamp)) publish(last_frame_->time);
 }
 
 void PfLocalizer::onOdometry(const nav_msgs::OdometryConstPtr& msg) {

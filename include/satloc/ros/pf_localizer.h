@@ -62,6 +62,8 @@ class PfLocalizer {
   /// Adds the frame's top-view points and a GPS fix close enough in time.
   void addObservations(pf::FrameInput* in, const nav_msgs::OccupancyGridConstPtr& features);
   bool maybeInitialize(double stamp);
+  /// Once the map with its road is in: a global start that waited for it, at the last frame.
+  void startWaitingGlobal();
   /// Initializes around the saved pose loaded at start-up (~resume), if it is usable at `stamp`.
   bool resumeFromSaved(double stamp);
   /// Saves the estimate (pf_resume.h) when ~save_pose_period_s has passed since the last save.
