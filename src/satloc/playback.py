@@ -283,6 +283,10 @@ class Playback:
         from nav_msgs.msg import Odometry, OccupancyGrid
         self.bag_path, self.ground_truth, self.rate = bag_path, ground_truth, rate
         self.progress, self.timeout_s = progress, frame_timeout_s
+        # The first frame's answers may also wait on one-off work: pf_localizer builds its map
+        # from the layers (tens of seconds for a 5 km world on a busy machine) before a global
+        # start, the nodes allocate their buffers. connect() sets it to the map's timeout.
+        self.first_timeout_s = frame_timeout_s
         # Lockstep: at most this many frames in the chain at once. 1 waits for every stage
         # before the next frame; 2 lets stereo_depth and visual_odometry start on a frame while
         # topview_builder and pf_localizer finish the one before, which keeps both cores busy.
@@ -338,6 +342,7 @@ class Playback:
         wait_for(self._chain_linked, 60.0, 'the chain\'s links (%s) and its outputs' % ', '.join(CHAIN_TOPICS))
         time.sleep(0.5)  # registered is not yet connected: let the TCP links come up
         wait_for_map(map_timeout_s)
+        self.first_timeout_s = max(self.timeout_s, map_timeout_s)
 
     def _stereo_taken(self):
         """Both visual_odometry and stereo_depth take the stereo topics: as two nodes, each has its
@@ -390,17 +395,20 @@ class Playback:
         pub = rospy.Publisher(name('initialpose'), PoseWithCovarianceStamped, queue_size=1, latch=True)
         wait_for(lambda: pub.get_num_connections() > 0, self.timeout_s, 'pf_localizer subscriber on initialpose')
         pub.publish(initial_pose_msg(start_pose(self.ground_truth, stamp.to_sec()), stamp))
-        wait_for(lambda: self.inbox['pf'].has(stamp), self.timeout_s, 'pf/pose answering initialpose (pf_localizer)')
+        wait_for(lambda: self.inbox['pf'].has(stamp), self.first_timeout_s,
+                 'pf/pose answering initialpose (pf_localizer)')
         self._keep = pub
 
     def _wait_stages(self, stamp):
-        """Lockstep: waits for each stage in turn, naming the one that is silent."""
+        """Lockstep: waits for each stage in turn, naming the one that is silent (the first
+        frame's for as long as the map may take, see first_timeout_s)."""
         t, box = stamp.to_sec(), self.inbox
-        wait_for(lambda: box['vo'].has(stamp) and box['vo_info'].has(stamp), self.timeout_s,
+        timeout_s = self.first_timeout_s if stamp == self.stamps[0] else self.timeout_s
+        wait_for(lambda: box['vo'].has(stamp) and box['vo_info'].has(stamp), timeout_s,
                  'vo/odometry and vo/info (visual_odometry) for the frame at %.3f s' % t)
-        wait_for(lambda: box['topview'].has(stamp), self.timeout_s,
+        wait_for(lambda: box['topview'].has(stamp), timeout_s,
                  'topview/features (stereo_depth -> topview_builder) for the frame at %.3f s' % t)
-        wait_for(lambda: box['pf'].has(stamp), self.timeout_s, 'pf/pose (pf_localizer) for the frame at %.3f s' % t)
+        wait_for(lambda: box['pf'].has(stamp), timeout_s, 'pf/pose (pf_localizer) for the frame at %.3f s' % t)
 
     def frames(self):
         """The bag's frames, as the fault (if any) rewrites them."""
