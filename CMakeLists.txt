@@ -54,6 +54,11 @@ target_include_directories(satloc_core SYSTEM PUBLIC
 target_link_libraries(satloc_core PUBLIC
   ${OpenCV_LIBS} Eigen3::Eigen GDAL::GDAL PNG::PNG ${YAML_CPP_LIBRARIES} ${GeographicLib_LIBRARY})
 target_compile_options(satloc_core PRIVATE ${SATLOC_WARNINGS})
+# The SGM kernels pass 32-byte vectors between inlined functions of their AVX2 and baseline
+# copies (src/core/stereo/sgm_kernels.h); GCC's warning that such a call would change the
+# ABI does not apply to calls that never cross the copies.
+set_source_files_properties(src/core/stereo/sgm_kernels_base.cpp src/core/stereo/sgm_kernels_avx2.cpp
+  PROPERTIES COMPILE_OPTIONS -Wno-psabi)
 
 # ---------------------------------------------------------------------------
 # ROS layer: one class per node in src/ros/<node>.cpp (a library, so that a nodelet can

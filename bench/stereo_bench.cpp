@@ -112,12 +112,17 @@ struct Variant {
   const char* name;
   int levels;
   bool fill_left_border;
+  SgbmMode mode;
 };
-const Variant kVariants[] = {{"sgbm", 1, false}, {"sgbm_padded", 1, true}, {"mr_sgbm", 4, true}};
+const Variant kVariants[] = {{"sgbm", 1, false, SgbmMode::kThreeWay},
+                             {"sgbm_padded", 1, true, SgbmMode::kThreeWay},
+                             {"mr_sgbm", 4, true, SgbmMode::kThreeWay},
+                             {"tsgm", 4, true, SgbmMode::kBounded}};
 
 StereoParams variantParams(StereoParams p, const Variant& v) {
   p.levels = v.levels;
   p.fill_left_border = v.fill_left_border;
+  p.mode = v.mode;
   return p;
 }
 

@@ -22,7 +22,10 @@ block_size: 5
 # 0 = OpenCV's recommendation for grey images, 8 * block_size^2 and 32 * block_size^2.
 p1: 0
 p2: 0
-# Cost aggregation: 3way (SGBM_3WAY: fast, multi-threaded), sgbm (5 directions) or hh4.
+# Matcher of each level: OpenCV's StereoSGBM with 3way (SGBM_3WAY: fast, multi-threaded),
+# sgbm (5 directions) or hh4 aggregation; or tsgm, satloc's coarse-to-fine SGM that searches,
+# per pixel, an interval around twice the coarser level's disparity (census costs: block_size
+# and pre_filter_cap do not apply to it, nor does fine_disparities; its p1/p2 are in census bits).
 mode: 3way
 # Uniqueness: the best cost must beat the second best by this margin (%); 0 disables it.
 uniqueness_ratio: 10
@@ -63,6 +66,13 @@ fine_bottom_fraction: 0.87
 # with the other nodes' work of the previous frame, and the parallel loop costs CPU (threads
 # waiting at its end); in lockstep on paper_2km it took 10-20 ms less CPU a frame.
 threads: 1
+
+# mode tsgm only: the least search interval of a finer level's pixel (px, rounded up to 16),
+# the margin (px) added on each side of twice the coarser 5x5 neighbourhood's disparities,
+# and the aggregation paths (4: horizontal and vertical; 8: and the diagonals).
+search_width: 16
+search_margin: 2
+sgm_paths: 8
 
 # --- Point cloud (stereo/points2, in the left image's frame) ---
 # Depth limits of the published points (m): Z = fx * B / d. Far points have large errors

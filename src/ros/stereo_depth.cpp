@@ -122,6 +122,9 @@ void StereoDepth::readParameters() {
   pnh_.param("roi_bottom_fraction", s.roi_bottom_fraction, s.roi_bottom_fraction);
   pnh_.param("fine_bottom_fraction", s.fine_bottom_fraction, s.fine_bottom_fraction);
   pnh_.param("threads", s.threads, s.threads);
+  pnh_.param("search_width", s.search_width, s.search_width);
+  pnh_.param("search_margin", s.search_margin, s.search_margin);
+  pnh_.param("sgm_paths", s.sgm_paths, s.sgm_paths);
   s.validate();
   pnh_.param("min_depth", params_.cloud.min_depth, params_.cloud.min_depth);
   pnh_.param("max_depth", params_.cloud.max_depth, params_.cloud.max_depth);

@@ -24,14 +24,16 @@ class StereoError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-/// The cost aggregation of cv::StereoSGBM.
+/// The matcher of each level: the cost aggregation of cv::StereoSGBM, or satloc's own
+/// coarse-to-fine SGM with a search interval per pixel (satloc/stereo/bounded_sgm.h).
 enum class SgbmMode {
   kSgbm,      ///< 5 directions, single-threaded inside OpenCV
   kThreeWay,  ///< SGBM_3WAY: 3-way aggregation, fast and multi-threaded (default)
   kHh4,       ///< HH4: 4 directions, full-image passes
+  kBounded,   ///< "tsgm": census costs, 4 or 8 paths, per-pixel intervals from the coarser level
 };
 
-/// Parses "sgbm", "3way" or "hh4" (case-sensitive); throws StereoError naming the value.
+/// Parses "sgbm", "3way", "hh4" or "tsgm" (case-sensitive); throws StereoError naming the value.
 SgbmMode sgbmModeFromString(const std::string& name);
 
 /// Parameters of (MR-)SGBM. The defaults are the node's defaults (config/stereo_depth.yaml).
@@ -90,6 +92,18 @@ struct StereoParams {
   /// spends the least CPU per pair (no idle waiting at the end of an unevenly split loop).
   int threads = 0;
 
+  // Mode kBounded ("tsgm") only. It matches census costs (a fixed 9 x 7 window: block_size
+  // and pre_filter_cap do not apply), its automatic p1 and p2 are in census bits (4 and 40),
+  // and every level searches num_disparities / 2^k, bounded per pixel (fine_disparities
+  // does not apply).
+  /// The least search interval of a pixel of a finer level (px, rounded up to 16): twice
+  /// the coarser disparity +- search_margin, widened to this.
+  int search_width = 16;
+  /// Px added on each side of twice the coarser neighbourhood's disparities.
+  int search_margin = 2;
+  /// Aggregation paths: 4 (horizontal, vertical) or 8 (and the diagonals).
+  int sgm_paths = 8;
+
   /// Throws StereoError naming the first bad field.
   void validate() const;
 };
@@ -140,6 +154,8 @@ class MrSgbm {
     cv::Range input_rows;    // rows matched: the output rows and their overlap
   };
   std::vector<Task> planTasks(const std::vector<cv::Mat>& pyr_left, int fine_rows) const;
+  /// The full image's disparity from the region of interest's (rows), clipped to maxDisparity().
+  cv::Mat inImage(cv::Mat roi_disparity, cv::Size size, cv::Range rows) const;
   void matchTask(const Task& task, const std::vector<cv::Mat>& pyr_left,
                  const std::vector<cv::Mat>& pyr_right, std::vector<cv::Mat>& disp16);
 
@@ -148,6 +164,7 @@ class MrSgbm {
   std::vector<std::vector<cv::Ptr<cv::StereoMatcher>>> matchers_;  // [level][stripe]
   std::vector<int> level_disparities_;
   int max_disparity_ = 0;
+  std::shared_ptr<class BoundedSgm> bounded_;  // mode kBounded
 };
 
 /// Fills the invalid pixels of `fine` (CV_32FC1) with 2 x the nearest-neighbour upsampled

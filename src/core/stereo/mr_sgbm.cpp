@@ -1,5 +1,7 @@
 #include "satloc/stereo/mr_sgbm.h"
 
+#include "satloc/stereo/bounded_sgm.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -16,6 +18,7 @@ int cvMode(SgbmMode mode) {
     case SgbmMode::kSgbm: return cv::StereoSGBM::MODE_SGBM;
     case SgbmMode::kThreeWay: return cv::StereoSGBM::MODE_SGBM_3WAY;
     case SgbmMode::kHh4: return cv::StereoSGBM::MODE_HH4;
+    case SgbmMode::kBounded: break;
   }
   return cv::StereoSGBM::MODE_SGBM_3WAY;
 }
@@ -38,7 +41,8 @@ SgbmMode sgbmModeFromString(const std::string& name) {
   if (name == "sgbm") return SgbmMode::kSgbm;
   if (name == "3way") return SgbmMode::kThreeWay;
   if (name == "hh4") return SgbmMode::kHh4;
-  throw StereoError("stereo: mode '" + name + "' is not one of sgbm, 3way, hh4");
+  if (name == "tsgm") return SgbmMode::kBounded;
+  throw StereoError("stereo: mode '" + name + "' is not one of sgbm, 3way, hh4, tsgm");
 }
 
 void StereoParams::validate() const {
@@ -61,6 +65,10 @@ void StereoParams::validate() const {
   // Only a pyramid uses it: single-level SGBM matches the whole region whatever it says.
   if (levels > 1 && !(fine_bottom_fraction > roi_top_fraction && fine_bottom_fraction <= roi_bottom_fraction))
     fail("fine_bottom_fraction needs roi_top_fraction < fine_bottom_fraction <= roi_bottom_fraction");
+  if (search_width < 1 || search_width > 1024) fail("search_width must be in 1..1024");
+  if (search_margin < 0 || search_margin > 64) fail("search_margin must be in 0..64");
+  if (sgm_paths != 4 && sgm_paths != 8) fail("sgm_paths must be 4 or 8");
+  if (mode == SgbmMode::kBounded && (p1 > 4000 || p2 > 4000)) fail("p1 and p2 must be <= 4000 with mode tsgm");
 }
 
 MrSgbm::MrSgbm(const StereoParams& params) : params_(params) {
@@ -71,6 +79,11 @@ MrSgbm::MrSgbm(const StereoParams& params) : params_(params) {
   const int p2 = params_.p2 > 0 ? params_.p2 : std::max(32 * area, p1 + 1);
   stripes_ = params_.threads > 0 ? params_.threads : std::max(1, cv::getNumThreads());
   max_disparity_ = roundUp16(params_.num_disparities) - 1;
+  if (params_.mode == SgbmMode::kBounded) {
+    bounded_ = std::make_shared<BoundedSgm>(params_);
+    level_disparities_ = bounded_->levelRanges();
+    return;
+  }
   const int fine = params_.levels > 1 && params_.fine_disparities > 0
                        ? std::min(params_.fine_disparities, params_.num_disparities)
                        : params_.num_disparities;
@@ -166,6 +179,10 @@ cv::Mat MrSgbm::compute(const cv::Mat& left, const cv::Mat& right, std::vector<c
   const int block = params_.block_size;
   if (pyr_left[0].cols < block + 16 || pyr_left[0].rows < block)
     throw StereoError("stereo: the image region of interest is too small to match");
+  if (bounded_) {
+    return inImage(bounded_->compute(pyr_left[0], pyr_right[0], fineRows(grey_left.rows), per_level),
+                   grey_left.size(), rows);
+  }
   for (int k = 1; k < params_.levels; ++k) {
     cv::Mat l, r;
     cv::pyrDown(pyr_left.back(), l);
@@ -211,10 +228,14 @@ cv::Mat MrSgbm::compute(const cv::Mat& left, const cv::Mat& right, std::vector<c
     for (const auto& d : disp) per_level->push_back(d.clone());
   }
   for (size_t k = n - 1; k > 0; --k) fillHolesFromCoarser(disp[k - 1], disp[k], params_.fill_max_excess);
+  return inImage(disp[0], grey_left.size(), rows);
+}
+
+cv::Mat MrSgbm::inImage(cv::Mat roi_disparity, cv::Size size, cv::Range rows) const {
   // A coarse level searches a range that, scaled up, may exceed the full-resolution one.
-  disp[0].setTo(kInvalidDisparity, disp[0] > static_cast<float>(maxDisparity()));
-  cv::Mat out(grey_left.size(), CV_32FC1, cv::Scalar(kInvalidDisparity));
-  disp[0].copyTo(out.rowRange(rows));
+  roi_disparity.setTo(kInvalidDisparity, roi_disparity > static_cast<float>(maxDisparity()));
+  cv::Mat out(size, CV_32FC1, cv::Scalar(kInvalidDisparity));
+  roi_disparity.copyTo(out.rowRange(rows));
   return out;
 }
 

@@ -1,0 +1,115 @@
+// The coarse-to-fine SGM over MrSgbm's pyramid (satloc/stereo/bounded_sgm.h).
+#include "satloc/stereo/bounded_sgm.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace satloc::stereo {
+namespace {
+
+int roundUp16(int n) { return std::max(16, (n + 15) / 16 * 16); }
+
+// Penalties for the census costs (0..24 bits) when p1 and p2 are 0: about a sixth and 1.7
+// times of the cost of a wrong match in texture (10-14 bits); libSGM's 10 and 120 for its
+// 63-bit census scaled to 24 bits are close.
+constexpr int kAutoP1 = 4, kAutoP2 = 40;
+// Rows a band of a level is matched beyond the rows it keeps, so that the vertical paths
+// have settled at its edges.
+constexpr int kBandOverlap = 32;
+
+/// Speckle filter and conversion of a level's CV_16S disparity to px (kInvalidDisparity).
+cv::Mat toPixels(cv::Mat disp16, int window, double range) {
+  if (window > 0) cv::filterSpeckles(disp16, -16, window, range * 16.0);
+  cv::Mat out;
+  disp16.convertTo(out, CV_32F, 1.0 / 16.0);
+  out.setTo(kInvalidDisparity, out < 0.0f);
+  return out;
+}
+
+}  // namespace
+
+BoundedSgm::BoundedSgm(const StereoParams& params) : params_(params) {
+  params_.validate();
+  penalties_.p1 = params_.p1 > 0 ? params_.p1 : kAutoP1;
+  penalties_.p2 = params_.p2 > 0 ? params_.p2 : std::max(kAutoP2, penalties_.p1 + 1);
+  penalties_.paths = params_.sgm_paths;
+  selection_ = {params_.uniqueness_ratio, params_.lr_max_diff};
+  threads_ = params_.threads > 0 ? params_.threads : std::max(1, cv::getNumThreads());
+  for (int k = 0; k < params_.levels; ++k)
+    ranges_.push_back(roundUp16(static_cast<int>(std::ceil(params_.num_disparities / std::pow(2.0, k)))));
+  // Fails here, not at the first pair, on penalties aggregateCosts() refuses.
+  std::vector<int16_t> sums;
+  aggregateCosts({}, SearchIntervals::full(0, 0, 16), penalties_, &sums);
+}
+
+cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census_right,
+                               const SearchIntervals& intervals, int rows) const {
+  cv::Mat disp16(rows, intervals.cols, CV_16SC1);
+  const int bands = rows >= 4 * kBandOverlap * threads_ ? threads_ : 1;
+  auto band = [&](int b) {
+    const int keep0 = rows * b / bands, keep1 = rows * (b + 1) / bands;
+    const int in0 = std::max(0, keep0 - kBandOverlap), in1 = std::min(rows, keep1 + kBandOverlap);
+    const SearchIntervals s = intervals.band(in0, in1);
+    std::vector<uint8_t> costs;
+    std::vector<int16_t> sums;
+    matchingCosts(census_left, census_right, in0, s, &costs);
+    aggregateCosts(costs, s, penalties_, &sums);
+    selectDisparities(sums, s, selection_).rowRange(keep0 - in0, keep1 - in0).copyTo(disp16.rowRange(keep0, keep1));
+  };
+  if (bands == 1) {
+    band(0);
+  } else {
+    cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& r) {
+      for (int b = r.start; b < r.end; ++b) band(b);
+    }, bands);
+  }
+  return disp16;
+}
+
+cv::Mat BoundedSgm::compute(const cv::Mat& left, const cv::Mat& right, int fine_rows,
+                            std::vector<cv::Mat>* per_level) {
+  CV_Assert(left.type() == CV_8UC1 && right.type() == CV_8UC1 && left.size() == right.size());
+  std::vector<cv::Mat> pyr_left{left}, pyr_right{right};
+  for (int k = 1; k < params_.levels; ++k) {
+    cv::Mat l, r;
+    cv::pyrDown(pyr_left.back(), l);
+    cv::pyrDown(pyr_right.back(), r);
+    // A level narrower than its range plus the census window, or lower than the window,
+    // would carry almost no matches; it and the coarser ones are skipped.
+    if (l.cols < ranges_[static_cast<size_t>(k)] + 9 || l.rows < 7) break;
+    pyr_left.push_back(l);
+    pyr_right.push_back(r);
+  }
+  const int n = static_cast<int>(pyr_left.size());
+  if (per_level) per_level->assign(static_cast<size_t>(n), cv::Mat());
+  // The level below in resolution: its own disparity (holes where it found none or its
+  // left-right check failed: the finer level searches the whole range there) and the
+  // filled one (that fills the finer level's holes).
+  cv::Mat coarser_own, coarser;
+  for (int k = n - 1; k >= 0; --k) {
+    const cv::Mat& l = pyr_left[static_cast<size_t>(k)];
+    const int range = ranges_[static_cast<size_t>(k)];
+    // With coarser levels, full resolution matches its own rows (and an overlap below them).
+    const int rows = k == 0 && n > 1 ? std::min(l.rows, fine_rows + kBandOverlap) : l.rows;
+    const SearchIntervals intervals =
+        coarser.empty() ? SearchIntervals::full(rows, l.cols, range)
+                        : intervalsFromCoarser(coarser_own, cv::Size(l.cols, rows), range, params_.search_width,
+                                               params_.search_margin);
+    cv::Mat disp16(l.size(), CV_16SC1, cv::Scalar(-16));
+    const cv::Mat matched = matchLevel(censusTransform(l), censusTransform(pyr_right[static_cast<size_t>(k)]),
+                                       intervals, rows);
+    const int keep = k == 0 && n > 1 ? std::min(rows, fine_rows) : rows;
+    matched.rowRange(0, keep).copyTo(disp16.rowRange(0, keep));
+    cv::Mat disp = toPixels(disp16, params_.speckle_window >> (2 * k), params_.speckle_range);
+    if (per_level) (*per_level)[static_cast<size_t>(k)] = disp.clone();
+    coarser_own = disp.clone();
+    if (!coarser.empty()) fillHolesFromCoarser(disp, coarser, params_.fill_max_excess);
+    coarser = disp;
+  }
+  return coarser;
+}
+
+}  // namespace satloc::stereo

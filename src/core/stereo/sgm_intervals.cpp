@@ -1,0 +1,90 @@
+// Search intervals of the coarse-to-fine SGM (satloc/stereo/bounded_sgm.h).
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "satloc/stereo/bounded_sgm.h"
+
+namespace satloc::stereo {
+
+SearchIntervals SearchIntervals::full(int rows, int cols, int range) {
+  SearchIntervals s;
+  s.rows = rows;
+  s.cols = cols;
+  s.range = range;
+  const size_t n = static_cast<size_t>(rows) * cols;
+  s.lo.assign(n, 0);
+  s.width.assign(n, static_cast<int16_t>(range));
+  s.index();
+  return s;
+}
+
+SearchIntervals SearchIntervals::band(int first, int last) const {
+  SearchIntervals s;
+  s.rows = last - first;
+  s.cols = cols;
+  s.range = range;
+  const size_t a = static_cast<size_t>(first) * cols, b = static_cast<size_t>(last) * cols;
+  s.lo.assign(lo.begin() + a, lo.begin() + b);
+  s.width.assign(width.begin() + a, width.begin() + b);
+  s.index();
+  return s;
+}
+
+void SearchIntervals::index() {
+  start.resize(width.size() + 1);
+  start[0] = 0;
+  for (size_t i = 0; i < width.size(); ++i) start[i + 1] = start[i] + width[i];
+}
+
+SearchIntervals intervalsFromCoarser(const cv::Mat& coarse, cv::Size fine_size, int range, int min_width,
+                                     int margin) {
+  CV_Assert(coarse.type() == CV_32FC1 && !coarse.empty() && range % 16 == 0 && range > 0);
+  // The smallest and largest disparity of each 5 x 5 coarse neighbourhood, and whether all of
+  // it is valid. A hole nearby (no match, or a failed left-right check: an occlusion, a
+  // thin structure the coarse level lost) makes the coarse level's neighbours unreliable
+  // guides; there the finer level searches the whole range (on Middlebury Aloe, 3 x 3
+  // neighbourhoods that only skip the holes left the full-resolution level 3.9 % bad3,
+  // against 1.7 % for a full search).
+  cv::Mat low = coarse.clone(), high;
+  low.setTo(std::numeric_limits<float>::max(), coarse < 0.0f);  // not used where a hole is near
+  const cv::Mat kernel = cv::Mat::ones(5, 5, CV_8U);
+  cv::erode(low, low, kernel, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  cv::dilate(coarse, high, kernel, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  cv::Mat all_valid = coarse >= 0.0f;
+  cv::erode(all_valid, all_valid, kernel, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  const int least = std::min(range, std::max(16, (min_width + 15) / 16 * 16));
+  SearchIntervals s;
+  s.rows = fine_size.height;
+  s.cols = fine_size.width;
+  s.range = range;
+  s.lo.resize(static_cast<size_t>(s.rows) * s.cols);
+  s.width.resize(s.lo.size());
+  for (int y = 0; y < s.rows; ++y) {
+    const int cy = std::min(y / 2, coarse.rows - 1);
+    const float* lo_row = low.ptr<float>(cy);
+    const float* hi_row = high.ptr<float>(cy);
+    const uint8_t* ok_row = all_valid.ptr<uint8_t>(cy);
+    int16_t* lo = s.lo.data() + static_cast<size_t>(y) * s.cols;
+    int16_t* width = s.width.data() + static_cast<size_t>(y) * s.cols;
+    for (int x = 0; x < s.cols; ++x) {
+      const int cx = std::min(x / 2, coarse.cols - 1);
+      if (!ok_row[cx]) {  // a hole in the coarse neighbourhood: the whole range
+        lo[x] = 0;
+        width[x] = static_cast<int16_t>(range);
+        continue;
+      }
+      const double a = 2.0 * lo_row[cx] - margin, b = 2.0 * hi_row[cx] + margin;
+      const int need = static_cast<int>(std::ceil(b - a)) + 1;
+      const int w = std::min(range, std::max(least, (need + 15) / 16 * 16));
+      const int first = static_cast<int>(std::lround(0.5 * (a + b) - 0.5 * (w - 1)));
+      lo[x] = static_cast<int16_t>(std::clamp(first, 0, range - w));
+      width[x] = static_cast<int16_t>(w);
+    }
+  }
+  s.index();
+  return s;
+}
+
+}  // namespace satloc::stereo

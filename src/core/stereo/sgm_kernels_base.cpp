@@ -1,0 +1,44 @@
+// The baseline-ISA copy of the SGM kernels, the scalar reference, and the run-time choice
+// (sgm_kernels.h).
+#include <algorithm>
+#include <cstring>
+
+#include "sgm_kernels.h"
+#include "sgm_lanes.h"
+
+#define SATLOC_KERNELS_NS base
+#define SATLOC_KERNELS_LANES Lanes
+#include "sgm_kernels.inc"
+#undef SATLOC_KERNELS_NS
+#undef SATLOC_KERNELS_LANES
+
+#define SATLOC_KERNELS_NS scalar
+#define SATLOC_KERNELS_LANES Scalar
+#include "sgm_kernels.inc"
+
+namespace satloc::stereo::detail {
+
+namespace {
+
+bool cpuHasAvx2() {
+#if SATLOC_SGM_HAVE_AVX2_COPY
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("bmi2") && __builtin_cpu_supports("popcnt");
+#else
+  return false;
+#endif
+}
+
+}  // namespace
+
+const SgmKernels& sgmKernels(bool scalar_reference) {
+  static const SgmKernels kScalar{"scalar", scalar::horizontalRow, scalar::verticalRow, scalar::winnerOf,
+                                  scalar::costRow};
+  static const SgmKernels kBase{"baseline", base::horizontalRow, base::verticalRow, base::winnerOf, base::costRow};
+  static const SgmKernels kAvx2{"avx2", avx2::horizontalRow, avx2::verticalRow, avx2::winnerOf, avx2::costRow};
+  static const bool avx2 = cpuHasAvx2();
+  if (scalar_reference) return kScalar;
+  return avx2 ? kAvx2 : kBase;
+}
+
+}  // namespace satloc::stereo::detail
