@@ -160,9 +160,13 @@ Json benchMiddlebury(const fs::path& dir, int runs) {
 }
 
 // KITTI 06 frame 12: no ground truth, so the plausibility of the ground plane 5-20 m ahead.
-Json benchKitti(const fs::path& dir, int runs) {
-  const cv::Mat l = readImage(dir / "kitti06-12.png", cv::IMREAD_GRAYSCALE);
-  const cv::Mat r = readImage(dir / "kitti06-12-R.png", cv::IMREAD_GRAYSCALE);
+struct KittiPlane {
+  double density_pct = 0, height_m = 0, tilt_deg = 0, ms = 0;
+  bool found = false;
+  cv::Range rows;
+};
+
+StereoModel kittiModel(const fs::path& dir) {
   YAML::Node calib;
   try {
     calib = YAML::LoadFile((dir / "KITTI04-12.yaml").string());
@@ -179,24 +183,39 @@ Json benchKitti(const fs::path& dir, int runs) {
   } catch (const YAML::Exception& e) {
     die("KITTI04-12.yaml lacks Camera.fx/fy/cx/cy/bf: " + std::string(e.what()));
   }
-  StereoParams p;
-  p.num_disparities = 128;  // KITTI's 0.54 m baseline: the road 5 m ahead is at 76 px
+  return model;
+}
+
+// The ground plane of the KITTI pair matched with `p` (its matcher and threads), with
+// KITTI's range: the 0.54 m baseline puts the road 5 m ahead at 76 px.
+KittiPlane kittiPlane(const fs::path& dir, StereoParams p, int runs) {
+  const cv::Mat l = readImage(dir / "kitti06-12.png", cv::IMREAD_GRAYSCALE);
+  const cv::Mat r = readImage(dir / "kitti06-12-R.png", cv::IMREAD_GRAYSCALE);
+  const StereoModel model = kittiModel(dir);
+  p.num_disparities = 128;
   p.fine_disparities = 0;  // the road itself needs the whole range at KITTI's baseline
   p.fine_bottom_fraction = 1.0;  // and its known answers are for full-resolution rows
   MrSgbm m(p);
-  double ms = 0;
-  const cv::Mat d = timed(m, l, r, runs, &ms);
-  const cv::Range rows = m.roiRows(d.rows);
-  const double density = 100.0 * disparityDensity(d.rowRange(rows).clone());
+  KittiPlane k;
+  const cv::Mat d = timed(m, l, r, runs, &k.ms);
+  k.rows = m.roiRows(d.rows);
+  k.density_pct = 100.0 * disparityDensity(d.rowRange(k.rows).clone());
   const GroundPlane g = fitGroundPlane(reprojectToCloud(d, l, model).xyz);
-  std::cerr << "kitti06 mr_sgbm density " << density << " % (ROI rows " << rows.start << "-"
-            << rows.end << "), ground " << g.cameraHeight() << " m below, tilt " << g.tiltDeg()
-            << " deg, " << ms << " ms\n";
+  k.found = g.inliers > 0;
+  k.height_m = g.cameraHeight();
+  k.tilt_deg = g.tiltDeg();
+  return k;
+}
+
+Json benchKitti(const fs::path& dir, int runs) {
+  const KittiPlane k = kittiPlane(dir, StereoParams(), runs);
+  std::cerr << "kitti06 mr_sgbm density " << k.density_pct << " % (ROI rows " << k.rows.start << "-" << k.rows.end
+            << "), ground " << k.height_m << " m below, tilt " << k.tilt_deg << " deg, " << k.ms << " ms\n";
   return Json()
-      .num("density_pct", density)
-      .num("ground_height_m", g.cameraHeight(), g.inliers > 0)
-      .num("ground_tilt_deg", g.tiltDeg(), g.inliers > 0)
-      .num("ms_median", ms);
+      .num("density_pct", k.density_pct)
+      .num("ground_height_m", k.height_m, k.found)
+      .num("ground_tilt_deg", k.tilt_deg, k.found)
+      .num("ms_median", k.ms);
 }
 
 // The 1024x768 timing of the issue: the Middlebury pair resized to 1024x768 (rows and columns
@@ -224,8 +243,8 @@ Json benchTiming(const fs::path& dir, int runs) {
   return out;
 }
 
-// Simulator frames: the medians over the frames of each figure, default (BumbleBee2) params.
-Json benchSim(const std::vector<std::string>& dirs, int road_label) {
+// The ground-truth disparities (*.pfm) of the simulator frame folders, sorted per folder.
+std::vector<fs::path> simFrames(const std::vector<std::string>& dirs) {
   std::vector<fs::path> pfms;
   for (const auto& dir : dirs) {
     std::vector<fs::path> found;
@@ -236,6 +255,12 @@ Json benchSim(const std::vector<std::string>& dirs, int road_label) {
     std::sort(found.begin(), found.end());
     pfms.insert(pfms.end(), found.begin(), found.end());
   }
+  return pfms;
+}
+
+// Simulator frames: the medians over the frames of each figure, default (BumbleBee2) params.
+Json benchSim(const std::vector<std::string>& dirs, int road_label) {
+  const std::vector<fs::path> pfms = simFrames(dirs);
   Json out;
   for (const Variant& v : kVariants) {
     MrSgbm m(variantParams(StereoParams(), v));
@@ -277,6 +302,87 @@ Json benchSim(const std::vector<std::string>& dirs, int road_label) {
   return out;
 }
 
+// Issue 27's table, in one run on the same frames: the coarse-to-fine SGM with bounded
+// intervals (tsgm, "new"), MR-SGBM as configured by default ("mr_sgbm") and OpenCV's
+// StereoSGBM 3-way over the full frame with the same disparity range ("sgbm3way_full").
+// CPU ms: one thread (as stereo_depth runs), the process's CPU time; wall ms: the default
+// threads. Sim figures are medians over the frames, bad3 on the road; Middlebury Aloe and the
+// KITTI 06 ground plane as in their own sections, per matcher (KITTI over MR-SGBM's region of
+// interest for all three: the plane is fitted to the road rows).
+struct SideBySide {
+  const char* name;
+  StereoParams params;
+};
+
+std::vector<SideBySide> sideBySideMatchers() {
+  StereoParams tsgm, full;
+  tsgm.mode = SgbmMode::kBounded;
+  full.levels = 1;
+  full.roi_top_fraction = 0.0;
+  full.fill_left_border = false;
+  return {{"new", tsgm}, {"mr_sgbm", StereoParams()}, {"sgbm3way_full", full}};
+}
+
+Json sideBySide(const std::vector<std::string>& dirs, const fs::path& shared, int road_label) {
+  const std::vector<fs::path> pfms = simFrames(dirs);
+  const cv::Mat aloe_l = readImage(shared / "middlebury_aloe" / "aloeL.jpg", cv::IMREAD_GRAYSCALE);
+  const cv::Mat aloe_r = readImage(shared / "middlebury_aloe" / "aloeR.jpg", cv::IMREAD_GRAYSCALE);
+  const cv::Mat aloe_gt = readImage(shared / "middlebury_aloe" / "aloeGT.png", cv::IMREAD_GRAYSCALE);
+  Json out;
+  std::map<std::string, double> cpu;
+  for (const SideBySide& m : sideBySideMatchers()) {
+    StereoParams one = m.params;
+    one.threads = 1;
+    MrSgbm serial(one), parallel(m.params);
+    std::map<std::string, std::vector<double>> f;
+    for (const auto& pfm : pfms) {
+      const std::string stem = (pfm.parent_path() / pfm.stem()).string();
+      const cv::Mat gt = readImage(pfm, cv::IMREAD_UNCHANGED);
+      const cv::Mat l = readImage(stem + "_left.png", cv::IMREAD_GRAYSCALE);
+      const cv::Mat r = readImage(stem + "_right.png", cv::IMREAD_GRAYSCALE);
+      double ms = 0, cpu_ms = 0, wall = 0;
+      const cv::Mat d = timed(serial, l, r, 2, &ms, &cpu_ms);
+      timed(parallel, l, r, 2, &wall);
+      f["cpu_ms"].push_back(cpu_ms);
+      f["wall_ms"].push_back(wall);
+      if (fs::exists(stem + "_label.png")) {
+        const cv::Mat road = readImage(stem + "_label.png", cv::IMREAD_GRAYSCALE) == road_label;
+        const DisparityScores sr = scoreDisparity(d, gt, road);
+        if (sr.ground_truth_pixels > 0) {
+          f["road_density_pct"].push_back(sr.density_pct);
+          f["bad3_pct"].push_back(sr.bad3_pct);
+        }
+      }
+    }
+    // Middlebury at its full size and range, every row, as benchMiddlebury() runs it.
+    StereoParams p = one;
+    p.num_disparities = 224;
+    p.fine_disparities = 0;
+    p.fine_bottom_fraction = 1.0;
+    p.roi_top_fraction = 0.0;
+    MrSgbm aloe(p);
+    const DisparityScores sm = scoreDisparity(aloe.compute(aloe_l, aloe_r), aloe_gt);
+    const KittiPlane k = kittiPlane(shared / "kitti06_stereo", one, 1);
+    cpu[m.name] = median(f["cpu_ms"]);
+    out.obj(m.name, Json()
+                        .num("cpu_ms", median(f["cpu_ms"]))
+                        .num("wall_ms", median(f["wall_ms"]))
+                        .num("road_density_pct", median(f["road_density_pct"]), !f["road_density_pct"].empty())
+                        .num("bad3_pct", median(f["bad3_pct"]), !f["bad3_pct"].empty())
+                        .num("middlebury_density_pct", sm.density_pct)
+                        .num("middlebury_bad3_pct", sm.bad3_pct)
+                        .num("kitti_ground_height_m", k.height_m, k.found)
+                        .num("kitti_ground_tilt_deg", k.tilt_deg, k.found));
+    std::cerr << "side by side (" << pfms.size() << " frames) " << m.name << ": CPU " << median(f["cpu_ms"])
+              << " ms, wall " << median(f["wall_ms"]) << " ms, road density " << median(f["road_density_pct"])
+              << " %, road bad3 " << median(f["bad3_pct"]) << " %; Middlebury density " << sm.density_pct
+              << " %, bad3 " << sm.bad3_pct << " %; KITTI ground " << k.height_m << " m below, tilt " << k.tilt_deg
+              << " deg\n";
+  }
+  out.num("speedup_vs_sgbm3way_full", cpu["sgbm3way_full"] / std::max(cpu["new"], 1e-9));
+  return out;
+}
+
 Options parse(int argc, char** argv) {
   Options o;
   const char* env = std::getenv("SATLOC_SHARED_DATA");
@@ -312,7 +418,10 @@ int main(int argc, char** argv) {
   try {
     Json result;
     if (!o.timing_only) {
-      if (!o.sim.empty()) result.obj("sim", benchSim(o.sim, o.road_label));
+      if (!o.sim.empty()) {
+        result.obj("sim", benchSim(o.sim, o.road_label));
+        result.obj("side_by_side", sideBySide(o.sim, fs::path(o.shared), o.road_label));
+      }
       result.obj("middlebury_aloe", benchMiddlebury(fs::path(o.shared) / "middlebury_aloe", o.runs));
       result.obj("kitti06", benchKitti(fs::path(o.shared) / "kitti06_stereo", o.runs));
     }

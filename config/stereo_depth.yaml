@@ -69,10 +69,13 @@ threads: 1
 
 # mode tsgm only: the least search interval of a finer level's pixel (px, rounded up to 16),
 # the margin (px) added on each side of twice the coarser 5x5 neighbourhood's disparities,
-# and the aggregation paths (4: horizontal and vertical; 8: and the diagonals).
+# and the aggregation paths of the coarser levels, which set the intervals, and of the
+# full-resolution level, whose intervals are already narrow (4: horizontal and vertical;
+# 8: and the diagonals; 4 costs half).
 search_width: 16
 search_margin: 2
 sgm_paths: 8
+fine_sgm_paths: 4
 
 # --- Point cloud (stereo/points2, in the left image's frame) ---
 # Depth limits of the published points (m): Z = fx * B / d. Far points have large errors

@@ -125,6 +125,7 @@ void StereoDepth::readParameters() {
   pnh_.param("search_width", s.search_width, s.search_width);
   pnh_.param("search_margin", s.search_margin, s.search_margin);
   pnh_.param("sgm_paths", s.sgm_paths, s.sgm_paths);
+  pnh_.param("fine_sgm_paths", s.fine_sgm_paths, s.fine_sgm_paths);
   s.validate();
   pnh_.param("min_depth", params_.cloud.min_depth, params_.cloud.min_depth);
   pnh_.param("max_depth", params_.cloud.max_depth, params_.cloud.max_depth);

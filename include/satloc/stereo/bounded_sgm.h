@@ -17,6 +17,7 @@
 /// range for every pixel, and no packaged SGM takes per-pixel bounds.
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -100,7 +101,7 @@ class BoundedSgm {
   /// Throws StereoError on bad parameters.
   explicit BoundedSgm(const StereoParams& params);
 
-  /// Disparity of a grey pair of equal sizes (rows of the region of interest), in full
+  /// Disparity of a grey pair of equal sizes (one compute() at a time per instance) (rows of the region of interest), in full
   /// resolution pixels, CV_32FC1, kInvalidDisparity where none; with `per_level`, each
   /// level's own disparity before hole filling, too.
   cv::Mat compute(const cv::Mat& left, const cv::Mat& right, int fine_rows, std::vector<cv::Mat>* per_level);
@@ -110,13 +111,14 @@ class BoundedSgm {
 
  private:
   cv::Mat matchLevel(const cv::Mat& census_left, const cv::Mat& census_right, const SearchIntervals& intervals,
-                     int rows) const;
+                     int rows, const SgmPenalties& penalties);
 
   StereoParams params_;
   SgmPenalties penalties_;
   SelectionParams selection_;
   std::vector<int> ranges_;
   int threads_ = 1;
+  std::vector<std::shared_ptr<struct BandWorkspace>> workspaces_;  // one per band (thread)
 };
 
 }  // namespace satloc::stereo

@@ -101,8 +101,12 @@ struct StereoParams {
   int search_width = 16;
   /// Px added on each side of twice the coarser neighbourhood's disparities.
   int search_margin = 2;
-  /// Aggregation paths: 4 (horizontal, vertical) or 8 (and the diagonals).
+  /// Aggregation paths of the coarser levels: 4 (horizontal, vertical) or 8 (and the
+  /// diagonals). They set the intervals, where a wrong disparity costs most.
   int sgm_paths = 8;
+  /// Paths of the full-resolution level (with coarser levels): its intervals are already
+  /// narrow, so 4 cost half of 8 and lose little.
+  int fine_sgm_paths = 4;
 
   /// Throws StereoError naming the first bad field.
   void validate() const;

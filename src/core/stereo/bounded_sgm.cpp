@@ -7,7 +7,16 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "sgm_stages.h"
+
 namespace satloc::stereo {
+/// The buffers of one band of a level, kept from one pair to the next.
+struct BandWorkspace {
+  std::vector<uint8_t> costs;
+  std::vector<int16_t> sums;
+  detail::Aggregation aggregation;
+};
+
 namespace {
 
 int roundUp16(int n) { return std::max(16, (n + 15) / 16 * 16); }
@@ -40,24 +49,26 @@ BoundedSgm::BoundedSgm(const StereoParams& params) : params_(params) {
   threads_ = params_.threads > 0 ? params_.threads : std::max(1, cv::getNumThreads());
   for (int k = 0; k < params_.levels; ++k)
     ranges_.push_back(roundUp16(static_cast<int>(std::ceil(params_.num_disparities / std::pow(2.0, k)))));
-  // Fails here, not at the first pair, on penalties aggregateCosts() refuses.
-  std::vector<int16_t> sums;
-  aggregateCosts({}, SearchIntervals::full(0, 0, 16), penalties_, &sums);
+  detail::checkPenalties(penalties_);  // here, not at the first pair
+  detail::checkPenalties({penalties_.p1, penalties_.p2, params_.fine_sgm_paths});
+  for (int b = 0; b < threads_; ++b) workspaces_.push_back(std::make_shared<BandWorkspace>());
 }
 
 cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census_right,
-                               const SearchIntervals& intervals, int rows) const {
+                               const SearchIntervals& intervals, int rows, const SgmPenalties& penalties) {
   cv::Mat disp16(rows, intervals.cols, CV_16SC1);
   const int bands = rows >= 4 * kBandOverlap * threads_ ? threads_ : 1;
   auto band = [&](int b) {
     const int keep0 = rows * b / bands, keep1 = rows * (b + 1) / bands;
     const int in0 = std::max(0, keep0 - kBandOverlap), in1 = std::min(rows, keep1 + kBandOverlap);
+    BandWorkspace& ws = *workspaces_[static_cast<size_t>(b)];
     const SearchIntervals s = intervals.band(in0, in1);
-    std::vector<uint8_t> costs;
-    std::vector<int16_t> sums;
-    matchingCosts(census_left, census_right, in0, s, &costs);
-    aggregateCosts(costs, s, penalties_, &sums);
-    selectDisparities(sums, s, selection_).rowRange(keep0 - in0, keep1 - in0).copyTo(disp16.rowRange(keep0, keep1));
+    matchingCosts(census_left, census_right, in0, s, &ws.costs);
+    // Each kept row's winners as soon as its sums are final.
+    detail::Selection selection(selection_, false);
+    ws.aggregation.run(ws.costs, s, penalties, false, &ws.sums, [&](int y) {
+      if (in0 + y >= keep0 && in0 + y < keep1) selection.row(ws.sums, s, y, disp16.ptr<int16_t>(in0 + y));
+    });
   };
   if (bands == 1) {
     band(0);
@@ -99,8 +110,10 @@ cv::Mat BoundedSgm::compute(const cv::Mat& left, const cv::Mat& right, int fine_
                         : intervalsFromCoarser(coarser_own, cv::Size(l.cols, rows), range, params_.search_width,
                                                params_.search_margin);
     cv::Mat disp16(l.size(), CV_16SC1, cv::Scalar(-16));
+    SgmPenalties penalties = penalties_;
+    if (k == 0 && n > 1) penalties.paths = params_.fine_sgm_paths;
     const cv::Mat matched = matchLevel(censusTransform(l), censusTransform(pyr_right[static_cast<size_t>(k)]),
-                                       intervals, rows);
+                                       intervals, rows, penalties);
     const int keep = k == 0 && n > 1 ? std::min(rows, fine_rows) : rows;
     matched.rowRange(0, keep).copyTo(disp16.rowRange(0, keep));
     cv::Mat disp = toPixels(disp16, params_.speckle_window >> (2 * k), params_.speckle_range);

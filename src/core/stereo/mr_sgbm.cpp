@@ -68,6 +68,7 @@ void StereoParams::validate() const {
   if (search_width < 1 || search_width > 1024) fail("search_width must be in 1..1024");
   if (search_margin < 0 || search_margin > 64) fail("search_margin must be in 0..64");
   if (sgm_paths != 4 && sgm_paths != 8) fail("sgm_paths must be 4 or 8");
+  if (fine_sgm_paths != 4 && fine_sgm_paths != 8) fail("fine_sgm_paths must be 4 or 8");
   if (mode == SgbmMode::kBounded && (p1 > 4000 || p2 > 4000)) fail("p1 and p2 must be <= 4000 with mode tsgm");
 }
 

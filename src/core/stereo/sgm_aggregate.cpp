@@ -15,90 +15,93 @@
 #include <string>
 
 #include "satloc/stereo/bounded_sgm.h"
-#include "sgm_kernels.h"
+#include "sgm_stages.h"
 
 namespace satloc::stereo {
-namespace {
+namespace detail {
 
-using detail::kAbsent;
-using detail::PathCell;
-using detail::RowView;
-
-class Aggregator {
- public:
-  Aggregator(const SearchIntervals& s, const SgmPenalties& pen, bool scalar)
-      : s_(s), stride_(s.range + 2), p1_(static_cast<int16_t>(pen.p1)), p2_(static_cast<int16_t>(pen.p2)),
-        kernels_(detail::sgmKernels(scalar)), start_(static_cast<size_t>(stride_), 0), line_(static_cast<size_t>(stride_)),
-        tmp_(static_cast<size_t>(s.range)) {
-    start_.front() = start_.back() = kAbsent;
-  }
-
-  RowView row(const uint8_t* costs, int16_t* sums, int y) const {
-    const size_t p = static_cast<size_t>(y) * s_.cols;
-    return {costs, sums, s_.lo.data() + p, s_.width.data() + p, s_.start.data() + p, s_.cols};
-  }
-
-  void horizontal(const RowView& row, int dir) {
-    kernels_.horizontal_row(row, dir, p1_, p2_, line_.data(), tmp_.data(), s_.range);
-  }
-
-  /// The vertical and diagonal paths of `dirs` (dx of each; dy = +1 down or -1 up) over all rows.
-  void vertical(const uint8_t* costs, int16_t* sums, int dy, const std::vector<int>& dirs) {
-    const size_t cols = static_cast<size_t>(s_.cols), per_row = cols * stride_;
-    // Two rows of cells per direction: the previous row and this one. The previous row
-    // starts as the virtual first pixels (all 0 over the whole range).
-    std::vector<int16_t> store(2 * dirs.size() * per_row, kAbsent);
-    std::vector<std::vector<PathCell>> above(dirs.size()), here(dirs.size());
-    for (size_t k = 0; k < dirs.size(); ++k) {
-      int16_t* a = store.data() + 2 * k * per_row;
-      int16_t* b = a + per_row;
-      for (size_t x = 0; x < cols; ++x) {
-        int16_t* c = a + x * stride_;
-        std::fill(c + 1, c + 1 + s_.range, int16_t{0});
-        above[k].push_back(PathCell{c, 0, static_cast<int16_t>(s_.range), 0});
-        here[k].push_back(PathCell{b + x * stride_, 0, 0, 0});
-      }
-    }
-    for (int i = 0; i < s_.rows; ++i) {
-      const RowView r = row(costs, sums, dy > 0 ? i : s_.rows - 1 - i);
-      for (size_t k = 0; k < dirs.size(); ++k) {
-        kernels_.vertical_row(r, dirs[k], p1_, p2_, above[k].data(), here[k].data(), start_.data());
-        std::swap(above[k], here[k]);
-      }
-    }
-  }
-
- private:
-  const SearchIntervals& s_;
-  const int stride_;
-  const int16_t p1_, p2_;
-  const detail::SgmKernels& kernels_;
-  std::vector<int16_t> start_;  // the virtual first pixel: 0 inside, absent at the ends
-  std::vector<int16_t> line_, tmp_;
-};
-
-}  // namespace
-
-void aggregateCosts(const std::vector<uint8_t>& costs, const SearchIntervals& intervals,
-                    const SgmPenalties& penalties, std::vector<int16_t>* sums, bool scalar_reference) {
+void checkPenalties(const SgmPenalties& penalties) {
   if (penalties.p1 < 0 || penalties.p2 <= penalties.p1 || penalties.p2 > 4000)
     throw StereoError("stereo: SGM penalties need 0 <= p1 < p2 <= 4000 (p1 " + std::to_string(penalties.p1) +
                       ", p2 " + std::to_string(penalties.p2) + ")");
   if (penalties.paths != 4 && penalties.paths != 8)
     throw StereoError("stereo: SGM paths must be 4 or 8, not " + std::to_string(penalties.paths));
+}
+
+void Aggregation::run(const std::vector<uint8_t>& costs, const SearchIntervals& intervals,
+                      const SgmPenalties& penalties, bool scalar_reference, std::vector<int16_t>* sums,
+                      const std::function<void(int)>& row_done) {
+  checkPenalties(penalties);
   CV_Assert(static_cast<int64_t>(costs.size()) == intervals.total());
-  sums->assign(costs.size(), 0);
+  kernels_ = &sgmKernels(scalar_reference);
+  p1_ = static_cast<int16_t>(penalties.p1);
+  p2_ = static_cast<int16_t>(penalties.p2);
+  sums_ = sums;
+  sums->resize(costs.size());  // every entry is written by the down pass before it is read
   if (intervals.rows == 0 || intervals.cols == 0) return;
-  Aggregator agg(intervals, penalties, scalar_reference);
-  for (int y = 0; y < intervals.rows; ++y) {
-    const RowView r = agg.row(costs.data(), sums->data(), y);
-    agg.horizontal(r, +1);
-    agg.horizontal(r, -1);
+  const size_t stride = static_cast<size_t>(intervals.range) + 2;
+  scratch_.resize(8 * stride);
+  start_.assign(stride, 0);  // the virtual first pixel: 0 inside, absent at the ends
+  start_.front() = start_.back() = kAbsent;
+  // The dx of each vertical path (its previous pixel at x - dx in the row before).
+  // 4: vertical and horizontal; 8: and the diagonals. (Only the paths from above and the
+  // horizontal ones, 5 in one pass, left Middlebury Aloe 4.4 % bad3 against 3.1 % with 8.)
+  const std::vector<int> dx = penalties.paths == 4 ? std::vector<int>{0} : std::vector<int>{0, 1, -1};
+  pass(costs, intervals, dx, true, {});
+  pass(costs, intervals, dx, false, row_done);
+}
+
+void Aggregation::pass(const std::vector<uint8_t>& costs, const SearchIntervals& s, const std::vector<int>& dx,
+                       bool down, const std::function<void(int)>& row_done) {
+  const size_t cols = static_cast<size_t>(s.cols), stride = static_cast<size_t>(s.range) + 2;
+  const size_t cell_row = cols * (static_cast<size_t>(s.range) + 4) + 4, paths = dx.size();
+  // Per path: two rows of compact cells, two rows of minima, one absolute scratch.
+  cells_.resize(paths * (2 * cell_row + 2 * cols + stride));
+  VerticalState states[3];
+  VerticalState* state[3];
+  for (size_t k = 0; k < paths; ++k) {
+    int16_t* base = cells_.data() + k * (2 * cell_row + 2 * cols + stride);
+    states[k] = VerticalState{{base, base + cell_row}, {base + 2 * cell_row, base + 2 * cell_row + cols},
+                              base + 2 * cell_row + 2 * cols};
+    std::fill(states[k].tmp, states[k].tmp + stride, kAbsent);
+    state[k] = &states[k];
   }
-  // The dx of each vertical path (its previous pixel is at x - dx in the row before).
-  const std::vector<int> dirs = penalties.paths == 8 ? std::vector<int>{0, 1, -1} : std::vector<int>{0};
-  agg.vertical(costs.data(), sums->data(), +1, dirs);
-  agg.vertical(costs.data(), sums->data(), -1, dirs);
+  auto view = [&](int y) {
+    const size_t p = static_cast<size_t>(y) * cols;
+    return RowView{costs.data(), sums_->data(), s.lo.data() + p, s.width.data() + p, s.start.data() + p, s.cols};
+  };
+  RowView previous{};
+  int pending = -1;  // a row of the down pass whose horizontal paths wait for the next one
+  for (int i = 0; i < s.rows; ++i) {
+    const int y = down ? i : s.rows - 1 - i;
+    const RowView row = view(y);
+    kernels_->vertical_row(row, i > 0 ? &previous : nullptr, static_cast<int>(paths), dx.data(), p1_, p2_, state,
+                           start_.data(), down);
+    for (size_t k = 0; k < paths; ++k) {
+      std::swap(states[k].cells[0], states[k].cells[1]);
+      std::swap(states[k].least[0], states[k].least[1]);
+    }
+    previous = row;
+    if (!down) {
+      if (row_done) row_done(y);  // the up pass is the last: the row's sums are final
+      continue;
+    }
+    // Two rows' horizontal paths at once: four independent chains.
+    if (pending < 0 && i + 1 < s.rows) {
+      pending = y;
+      continue;
+    }
+    kernels_->horizontal_rows(row, pending >= 0 ? view(pending) : row, pending >= 0, p1_, p2_, scratch_.data(),
+                              s.range);
+    pending = -1;
+  }
+}
+
+}  // namespace detail
+
+void aggregateCosts(const std::vector<uint8_t>& costs, const SearchIntervals& intervals,
+                    const SgmPenalties& penalties, std::vector<int16_t>* sums, bool scalar_reference) {
+  detail::Aggregation().run(costs, intervals, penalties, scalar_reference, sums);
 }
 
 }  // namespace satloc::stereo

@@ -61,26 +61,37 @@ SearchIntervals intervalsFromCoarser(const cv::Mat& coarse, cv::Size fine_size, 
   s.range = range;
   s.lo.resize(static_cast<size_t>(s.rows) * s.cols);
   s.width.resize(s.lo.size());
+  // Every fine pixel of a coarse one (its 2 x 2 block) gets the same interval: one per
+  // coarse pixel of a row, then copied.
+  std::vector<int16_t> row_lo(static_cast<size_t>(coarse.cols)), row_width(row_lo.size());
+  int last_cy = -1;
   for (int y = 0; y < s.rows; ++y) {
     const int cy = std::min(y / 2, coarse.rows - 1);
-    const float* lo_row = low.ptr<float>(cy);
-    const float* hi_row = high.ptr<float>(cy);
-    const uint8_t* ok_row = all_valid.ptr<uint8_t>(cy);
+    if (cy != last_cy) {
+      last_cy = cy;
+      const float* lo_row = low.ptr<float>(cy);
+      const float* hi_row = high.ptr<float>(cy);
+      const uint8_t* ok_row = all_valid.ptr<uint8_t>(cy);
+      for (int cx = 0; cx < coarse.cols; ++cx) {
+        if (!ok_row[cx]) {  // a hole in the coarse neighbourhood: the whole range
+          row_lo[cx] = 0;
+          row_width[cx] = static_cast<int16_t>(range);
+          continue;
+        }
+        const float a = 2.0f * lo_row[cx] - margin, b = 2.0f * hi_row[cx] + margin;
+        const int need = static_cast<int>(std::ceil(b - a)) + 1;
+        const int w = std::min(range, std::max(least, (need + 15) / 16 * 16));
+        const int first = static_cast<int>(std::floor(0.5f * (a + b) - 0.5f * (w - 1) + 0.5f));
+        row_lo[cx] = static_cast<int16_t>(std::clamp(first, 0, range - w));
+        row_width[cx] = static_cast<int16_t>(w);
+      }
+    }
     int16_t* lo = s.lo.data() + static_cast<size_t>(y) * s.cols;
     int16_t* width = s.width.data() + static_cast<size_t>(y) * s.cols;
     for (int x = 0; x < s.cols; ++x) {
       const int cx = std::min(x / 2, coarse.cols - 1);
-      if (!ok_row[cx]) {  // a hole in the coarse neighbourhood: the whole range
-        lo[x] = 0;
-        width[x] = static_cast<int16_t>(range);
-        continue;
-      }
-      const double a = 2.0 * lo_row[cx] - margin, b = 2.0 * hi_row[cx] + margin;
-      const int need = static_cast<int>(std::ceil(b - a)) + 1;
-      const int w = std::min(range, std::max(least, (need + 15) / 16 * 16));
-      const int first = static_cast<int>(std::lround(0.5 * (a + b) - 0.5 * (w - 1)));
-      lo[x] = static_cast<int16_t>(std::clamp(first, 0, range - w));
-      width[x] = static_cast<int16_t>(w);
+      lo[x] = row_lo[static_cast<size_t>(cx)];
+      width[x] = row_width[static_cast<size_t>(cx)];
     }
   }
   s.index();

@@ -21,11 +21,14 @@ namespace satloc::stereo::detail {
 /// P2 <= 4000), and kAbsent + P1 still fits int16.
 constexpr int16_t kAbsent = 0x3FFF;
 
-/// The previous pixel of a path: its costs in absolute disparities (range + 2 entries,
-/// disparity d at d + 1, kAbsent outside its interval), its interval and minimum.
-struct PathCell {
-  int16_t* costs;
-  int16_t lo, width, least;
+/// A vertical or diagonal path's state between two rows: each row's costs in a compact
+/// buffer of its pixels' intervals, each padded by two kAbsent entries on both sides
+/// (cells[0] the previous row's, cells[1] this row's; at least cols (range + 4) entries
+/// each), their minima (cols entries each), and an absolute scratch of range + 2 kAbsent.
+struct VerticalState {
+  int16_t* cells[2];
+  int16_t* least[2];
+  int16_t* tmp;
 };
 
 /// What one row of a level needs.
@@ -41,18 +44,22 @@ struct RowView {
 /// One copy of the kernels.
 struct SgmKernels {
   const char* name;  ///< "avx2", "baseline" or "scalar"
-  /// A horizontal path (dir +1 left to right, -1 right to left) along one row, added to its
-  /// sums; `line` and `tmp` are scratch of range + 2 and range entries.
-  void (*horizontal_row)(const RowView& row, int dir, int16_t p1, int16_t p2, int16_t* line, int16_t* tmp,
-                         int range);
-  /// One row of a vertical or diagonal path: `above` holds the previous row's cells (the
-  /// previous pixel of x at x - dx), `here` gets this row's (their stale intervals cleared
-  /// first); `start` is the virtual first pixel (0 inside, kAbsent at both ends).
-  void (*vertical_row)(const RowView& row, int dx, int16_t p1, int16_t p2, const PathCell* above, PathCell* here,
-                       const int16_t* start);
-  /// The winner of one pixel's sums (w a multiple of 16), or -1: not unique, or at an edge
-  /// of its interval that is not an edge of the range. `best` gets its sum.
-  int (*winner)(const int16_t* sums, int lo, int w, int range, int uniqueness, int* best);
+  /// Both horizontal paths along row `a`, and row `b` too if `two`, added to their sums;
+  /// `scratch` holds 4 (range + 2) + 4 range entries.
+  void (*horizontal_rows)(const RowView& a, const RowView& b, bool two, int16_t p1, int16_t p2, int16_t* scratch,
+                          int range);
+  /// One row of the vertical and diagonal paths dx[0 .. paths) (at most 3; the previous
+  /// pixel of x at x - dx in the row `above`, or the virtual first pixel `start`, 0 inside
+  /// and kAbsent at both ends, where there is none): reads state[k]'s previous row, writes
+  /// its current one. Their sum is written to the row's sums if `write` (the first pass),
+  /// else added.
+  void (*vertical_row)(const RowView& row, const RowView* above, int paths, const int* dx, int16_t p1, int16_t p2,
+                       VerticalState* const* state, const int16_t* start, bool write);
+  /// The winners of one row's sums (widths multiples of 16; start the offsets of the row's
+  /// pixels): index[x] the winner's position in x's interval, or -1 (not unique, or at an
+  /// edge of its interval that is not an edge of the range), best[x] its sum.
+  void (*winners_row)(const int16_t* sums, const int16_t* lo, const int16_t* width, const int64_t* start, int cols,
+                      int range, int uniqueness, int16_t* index, int16_t* best);
   /// The census costs of one row: pixel x scores disparities lo[x] .. lo[x] + width[x] - 1.
   void (*cost_row)(const uint32_t* left, const uint32_t* right, int cols, const int16_t* lo, const int16_t* width,
                    uint8_t* out);
@@ -64,9 +71,11 @@ const SgmKernels& sgmKernels(bool scalar_reference = false);
 // The copies (sgm_kernels_*.cpp); each namespace has the four entry points of SgmKernels.
 #define SATLOC_SGM_KERNELS_DECLARE(ns)                                                                     \
   namespace ns {                                                                                          \
-  void horizontalRow(const RowView&, int, int16_t, int16_t, int16_t*, int16_t*, int);                    \
-  void verticalRow(const RowView&, int, int16_t, int16_t, const PathCell*, PathCell*, const int16_t*);  \
-  int winnerOf(const int16_t*, int, int, int, int, int*);                                                 \
+  void horizontalRows(const RowView&, const RowView&, bool, int16_t, int16_t, int16_t*, int);             \
+  void verticalRow(const RowView&, const RowView*, int, const int*, int16_t, int16_t, VerticalState* const*,  \
+                   const int16_t*, bool);                                                                   \
+  void winnersRow(const int16_t*, const int16_t*, const int16_t*, const int64_t*, int, int, int, int16_t*,  \
+                  int16_t*);                                                                              \
   void costRow(const uint32_t*, const uint32_t*, int, const int16_t*, const int16_t*, uint8_t*);         \
   }
 SATLOC_SGM_KERNELS_DECLARE(base)

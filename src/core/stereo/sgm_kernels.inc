@@ -10,22 +10,13 @@ namespace {
 
 using L = lanes::SATLOC_KERNELS_LANES;
 
-/// L over one pixel's interval (w a multiple of 16) from the previous pixel's costs `prev` (at
-/// this pixel's first disparity); writes it to `out`, adds it to `sum`, returns its minimum.
-inline int16_t pathStep(const int16_t* prev, const uint8_t* cost, int w, int16_t prev_min, int16_t p1,
-                               int16_t p2, int16_t* out, int16_t* sum) {
-  const auto penalty = L::splat(p1), jump = L::splat(static_cast<int16_t>(prev_min + p2));
-  const auto base = L::splat(prev_min);
-  auto least = L::splat(kAbsent);
-  for (int j = 0; j < w; j += lanes::kCount) {
-    const auto step = L::add(L::min(L::load(prev + j - 1), L::load(prev + j + 1)), penalty);
-    const auto best = L::min(L::min(L::load(prev + j), step), jump);
-    const auto l = L::sub(L::add(L::widen(cost + j), best), base);
-    L::store(out + j, l);
-    L::store(sum + j, L::add(L::load(sum + j), l));
-    least = L::min(least, l);
-  }
-  return L::least(least);
+/// One chunk of 16 disparities of L from the previous pixel's costs `prev` (at the chunk's
+/// first disparity): C + min(prev(d), prev(d +- 1) + P1, min prev + P2) - min prev.
+inline L::V stepChunk(const int16_t* prev, const L::V& cost, const L::V& penalty, const L::V& jump,
+                      const L::V& base) {
+  const auto step = L::add(L::min(L::load(prev - 1), L::load(prev + 1)), penalty);
+  const auto best = L::min(L::min(L::load(prev), step), jump);
+  return L::sub(L::add(cost, best), base);
 }
 
 /// Marks entries [from, from + w) absent again.
@@ -33,41 +24,132 @@ inline void clear(int16_t* costs, int from, int w) {
   for (int j = 0; j < w; j += lanes::kCount) L::store(costs + from + j, L::splat(kAbsent));
 }
 
-/// A horizontal path (dir +1 left to right, -1 right to left) along one row; `line` and
-/// `tmp` are scratch of range + 2 and range entries.
-inline void horizontalRowT(const RowView& row, int dir, int16_t p1, int16_t p2, int16_t* line, int16_t* tmp,
-                                  int range) {
-  std::fill(line + 1, line + 1 + range, int16_t{0});  // the virtual first pixel
-  line[0] = line[range + 1] = kAbsent;
-  PathCell prev{line, 0, static_cast<int16_t>(range), 0};
-  for (int k = 0; k < row.cols; ++k) {
-    const int x = dir > 0 ? k : row.cols - 1 - k;
-    const int lo = row.lo[x], w = row.width[x];
+/// One horizontal path's state along a row: the previous pixel's costs in absolute
+/// disparities (`line`, range + 2 entries), interval and minimum.
+struct Horizontal {
+  int16_t* line;
+  int16_t* tmp;  // range entries: a wide interval's new costs before they replace the old
+  int lo, width;
+  int16_t least;
+
+  Horizontal(int16_t* line_buffer, int16_t* tmp_buffer, int range)
+      : line(line_buffer), tmp(tmp_buffer), lo(0), width(range), least(0) {
+    std::fill(line + 1, line + 1 + range, int16_t{0});  // the virtual first pixel
+    line[0] = line[range + 1] = kAbsent;
+  }
+
+  /// Pixel x's costs from the previous pixel's, added to its sums.
+  void step(const RowView& row, int x, int16_t p1, int16_t p2) {
+    const int new_lo = row.lo[x], w = row.width[x];
     const int64_t at = row.start[x];
-    const int16_t least = pathStep(line + 1 + lo, row.costs + at, w, prev.least, p1, p2, tmp, row.sums + at);
-    clear(line, 1 + prev.lo, prev.width);
-    std::memcpy(line + 1 + lo, tmp, sizeof(int16_t) * static_cast<size_t>(w));
-    prev = PathCell{line, static_cast<int16_t>(lo), static_cast<int16_t>(w), least};
+    const auto penalty = L::splat(p1), jump = L::splat(static_cast<int16_t>(least + p2)), base = L::splat(least);
+    int16_t* prev = line + 1 + new_lo;
+    if (w == lanes::kCount) {
+      // One chunk: it reads the previous costs before any is replaced.
+      const auto l = stepChunk(prev, L::widen(row.costs + at), penalty, jump, base);
+      clear(line, 1 + lo, width);
+      L::store(prev, l);
+      L::store(row.sums + at, L::add(L::load(row.sums + at), l));
+      least = L::least(l);
+    } else {
+      auto m = L::splat(kAbsent);
+      for (int j = 0; j < w; j += lanes::kCount) {
+        const auto l = stepChunk(prev + j, L::widen(row.costs + at + j), penalty, jump, base);
+        L::store(tmp + j, l);
+        L::store(row.sums + at + j, L::add(L::load(row.sums + at + j), l));
+        m = L::min(m, l);
+      }
+      clear(line, 1 + lo, width);
+      std::memcpy(prev, tmp, sizeof(int16_t) * static_cast<size_t>(w));
+      least = L::least(m);
+    }
+    lo = new_lo;
+    width = w;
+  }
+};
+
+/// Both horizontal paths of row `a`, and of row `b` too if `two`, interleaved (up to four
+/// independent chains keep the core busy while each waits on its previous pixel), added to
+/// the rows' sums. `scratch` holds 4 (range + 2) + 4 range entries.
+inline void horizontalRowsT(const RowView& a, const RowView& b, bool two, int16_t p1, int16_t p2, int16_t* scratch,
+                            int range) {
+  const size_t line = static_cast<size_t>(range) + 2, tmp = static_cast<size_t>(range);
+  int16_t* t = scratch + 4 * line;
+  Horizontal ar(scratch, t, range), al(scratch + line, t + tmp, range);
+  Horizontal br(scratch + 2 * line, t + 2 * tmp, range), bl(scratch + 3 * line, t + 3 * tmp, range);
+  for (int k = 0; k < a.cols; ++k) {
+    ar.step(a, k, p1, p2);
+    al.step(a, a.cols - 1 - k, p1, p2);
+    if (two) {
+      br.step(b, k, p1, p2);
+      bl.step(b, b.cols - 1 - k, p1, p2);
+    }
   }
 }
 
-/// One row of a vertical or diagonal path: `above` holds the previous row's cells (the
-/// previous pixel of x is at x - dx), `here` receives this row's (stale intervals cleared
-/// first); `start` is the virtual first pixel (0 inside, absent at the ends).
-inline void verticalRowT(const RowView& row, int dx, int16_t p1, int16_t p2, const PathCell* above,
-                                PathCell* here, const int16_t* start) {
+/// Where pixel x's cell starts in its row's compact cell buffer: the cells hold each
+/// pixel's interval, with two absent entries on each side (see verticalRowT).
+inline int64_t cellAt(const RowView& row, int x) { return row.start[x] - row.start[0] + 4 * x + 2; }
+
+/// One row of the vertical and diagonal paths dx[0 .. paths) (the previous pixel of x at
+/// x - dx in the row before, `above`; none for the first row of a pass: the virtual first
+/// pixel `start`). Path k keeps each row's costs in a compact buffer (cells[k][0] the
+/// previous row's, cells[k][1] this row's) of the pixels' intervals padded by two absent
+/// entries: a pixel whose interval and its previous pixel's are 16 wide and at most 1 px
+/// apart reads the previous cell in place (the common case); any other copies it into the
+/// absolute scratch `tmp[k]` (range + 2 entries, absent, and absent again after). The
+/// paths' sum is written to the row's sums (`write`, the first pass) or added.
+inline void verticalRowT(const RowView& row, const RowView* above, int paths, const int* dx, int16_t p1, int16_t p2,
+                         VerticalState* const* state, const int16_t* start, bool write) {
+  const auto penalty = L::splat(p1);
+  const auto absent = L::splat(kAbsent);
   for (int x = 0; x < row.cols; ++x) {
-    const int q = x - dx;
-    const bool inside = q >= 0 && q < row.cols;
-    const int16_t* prev = inside ? above[q].costs : start;
-    const int16_t prev_min = inside ? above[q].least : int16_t{0};
-    PathCell& cell = here[x];
-    clear(cell.costs, 1 + cell.lo, cell.width);
     const int lo = row.lo[x], w = row.width[x];
     const int64_t at = row.start[x];
-    cell.least = pathStep(prev + 1 + lo, row.costs + at, w, prev_min, p1, p2, cell.costs + 1 + lo, row.sums + at);
-    cell.lo = static_cast<int16_t>(lo);
-    cell.width = static_cast<int16_t>(w);
+    const int16_t* prev[3];
+    int copied[3];  // the scratch entry a copy started at, or -1
+    L::V jump[3], base[3], least[3];
+    for (int k = 0; k < paths; ++k) {
+      VerticalState& v = *state[k];
+      const int q = x - dx[k];
+      copied[k] = -1;
+      int16_t m = 0;
+      if (!above || q < 0 || q >= row.cols) {
+        prev[k] = start + 1 + lo;
+      } else {
+        const int lq = above->lo[q], wq = above->width[q], delta = lo - lq;
+        const int16_t* cell = v.cells[0] + cellAt(*above, q);
+        m = v.least[0][q];
+        if (w == lanes::kCount && wq == lanes::kCount && delta >= -1 && delta <= 1) {
+          prev[k] = cell + delta;
+        } else {
+          std::memcpy(v.tmp + 1 + lq, cell, sizeof(int16_t) * static_cast<size_t>(wq));
+          copied[k] = lq;
+          prev[k] = v.tmp + 1 + lo;
+        }
+      }
+      jump[k] = L::splat(static_cast<int16_t>(m + p2));
+      base[k] = L::splat(m);
+      least[k] = absent;
+    }
+    for (int j = 0; j < w; j += lanes::kCount) {
+      auto total = write ? L::splat(0) : L::load(row.sums + at + j);
+      const auto cost = L::widen(row.costs + at + j);
+      for (int k = 0; k < paths; ++k) {
+        const auto l = stepChunk(prev[k] + j, cost, penalty, jump[k], base[k]);
+        L::store(state[k]->cells[1] + cellAt(row, x) + j, l);
+        total = L::add(total, l);
+        least[k] = L::min(least[k], l);
+      }
+      L::store(row.sums + at + j, total);
+    }
+    for (int k = 0; k < paths; ++k) {
+      VerticalState& v = *state[k];
+      int16_t* cell = v.cells[1] + cellAt(row, x);
+      cell[-2] = cell[-1] = cell[w] = cell[w + 1] = kAbsent;
+      v.least[1][x] = L::least(least[k]);
+      if (copied[k] >= 0) clear(v.tmp, 1 + copied[k], above->width[x - dx[k]]);
+    }
   }
 }
 
@@ -78,8 +160,10 @@ inline int winner(const int16_t* s, int lo, int w, int range, int uniqueness, in
   auto m = L::load(s);
   for (int k = lanes::kCount; k < w; k += lanes::kCount) m = L::min(m, L::load(s + k));
   const int16_t least = L::least(m);
-  int j = 0;
-  while (s[j] != least) ++j;
+  // The first disparity with that sum (a data-dependent scalar scan mispredicts).
+  auto first = L::splat(INT16_MAX);
+  for (int k = 0; k < w; k += lanes::kCount) first = L::min(first, L::indexWhereEqual(L::load(s + k), least, k));
+  const int j = L::least(first);
   *best = least;
   if ((j == 0 && lo > 0) || (j == w - 1 && lo + w < range)) return -1;
   if (uniqueness > 0) {
@@ -94,17 +178,23 @@ inline int winner(const int16_t* s, int lo, int w, int range, int uniqueness, in
 
 }  // namespace
 
-void horizontalRow(const RowView& row, int dir, int16_t p1, int16_t p2, int16_t* line, int16_t* tmp, int range) {
-  horizontalRowT(row, dir, p1, p2, line, tmp, range);
+void horizontalRows(const RowView& a, const RowView& b, bool two, int16_t p1, int16_t p2, int16_t* scratch,
+                    int range) {
+  horizontalRowsT(a, b, two, p1, p2, scratch, range);
 }
 
-void verticalRow(const RowView& row, int dx, int16_t p1, int16_t p2, const PathCell* above, PathCell* here,
-                 const int16_t* start) {
-  verticalRowT(row, dx, p1, p2, above, here, start);
+void verticalRow(const RowView& row, const RowView* above, int paths, const int* dx, int16_t p1, int16_t p2,
+                 VerticalState* const* state, const int16_t* start, bool write) {
+  verticalRowT(row, above, paths, dx, p1, p2, state, start, write);
 }
 
-int winnerOf(const int16_t* s, int lo, int w, int range, int uniqueness, int* best) {
-  return winner(s, lo, w, range, uniqueness, best);
+void winnersRow(const int16_t* sums, const int16_t* lo, const int16_t* width, const int64_t* start, int cols,
+                int range, int uniqueness, int16_t* index, int16_t* best) {
+  for (int x = 0; x < cols; ++x) {
+    int b = 0;
+    index[x] = static_cast<int16_t>(winner(sums + start[x], lo[x], width[x], range, uniqueness, &b));
+    best[x] = static_cast<int16_t>(b);
+  }
 }
 
 /// The costs of one row: pixel x scores disparities lo[x] .. lo[x] + width[x] - 1.

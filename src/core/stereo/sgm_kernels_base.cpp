@@ -32,10 +32,10 @@ bool cpuHasAvx2() {
 }  // namespace
 
 const SgmKernels& sgmKernels(bool scalar_reference) {
-  static const SgmKernels kScalar{"scalar", scalar::horizontalRow, scalar::verticalRow, scalar::winnerOf,
+  static const SgmKernels kScalar{"scalar", scalar::horizontalRows, scalar::verticalRow, scalar::winnersRow,
                                   scalar::costRow};
-  static const SgmKernels kBase{"baseline", base::horizontalRow, base::verticalRow, base::winnerOf, base::costRow};
-  static const SgmKernels kAvx2{"avx2", avx2::horizontalRow, avx2::verticalRow, avx2::winnerOf, avx2::costRow};
+  static const SgmKernels kBase{"baseline", base::horizontalRows, base::verticalRow, base::winnersRow, base::costRow};
+  static const SgmKernels kAvx2{"avx2", avx2::horizontalRows, avx2::verticalRow, avx2::winnersRow, avx2::costRow};
   static const bool avx2 = cpuHasAvx2();
   if (scalar_reference) return kScalar;
   return avx2 ? kAvx2 : kBase;

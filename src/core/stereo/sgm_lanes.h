@@ -4,10 +4,15 @@
 /// implementations with one interface: `Vector`, GCC's vector extensions (one AVX2 register,
 /// or two SSE2 ones, picked by the compiler for the function's target), and `Scalar`, plain
 /// loops, the reference the tests compare `Vector` with (integer arithmetic: the same
-/// results bit for bit). `Lanes` is the one the matcher runs.
+/// results bit for bit). `Lanes` is the one the matcher runs. An includer compiled for
+/// SSE4.1 or later (the AVX2 copy: GCC's target pragma does not define __SSE4_1__) defines
+/// SATLOC_LANES_SSE41 first.
 
 #include <cstdint>
 #include <cstring>
+#if defined(SATLOC_LANES_SSE41)
+#include <immintrin.h>
+#endif
 
 namespace satloc::stereo::lanes {
 // Internal linkage: each kernel source compiles these for its own ISA (sgm_kernels.inc).
@@ -35,6 +40,10 @@ struct Scalar {
   /// Lanes first + i for i in [lo, hi] become `value`.
   static V maskRange(const V& a, int first, int lo, int hi, int16_t value) {
     return map([&](int i) { return first + i >= lo && first + i <= hi ? value : a.x[i]; });
+  }
+  /// first + i where lane i equals `value`, INT16_MAX elsewhere.
+  static V indexWhereEqual(const V& a, int16_t value, int first) {
+    return map([&](int i) { return a.x[i] == value ? static_cast<int16_t>(first + i) : int16_t{INT16_MAX}; });
   }
   static int16_t least(const V& a) {
     int16_t m = a.x[0];
@@ -69,13 +78,26 @@ struct Vector {
     const V index = V{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15} + static_cast<int16_t>(first);
     return (index >= static_cast<int16_t>(lo)) & (index <= static_cast<int16_t>(hi)) ? splat(value) : a;
   }
+  static V indexWhereEqual(V a, int16_t value, int first) {
+    const V index = V{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15} + static_cast<int16_t>(first);
+    return a == splat(value) ? index : splat(INT16_MAX);
+  }
   static int16_t least(V a) {
+#if defined(SATLOC_LANES_SSE41)
+    // The lanes are never negative here (costs, sums, INT16_MAX): SSE4.1's unsigned minimum
+    // of 8 lanes in one instruction, after folding the upper half onto the lower.
+    __m128i lo, hi;
+    std::memcpy(&lo, &a, sizeof lo);
+    std::memcpy(&hi, reinterpret_cast<const char*>(&a) + sizeof lo, sizeof hi);
+    return static_cast<int16_t>(_mm_extract_epi16(_mm_minpos_epu16(_mm_min_epu16(lo, hi)), 0));
+#else
     // Halve the lanes four times: the minimum ends in lane 0.
     a = min(a, __builtin_shuffle(a, V{8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7}));
     a = min(a, __builtin_shuffle(a, V{4, 5, 6, 7, 0, 1, 2, 3, 12, 13, 14, 15, 8, 9, 10, 11}));
     a = min(a, __builtin_shuffle(a, V{2, 3, 0, 1, 6, 7, 4, 5, 10, 11, 8, 9, 14, 15, 12, 13}));
     a = min(a, __builtin_shuffle(a, V{1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14}));
     return a[0];
+#endif
   }
 };
 using Lanes = Vector;

@@ -3,7 +3,7 @@
 #include <cstdlib>
 
 #include "satloc/stereo/bounded_sgm.h"
-#include "sgm_kernels.h"
+#include "sgm_stages.h"
 
 namespace satloc::stereo {
 namespace {
@@ -24,47 +24,57 @@ int16_t refine(const int16_t* s, int lo, int j, int w) {
 
 }  // namespace
 
+namespace detail {
+
+void Selection::row(const std::vector<int16_t>& sums, const SearchIntervals& intervals, int y, int16_t* disp) {
+  const size_t cols = static_cast<size_t>(intervals.cols), row = static_cast<size_t>(y) * cols;
+  right_cost_.assign(cols, INT32_MAX);
+  right_disp_.assign(cols, -1);
+  index_.resize(cols);
+  best_.resize(cols);
+  kernels_.winners_row(sums.data(), intervals.lo.data() + row, intervals.width.data() + row,
+                       intervals.start.data() + row, intervals.cols, intervals.range, params_.uniqueness_ratio,
+                       index_.data(), best_.data());
+  for (int x = 0; x < intervals.cols; ++x) {
+    disp[x] = kInvalid16;
+    const size_t p = row + x;
+    const int16_t* s = sums.data() + intervals.start[p];
+    const int lo = intervals.lo[p], w = intervals.width[p];
+    const int j = index_[static_cast<size_t>(x)], best = best_[static_cast<size_t>(x)];
+    if (j < 0) continue;
+    disp[x] = refine(s, lo, j, w);
+    // The right image's disparity: the cheapest left winner that lands on each right pixel.
+    const int xr = x - (lo + j);
+    if (xr >= 0 && best < right_cost_[static_cast<size_t>(xr)]) {
+      right_cost_[static_cast<size_t>(xr)] = best;
+      right_disp_[static_cast<size_t>(xr)] = lo + j;
+    }
+  }
+  if (params_.lr_max_diff < 0) return;
+  // A left disparity fails when the right disparities at both pixels it may land on (floor
+  // and ceiling of x - d) exist and differ from it by more than lr_max_diff; one that lands
+  // left of the right image (the left band) cannot be checked and stays.
+  for (int x = 0; x < intervals.cols; ++x) {
+    if (disp[x] < 0) continue;
+    const int down = disp[x] >> 4, up = (disp[x] + 15) >> 4;
+    auto disagrees = [&](int d) {
+      const int xr = x - d;
+      if (xr < 0 || xr >= intervals.cols) return false;  // no right pixel to check against
+      const int r = right_disp_[static_cast<size_t>(xr)];
+      return r >= 0 && std::abs(r - d) > params_.lr_max_diff;
+    };
+    if (disagrees(down) && disagrees(up)) disp[x] = kInvalid16;
+  }
+}
+
+}  // namespace detail
+
 cv::Mat selectDisparities(const std::vector<int16_t>& sums, const SearchIntervals& intervals,
                           const SelectionParams& params, bool scalar_reference) {
   CV_Assert(static_cast<int64_t>(sums.size()) == intervals.total());
-  cv::Mat out(intervals.rows, intervals.cols, CV_16SC1, cv::Scalar(kInvalid16));
-  const detail::SgmKernels& kernels = detail::sgmKernels(scalar_reference);
-  std::vector<int> right_cost(static_cast<size_t>(intervals.cols)), right_disp(right_cost.size());
-  for (int y = 0; y < intervals.rows; ++y) {
-    auto* disp = out.ptr<int16_t>(y);
-    std::fill(right_cost.begin(), right_cost.end(), INT32_MAX);
-    std::fill(right_disp.begin(), right_disp.end(), -1);
-    for (int x = 0; x < intervals.cols; ++x) {
-      const size_t p = static_cast<size_t>(y) * intervals.cols + x;
-      const int16_t* s = sums.data() + intervals.start[p];
-      const int lo = intervals.lo[p], w = intervals.width[p];
-      int best = 0;
-      const int j = kernels.winner(s, lo, w, intervals.range, params.uniqueness_ratio, &best);
-      if (j < 0) continue;
-      disp[x] = refine(s, lo, j, w);
-      // The right image's disparity: the cheapest left winner that lands on each right pixel.
-      const int xr = x - (lo + j);
-      if (xr >= 0 && best < right_cost[static_cast<size_t>(xr)]) {
-        right_cost[static_cast<size_t>(xr)] = best;
-        right_disp[static_cast<size_t>(xr)] = lo + j;
-      }
-    }
-    if (params.lr_max_diff < 0) continue;
-    // A left disparity fails when the right disparities at both pixels it may land on
-    // (floor and ceiling of x - d) exist and differ from it by more than lr_max_diff; one
-    // that lands left of the right image (the left band) cannot be checked and stays.
-    for (int x = 0; x < intervals.cols; ++x) {
-      if (disp[x] < 0) continue;
-      const int down = disp[x] >> 4, up = (disp[x] + 15) >> 4;
-      auto disagrees = [&](int d) {
-        const int xr = x - d;
-        if (xr < 0 || xr >= intervals.cols) return false;  // no right pixel to check against
-        const int r = right_disp[static_cast<size_t>(xr)];
-        return r >= 0 && std::abs(r - d) > params.lr_max_diff;
-      };
-      if (disagrees(down) && disagrees(up)) disp[x] = kInvalid16;
-    }
-  }
+  cv::Mat out(intervals.rows, intervals.cols, CV_16SC1);
+  detail::Selection selection(params, scalar_reference);
+  for (int y = 0; y < intervals.rows; ++y) selection.row(sums, intervals, y, out.ptr<int16_t>(y));
   return out;
 }
 
