@@ -10,12 +10,14 @@
 #include <algorithm>
 #include <chrono>
 #include <ctime>
+#include <time.h>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <iostream>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -323,63 +325,84 @@ std::vector<SideBySide> sideBySideMatchers() {
   return {{"new", tsgm}, {"mr_sgbm", StereoParams()}, {"sgbm3way_full", full}};
 }
 
+// CPU ms of the calling thread (the matchers run with threads 1 here): the idle wait of
+// another matcher's thread pool is not counted, as the process's CPU time would.
+double threadCpuMs() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return 1e3 * static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_nsec);
+}
+
 Json sideBySide(const std::vector<std::string>& dirs, const fs::path& shared, int road_label) {
   const std::vector<fs::path> pfms = simFrames(dirs);
+  const std::vector<SideBySide> matchers = sideBySideMatchers();
+  std::vector<std::unique_ptr<MrSgbm>> serial, parallel;
+  for (const SideBySide& m : matchers) {
+    StereoParams one = m.params;
+    one.threads = 1;
+    serial.push_back(std::make_unique<MrSgbm>(one));
+    parallel.push_back(std::make_unique<MrSgbm>(m.params));
+  }
+  // Frame by frame, each matcher in turn (the load of a shared machine drifts: in turn, it
+  // weighs on all three alike); per frame the median of 3 runs after a warm-up.
+  std::vector<std::map<std::string, std::vector<double>>> f(matchers.size());
+  for (const auto& pfm : pfms) {
+    const std::string stem = (pfm.parent_path() / pfm.stem()).string();
+    const cv::Mat gt = readImage(pfm, cv::IMREAD_UNCHANGED);
+    const cv::Mat l = readImage(stem + "_left.png", cv::IMREAD_GRAYSCALE);
+    const cv::Mat r = readImage(stem + "_right.png", cv::IMREAD_GRAYSCALE);
+    const bool labelled = fs::exists(stem + "_label.png");
+    const cv::Mat road = labelled ? readImage(stem + "_label.png", cv::IMREAD_GRAYSCALE) == road_label : cv::Mat();
+    for (size_t i = 0; i < matchers.size(); ++i) {
+      cv::Mat d = serial[i]->compute(l, r);
+      std::vector<double> cpu;
+      for (int k = 0; k < 3; ++k) {
+        const double c0 = threadCpuMs();
+        d = serial[i]->compute(l, r);
+        cpu.push_back(threadCpuMs() - c0);
+      }
+      double wall = 0;
+      timed(*parallel[i], l, r, 3, &wall);
+      f[i]["cpu_ms"].push_back(median(cpu));
+      f[i]["wall_ms"].push_back(wall);
+      if (!labelled) continue;
+      const DisparityScores sr = scoreDisparity(d, gt, road);
+      if (sr.ground_truth_pixels == 0) continue;
+      f[i]["road_density_pct"].push_back(sr.density_pct);
+      f[i]["bad3_pct"].push_back(sr.bad3_pct);
+    }
+  }
   const cv::Mat aloe_l = readImage(shared / "middlebury_aloe" / "aloeL.jpg", cv::IMREAD_GRAYSCALE);
   const cv::Mat aloe_r = readImage(shared / "middlebury_aloe" / "aloeR.jpg", cv::IMREAD_GRAYSCALE);
   const cv::Mat aloe_gt = readImage(shared / "middlebury_aloe" / "aloeGT.png", cv::IMREAD_GRAYSCALE);
   Json out;
-  std::map<std::string, double> cpu;
-  for (const SideBySide& m : sideBySideMatchers()) {
-    StereoParams one = m.params;
-    one.threads = 1;
-    MrSgbm serial(one), parallel(m.params);
-    std::map<std::string, std::vector<double>> f;
-    for (const auto& pfm : pfms) {
-      const std::string stem = (pfm.parent_path() / pfm.stem()).string();
-      const cv::Mat gt = readImage(pfm, cv::IMREAD_UNCHANGED);
-      const cv::Mat l = readImage(stem + "_left.png", cv::IMREAD_GRAYSCALE);
-      const cv::Mat r = readImage(stem + "_right.png", cv::IMREAD_GRAYSCALE);
-      double ms = 0, cpu_ms = 0, wall = 0;
-      const cv::Mat d = timed(serial, l, r, 2, &ms, &cpu_ms);
-      timed(parallel, l, r, 2, &wall);
-      f["cpu_ms"].push_back(cpu_ms);
-      f["wall_ms"].push_back(wall);
-      if (fs::exists(stem + "_label.png")) {
-        const cv::Mat road = readImage(stem + "_label.png", cv::IMREAD_GRAYSCALE) == road_label;
-        const DisparityScores sr = scoreDisparity(d, gt, road);
-        if (sr.ground_truth_pixels > 0) {
-          f["road_density_pct"].push_back(sr.density_pct);
-          f["bad3_pct"].push_back(sr.bad3_pct);
-        }
-      }
-    }
+  for (size_t i = 0; i < matchers.size(); ++i) {
     // Middlebury at its full size and range, every row, as benchMiddlebury() runs it.
-    StereoParams p = one;
+    StereoParams p = serial[i]->params();
     p.num_disparities = 224;
     p.fine_disparities = 0;
     p.fine_bottom_fraction = 1.0;
     p.roi_top_fraction = 0.0;
     MrSgbm aloe(p);
     const DisparityScores sm = scoreDisparity(aloe.compute(aloe_l, aloe_r), aloe_gt);
-    const KittiPlane k = kittiPlane(shared / "kitti06_stereo", one, 1);
-    cpu[m.name] = median(f["cpu_ms"]);
-    out.obj(m.name, Json()
-                        .num("cpu_ms", median(f["cpu_ms"]))
-                        .num("wall_ms", median(f["wall_ms"]))
-                        .num("road_density_pct", median(f["road_density_pct"]), !f["road_density_pct"].empty())
-                        .num("bad3_pct", median(f["bad3_pct"]), !f["bad3_pct"].empty())
-                        .num("middlebury_density_pct", sm.density_pct)
-                        .num("middlebury_bad3_pct", sm.bad3_pct)
-                        .num("kitti_ground_height_m", k.height_m, k.found)
-                        .num("kitti_ground_tilt_deg", k.tilt_deg, k.found));
-    std::cerr << "side by side (" << pfms.size() << " frames) " << m.name << ": CPU " << median(f["cpu_ms"])
-              << " ms, wall " << median(f["wall_ms"]) << " ms, road density " << median(f["road_density_pct"])
-              << " %, road bad3 " << median(f["bad3_pct"]) << " %; Middlebury density " << sm.density_pct
-              << " %, bad3 " << sm.bad3_pct << " %; KITTI ground " << k.height_m << " m below, tilt " << k.tilt_deg
-              << " deg\n";
+    const KittiPlane k = kittiPlane(shared / "kitti06_stereo", serial[i]->params(), 1);
+    auto& m = f[i];
+    out.obj(matchers[i].name, Json()
+                                  .num("cpu_ms", median(m["cpu_ms"]))
+                                  .num("wall_ms", median(m["wall_ms"]))
+                                  .num("road_density_pct", median(m["road_density_pct"]), !m["road_density_pct"].empty())
+                                  .num("bad3_pct", median(m["bad3_pct"]), !m["bad3_pct"].empty())
+                                  .num("middlebury_density_pct", sm.density_pct)
+                                  .num("middlebury_bad3_pct", sm.bad3_pct)
+                                  .num("kitti_ground_height_m", k.height_m, k.found)
+                                  .num("kitti_ground_tilt_deg", k.tilt_deg, k.found));
+    std::cerr << "side by side (" << pfms.size() << " frames) " << matchers[i].name << ": CPU "
+              << median(m["cpu_ms"]) << " ms, wall " << median(m["wall_ms"]) << " ms, road density "
+              << median(m["road_density_pct"]) << " %, road bad3 " << median(m["bad3_pct"])
+              << " %; Middlebury density " << sm.density_pct << " %, bad3 " << sm.bad3_pct << " %; KITTI ground "
+              << k.height_m << " m below, tilt " << k.tilt_deg << " deg\n";
   }
-  out.num("speedup_vs_sgbm3way_full", cpu["sgbm3way_full"] / std::max(cpu["new"], 1e-9));
+  out.num("speedup_vs_sgbm3way_full", median(f[2]["cpu_ms"]) / std::max(median(f[0]["cpu_ms"]), 1e-9));
   return out;
 }
 

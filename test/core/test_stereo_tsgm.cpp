@@ -11,6 +11,7 @@
 
 #include "satloc/stereo/bounded_sgm.h"
 #include "satloc/stereo/mr_sgbm.h"
+#include "../../src/core/stereo/sgm_kernels.h"
 #include "test_stereo_util.h"
 
 using namespace satloc::stereo;
@@ -255,4 +256,76 @@ TEST(BoundedSgm, ModeNameAndParametersAreChecked) {
   p = tsgm(4);
   p.search_width = 0;
   EXPECT_THROW(MrSgbm{p}, StereoError);
+}
+
+// Every copy of the kernels this CPU runs (the baseline one too, which the matcher does not
+// pick on an AVX2 machine) gives the scalar reference's results on random inputs.
+TEST(SgmKernels, EveryCopyMatchesTheScalarReference) {
+  namespace d = satloc::stereo::detail;
+  const std::vector<const d::SgmKernels*> copies = d::sgmKernelCopies();
+  ASSERT_GE(copies.size(), 2u);
+  ASSERT_STREQ(copies[0]->name, "scalar");
+  const SearchIntervals s = randomIntervals(2, 57, 64, 11);
+  cv::RNG rng(13);
+  std::vector<uint8_t> costs(static_cast<size_t>(s.total()));
+  for (auto& c : costs) c = static_cast<uint8_t>(rng.uniform(0, 25));
+  std::vector<uint32_t> left(57), right(57);
+  for (size_t i = 0; i < left.size(); ++i) {
+    left[i] = static_cast<uint32_t>(rng.uniform(0, 1 << 24));
+    right[i] = static_cast<uint32_t>(rng.uniform(0, 1 << 24));
+  }
+  cv::Mat image(7, 57 + 8, CV_8U);
+  rng.fill(image, cv::RNG::UNIFORM, 0, 256);
+  struct Out {
+    std::vector<int16_t> sums, index, best;
+    std::vector<uint8_t> costs;
+    std::vector<uint32_t> census;
+  };
+  auto run = [&](const d::SgmKernels& k) {
+    Out o;
+    o.sums.assign(costs.size(), 0);
+    std::vector<int16_t> scratch(8 * 66);
+    const d::RowView a{costs.data(), o.sums.data(), s.lo.data(), s.width.data(), s.start.data(), s.cols};
+    const d::RowView b{costs.data(), o.sums.data(), s.lo.data() + 57, s.width.data() + 57, s.start.data() + 57, s.cols};
+    k.horizontal_rows(a, b, true, 5, 70, scratch.data(), 64);
+    // One vertical row from the virtual start and one from row a, 3 paths.
+    std::vector<int16_t> cells(3 * (2 * (57 * 68 + 4) + 2 * 57 + 66), d::kAbsent), start(66, 0);
+    start.front() = start.back() = d::kAbsent;
+    d::VerticalState states[3];
+    d::VerticalState* state[3];
+    for (int p = 0; p < 3; ++p) {
+      int16_t* base = cells.data() + p * (2 * (57 * 68 + 4) + 2 * 57 + 66);
+      states[p] = {{base, base + 57 * 68 + 4}, {base + 2 * (57 * 68 + 4), base + 2 * (57 * 68 + 4) + 57},
+                   base + 2 * (57 * 68 + 4) + 2 * 57};
+      state[p] = &states[p];
+    }
+    const int dx[3] = {0, 1, -1};
+    k.vertical_row(a, nullptr, 3, dx, 5, 70, state, start.data(), false);
+    for (auto& st : states) {
+      std::swap(st.cells[0], st.cells[1]);
+      std::swap(st.least[0], st.least[1]);
+    }
+    k.vertical_row(b, &a, 3, dx, 5, 70, state, start.data(), false);
+    o.index.resize(57);
+    o.best.resize(57);
+    k.winners_row(o.sums.data(), s.lo.data() + 57, s.width.data() + 57, s.start.data() + 57, 57, 64, 10,
+                  o.index.data(), o.best.data());
+    o.costs.resize(static_cast<size_t>(s.start[57]));
+    k.cost_row(left.data(), right.data(), 57, s.lo.data(), s.width.data(), o.costs.data());
+    const uint8_t* rows[7];
+    for (int i = 0; i < 7; ++i) rows[i] = image.ptr<uint8_t>(i) + 4;
+    std::vector<uint8_t> planes(3 * 57);
+    o.census.resize(57);
+    k.census_row(rows, 57, planes.data(), o.census.data());
+    return o;
+  };
+  const Out reference = run(*copies[0]);
+  for (size_t c = 1; c < copies.size(); ++c) {
+    const Out o = run(*copies[c]);
+    EXPECT_EQ(o.sums, reference.sums) << copies[c]->name;
+    EXPECT_EQ(o.index, reference.index) << copies[c]->name;
+    EXPECT_EQ(o.best, reference.best) << copies[c]->name;
+    EXPECT_EQ(o.costs, reference.costs) << copies[c]->name;
+    EXPECT_EQ(o.census, reference.census) << copies[c]->name;
+  }
 }

@@ -7,6 +7,7 @@
 /// and is what the tests compare the others with.
 
 #include <cstdint>
+#include <vector>
 
 /// 1 where sgm_kernels_avx2.cpp is compiled for x86-64-v3 (GCC on x86-64 Linux).
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && defined(__linux__)
@@ -60,13 +61,19 @@ struct SgmKernels {
   /// edge of its interval that is not an edge of the range), best[x] its sum.
   void (*winners_row)(const int16_t* sums, const int16_t* lo, const int16_t* width, const int64_t* start, int cols,
                       int range, int uniqueness, int16_t* index, int16_t* best);
-  /// The census costs of one row: pixel x scores disparities lo[x] .. lo[x] + width[x] - 1.
-  void (*cost_row)(const uint32_t* left, const uint32_t* right, int cols, const int16_t* lo, const int16_t* width,
+  /// The census costs of one row: pixel x scores disparities lo[x] .. lo[x] + width[x] - 1
+  /// against the right row given reversed (right_reversed[i] = right[cols - 1 - i]).
+  void (*cost_row)(const uint32_t* left, const uint32_t* right_reversed, int cols, const int16_t* lo, const int16_t* width,
                    uint8_t* out);
+  /// One row of the sparse 9 x 7 census: rows[i] points at the row dy = i - 3 of the image
+  /// padded by 4 columns (at its first unpadded column); `planes` is scratch of 3 cols.
+  void (*census_row)(const uint8_t* const* rows, int cols, uint8_t* planes, uint32_t* out);
 };
 
 /// The fastest copy this CPU runs, or with `scalar_reference` the plain-loop one.
 const SgmKernels& sgmKernels(bool scalar_reference = false);
+/// Every copy this CPU can run, the scalar reference first (for the tests).
+std::vector<const SgmKernels*> sgmKernelCopies();
 
 // The copies (sgm_kernels_*.cpp); each namespace has the four entry points of SgmKernels.
 #define SATLOC_SGM_KERNELS_DECLARE(ns)                                                                     \
@@ -77,6 +84,7 @@ const SgmKernels& sgmKernels(bool scalar_reference = false);
   void winnersRow(const int16_t*, const int16_t*, const int16_t*, const int64_t*, int, int, int, int16_t*,  \
                   int16_t*);                                                                              \
   void costRow(const uint32_t*, const uint32_t*, int, const int16_t*, const int16_t*, uint8_t*);         \
+  void censusRow(const uint8_t* const*, int, uint8_t*, uint32_t*);                                       \
   }
 SATLOC_SGM_KERNELS_DECLARE(base)
 SATLOC_SGM_KERNELS_DECLARE(scalar)

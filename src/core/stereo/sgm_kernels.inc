@@ -198,19 +198,75 @@ void winnersRow(const int16_t* sums, const int16_t* lo, const int16_t* width, co
 }
 
 /// The costs of one row: pixel x scores disparities lo[x] .. lo[x] + width[x] - 1.
-void costRow(const uint32_t* left, const uint32_t* right, int cols, const int16_t* lo, const int16_t* width,
+#if defined(SATLOC_KERNELS_AVX2)
+namespace {
+
+/// The 16 Hamming distances between `c` and rev[0 .. 16) (AVX2: a nibble table per byte,
+/// summed per 32-bit lane), as bytes in the order of rev.
+inline void hamming16(uint32_t c, const uint32_t* rev, uint8_t* out) {
+  const __m256i table = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2,
+                                         2, 3, 2, 3, 3, 4);
+  const __m256i nibble = _mm256_set1_epi8(0x0f), ones8 = _mm256_set1_epi8(1), ones16 = _mm256_set1_epi16(1);
+  const __m256i centre = _mm256_set1_epi32(static_cast<int>(c));
+  auto count = [&](const uint32_t* p) {
+    const __m256i x = _mm256_xor_si256(centre, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)));
+    const __m256i bytes = _mm256_add_epi8(_mm256_shuffle_epi8(table, _mm256_and_si256(x, nibble)),
+                                          _mm256_shuffle_epi8(table, _mm256_and_si256(_mm256_srli_epi16(x, 4), nibble)));
+    return _mm256_madd_epi16(_mm256_maddubs_epi16(bytes, ones8), ones16);  // per 32-bit lane
+  };
+  // Packing interleaves the 128-bit halves; the permutes put the lanes back in order.
+  const __m256i words = _mm256_permute4x64_epi64(_mm256_packus_epi32(count(rev), count(rev + 8)), 0xD8);
+  const __m256i packed = _mm256_permute4x64_epi64(_mm256_packus_epi16(words, words), 0xD8);
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm256_castsi256_si128(packed));
+}
+
+}  // namespace
+#endif
+
+void costRow(const uint32_t* left, const uint32_t* right_reversed, int cols, const int16_t* lo, const int16_t* width,
              uint8_t* out) {
+  // Disparity lo + j of pixel x is the right pixel x - lo - j, at right_reversed[cols - 1 - x + lo + j]:
+  // ascending in j.
   for (int x = 0; x < cols; ++x) {
     const uint32_t c = left[x];
     const int first = x - lo[x], w = width[x];
+    const uint32_t* r = right_reversed + (cols - 1 - first);
     if (first - (w - 1) >= 0) {
-      const uint32_t* r = right + first;  // disparity lo + j at right[first - j]
-      for (int j = 0; j < w; ++j) out[j] = static_cast<uint8_t>(__builtin_popcount(c ^ r[-j]));
-    } else {
-      for (int j = 0; j < w; ++j) out[j] = static_cast<uint8_t>(__builtin_popcount(c ^ right[std::max(first - j, 0)]));
+#if defined(SATLOC_KERNELS_AVX2)
+      for (int j = 0; j < w; j += lanes::kCount) hamming16(c, r + j, out + j);
+#else
+      for (int j = 0; j < w; ++j) out[j] = static_cast<uint8_t>(__builtin_popcount(c ^ r[j]));
+#endif
+    } else {  // past the image's first column: that column's census (a replicated border)
+      for (int j = 0; j < w; ++j)
+        out[j] = static_cast<uint8_t>(__builtin_popcount(c ^ right_reversed[cols - 1 - std::max(first - j, 0)]));
     }
     out += w;
   }
+}
+
+void censusRow(const uint8_t* const* rows, int cols, uint8_t* planes, uint32_t* out) {
+  // Three planes of 8 bits (one byte per pixel: 32 pixels a register with AVX2), merged at
+  // the end. Bit k is neighbour k in the order of censusTransform().
+  uint8_t* plane[3] = {planes, planes + cols, planes + 2 * cols};
+  std::memset(planes, 0, 3 * static_cast<size_t>(cols));
+  const uint8_t* centre = rows[3];
+  int bit = 0;
+  for (int dy = -3; dy <= 3; ++dy) {
+    if (dy % 2 == 0 && dy != 0) continue;
+    for (int dx = -4; dx <= 4; dx += 2, ++bit) {
+      if (dy == 0 && dx == 0) {
+        --bit;
+        continue;
+      }
+      const uint8_t* n = rows[dy + 3] + dx;
+      uint8_t* p = plane[bit / 8];
+      const auto mask = static_cast<uint8_t>(1u << (bit % 8));
+      for (int x = 0; x < cols; ++x) p[x] = static_cast<uint8_t>(p[x] | (n[x] < centre[x] ? mask : 0));
+    }
+  }
+  for (int x = 0; x < cols; ++x)
+    out[x] = uint32_t{plane[0][x]} | uint32_t{plane[1][x]} << 8 | uint32_t{plane[2][x]} << 16;
 }
 
 }  // namespace satloc::stereo::detail::SATLOC_KERNELS_NS

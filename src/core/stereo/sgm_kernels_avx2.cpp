@@ -10,7 +10,7 @@
 // can never take an AVX2 copy of one for the baseline code.
 #if SATLOC_SGM_HAVE_AVX2_COPY
 #pragma GCC target("arch=x86-64-v3")
-#define SATLOC_LANES_SSE41 1
+#define SATLOC_KERNELS_AVX2 1
 #endif
 #include "sgm_lanes.h"
 

@@ -2,6 +2,7 @@
 // (sgm_kernels.h).
 #include <algorithm>
 #include <cstring>
+#include <vector>
 
 #include "sgm_kernels.h"
 #include "sgm_lanes.h"
@@ -23,7 +24,9 @@ namespace {
 bool cpuHasAvx2() {
 #if SATLOC_SGM_HAVE_AVX2_COPY
   __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("bmi2") && __builtin_cpu_supports("popcnt");
+  // The parts of x86-64-v3 the compiler uses for these loops.
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("bmi") && __builtin_cpu_supports("bmi2") &&
+         __builtin_cpu_supports("fma") && __builtin_cpu_supports("popcnt");
 #else
   return false;
 #endif
@@ -31,14 +34,27 @@ bool cpuHasAvx2() {
 
 }  // namespace
 
+namespace {
+
+const SgmKernels kScalar{"scalar",           scalar::horizontalRows, scalar::verticalRow,
+                         scalar::winnersRow, scalar::costRow,        scalar::censusRow};
+const SgmKernels kBase{"baseline",     base::horizontalRows, base::verticalRow,
+                       base::winnersRow, base::costRow,        base::censusRow};
+const SgmKernels kAvx2{"avx2",         avx2::horizontalRows, avx2::verticalRow,
+                       avx2::winnersRow, avx2::costRow,        avx2::censusRow};
+
+}  // namespace
+
 const SgmKernels& sgmKernels(bool scalar_reference) {
-  static const SgmKernels kScalar{"scalar", scalar::horizontalRows, scalar::verticalRow, scalar::winnersRow,
-                                  scalar::costRow};
-  static const SgmKernels kBase{"baseline", base::horizontalRows, base::verticalRow, base::winnersRow, base::costRow};
-  static const SgmKernels kAvx2{"avx2", avx2::horizontalRows, avx2::verticalRow, avx2::winnersRow, avx2::costRow};
   static const bool avx2 = cpuHasAvx2();
   if (scalar_reference) return kScalar;
   return avx2 ? kAvx2 : kBase;
+}
+
+std::vector<const SgmKernels*> sgmKernelCopies() {
+  std::vector<const SgmKernels*> copies{&kScalar, &kBase};
+  if (cpuHasAvx2()) copies.push_back(&kAvx2);
+  return copies;
 }
 
 }  // namespace satloc::stereo::detail

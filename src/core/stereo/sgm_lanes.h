@@ -5,12 +5,12 @@
 /// or two SSE2 ones, picked by the compiler for the function's target), and `Scalar`, plain
 /// loops, the reference the tests compare `Vector` with (integer arithmetic: the same
 /// results bit for bit). `Lanes` is the one the matcher runs. An includer compiled for
-/// SSE4.1 or later (the AVX2 copy: GCC's target pragma does not define __SSE4_1__) defines
-/// SATLOC_LANES_SSE41 first.
+/// x86-64-v3 (the AVX2 copy: GCC's target pragma does not define __AVX2__ nor __SSE4_1__) defines
+/// SATLOC_KERNELS_AVX2 first.
 
 #include <cstdint>
 #include <cstring>
-#if defined(SATLOC_LANES_SSE41)
+#if defined(SATLOC_KERNELS_AVX2)
 #include <immintrin.h>
 #endif
 
@@ -83,7 +83,7 @@ struct Vector {
     return a == splat(value) ? index : splat(INT16_MAX);
   }
   static int16_t least(V a) {
-#if defined(SATLOC_LANES_SSE41)
+#if defined(SATLOC_KERNELS_AVX2)
     // The lanes are never negative here (costs, sums, INT16_MAX): SSE4.1's unsigned minimum
     // of 8 lanes in one instruction, after folding the upper half onto the lower.
     __m128i lo, hi;

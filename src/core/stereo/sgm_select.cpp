@@ -1,5 +1,6 @@
 // Winner selection of the coarse-to-fine SGM (satloc/stereo/bounded_sgm.h).
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 
 #include "satloc/stereo/bounded_sgm.h"
@@ -16,10 +17,10 @@ int16_t refine(const int16_t* s, int lo, int j, int w) {
   if (j == 0 || j == w - 1) return static_cast<int16_t>(d16);
   const int a = s[j - 1], b = s[j], c = s[j + 1];
   const int curvature = std::max(a + c - 2 * b, 1);
-  // Vertex offset (a - c) / (2 curvature) in 1/16 px, rounded half away from zero.
-  const int num = 16 * (a - c);
-  const int off = (num >= 0 ? num + curvature : num - curvature) / (2 * curvature);
-  return static_cast<int16_t>(d16 + std::clamp(off, -8, 8));
+  // Vertex offset (a - c) / (2 curvature) in 1/16 px, rounded (in float: an integer division
+  // a pixel cost more than the rest of the selection).
+  const float off = std::floor(8.0f * static_cast<float>(a - c) / static_cast<float>(curvature) + 0.5f);
+  return static_cast<int16_t>(d16 + static_cast<int>(std::clamp(off, -8.0f, 8.0f)));
 }
 
 }  // namespace
