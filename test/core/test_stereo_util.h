@@ -21,6 +21,18 @@ using satloc::stereo::StereoParams;
 struct Pair {
   cv::Mat left, right;
 };
+// The 8-bit pair of `size` that a camera integrating over its pixels sees of two float images
+// rendered at a multiple of it (area averaging).
+inline Pair downsampledPair(const cv::Mat& left_fine, const cv::Mat& right_fine, cv::Size size) {
+  cv::Mat l, r;
+  cv::resize(left_fine, l, size, 0, 0, cv::INTER_AREA);
+  cv::resize(right_fine, r, size, 0, 0, cv::INTER_AREA);
+  Pair p;
+  l.convertTo(p.left, CV_8U);
+  r.convertTo(p.right, CV_8U);
+  return p;
+}
+
 inline Pair renderPlane(cv::Size size, double a, double b, double c, uint64_t seed) {
   const int s = 4;
   cv::RNG rng(seed);
@@ -39,12 +51,7 @@ inline Pair renderPlane(cv::Size size, double a, double b, double c, uint64_t se
   }
   cv::Mat warped;
   cv::remap(noise, warped, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_REFLECT);
-  Pair p;
-  cv::resize(noise, noise, size, 0, 0, cv::INTER_AREA);
-  cv::resize(warped, warped, size, 0, 0, cv::INTER_AREA);
-  noise.convertTo(p.left, CV_8U);
-  warped.convertTo(p.right, CV_8U);
-  return p;
+  return downsampledPair(noise, warped, size);
 }
 
 // Seeded noise blurred by about 1 px at 4x the size `size` (see renderPlane).
@@ -74,12 +81,7 @@ inline Pair renderOcclusion(cv::Size size, double d_back, double d_front, cv::Re
       right4.at<float>(y, x) = on_square ? front.at<float>(y, xf) : back.at<float>(y, std::min(xb, back.cols - 1));
     }
   }
-  Pair p;
-  cv::resize(left4, left4, size, 0, 0, cv::INTER_AREA);
-  cv::resize(right4, right4, size, 0, 0, cv::INTER_AREA);
-  left4.convertTo(p.left, CV_8U);
-  right4.convertTo(p.right, CV_8U);
-  return p;
+  return downsampledPair(left4, right4, size);
 }
 
 inline StereoParams fullFrame(int levels) {
