@@ -67,15 +67,12 @@ fine_bottom_fraction: 0.87
 # waiting at its end); in lockstep on paper_2km it took 10-20 ms less CPU a frame.
 threads: 1
 
-# mode tsgm only: the least search interval of a finer level's pixel (px, rounded up to 16),
-# the margin (px) added on each side of twice the coarser 5x5 neighbourhood's disparities,
-# and the aggregation paths of the coarser levels, which set the intervals, and of the
-# full-resolution level, whose intervals are already narrow (4: horizontal and vertical;
-# 8: and the diagonals; 4 costs half).
-search_width: 16
-search_margin: 2
-sgm_paths: 8
-fine_sgm_paths: 4
+# mode tsgm only (each finer level searches, per pixel, around twice the disparities of the
+# coarser level's 5x5 neighbourhood; the whole range next to a hole there):
+search_width: 16     # px: the least interval a pixel searches (rounded up to 16)
+search_margin: 2     # px: added on each side of twice the neighbourhood's disparities
+sgm_paths: 8         # aggregation paths of the coarser levels, which set the intervals: 4 (horizontal and vertical) or 8 (and the diagonals)
+fine_sgm_paths: 4    # paths of the full-resolution level, whose intervals are already narrow: 4 costs half of 8
 
 # --- Point cloud (stereo/points2, in the left image's frame) ---
 # Depth limits of the published points (m): Z = fx * B / d. Far points have large errors
