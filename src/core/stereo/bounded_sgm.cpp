@@ -62,7 +62,10 @@ cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census
     const int keep0 = rows * b / bands, keep1 = rows * (b + 1) / bands;
     const int in0 = std::max(0, keep0 - kBandOverlap), in1 = std::min(rows, keep1 + kBandOverlap);
     BandWorkspace& ws = *workspaces_[static_cast<size_t>(b)];
-    const SearchIntervals s = intervals.band(in0, in1);
+    // One band is the whole level: no copy of its intervals.
+    SearchIntervals copy;
+    if (bands > 1) copy = intervals.band(in0, in1);
+    const SearchIntervals& s = bands > 1 ? copy : intervals;
     matchingCosts(census_left, census_right, in0, s, &ws.costs);
     // Each kept row's winners as soon as its sums are final.
     detail::Selection selection(selection_, false);

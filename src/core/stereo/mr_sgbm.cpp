@@ -181,8 +181,16 @@ cv::Mat MrSgbm::compute(const cv::Mat& left, const cv::Mat& right, std::vector<c
   if (pyr_left[0].cols < block + 16 || pyr_left[0].rows < block)
     throw StereoError("stereo: the image region of interest is too small to match");
   if (bounded_) {
-    return inImage(bounded_->compute(pyr_left[0], pyr_right[0], fineRows(grey_left.rows), per_level),
-                   grey_left.size(), rows);
+    cv::Mat disp;
+    auto run = [&] { disp = bounded_->compute(pyr_left[0], pyr_right[0], fineRows(grey_left.rows), per_level); };
+    if (stripes_ == 1) {
+      // In a one-element parallel region OpenCV runs its own calls (pyramids, filters) on
+      // this thread too, instead of waking its pool for each small image.
+      cv::parallel_for_(cv::Range(0, 1), [&](const cv::Range&) { run(); });
+    } else {
+      run();
+    }
+    return inImage(disp, grey_left.size(), rows);
   }
   for (int k = 1; k < params_.levels; ++k) {
     cv::Mat l, r;
