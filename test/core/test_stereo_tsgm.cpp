@@ -311,7 +311,7 @@ TEST(SgmKernels, EveryCopyMatchesTheScalarReference) {
     k.winners_row(o.sums.data(), s.lo.data() + 57, s.width.data() + 57, s.start.data() + 57, 57, 64, 10,
                   o.index.data(), o.best.data());
     o.costs.resize(static_cast<size_t>(s.start[57]));
-    k.cost_row(left.data(), right.data(), 57, s.lo.data(), s.width.data(), o.costs.data());
+    k.cost_row(left.data(), right.data(), 57, s.lo.data(), s.width.data(), 9, 4, o.costs.data());
     const uint8_t* rows[7];
     for (int i = 0; i < 7; ++i) rows[i] = image.ptr<uint8_t>(i) + 4;
     std::vector<uint8_t> planes(3 * 57);

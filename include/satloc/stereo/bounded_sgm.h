@@ -59,11 +59,14 @@ SearchIntervals intervalsFromCoarser(const cv::Mat& coarse, cv::Size fine_size, 
 cv::Mat censusTransform(const cv::Mat& grey);
 
 /// Cost of every (pixel, disparity) of `intervals`: the Hamming distance (0..24) between the
-/// left census at x and the right one at x - d (the image's first column where x - d < 0).
+/// left census at x and the right one at x - d; `outside_cost` where x - d is before column
+/// `outside_before` (the images' replicated left padding) or before 0: a match that the right
+/// image cannot show costs the same at every disparity, so the path terms decide there.
 /// Rows [first_row, first_row + intervals.rows) of the census images. `scalar_reference`:
 /// the plain-loop kernels (the tests' reference; the same costs).
 void matchingCosts(const cv::Mat& census_left, const cv::Mat& census_right, int first_row,
-                   const SearchIntervals& intervals, std::vector<uint8_t>* costs, bool scalar_reference = false);
+                   const SearchIntervals& intervals, std::vector<uint8_t>* costs, bool scalar_reference = false,
+                   int outside_before = 0, int outside_cost = 4);
 
 /// SGM's penalties and paths.
 struct SgmPenalties {
@@ -111,7 +114,7 @@ class BoundedSgm {
 
  private:
   cv::Mat matchLevel(const cv::Mat& census_left, const cv::Mat& census_right, const SearchIntervals& intervals,
-                     int rows, const SgmPenalties& penalties);
+                     int rows, const SgmPenalties& penalties, int pad);
 
   StereoParams params_;
   SgmPenalties penalties_;

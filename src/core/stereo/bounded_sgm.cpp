@@ -38,6 +38,23 @@ cv::Mat toPixels(cv::Mat disp16, int window, double range) {
   return out;
 }
 
+/// `image` with `pad` replicated columns on its left.
+cv::Mat padLeft(const cv::Mat& image, int pad) {
+  if (pad == 0) return image;
+  cv::Mat out;
+  cv::copyMakeBorder(image, out, 0, 0, pad, 0, cv::BORDER_REPLICATE);
+  return out;
+}
+
+/// Marks invalid every disparity (CV_16S, 1/16 px) whose match lies left of the image.
+void invalidateLeftBand(cv::Mat* disp16) {
+  for (int y = 0; y < disp16->rows; ++y) {
+    auto* d = disp16->ptr<int16_t>(y);
+    for (int x = 0; x < disp16->cols; ++x)
+      if (d[x] >= 0 && 16 * x < d[x]) d[x] = -16;
+  }
+}
+
 }  // namespace
 
 BoundedSgm::BoundedSgm(const StereoParams& params) : params_(params) {
@@ -55,7 +72,7 @@ BoundedSgm::BoundedSgm(const StereoParams& params) : params_(params) {
 }
 
 cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census_right,
-                               const SearchIntervals& intervals, int rows, const SgmPenalties& penalties) {
+                               const SearchIntervals& intervals, int rows, const SgmPenalties& penalties, int pad) {
   cv::Mat disp16(rows, intervals.cols, CV_16SC1);
   const int bands = rows >= 4 * kBandOverlap * threads_ ? threads_ : 1;
   auto band = [&](int b) {
@@ -66,7 +83,10 @@ cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census
     SearchIntervals copy;
     if (bands > 1) copy = intervals.band(in0, in1);
     const SearchIntervals& s = bands > 1 ? copy : intervals;
-    matchingCosts(census_left, census_right, in0, s, &ws.costs);
+    // A match in the padding costs P1: less than a real mismatch, so that the paths carry
+    // the band's disparity in from its neighbours (on the sim's road the left band lost 4 %
+    // of its pixels with the padding's own census costs, and 0.8 % with P1; 2 or 6 did worse).
+    matchingCosts(census_left, census_right, in0, s, &ws.costs, false, pad, std::min(penalties.p1, 24));
     // Each kept row's winners as soon as its sums are final.
     detail::Selection selection(selection_, false);
     ws.aggregation.run(ws.costs, s, penalties, false, &ws.sums, [&](int y) {
@@ -108,15 +128,22 @@ cv::Mat BoundedSgm::compute(const cv::Mat& left, const cv::Mat& right, int fine_
     const int range = ranges_[static_cast<size_t>(k)];
     // With coarser levels, full resolution matches its own rows (and an overlap below them).
     const int rows = k == 0 && n > 1 ? std::min(l.rows, fine_rows + kBandOverlap) : l.rows;
+    // Both images padded on the left by the range (MR-SGBM's fill_left_border): the left
+    // band, whose matches lie left of the right image, is matched against the replicated
+    // border, and its paths start that far out; the coarser guide is padded to match.
+    // Without it, that band is left invalid.
+    const int pad = params_.fill_left_border ? range : 0;
+    const cv::Mat lp = padLeft(l, pad), rp = padLeft(pyr_right[static_cast<size_t>(k)], pad);
     const SearchIntervals intervals =
-        coarser.empty() ? SearchIntervals::full(rows, l.cols, range)
-                        : intervalsFromCoarser(coarser_own, cv::Size(l.cols, rows), range, params_.search_width,
-                                               params_.search_margin);
+        coarser.empty() ? SearchIntervals::full(rows, lp.cols, range)
+                        : intervalsFromCoarser(padLeft(coarser_own, pad / 2), cv::Size(lp.cols, rows), range,
+                                               params_.search_width, params_.search_margin);
     cv::Mat disp16(l.size(), CV_16SC1, cv::Scalar(-16));
     SgmPenalties penalties = penalties_;
     if (k == 0 && n > 1) penalties.paths = params_.fine_sgm_paths;
-    const cv::Mat matched = matchLevel(censusTransform(l), censusTransform(pyr_right[static_cast<size_t>(k)]),
-                                       intervals, rows, penalties);
+    cv::Mat matched = matchLevel(censusTransform(lp), censusTransform(rp), intervals, rows, penalties, pad)
+                          .colRange(pad, pad + l.cols);
+    if (!params_.fill_left_border) invalidateLeftBand(&matched);
     const int keep = k == 0 && n > 1 ? std::min(rows, fine_rows) : rows;
     matched.rowRange(0, keep).copyTo(disp16.rowRange(0, keep));
     cv::Mat disp = toPixels(disp16, params_.speckle_window >> (2 * k), params_.speckle_range);

@@ -31,7 +31,9 @@ cv::Mat censusTransform(const cv::Mat& grey) {
 }
 
 void matchingCosts(const cv::Mat& census_left, const cv::Mat& census_right, int first_row,
-                   const SearchIntervals& intervals, std::vector<uint8_t>* costs, bool scalar_reference) {
+                   const SearchIntervals& intervals, std::vector<uint8_t>* costs, bool scalar_reference,
+                   int outside_before, int outside_cost) {
+  CV_Assert(outside_before >= 0 && outside_cost >= 0 && outside_cost <= 24);
   CV_Assert(census_left.type() == CV_32SC1 && census_right.type() == CV_32SC1 &&
             census_left.size() == census_right.size() && census_left.cols == intervals.cols &&
             first_row >= 0 && first_row + intervals.rows <= census_left.rows);
@@ -44,8 +46,8 @@ void matchingCosts(const cv::Mat& census_left, const cv::Mat& census_right, int 
     const auto* right = reinterpret_cast<const uint32_t*>(census_right.ptr<int32_t>(first_row + y));
     std::reverse_copy(right, right + intervals.cols, reversed.begin());
     kernels.cost_row(reinterpret_cast<const uint32_t*>(census_left.ptr<int32_t>(first_row + y)), reversed.data(),
-                     intervals.cols, intervals.lo.data() + p, intervals.width.data() + p,
-                     costs->data() + intervals.start[p]);
+                     intervals.cols, intervals.lo.data() + p, intervals.width.data() + p, outside_before,
+                     static_cast<uint8_t>(outside_cost), costs->data() + intervals.start[p]);
   }
 }
 

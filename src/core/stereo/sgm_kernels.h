@@ -62,9 +62,10 @@ struct SgmKernels {
   void (*winners_row)(const int16_t* sums, const int16_t* lo, const int16_t* width, const int64_t* start, int cols,
                       int range, int uniqueness, int16_t* index, int16_t* best);
   /// The census costs of one row: pixel x scores disparities lo[x] .. lo[x] + width[x] - 1
-  /// against the right row given reversed (right_reversed[i] = right[cols - 1 - i]).
-  void (*cost_row)(const uint32_t* left, const uint32_t* right_reversed, int cols, const int16_t* lo, const int16_t* width,
-                   uint8_t* out);
+  /// against the right row given reversed (right_reversed[i] = right[cols - 1 - i]); a match
+  /// on a right column before `outside_before` (or before 0) costs `outside_cost`.
+  void (*cost_row)(const uint32_t* left, const uint32_t* right_reversed, int cols, const int16_t* lo,
+                   const int16_t* width, int outside_before, uint8_t outside_cost, uint8_t* out);
   /// One row of the sparse 9 x 7 census: rows[i] points at the row dy = i - 3 of the image
   /// padded by 4 columns (at its first unpadded column); `planes` is scratch of 3 cols.
   void (*census_row)(const uint8_t* const* rows, int cols, uint8_t* planes, uint32_t* out);
@@ -83,7 +84,8 @@ std::vector<const SgmKernels*> sgmKernelCopies();
                    const int16_t*, bool);                                                                   \
   void winnersRow(const int16_t*, const int16_t*, const int16_t*, const int64_t*, int, int, int, int16_t*,  \
                   int16_t*);                                                                              \
-  void costRow(const uint32_t*, const uint32_t*, int, const int16_t*, const int16_t*, uint8_t*);         \
+  void costRow(const uint32_t*, const uint32_t*, int, const int16_t*, const int16_t*, int, uint8_t,     \
+               uint8_t*);                                                                                 \
   void censusRow(const uint8_t* const*, int, uint8_t*, uint32_t*);                                       \
   }
 SATLOC_SGM_KERNELS_DECLARE(base)

@@ -224,22 +224,24 @@ inline void hamming16(uint32_t c, const uint32_t* rev, uint8_t* out) {
 #endif
 
 void costRow(const uint32_t* left, const uint32_t* right_reversed, int cols, const int16_t* lo, const int16_t* width,
-             uint8_t* out) {
+             int outside_before, uint8_t outside_cost, uint8_t* out) {
   // Disparity lo + j of pixel x is the right pixel x - lo - j, at right_reversed[cols - 1 - x + lo + j]:
   // ascending in j.
   for (int x = 0; x < cols; ++x) {
     const uint32_t c = left[x];
     const int first = x - lo[x], w = width[x];
     const uint32_t* r = right_reversed + (cols - 1 - first);
-    if (first - (w - 1) >= 0) {
+    if (first - (w - 1) >= outside_before) {
 #if defined(SATLOC_KERNELS_AVX2)
       for (int j = 0; j < w; j += lanes::kCount) hamming16(c, r + j, out + j);
 #else
       for (int j = 0; j < w; ++j) out[j] = static_cast<uint8_t>(__builtin_popcount(c ^ r[j]));
 #endif
-    } else {  // past the image's first column: that column's census (a replicated border)
+    } else {  // some matches fall before column outside_before
       for (int j = 0; j < w; ++j)
-        out[j] = static_cast<uint8_t>(__builtin_popcount(c ^ right_reversed[cols - 1 - std::max(first - j, 0)]));
+        out[j] = first - j < outside_before
+                     ? outside_cost
+                     : static_cast<uint8_t>(__builtin_popcount(c ^ right_reversed[cols - 1 - (first - j)]));
     }
     out += w;
   }
