@@ -329,3 +329,41 @@ TEST(SgmKernels, EveryCopyMatchesTheScalarReference) {
     EXPECT_EQ(o.census, reference.census) << copies[c]->name;
   }
 }
+
+TEST(MatchingCosts, AMatchBeforeTheFirstRealColumnCostsTheOutsideCost) {
+  const Pair pair = renderPlane({64, 12}, 3.0, 0.0, 0.0, 4);
+  const cv::Mat cl = censusTransform(pair.left), cr = censusTransform(pair.right);
+  const SearchIntervals s = SearchIntervals::full(pair.left.rows, pair.left.cols, 16);
+  std::vector<uint8_t> costs;
+  matchingCosts(cl, cr, 0, s, &costs, false, 5, 7);
+  for (int x = 0; x < 24; ++x)
+    for (int d = 0; d < 16; ++d) {
+      const uint8_t c = costs[static_cast<size_t>(s.start[static_cast<size_t>(6 * 64 + x)] + d)];
+      if (x - d < 5) {
+        EXPECT_EQ(c, 7) << "x " << x << " d " << d;
+      }
+    }
+}
+
+TEST(BoundedSgm, TheLeftBandIsMatchedOnlyWithItsBorderFilled) {
+  // d = 12: the left image's first 12 columns have their match left of the right image.
+  const Pair pair = renderPlane({320, 240}, 12.0, 0.0, 0.0, 7);
+  for (bool fill : {true, false}) {
+    StereoParams p = tsgm(4);
+    p.fill_left_border = fill;
+    MrSgbm matcher(p);
+    const cv::Mat disp = matcher.compute(pair.left, pair.right);
+    int valid = 0, right = 0, n = 0;
+    for (int y = 8; y < 232; ++y)
+      for (int x = 2; x < 12; ++x, ++n) {
+        const float d = disp.at<float>(y, x);
+        valid += d >= 0.0f;
+        right += std::abs(d - 12.0f) < 1.0f;
+      }
+    if (fill) {
+      EXPECT_GT(right, 0.9 * n);
+    } else {
+      EXPECT_EQ(valid, 0);
+    }
+  }
+}
