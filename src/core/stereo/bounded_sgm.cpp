@@ -10,6 +10,7 @@
 #include "sgm_stages.h"
 
 namespace satloc::stereo {
+
 /// The buffers of one band of a level, kept from one pair to the next.
 struct BandWorkspace {
   std::vector<uint8_t> costs;
@@ -83,9 +84,10 @@ cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census
     SearchIntervals copy;
     if (bands > 1) copy = intervals.band(in0, in1);
     const SearchIntervals& s = bands > 1 ? copy : intervals;
-    // A match in the padding costs P1: less than a real mismatch, so that the paths carry
-    // the band's disparity in from its neighbours (on the sim's road the left band lost 4 %
-    // of its pixels with the padding's own census costs, and 0.8 % with P1; 2 or 6 did worse).
+    // A match in the padding costs P1 at every disparity: less than a real mismatch, and the
+    // same for all, so that the paths carry the band's disparity in from its neighbours (on
+    // the sim's road the band x < 64 lost 4.6 % of its pixels with the padding's own census
+    // costs, and 1.1 % with P1; 2, 3, 5 or 6 did worse).
     matchingCosts(census_left, census_right, in0, s, &ws.costs, false, pad, std::min(penalties.p1, 24));
     // Each kept row's winners as soon as its sums are final.
     detail::Selection selection(selection_, false);
@@ -129,8 +131,8 @@ cv::Mat BoundedSgm::compute(const cv::Mat& left, const cv::Mat& right, int fine_
     // With coarser levels, full resolution matches its own rows (and an overlap below them).
     const int rows = k == 0 && n > 1 ? std::min(l.rows, fine_rows + kBandOverlap) : l.rows;
     // Both images padded on the left by the range (MR-SGBM's fill_left_border): the left
-    // band, whose matches lie left of the right image, is matched against the replicated
-    // border, and its paths start that far out; the coarser guide is padded to match.
+    // band, whose matches lie left of the right image, gets a flat cost there (matchLevel)
+    // and its horizontal paths start that far out; the coarser guide is padded to match.
     // Without it, that band is left invalid.
     const int pad = params_.fill_left_border ? range : 0;
     const cv::Mat lp = padLeft(l, pad), rp = padLeft(pyr_right[static_cast<size_t>(k)], pad);
