@@ -2,8 +2,9 @@
 // (sgm_lanes.h) and compiled per instruction set: sgm_kernels_base.cpp (the baseline ISA and
 // the scalar reference) and sgm_kernels_avx2.cpp (x86-64-v3). Each includer defines
 // SATLOC_KERNELS_NS, the namespace of its copy, and SATLOC_KERNELS_LANES, its lane type.
-// Everything here has internal linkage but the entry points, so that no inline function
-// compiled for AVX2 can stand in for the baseline one at link time.
+// Everything here has internal linkage but the entry points, and no standard template is
+// instantiated here, so that no inline function compiled for AVX2 can stand in for the
+// baseline one at link time.
 
 namespace satloc::stereo::detail::SATLOC_KERNELS_NS {
 namespace {
@@ -34,7 +35,7 @@ struct Horizontal {
 
   Horizontal(int16_t* line_buffer, int16_t* tmp_buffer, int range)
       : line(line_buffer), tmp(tmp_buffer), lo(0), width(range), least(0) {
-    std::fill(line + 1, line + 1 + range, int16_t{0});  // the virtual first pixel
+    for (int i = 1; i <= range; ++i) line[i] = 0;  // the virtual first pixel
     line[0] = line[range + 1] = kAbsent;
   }
 
