@@ -85,9 +85,9 @@ cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census
     if (bands > 1) copy = intervals.band(in0, in1);
     const SearchIntervals& s = bands > 1 ? copy : intervals;
     // A match in the padding costs P1 at every disparity: less than a real mismatch, and the
-    // same for all, so that the paths carry the band's disparity in from its neighbours (on
-    // the sim's road the band x < 64 lost 4.6 % of its pixels with the padding's own census
-    // costs, and 1.1 % with P1; 2, 3, 5 or 6 did worse).
+    // same for all, so that the paths carry the band's disparity in from its neighbours (the
+    // padding's own census costs are structured junk that left many of the band's road
+    // pixels without a unique winner; the figures are in issue 27's note).
     matchingCosts(census_left, census_right, in0, s, &ws.costs, false, pad, std::min(penalties.p1, 24));
     // Each kept row's winners as soon as its sums are final.
     detail::Selection selection(selection_, false);

@@ -45,7 +45,7 @@ void Aggregation::run(const std::vector<uint8_t>& costs, const SearchIntervals& 
   start_.front() = start_.back() = kAbsent;
   // The dx of each vertical path (its previous pixel at x - dx in the row before).
   // 4: vertical and horizontal; 8: and the diagonals. (Only the paths from above and the
-  // horizontal ones, 5 in one pass, left Middlebury Aloe 4.4 % bad3 against 3.1 % with 8.)
+  // horizontal ones, 5 in one pass, were clearly worse than 8 on Middlebury Aloe.)
   const std::vector<int> dx = penalties.paths == 4 ? std::vector<int>{0} : std::vector<int>{0, 1, -1};
   pass(costs, intervals, dx, true, {});
   pass(costs, intervals, dx, false, row_done);

@@ -44,9 +44,9 @@ SearchIntervals intervalsFromCoarser(const cv::Mat& coarse, cv::Size fine_size, 
   // The smallest and largest disparity of each 5 x 5 coarse neighbourhood, and whether all of
   // it is valid. A hole nearby (no match, or a failed left-right check: an occlusion, a
   // thin structure the coarse level lost) makes the coarse level's neighbours unreliable
-  // guides; there the finer level searches the whole range (on Middlebury Aloe, 3 x 3
-  // neighbourhoods that only skip the holes left the full-resolution level 3.9 % bad3,
-  // against 1.7 % for a full search).
+  // guides; there the finer level searches the whole range (3 x 3 neighbourhoods that only
+  // skipped the holes left the full-resolution level on Middlebury Aloe at about twice the
+  // bad pixels of a full search).
   cv::Mat low = coarse.clone(), high;
   low.setTo(std::numeric_limits<float>::max(), coarse < 0.0f);  // not used where a hole is near
   const cv::Mat kernel = cv::Mat::ones(5, 5, CV_8U);
