@@ -9,7 +9,8 @@
 // After the standard headers: their inline functions keep the baseline ISA, so the linker
 // can never take an AVX2 copy of one for the baseline code.
 #if SATLOC_SGM_HAVE_AVX2_COPY
-#pragma GCC target("arch=x86-64-v3")
+// The features of x86-64-v3 by name (GCC 9, Noetic's Ubuntu, has no "arch=x86-64-v3").
+#pragma GCC target("avx,avx2,bmi,bmi2,fma,popcnt,lzcnt,movbe,f16c")
 #define SATLOC_KERNELS_AVX2 1
 #endif
 #include "sgm_lanes.h"
