@@ -1,17 +1,16 @@
 // Path aggregation of the coarse-to-fine SGM over per-pixel intervals
 // (satloc/stereo/bounded_sgm.h).
 //
-// A path keeps the previous pixel's costs in absolute disparities: prev[d + 1] for d in its
-// interval and kAbsent elsewhere, with prev[0] and prev[range + 1] always kAbsent, so the
-// current pixel reads d - 1, d and d + 1 of the previous one without looking at either
-// interval. Entries outside the previous interval are then absent from the minimum, not
-// zero. A path starts from a virtual pixel whose costs are all 0, which makes L = C there.
+// The horizontal paths keep the previous pixel's costs in absolute disparities (d at d + 1,
+// kAbsent outside its interval and at both ends), the vertical and diagonal ones each row's
+// costs in compact cells padded by kAbsent (sgm_kernels.h, VerticalState): either way an
+// entry outside the previous pixel's interval is absent from the minimum, not zero. A path
+// starts from a virtual pixel whose costs are all 0, which makes L = C there.
 //
 // Bounds: L <= C + P2 (the P2 term is always present), so L < 2^14 = kAbsent for the
 // validated penalties (p2 <= 4000), kAbsent + P1 fits int16, and so does the sum of 8
 // paths (< 8 (24 + 4000) = 32192).
 #include <algorithm>
-#include <cstring>
 #include <string>
 
 #include "satloc/stereo/bounded_sgm.h"
