@@ -88,45 +88,75 @@ inline void horizontalRowsT(const RowView& a, const RowView& b, bool two, int16_
   }
 }
 
-/// Where pixel x's cell starts in its row's compact cell buffer: the cells hold each
-/// pixel's interval, with two absent entries on each side (see verticalRowT).
-inline int64_t cellAt(const RowView& row, int x) { return row.start[x] - row.start[0] + 4 * x + 2; }
 
-/// One row of the vertical and diagonal paths dx[0 .. paths) (the previous pixel of x at
+/// One row of the vertical and diagonal paths dx[0 .. kPaths) (the previous pixel of x at
 /// x - dx in the row before, `above`; none for the first row of a pass: the virtual first
 /// pixel `start`). Path k keeps each row's costs in a compact buffer (cells[k][0] the
 /// previous row's, cells[k][1] this row's) of the pixels' intervals padded by two absent
 /// entries: a pixel whose interval and its previous pixel's are 16 wide and at most 1 px
 /// apart reads the previous cell in place (the common case); any other copies it into the
 /// absolute scratch `tmp[k]` (range + 2 entries, absent, and absent again after). The
-/// paths' sum is written to the row's sums (`write`, the first pass) or added.
-inline void verticalRowT(const RowView& row, const RowView* above, int paths, const int* dx, int16_t p1, int16_t p2,
-                         VerticalState* const* state, const int16_t* start, bool write) {
+/// paths' sum is written to the row's sums (kWrite, the first pass) or added. The path count
+/// and the pass are template arguments, and the row's arrays local pointers, so that the
+/// per-pixel bookkeeping stays in registers (it is most of the work for 16-wide intervals).
+template <int kPaths, bool kWrite>
+void verticalRowT(const RowView& row, const RowView* above, const int* dx, int16_t p1, int16_t p2,
+                  VerticalState* const* state, const int16_t* start) {
+  const uint8_t* __restrict costs = row.costs;
+  int16_t* __restrict sums = row.sums;
+  const int16_t* __restrict lo_of = row.lo;
+  const int16_t* __restrict width_of = row.width;
+  const int64_t* __restrict start_of = row.start;
+  const int cols = row.cols;
+  // Pixel x's cell in a row's compact buffer: its offset from the row's first cost, plus two
+  // absent entries on each side of every pixel before it.
+  const int64_t row0 = start_of[0];
+  const int16_t* above_lo = above ? above->lo : nullptr;
+  const int16_t* above_width = above ? above->width : nullptr;
+  const int64_t* above_start = above ? above->start : nullptr;
+  const int64_t above0 = above ? above_start[0] : 0;
+  int16_t* prev_cells[kPaths];
+  int16_t* cells[kPaths];
+  const int16_t* prev_least[kPaths];
+  int16_t* least_out[kPaths];
+  int16_t* tmp[kPaths];
+  int shift[kPaths];
+  for (int k = 0; k < kPaths; ++k) {
+    prev_cells[k] = state[k]->cells[0];
+    cells[k] = state[k]->cells[1];
+    prev_least[k] = state[k]->least[0];
+    least_out[k] = state[k]->least[1];
+    tmp[k] = state[k]->tmp;
+    shift[k] = dx[k];
+  }
   const auto penalty = L::splat(p1);
   const auto absent = L::splat(kAbsent);
-  for (int x = 0; x < row.cols; ++x) {
-    const int lo = row.lo[x], w = row.width[x];
-    const int64_t at = row.start[x];
-    const int16_t* prev[3];
-    int copied[3];  // the scratch entry a copy started at, or -1
-    L::V jump[3], base[3], least[3];
-    for (int k = 0; k < paths; ++k) {
-      VerticalState& v = *state[k];
-      const int q = x - dx[k];
+  for (int x = 0; x < cols; ++x) {
+    const int lo = lo_of[x], w = width_of[x];
+    const int64_t at = start_of[x];
+    const int64_t cell_at = at - row0 + 4 * x + 2;
+    const int16_t* prev[kPaths];
+    int copied[kPaths];  // the scratch entry a copy started at, or -1
+    int copied_width[kPaths];
+    L::V jump[kPaths], base[kPaths], least[kPaths];
+    for (int k = 0; k < kPaths; ++k) {
+      const int q = x - shift[k];
       copied[k] = -1;
+      copied_width[k] = 0;
       int16_t m = 0;
-      if (!above || q < 0 || q >= row.cols) {
+      if (!above || q < 0 || q >= cols) {
         prev[k] = start + 1 + lo;
       } else {
-        const int lq = above->lo[q], wq = above->width[q], delta = lo - lq;
-        const int16_t* cell = v.cells[0] + cellAt(*above, q);
-        m = v.least[0][q];
+        const int lq = above_lo[q], wq = above_width[q], delta = lo - lq;
+        const int16_t* cell = prev_cells[k] + (above_start[q] - above0 + 4 * q + 2);
+        m = prev_least[k][q];
         if (w == lanes::kCount && wq == lanes::kCount && delta >= -1 && delta <= 1) {
           prev[k] = cell + delta;
         } else {
-          std::memcpy(v.tmp + 1 + lq, cell, sizeof(int16_t) * static_cast<size_t>(wq));
+          std::memcpy(tmp[k] + 1 + lq, cell, sizeof(int16_t) * static_cast<size_t>(wq));
           copied[k] = lq;
-          prev[k] = v.tmp + 1 + lo;
+          copied_width[k] = wq;
+          prev[k] = tmp[k] + 1 + lo;
         }
       }
       jump[k] = L::splat(static_cast<int16_t>(m + p2));
@@ -134,22 +164,21 @@ inline void verticalRowT(const RowView& row, const RowView* above, int paths, co
       least[k] = absent;
     }
     for (int j = 0; j < w; j += lanes::kCount) {
-      auto total = write ? L::splat(0) : L::load(row.sums + at + j);
-      const auto cost = L::widen(row.costs + at + j);
-      for (int k = 0; k < paths; ++k) {
+      auto total = kWrite ? L::splat(0) : L::load(sums + at + j);
+      const auto cost = L::widen(costs + at + j);
+      for (int k = 0; k < kPaths; ++k) {
         const auto l = stepChunk(prev[k] + j, cost, penalty, jump[k], base[k]);
-        L::store(state[k]->cells[1] + cellAt(row, x) + j, l);
+        L::store(cells[k] + cell_at + j, l);
         total = L::add(total, l);
         least[k] = L::min(least[k], l);
       }
-      L::store(row.sums + at + j, total);
+      L::store(sums + at + j, total);
     }
-    for (int k = 0; k < paths; ++k) {
-      VerticalState& v = *state[k];
-      int16_t* cell = v.cells[1] + cellAt(row, x);
+    for (int k = 0; k < kPaths; ++k) {
+      int16_t* cell = cells[k] + cell_at;
       cell[-2] = cell[-1] = cell[w] = cell[w + 1] = kAbsent;
-      v.least[1][x] = L::least(least[k]);
-      if (copied[k] >= 0) clear(v.tmp, 1 + copied[k], above->width[x - dx[k]]);
+      least_out[k][x] = L::least(least[k]);
+      if (copied[k] >= 0) clear(tmp[k], 1 + copied[k], copied_width[k]);
     }
   }
 }
@@ -186,7 +215,20 @@ void horizontalRows(const RowView& a, const RowView& b, bool two, int16_t p1, in
 
 void verticalRow(const RowView& row, const RowView* above, int paths, const int* dx, int16_t p1, int16_t p2,
                  VerticalState* const* state, const int16_t* start, bool write) {
-  verticalRowT(row, above, paths, dx, p1, p2, state, start, write);
+  // The two path sets of Aggregation: the vertical path alone (4 paths), or with the
+  // diagonals (8).
+  if (paths == 1) {
+    if (write) verticalRowT<1, true>(row, above, dx, p1, p2, state, start);
+    else verticalRowT<1, false>(row, above, dx, p1, p2, state, start);
+  } else if (paths == 3) {
+    if (write) verticalRowT<3, true>(row, above, dx, p1, p2, state, start);
+    else verticalRowT<3, false>(row, above, dx, p1, p2, state, start);
+  } else {
+    for (int k = 0; k < paths; ++k) {  // any other count: one path at a time, summed
+      if (write && k == 0) verticalRowT<1, true>(row, above, dx + k, p1, p2, state + k, start);
+      else verticalRowT<1, false>(row, above, dx + k, p1, p2, state + k, start);
+    }
+  }
 }
 
 void winnersRow(const int16_t* sums, const int16_t* lo, const int16_t* width, const int64_t* start, int cols,
