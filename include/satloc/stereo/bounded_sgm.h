@@ -38,6 +38,8 @@ struct SearchIntervals {
 
   /// Every pixel searches the whole range (the coarsest level); range a multiple of 16.
   static SearchIntervals full(int rows, int cols, int range);
+  /// The same in place, reusing this object's buffers.
+  void setFull(int rows, int cols, int range);
   /// Rows [first, last) alone, with their own offsets from 0.
   SearchIntervals band(int first, int last) const;
   /// Recomputes start from width.
@@ -52,6 +54,9 @@ struct SearchIntervals {
 /// up to 16, centred); with a hole in that neighbourhood, the whole range.
 SearchIntervals intervalsFromCoarser(const cv::Mat& coarse, cv::Size fine_size, int range, int min_width,
                                      int margin);
+/// The same into `out`, reusing its buffers (no allocation from one pair to the next).
+void intervalsFromCoarser(const cv::Mat& coarse, cv::Size fine_size, int range, int min_width, int margin,
+                          SearchIntervals* out);
 
 /// Sparse census transform of a grey CV_8UC1 image: CV_32SC1, 24 bits per pixel, set where
 /// the neighbour is darker than the centre; the neighbours are every other pixel of the
@@ -120,6 +125,7 @@ class BoundedSgm {
   SgmPenalties penalties_;
   SelectionParams selection_;
   std::vector<int> ranges_;
+  std::vector<SearchIntervals> intervals_;  // one per level, kept from one pair to the next
   int threads_ = 1;
   std::vector<std::shared_ptr<struct BandWorkspace>> workspaces_;  // one per band (thread)
 };

@@ -69,6 +69,7 @@ BoundedSgm::BoundedSgm(const StereoParams& params) : params_(params) {
     ranges_.push_back(roundUp16(static_cast<int>(std::ceil(params_.num_disparities / std::pow(2.0, k)))));
   detail::checkPenalties(penalties_);  // here, not at the first pair
   detail::checkPenalties({penalties_.p1, penalties_.p2, params_.fine_sgm_paths});
+  intervals_.resize(ranges_.size());
   for (int b = 0; b < threads_; ++b) workspaces_.push_back(std::make_shared<BandWorkspace>());
 }
 
@@ -136,21 +137,26 @@ cv::Mat BoundedSgm::compute(const cv::Mat& left, const cv::Mat& right, int fine_
     // Without it, that band is left invalid.
     const int pad = params_.fill_left_border ? range : 0;
     const cv::Mat lp = padLeft(l, pad), rp = padLeft(pyr_right[static_cast<size_t>(k)], pad);
-    const SearchIntervals intervals =
-        coarser.empty() ? SearchIntervals::full(rows, lp.cols, range)
-                        : intervalsFromCoarser(padLeft(coarser_own, pad / 2), cv::Size(lp.cols, rows), range,
-                                               params_.search_width, params_.search_margin);
+    SearchIntervals& intervals = intervals_[static_cast<size_t>(k)];
+    if (coarser.empty())
+      intervals.setFull(rows, lp.cols, range);
+    else
+      intervalsFromCoarser(padLeft(coarser_own, pad / 2), cv::Size(lp.cols, rows), range, params_.search_width,
+                           params_.search_margin, &intervals);
     cv::Mat disp16(l.size(), CV_16SC1, cv::Scalar(-16));
     SgmPenalties penalties = penalties_;
     if (k == 0 && n > 1) penalties.paths = params_.fine_sgm_paths;
-    cv::Mat matched = matchLevel(censusTransform(lp), censusTransform(rp), intervals, rows, penalties, pad)
+    // The census of the matched rows and of the 3 below them that its window reaches.
+    const cv::Range census_rows(0, std::min(l.rows, rows + 3));
+    cv::Mat matched = matchLevel(censusTransform(lp.rowRange(census_rows)), censusTransform(rp.rowRange(census_rows)),
+                                 intervals, rows, penalties, pad)
                           .colRange(pad, pad + l.cols);
     if (!params_.fill_left_border) invalidateLeftBand(&matched);
     const int keep = k == 0 && n > 1 ? std::min(rows, fine_rows) : rows;
     matched.rowRange(0, keep).copyTo(disp16.rowRange(0, keep));
     cv::Mat disp = toPixels(disp16, params_.speckle_window >> (2 * k), params_.speckle_range);
     if (per_level) (*per_level)[static_cast<size_t>(k)] = disp.clone();
-    coarser_own = disp.clone();
+    if (k > 0) coarser_own = disp.clone();  // the finest level guides no other
     if (!coarser.empty()) fillHolesFromCoarser(disp, coarser, params_.fill_max_excess);
     coarser = disp;
   }

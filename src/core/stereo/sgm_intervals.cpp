@@ -10,14 +10,18 @@ namespace satloc::stereo {
 
 SearchIntervals SearchIntervals::full(int rows, int cols, int range) {
   SearchIntervals s;
-  s.rows = rows;
-  s.cols = cols;
-  s.range = range;
-  const size_t n = static_cast<size_t>(rows) * cols;
-  s.lo.assign(n, 0);
-  s.width.assign(n, static_cast<int16_t>(range));
-  s.index();
+  s.setFull(rows, cols, range);
   return s;
+}
+
+void SearchIntervals::setFull(int level_rows, int level_cols, int level_range) {
+  rows = level_rows;
+  cols = level_cols;
+  range = level_range;
+  const size_t n = static_cast<size_t>(rows) * cols;
+  lo.assign(n, 0);
+  width.assign(n, static_cast<int16_t>(range));
+  index();
 }
 
 SearchIntervals SearchIntervals::band(int first, int last) const {
@@ -40,6 +44,13 @@ void SearchIntervals::index() {
 
 SearchIntervals intervalsFromCoarser(const cv::Mat& coarse, cv::Size fine_size, int range, int min_width,
                                      int margin) {
+  SearchIntervals s;
+  intervalsFromCoarser(coarse, fine_size, range, min_width, margin, &s);
+  return s;
+}
+
+void intervalsFromCoarser(const cv::Mat& coarse, cv::Size fine_size, int range, int min_width, int margin,
+                          SearchIntervals* out) {
   CV_Assert(coarse.type() == CV_32FC1 && !coarse.empty() && range % 16 == 0 && range > 0);
   // The smallest and largest disparity of each 5 x 5 coarse neighbourhood, and whether all of
   // it is valid. A hole nearby (no match, or a failed left-right check: an occlusion, a
@@ -55,7 +66,7 @@ SearchIntervals intervalsFromCoarser(const cv::Mat& coarse, cv::Size fine_size, 
   cv::Mat all_valid = coarse >= 0.0f;
   cv::erode(all_valid, all_valid, kernel, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
   const int least = std::min(range, std::max(16, (min_width + 15) / 16 * 16));
-  SearchIntervals s;
+  SearchIntervals& s = *out;
   s.rows = fine_size.height;
   s.cols = fine_size.width;
   s.range = range;
@@ -95,7 +106,6 @@ SearchIntervals intervalsFromCoarser(const cv::Mat& coarse, cv::Size fine_size, 
     }
   }
   s.index();
-  return s;
 }
 
 }  // namespace satloc::stereo
