@@ -285,8 +285,10 @@ TEST(SgmKernels, EveryCopyMatchesTheScalarReference) {
     Out o;
     o.sums.assign(costs.size(), 0);
     std::vector<int16_t> scratch(8 * 66);
-    const d::RowView a{costs.data(), o.sums.data(), s.lo.data(), s.width.data(), s.start.data(), s.cols};
-    const d::RowView b{costs.data(), o.sums.data(), s.lo.data() + 57, s.width.data() + 57, s.start.data() + 57, s.cols};
+    const d::RowView a{costs.data(), o.sums.data(), s.lo.data(), s.width.data(), s.start.data(), s.cols,
+                       o.sums.data()};
+    const d::RowView b{costs.data(),      o.sums.data(),        s.lo.data() + 57, s.width.data() + 57,
+                       s.start.data() + 57, s.cols, o.sums.data() + s.start[57]};
     k.horizontal_rows(a, b, true, 5, 70, scratch.data(), 64);
     // One vertical row from the virtual start and one from row a, 3 paths.
     std::vector<int16_t> cells(3 * (2 * (57 * 68 + 4) + 2 * 57 + 66), d::kAbsent), start(66, 0);
@@ -308,7 +310,7 @@ TEST(SgmKernels, EveryCopyMatchesTheScalarReference) {
     k.vertical_row(b, &a, 3, dx, 5, 70, state, start.data(), false);
     o.index.resize(57);
     o.best.resize(57);
-    k.winners_row(o.sums.data(), s.lo.data() + 57, s.width.data() + 57, s.start.data() + 57, 57, 64, 10,
+    k.winners_row(o.sums.data() + s.start[57], s.lo.data() + 57, s.width.data() + 57, s.start.data() + 57, 57, 64, 10,
                   o.index.data(), o.best.data());
     o.costs.resize(static_cast<size_t>(s.start[57]));
     k.cost_row(left.data(), right.data(), 57, s.lo.data(), s.width.data(), 9, 4, o.costs.data());

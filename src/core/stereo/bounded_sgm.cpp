@@ -92,8 +92,8 @@ cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census
     matchingCosts(census_left, census_right, in0, s, &ws.costs, false, pad, std::min(penalties.p1, 24));
     // Each kept row's winners as soon as its sums are final.
     detail::Selection selection(selection_, false);
-    ws.aggregation.run(ws.costs, s, penalties, false, &ws.sums, [&](int y) {
-      if (in0 + y >= keep0 && in0 + y < keep1) selection.row(ws.sums, s, y, disp16.ptr<int16_t>(in0 + y));
+    ws.aggregation.run(ws.costs, s, penalties, false, &ws.sums, [&](int y, const int16_t* row_sums) {
+      if (in0 + y >= keep0 && in0 + y < keep1) selection.row(row_sums, s, y, disp16.ptr<int16_t>(in0 + y));
     });
   };
   if (bands == 1) {

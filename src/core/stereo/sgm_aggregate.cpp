@@ -29,7 +29,7 @@ void checkPenalties(const SgmPenalties& penalties) {
 
 void Aggregation::run(const std::vector<uint8_t>& costs, const SearchIntervals& intervals,
                       const SgmPenalties& penalties, bool scalar_reference, std::vector<int16_t>* sums,
-                      const std::function<void(int)>& row_done) {
+                      const std::function<void(int, const int16_t*)>& row_done) {
   checkPenalties(penalties);
   CV_Assert(static_cast<int64_t>(costs.size()) == intervals.total());
   kernels_ = &sgmKernels(scalar_reference);
@@ -51,7 +51,7 @@ void Aggregation::run(const std::vector<uint8_t>& costs, const SearchIntervals& 
 }
 
 void Aggregation::pass(const std::vector<uint8_t>& costs, const SearchIntervals& s, const std::vector<int>& dx,
-                       bool down, const std::function<void(int)>& row_done) {
+                       bool down, const std::function<void(int, const int16_t*)>& row_done) {
   const size_t cols = static_cast<size_t>(s.cols), stride = static_cast<size_t>(s.range) + 2;
   const size_t cell_row = cols * (static_cast<size_t>(s.range) + 4) + 4, paths = dx.size();
   // Per path: two rows of compact cells, two rows of minima, one absolute scratch.
@@ -65,9 +65,14 @@ void Aggregation::pass(const std::vector<uint8_t>& costs, const SearchIntervals&
     std::fill(states[k].tmp, states[k].tmp + stride, kAbsent);
     state[k] = &states[k];
   }
+  // The up pass with row_done stores each row's final sums to a row buffer, not back.
+  const bool to_buffer = !down && row_done;
   auto view = [&](int y) {
     const size_t p = static_cast<size_t>(y) * cols;
-    return RowView{costs.data(), sums_->data(), s.lo.data() + p, s.width.data() + p, s.start.data() + p, s.cols};
+    const int64_t first = s.start[p];
+    if (to_buffer) row_sums_.resize(std::max<size_t>(row_sums_.size(), static_cast<size_t>(s.start[p + cols] - first)));
+    int16_t* out = to_buffer ? row_sums_.data() : sums_->data() + first;
+    return RowView{costs.data(), sums_->data(), s.lo.data() + p, s.width.data() + p, s.start.data() + p, s.cols, out};
   };
   RowView previous{};
   int pending = -1;  // a row of the down pass whose horizontal paths wait for the next one
@@ -82,7 +87,7 @@ void Aggregation::pass(const std::vector<uint8_t>& costs, const SearchIntervals&
     }
     previous = row;
     if (!down) {
-      if (row_done) row_done(y);  // the up pass is the last: the row's sums are final
+      if (row_done) row_done(y, row.out);  // the up pass is the last: the row's sums are final
       continue;
     }
     // Two rows' horizontal paths at once: four independent chains.

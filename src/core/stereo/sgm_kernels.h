@@ -40,6 +40,10 @@ struct RowView {
   const int16_t* width;
   const int64_t* start;  ///< offsets of this row's pixels in costs and sums
   int cols;
+  /// Where the vertical paths store the row's sums: out[start[x] - start[0]] for pixel x (the
+  /// row's own part of sums, or a row buffer when the sums are final and nothing reads them
+  /// again: the up pass need not write them back to memory).
+  int16_t* out;
 };
 
 /// One copy of the kernels.
@@ -52,14 +56,14 @@ struct SgmKernels {
   /// One row of the vertical and diagonal paths dx[0 .. paths) (at most 3; the previous
   /// pixel of x at x - dx in the row `above`, or the virtual first pixel `start`, 0 inside
   /// and kAbsent at both ends, where there is none): reads state[k]'s previous row, writes
-  /// its current one. Their sum is written to the row's sums if `write` (the first pass),
-  /// else added.
+  /// its current one. Their sum, plus the row's sums unless `write` (the first pass), is
+  /// stored to row.out.
   void (*vertical_row)(const RowView& row, const RowView* above, int paths, const int* dx, int16_t p1, int16_t p2,
                        VerticalState* const* state, const int16_t* start, bool write);
-  /// The winners of one row's sums (widths multiples of 16; start the offsets of the row's
-  /// pixels): index[x] the winner's position in x's interval, or -1 (not unique, or at an
-  /// edge of its interval that is not an edge of the range), best[x] its sum.
-  void (*winners_row)(const int16_t* sums, const int16_t* lo, const int16_t* width, const int64_t* start, int cols,
+  /// The winners of one row's sums (widths multiples of 16; pixel x's at
+  /// row_sums[start[x] - start[0]]): index[x] the winner's position in x's interval, or -1 (not
+  /// unique, or at an edge of its interval that is not an edge of the range), best[x] its sum.
+  void (*winners_row)(const int16_t* row_sums, const int16_t* lo, const int16_t* width, const int64_t* start, int cols,
                       int range, int uniqueness, int16_t* index, int16_t* best);
   /// The census costs of one row: pixel x scores disparities lo[x] .. lo[x] + width[x] - 1
   /// against the right row given reversed (right_reversed[i] = right[cols - 1 - i]); a match

@@ -96,14 +96,15 @@ inline void horizontalRowsT(const RowView& a, const RowView& b, bool two, int16_
 /// entries: a pixel whose interval and its previous pixel's are 16 wide and at most 1 px
 /// apart reads the previous cell in place (the common case); any other copies it into the
 /// absolute scratch `tmp[k]` (range + 2 entries, absent, and absent again after). The
-/// paths' sum is written to the row's sums (kWrite, the first pass) or added. The path count
+/// paths' sum (kWrite, the first pass), or it plus the row's sums, is stored to row.out. The path count
 /// and the pass are template arguments, and the row's arrays local pointers, so that the
 /// per-pixel bookkeeping stays in registers (it is most of the work for 16-wide intervals).
 template <int kPaths, bool kWrite>
 void verticalRowT(const RowView& row, const RowView* above, const int* dx, int16_t p1, int16_t p2,
                   VerticalState* const* state, const int16_t* start) {
   const uint8_t* __restrict costs = row.costs;
-  int16_t* __restrict sums = row.sums;
+  const int16_t* sums = row.sums;  // may be out itself (the sums written back)
+  int16_t* out = row.out;
   const int16_t* __restrict lo_of = row.lo;
   const int16_t* __restrict width_of = row.width;
   const int64_t* __restrict start_of = row.start;
@@ -172,7 +173,7 @@ void verticalRowT(const RowView& row, const RowView* above, const int* dx, int16
         total = L::add(total, l);
         least[k] = L::min(least[k], l);
       }
-      L::store(sums + at + j, total);
+      L::store(out + (at - row0) + j, total);
     }
     for (int k = 0; k < kPaths; ++k) {
       int16_t* cell = cells[k] + cell_at;
@@ -231,11 +232,11 @@ void verticalRow(const RowView& row, const RowView* above, int paths, const int*
   }
 }
 
-void winnersRow(const int16_t* sums, const int16_t* lo, const int16_t* width, const int64_t* start, int cols,
+void winnersRow(const int16_t* row_sums, const int16_t* lo, const int16_t* width, const int64_t* start, int cols,
                 int range, int uniqueness, int16_t* index, int16_t* best) {
   for (int x = 0; x < cols; ++x) {
     int b = 0;
-    index[x] = static_cast<int16_t>(winner(sums + start[x], lo[x], width[x], range, uniqueness, &b));
+    index[x] = static_cast<int16_t>(winner(row_sums + (start[x] - start[0]), lo[x], width[x], range, uniqueness, &b));
     best[x] = static_cast<int16_t>(b);
   }
 }

@@ -27,19 +27,20 @@ int16_t refine(const int16_t* s, int lo, int j, int w) {
 
 namespace detail {
 
-void Selection::row(const std::vector<int16_t>& sums, const SearchIntervals& intervals, int y, int16_t* disp) {
+void Selection::row(const int16_t* row_sums, const SearchIntervals& intervals, int y, int16_t* disp) {
   const size_t cols = static_cast<size_t>(intervals.cols), row = static_cast<size_t>(y) * cols;
   right_cost_.assign(cols, INT32_MAX);
   right_disp_.assign(cols, -1);
   index_.resize(cols);
   best_.resize(cols);
-  kernels_.winners_row(sums.data(), intervals.lo.data() + row, intervals.width.data() + row,
+  const int64_t first = intervals.start[row];
+  kernels_.winners_row(row_sums, intervals.lo.data() + row, intervals.width.data() + row,
                        intervals.start.data() + row, intervals.cols, intervals.range, params_.uniqueness_ratio,
                        index_.data(), best_.data());
   for (int x = 0; x < intervals.cols; ++x) {
     disp[x] = kInvalid16;
     const size_t p = row + x;
-    const int16_t* s = sums.data() + intervals.start[p];
+    const int16_t* s = row_sums + (intervals.start[p] - first);
     const int lo = intervals.lo[p], w = intervals.width[p];
     const int j = index_[static_cast<size_t>(x)], best = best_[static_cast<size_t>(x)];
     if (j < 0) continue;
@@ -75,7 +76,9 @@ cv::Mat selectDisparities(const std::vector<int16_t>& sums, const SearchInterval
   CV_Assert(static_cast<int64_t>(sums.size()) == intervals.total());
   cv::Mat out(intervals.rows, intervals.cols, CV_16SC1);
   detail::Selection selection(params, scalar_reference);
-  for (int y = 0; y < intervals.rows; ++y) selection.row(sums, intervals, y, out.ptr<int16_t>(y));
+  for (int y = 0; y < intervals.rows; ++y)
+    selection.row(sums.data() + intervals.start[static_cast<size_t>(y) * intervals.cols], intervals, y,
+                  out.ptr<int16_t>(y));
   return out;
 }
 

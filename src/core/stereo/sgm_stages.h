@@ -21,16 +21,20 @@ namespace satloc::stereo::detail {
 /// paths from below, added).
 class Aggregation {
  public:
-  /// The sums of `costs`; `row_done(y)`, if given, is called when row y's are final (the
-  /// rows in the order of the up pass). Throws StereoError on bad penalties.
+  /// The sums of `costs`. With `row_done`, row_done(y, row_sums) is called when row y's are
+  /// final (the rows in the order of the up pass), and only row_sums holds them (pixel x's at
+  /// row_sums[start - the row's first start]; valid during the call): *sums then keeps the
+  /// down pass's, which saves writing them back to memory. Throws StereoError on bad
+  /// penalties.
   void run(const std::vector<uint8_t>& costs, const SearchIntervals& intervals, const SgmPenalties& penalties,
-           bool scalar_reference, std::vector<int16_t>* sums, const std::function<void(int)>& row_done = {});
+           bool scalar_reference, std::vector<int16_t>* sums,
+           const std::function<void(int, const int16_t*)>& row_done = {});
 
  private:
   void pass(const std::vector<uint8_t>& costs, const SearchIntervals& s, const std::vector<int>& dx, bool down,
-            const std::function<void(int)>& row_done);
+            const std::function<void(int, const int16_t*)>& row_done);
 
-  std::vector<int16_t> cells_, scratch_, start_;
+  std::vector<int16_t> cells_, scratch_, start_, row_sums_;
   const SgmKernels* kernels_ = nullptr;
   std::vector<int16_t>* sums_ = nullptr;
   int16_t p1_ = 0, p2_ = 0;
@@ -41,8 +45,9 @@ class Selection {
  public:
   Selection(const SelectionParams& params, bool scalar_reference)
       : params_(params), kernels_(sgmKernels(scalar_reference)) {}
-  /// Row y's disparities (CV_16S, 1/16 px, -16 invalid) into `out`, of intervals.cols.
-  void row(const std::vector<int16_t>& sums, const SearchIntervals& intervals, int y, int16_t* out);
+  /// Row y's disparities (CV_16S, 1/16 px, -16 invalid) into `out`, of intervals.cols, from
+  /// its sums (pixel x's at row_sums[start - the row's first start]).
+  void row(const int16_t* row_sums, const SearchIntervals& intervals, int y, int16_t* out);
 
  private:
   SelectionParams params_;
