@@ -277,7 +277,7 @@ TEST(SgmKernels, EveryCopyMatchesTheScalarReference) {
   cv::Mat image(7, 57 + 8, CV_8U);
   rng.fill(image, cv::RNG::UNIFORM, 0, 256);
   struct Out {
-    std::vector<int16_t> sums, index, best;
+    std::vector<int16_t> sums, index, best, around;
     std::vector<uint8_t> costs;
     std::vector<uint32_t> census;
   };
@@ -310,8 +310,9 @@ TEST(SgmKernels, EveryCopyMatchesTheScalarReference) {
     k.vertical_row(b, &a, 3, dx, 5, 70, state, start.data(), false);
     o.index.resize(57);
     o.best.resize(57);
+    o.around.resize(2 * 57);
     k.winners_row(o.sums.data() + s.start[57], s.lo.data() + 57, s.width.data() + 57, s.start.data() + 57, 57, 64, 10,
-                  o.index.data(), o.best.data());
+                  o.index.data(), o.best.data(), o.around.data());
     o.costs.resize(static_cast<size_t>(s.start[57]));
     k.cost_row(left.data(), right.data(), 57, s.lo.data(), s.width.data(), 9, 4, o.costs.data());
     const uint8_t* rows[7];
@@ -327,6 +328,7 @@ TEST(SgmKernels, EveryCopyMatchesTheScalarReference) {
     EXPECT_EQ(o.sums, reference.sums) << copies[c]->name;
     EXPECT_EQ(o.index, reference.index) << copies[c]->name;
     EXPECT_EQ(o.best, reference.best) << copies[c]->name;
+    EXPECT_EQ(o.around, reference.around) << copies[c]->name;
     EXPECT_EQ(o.costs, reference.costs) << copies[c]->name;
     EXPECT_EQ(o.census, reference.census) << copies[c]->name;
   }

@@ -62,9 +62,10 @@ struct SgmKernels {
                        VerticalState* const* state, const int16_t* start, bool write);
   /// The winners of one row's sums (widths multiples of 16; pixel x's at
   /// row_sums[start[x] - start[0]]): index[x] the winner's position in x's interval, or -1 (not
-  /// unique, or at an edge of its interval that is not an edge of the range), best[x] its sum.
+  /// unique, or at an edge of its interval that is not an edge of the range), best[x] its sum,
+  /// around[2x] and around[2x + 1] the sums before and after it (its own at an interval's edge).
   void (*winners_row)(const int16_t* row_sums, const int16_t* lo, const int16_t* width, const int64_t* start, int cols,
-                      int range, int uniqueness, int16_t* index, int16_t* best);
+                      int range, int uniqueness, int16_t* index, int16_t* best, int16_t* around);
   /// The census costs of one row: pixel x scores disparities lo[x] .. lo[x] + width[x] - 1
   /// against the right row given reversed (right_reversed[i] = right[cols - 1 - i]); a match
   /// on a right column before `outside_before` (or before 0) costs `outside_cost`.
@@ -87,7 +88,7 @@ std::vector<const SgmKernels*> sgmKernelCopies();
   void verticalRow(const RowView&, const RowView*, int, const int*, int16_t, int16_t, VerticalState* const*,  \
                    const int16_t*, bool);                                                                   \
   void winnersRow(const int16_t*, const int16_t*, const int16_t*, const int64_t*, int, int, int, int16_t*,  \
-                  int16_t*);                                                                              \
+                  int16_t*, int16_t*);                                                                    \
   void costRow(const uint32_t*, const uint32_t*, int, const int16_t*, const int16_t*, int, uint8_t,     \
                uint8_t*);                                                                                 \
   void censusRow(const uint8_t* const*, int, uint8_t*, uint32_t*);                                       \

@@ -188,13 +188,18 @@ void verticalRowT(const RowView& row, const RowView* above, const int* dx, int16
 /// its interval that is not an edge of the range (the minimum may lie outside the interval).
 /// `best` gets its sum.
 inline int winner(const int16_t* s, int lo, int w, int range, int uniqueness, int* best) {
-  auto m = L::load(s);
-  for (int k = lanes::kCount; k < w; k += lanes::kCount) m = L::min(m, L::load(s + k));
-  const int16_t least = L::least(m);
-  // The first disparity with that sum (a data-dependent scalar scan mispredicts).
-  auto first = L::splat(INT16_MAX);
-  for (int k = 0; k < w; k += lanes::kCount) first = L::min(first, L::indexWhereEqual(L::load(s + k), least, k));
-  const int j = L::least(first);
+  // The first disparity with the least sum, chunk by chunk (a later chunk wins only when
+  // strictly less; a data-dependent scalar scan would mispredict).
+  int16_t least = 0;
+  int j = L::argLeast(L::load(s), &least);
+  for (int k = lanes::kCount; k < w; k += lanes::kCount) {
+    int16_t m = 0;
+    const int i = L::argLeast(L::load(s + k), &m);
+    if (m < least) {
+      least = m;
+      j = k + i;
+    }
+  }
   *best = least;
   if ((j == 0 && lo > 0) || (j == w - 1 && lo + w < range)) return -1;
   if (uniqueness > 0) {
@@ -233,11 +238,18 @@ void verticalRow(const RowView& row, const RowView* above, int paths, const int*
 }
 
 void winnersRow(const int16_t* row_sums, const int16_t* lo, const int16_t* width, const int64_t* start, int cols,
-                int range, int uniqueness, int16_t* index, int16_t* best) {
+                int range, int uniqueness, int16_t* index, int16_t* best, int16_t* around) {
   for (int x = 0; x < cols; ++x) {
     int b = 0;
-    index[x] = static_cast<int16_t>(winner(row_sums + (start[x] - start[0]), lo[x], width[x], range, uniqueness, &b));
+    const int16_t* s = row_sums + (start[x] - start[0]);
+    const int w = width[x], j = winner(s, lo[x], w, range, uniqueness, &b);
+    index[x] = static_cast<int16_t>(j);
     best[x] = static_cast<int16_t>(b);
+    // The neighbours' sums for the sub-pixel parabola; the winner's own at an edge of the
+    // interval (a flat parabola: no offset).
+    const bool inner = j > 0 && j < w - 1;
+    around[2 * x] = inner ? s[j - 1] : static_cast<int16_t>(b);
+    around[2 * x + 1] = inner ? s[j + 1] : static_cast<int16_t>(b);
   }
 }
 

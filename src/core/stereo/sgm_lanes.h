@@ -50,6 +50,13 @@ struct Scalar {
     for (int i = 1; i < kCount; ++i) m = a.x[i] < m ? a.x[i] : m;
     return m;
   }
+  /// The first lane of the least value (lanes never negative); *value gets it.
+  static int argLeast(const V& a, int16_t* value) {
+    int j = 0;
+    for (int i = 1; i < kCount; ++i) j = a.x[i] < a.x[j] ? i : j;
+    *value = a.x[j];
+    return j;
+  }
 };
 
 #if defined(__GNUC__) && !defined(__clang__)
@@ -97,6 +104,23 @@ struct Vector {
     a = min(a, __builtin_shuffle(a, V{2, 3, 0, 1, 6, 7, 4, 5, 10, 11, 8, 9, 14, 15, 12, 13}));
     a = min(a, __builtin_shuffle(a, V{1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14}));
     return a[0];
+#endif
+  }
+  static int argLeast(V a, int16_t* value) {
+#if defined(SATLOC_KERNELS_AVX2)
+    // SSE4.1's unsigned minimum gives the first lane of each half's; the upper half's wins
+    // only when strictly less.
+    __m128i lo, hi;
+    std::memcpy(&lo, &a, sizeof lo);
+    std::memcpy(&hi, reinterpret_cast<const char*>(&a) + sizeof lo, sizeof hi);
+    const int ml = _mm_cvtsi128_si32(_mm_minpos_epu16(lo)), mh = _mm_cvtsi128_si32(_mm_minpos_epu16(hi));
+    const int vl = ml & 0xffff, vh = mh & 0xffff;
+    *value = static_cast<int16_t>(vh < vl ? vh : vl);
+    return vh < vl ? 8 + (mh >> 16 & 7) : (ml >> 16 & 7);
+#else
+    const int16_t m = least(a);
+    *value = m;
+    return least(indexWhereEqual(a, m, 0));
 #endif
   }
 };

@@ -11,16 +11,20 @@ namespace {
 
 constexpr int16_t kInvalid16 = -16;  // StereoSGBM's invalid value in 1/16 px
 
-/// 16 x the disparity lo + j refined by the parabola through j - 1, j, j + 1 (when inside).
-int16_t refine(const int16_t* s, int lo, int j, int w) {
-  const int d16 = 16 * (lo + j);
-  if (j == 0 || j == w - 1) return static_cast<int16_t>(d16);
-  const int a = s[j - 1], b = s[j], c = s[j + 1];
-  const int curvature = std::max(a + c - 2 * b, 1);
-  // Vertex offset (a - c) / (2 curvature) in 1/16 px, rounded (in float: an integer division
-  // a pixel cost more than the rest of the selection).
-  const float off = std::floor(8.0f * static_cast<float>(a - c) / static_cast<float>(curvature) + 0.5f);
-  return static_cast<int16_t>(d16 + static_cast<int>(std::clamp(off, -8.0f, 8.0f)));
+/// Sub-pixel offsets (1/16 px) of the winners from the parabola through each winner's sum
+/// `best` and its neighbours' `around` (pairs): the vertex (a - c) / (2 curvature), rounded.
+/// The winner is the least of the three, so |a - c| <= curvature and the offset lies in
+/// [-8, 8]. Written for the compiler to vectorize with the baseline ISA (no vector floor
+/// there: a truncation, corrected below zero); in float because an integer division a
+/// pixel cost more than the rest of the selection.
+void parabolaOffsets(const int16_t* best, const int16_t* around, int n, int16_t* offset) {
+  for (int x = 0; x < n; ++x) {
+    const int a = around[2 * x], b = best[x], c = around[2 * x + 1];
+    const int curvature = std::max(a + c - 2 * b, 1);
+    const float v = 8.0f * static_cast<float>(a - c) / static_cast<float>(curvature) + 0.5f;
+    const int t = static_cast<int>(v);  // towards 0
+    offset[x] = static_cast<int16_t>(t - (static_cast<float>(t) > v ? 1 : 0));
+  }
 }
 
 }  // namespace
@@ -33,18 +37,17 @@ void Selection::row(const int16_t* row_sums, const SearchIntervals& intervals, i
   right_disp_.assign(cols, -1);
   index_.resize(cols);
   best_.resize(cols);
-  const int64_t first = intervals.start[row];
+  around_.resize(2 * cols);
+  offset_.resize(cols);
   kernels_.winners_row(row_sums, intervals.lo.data() + row, intervals.width.data() + row,
                        intervals.start.data() + row, intervals.cols, intervals.range, params_.uniqueness_ratio,
-                       index_.data(), best_.data());
+                       index_.data(), best_.data(), around_.data());
+  parabolaOffsets(best_.data(), around_.data(), intervals.cols, offset_.data());
+  const int16_t* lo_of = intervals.lo.data() + row;
   for (int x = 0; x < intervals.cols; ++x) {
-    disp[x] = kInvalid16;
-    const size_t p = row + x;
-    const int16_t* s = row_sums + (intervals.start[p] - first);
-    const int lo = intervals.lo[p], w = intervals.width[p];
-    const int j = index_[static_cast<size_t>(x)], best = best_[static_cast<size_t>(x)];
+    const int j = index_[static_cast<size_t>(x)], best = best_[static_cast<size_t>(x)], lo = lo_of[x];
+    disp[x] = j < 0 ? kInvalid16 : static_cast<int16_t>(16 * (lo + j) + offset_[static_cast<size_t>(x)]);
     if (j < 0) continue;
-    disp[x] = refine(s, lo, j, w);
     // The right image's disparity: the cheapest left winner that lands on each right pixel.
     const int xr = x - (lo + j);
     if (xr >= 0 && best < right_cost_[static_cast<size_t>(xr)]) {

@@ -53,7 +53,7 @@ class Selection {
   SelectionParams params_;
   const SgmKernels& kernels_;
   std::vector<int> right_cost_, right_disp_;
-  std::vector<int16_t> index_, best_;
+  std::vector<int16_t> index_, best_, around_, offset_;
 };
 
 /// Checks SGM penalties; throws StereoError naming the bad one.
