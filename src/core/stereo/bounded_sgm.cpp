@@ -74,11 +74,13 @@ BoundedSgm::BoundedSgm(const StereoParams& params) : params_(params) {
 }
 
 cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census_right,
-                               const SearchIntervals& intervals, int rows, const SgmPenalties& penalties, int pad) {
-  cv::Mat disp16(rows, intervals.cols, CV_16SC1);
-  const int bands = rows >= 4 * kBandOverlap * threads_ ? threads_ : 1;
+                               const SearchIntervals& intervals, int rows, int keep, const SgmPenalties& penalties,
+                               int pad) {
+  // Rows [0, keep) are wanted; those below, to `rows`, only let the vertical paths settle.
+  cv::Mat disp16(rows, intervals.cols, CV_16SC1, cv::Scalar(-16));
+  const int bands = keep >= 4 * kBandOverlap * threads_ ? threads_ : 1;
   auto band = [&](int b) {
-    const int keep0 = rows * b / bands, keep1 = rows * (b + 1) / bands;
+    const int keep0 = keep * b / bands, keep1 = keep * (b + 1) / bands;
     const int in0 = std::max(0, keep0 - kBandOverlap), in1 = std::min(rows, keep1 + kBandOverlap);
     BandWorkspace& ws = *workspaces_[static_cast<size_t>(b)];
     // One band is the whole level: no copy of its intervals.
@@ -92,9 +94,10 @@ cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census
     matchingCosts(census_left, census_right, in0, s, &ws.costs, false, pad, std::min(penalties.p1, 24));
     // Each kept row's winners as soon as its sums are final.
     detail::Selection selection(selection_, false);
-    ws.aggregation.run(ws.costs, s, penalties, false, &ws.sums, [&](int y, const int16_t* row_sums) {
-      if (in0 + y >= keep0 && in0 + y < keep1) selection.row(row_sums, s, y, disp16.ptr<int16_t>(in0 + y));
-    });
+    ws.aggregation.run(
+        ws.costs, s, penalties, false, &ws.sums,
+        [&](int y, const int16_t* row_sums) { selection.row(row_sums, s, y, disp16.ptr<int16_t>(in0 + y)); },
+        cv::Range(keep0 - in0, keep1 - in0));
   };
   if (bands == 1) {
     band(0);
@@ -148,11 +151,11 @@ cv::Mat BoundedSgm::compute(const cv::Mat& left, const cv::Mat& right, int fine_
     if (k == 0 && n > 1) penalties.paths = params_.fine_sgm_paths;
     // The census of the matched rows and of the 3 below them that its window reaches.
     const cv::Range census_rows(0, std::min(l.rows, rows + 3));
+    const int keep = k == 0 && n > 1 ? std::min(rows, fine_rows) : rows;
     cv::Mat matched = matchLevel(censusTransform(lp.rowRange(census_rows)), censusTransform(rp.rowRange(census_rows)),
-                                 intervals, rows, penalties, pad)
+                                 intervals, rows, keep, penalties, pad)
                           .colRange(pad, pad + l.cols);
     if (!params_.fill_left_border) invalidateLeftBand(&matched);
-    const int keep = k == 0 && n > 1 ? std::min(rows, fine_rows) : rows;
     matched.rowRange(0, keep).copyTo(disp16.rowRange(0, keep));
     cv::Mat disp = toPixels(disp16, params_.speckle_window >> (2 * k), params_.speckle_range);
     if (per_level) (*per_level)[static_cast<size_t>(k)] = disp.clone();

@@ -29,7 +29,7 @@ void checkPenalties(const SgmPenalties& penalties) {
 
 void Aggregation::run(const std::vector<uint8_t>& costs, const SearchIntervals& intervals,
                       const SgmPenalties& penalties, bool scalar_reference, std::vector<int16_t>* sums,
-                      const std::function<void(int, const int16_t*)>& row_done) {
+                      const std::function<void(int, const int16_t*)>& row_done, cv::Range wanted) {
   checkPenalties(penalties);
   CV_Assert(static_cast<int64_t>(costs.size()) == intervals.total());
   kernels_ = &sgmKernels(scalar_reference);
@@ -46,12 +46,14 @@ void Aggregation::run(const std::vector<uint8_t>& costs, const SearchIntervals& 
   // 4: vertical and horizontal; 8: and the diagonals. (Only the paths from above and the
   // horizontal ones, 5 in one pass, were clearly worse than 8 on Middlebury Aloe.)
   const std::vector<int> dx = penalties.paths == 4 ? std::vector<int>{0} : std::vector<int>{0, 1, -1};
-  pass(costs, intervals, dx, true, {});
-  pass(costs, intervals, dx, false, row_done);
+  if (wanted.empty()) wanted = cv::Range(0, intervals.rows);
+  CV_Assert(wanted.start >= 0 && wanted.end <= intervals.rows);
+  pass(costs, intervals, dx, true, wanted, {});
+  pass(costs, intervals, dx, false, wanted, row_done);
 }
 
 void Aggregation::pass(const std::vector<uint8_t>& costs, const SearchIntervals& s, const std::vector<int>& dx,
-                       bool down, const std::function<void(int, const int16_t*)>& row_done) {
+                       bool down, cv::Range wanted, const std::function<void(int, const int16_t*)>& row_done) {
   const size_t cols = static_cast<size_t>(s.cols), stride = static_cast<size_t>(s.range) + 2;
   const size_t cell_row = cols * (static_cast<size_t>(s.range) + 4) + 4, paths = dx.size();
   // Per path: two rows of compact cells, two rows of minima, one absolute scratch.
@@ -76,22 +78,27 @@ void Aggregation::pass(const std::vector<uint8_t>& costs, const SearchIntervals&
   };
   RowView previous{};
   int pending = -1;  // a row of the down pass whose horizontal paths wait for the next one
-  for (int i = 0; i < s.rows; ++i) {
+  // The down pass ends with the last wanted row, the up pass with the first; the rows below
+  // the wanted ones have no sums of the down pass (the up pass writes, not adds, there).
+  const int passes = down ? wanted.end : s.rows - wanted.start;
+  for (int i = 0; i < passes; ++i) {
     const int y = down ? i : s.rows - 1 - i;
+    const bool is_wanted = y >= wanted.start && y < wanted.end;
     const RowView row = view(y);
     kernels_->vertical_row(row, i > 0 ? &previous : nullptr, static_cast<int>(paths), dx.data(), p1_, p2_, state,
-                           start_.data(), down);
+                           start_.data(), down || y >= wanted.end);
     for (size_t k = 0; k < paths; ++k) {
       std::swap(states[k].cells[0], states[k].cells[1]);
       std::swap(states[k].least[0], states[k].least[1]);
     }
     previous = row;
+    if (!is_wanted) continue;
     if (!down) {
       if (row_done) row_done(y, row.out);  // the up pass is the last: the row's sums are final
       continue;
     }
     // Two rows' horizontal paths at once: four independent chains.
-    if (pending < 0 && i + 1 < s.rows) {
+    if (pending < 0 && i + 1 < passes) {
       pending = y;
       continue;
     }

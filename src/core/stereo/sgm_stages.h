@@ -24,15 +24,17 @@ class Aggregation {
   /// The sums of `costs`. With `row_done`, row_done(y, row_sums) is called when row y's are
   /// final (the rows in the order of the up pass), and only row_sums holds them (pixel x's at
   /// row_sums[start - the row's first start]; valid during the call): *sums then keeps the
-  /// down pass's, which saves writing them back to memory. Throws StereoError on bad
-  /// penalties.
+  /// down pass's, which saves writing them back to memory. Only the rows `wanted` (all if
+  /// empty) get their sums and row_done; the others are only matched for the vertical paths
+  /// to settle before them (the rows above, the down pass; below, the up pass), and their
+  /// sums are left undefined. Throws StereoError on bad penalties.
   void run(const std::vector<uint8_t>& costs, const SearchIntervals& intervals, const SgmPenalties& penalties,
            bool scalar_reference, std::vector<int16_t>* sums,
-           const std::function<void(int, const int16_t*)>& row_done = {});
+           const std::function<void(int, const int16_t*)>& row_done = {}, cv::Range wanted = cv::Range());
 
  private:
   void pass(const std::vector<uint8_t>& costs, const SearchIntervals& s, const std::vector<int>& dx, bool down,
-            const std::function<void(int, const int16_t*)>& row_done);
+            cv::Range wanted, const std::function<void(int, const int16_t*)>& row_done);
 
   std::vector<int16_t> cells_, scratch_, start_, row_sums_;
   const SgmKernels* kernels_ = nullptr;
