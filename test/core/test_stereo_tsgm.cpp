@@ -39,6 +39,60 @@ SearchIntervals randomIntervals(int rows, int cols, int range, uint64_t seed) {
   return s;
 }
 
+// 16-wide intervals that drift by -1, 0 or +1 px from pixel to pixel and row to row, as at
+// full resolution, with now and then a jump or a 32-wide one.
+SearchIntervals driftingIntervals(int rows, int cols, int range, uint64_t seed) {
+  cv::RNG rng(seed);
+  SearchIntervals s = SearchIntervals::full(rows, cols, range);
+  for (int y = 0; y < rows; ++y) {
+    int lo = rng.uniform(0, range - 15);
+    for (int x = 0; x < cols; ++x) {
+      const int r = rng.uniform(0, 20);
+      lo = r == 0 ? rng.uniform(0, range - 15) : lo + rng.uniform(-1, 2);
+      const int w = r == 1 ? 32 : 16;
+      const size_t i = static_cast<size_t>(y) * cols + x;
+      s.width[i] = static_cast<int16_t>(w);
+      s.lo[i] = static_cast<int16_t>(std::clamp(lo, 0, range - w));
+    }
+  }
+  s.index();
+  return s;
+}
+
+// SGM's sums by the definition, path by path over absolute disparities, an entry outside a
+// pixel's interval infinite; each path starts from a virtual pixel of zero costs.
+std::vector<int> definitionSums(const std::vector<uint8_t>& costs, const SearchIntervals& s, const SgmPenalties& pen) {
+  const int kInf = 1 << 20, range = s.range;
+  std::vector<int> total(static_cast<size_t>(s.total()), 0);
+  std::vector<std::pair<int, int>> dirs{{0, 1}, {0, -1}, {1, 0}, {-1, 0}};  // (dy, dx)
+  if (pen.paths == 8) dirs.insert(dirs.end(), {{1, 1}, {1, -1}, {-1, 1}, {-1, -1}});
+  for (const auto& [dy, dx] : dirs) {
+    std::vector<int> l(static_cast<size_t>(s.rows) * s.cols * range, kInf);
+    for (int i = 0; i < s.rows; ++i) {
+      const int y = dy >= 0 ? i : s.rows - 1 - i;
+      for (int j = 0; j < s.cols; ++j) {
+        const int x = dx >= 0 ? j : s.cols - 1 - j, qy = y - dy, qx = x - dx;
+        const bool start = qy < 0 || qy >= s.rows || qx < 0 || qx >= s.cols;
+        auto prev = [&](int d) {
+          if (d < 0 || d >= range) return kInf;
+          return start ? 0 : l[(static_cast<size_t>(qy) * s.cols + qx) * range + d];
+        };
+        int m = kInf;
+        for (int d = 0; d < range; ++d) m = std::min(m, prev(d));
+        const size_t p = static_cast<size_t>(y) * s.cols + x;
+        for (int k = 0; k < s.width[p]; ++k) {
+          const int d = s.lo[p] + k;
+          const int best = std::min({prev(d), std::min(prev(d - 1), prev(d + 1)) + pen.p1, m + pen.p2});
+          const int value = costs[static_cast<size_t>(s.start[p] + k)] + best - m;
+          l[p * range + d] = value;
+          total[static_cast<size_t>(s.start[p] + k)] += value;
+        }
+      }
+    }
+  }
+  return total;
+}
+
 }  // namespace
 
 TEST(SearchIntervals, FullAndBandsIndexTheirCosts) {
@@ -159,6 +213,30 @@ TEST(AggregateCosts, VectorKernelsMatchTheScalarReferenceBitForBit) {
     const cv::Mat a = selectDisparities(fast, s, {10, 1});
     const cv::Mat b = selectDisparities(fast, s, {10, 1}, true);
     EXPECT_EQ(cv::countNonZero(a != b), 0);
+  }
+}
+
+TEST(AggregateCosts, EqualSgmsDefinitionOnRandomAndDriftingIntervals) {
+  // The kernels' shortcuts (compact cells read in place, the horizontal path's costs kept in
+  // a register while its intervals drift by a pixel) against the recurrence written out.
+  for (int kind = 0; kind < 2; ++kind) {
+    const SearchIntervals s = kind == 0 ? randomIntervals(9, 37, 64, 3) : driftingIntervals(9, 61, 48, 4);
+    std::vector<uint8_t> costs(static_cast<size_t>(s.total()));
+    cv::RNG rng(11);
+    for (auto& c : costs) c = static_cast<uint8_t>(rng.uniform(0, 25));
+    for (int paths : {4, 8}) {
+      const SgmPenalties pen{5, 60, paths};
+      const std::vector<int> expected = definitionSums(costs, s, pen);
+      for (bool scalar : {false, true}) {
+        std::vector<int16_t> sums;
+        aggregateCosts(costs, s, pen, &sums, scalar);
+        ASSERT_EQ(sums.size(), expected.size());
+        int wrong = 0;
+        for (size_t i = 0; i < sums.size(); ++i) wrong += sums[i] != expected[i];
+        EXPECT_EQ(wrong, 0) << (kind == 0 ? "random" : "drifting") << " intervals, paths " << paths
+                            << (scalar ? ", scalar" : ", vector");
+      }
+    }
   }
 }
 

@@ -26,32 +26,63 @@ inline void clear(int16_t* costs, int from, int w) {
 }
 
 /// One horizontal path's state along a row: the previous pixel's costs in absolute
-/// disparities (`line`, range + 2 entries), interval and minimum.
+/// disparities (`line`, range + 2 entries, kAbsent outside what it holds), interval and
+/// minimum. While the intervals stay 16 wide and move by at most 1 px from pixel to pixel
+/// (most of the full-resolution level), the previous costs stay in a register (`last`) and
+/// their neighbours are lane shifts of it: reading them back from `line` right after they
+/// were stored, at other offsets, would wait for the store every pixel (no store-to-load
+/// forwarding for such loads), and the path is one chain of dependent pixels.
 struct Horizontal {
   int16_t* line;
   int16_t* tmp;  // range entries: a wide interval's new costs before they replace the old
   int lo, width;
   int16_t least;
+  L::V last;                // the previous pixel's costs, when its interval is 16 wide
+  int line_lo, line_width;  // the entries line holds
+  bool in_line;             // whether line holds the previous pixel's costs (else only `last`)
 
   Horizontal(int16_t* line_buffer, int16_t* tmp_buffer, int range)
-      : line(line_buffer), tmp(tmp_buffer), lo(0), width(range), least(0) {
+      : line(line_buffer), tmp(tmp_buffer), lo(0), width(range), least(0), last(L::splat(0)), line_lo(0),
+        line_width(range), in_line(true) {
     for (int i = 1; i <= range; ++i) line[i] = 0;  // the virtual first pixel
     line[0] = line[range + 1] = kAbsent;
   }
 
   /// Pixel x's costs from the previous pixel's, added to its sums.
   void step(const RowView& row, int x, int16_t p1, int16_t p2) {
-    const int new_lo = row.lo[x], w = row.width[x];
+    const int new_lo = row.lo[x], w = row.width[x], delta = new_lo - lo;
     const int64_t at = row.start[x];
     const auto penalty = L::splat(p1), jump = L::splat(static_cast<int16_t>(least + p2)), base = L::splat(least);
+    if (w == lanes::kCount && width == lanes::kCount && delta >= -1 && delta <= 1) {
+      // Lane i of this interval is lane i + delta of the previous one.
+      L::V below, same, above;
+      if (delta == 0) {
+        below = L::shift<-1>(last, kAbsent), same = last, above = L::shift<1>(last, kAbsent);
+      } else if (delta == 1) {
+        below = last, same = L::shift<1>(last, kAbsent), above = L::shift<2>(last, kAbsent);
+      } else {
+        below = L::shift<-2>(last, kAbsent), same = L::shift<-1>(last, kAbsent), above = last;
+      }
+      const auto step = L::add(L::min(below, above), penalty);
+      last = L::sub(L::add(L::widen(row.costs + at), L::min(L::min(same, step), jump)), base);
+      L::store(row.sums + at, L::add(L::load(row.sums + at), last));
+      least = L::least(last);
+      in_line = false;
+      lo = new_lo;
+      return;
+    }
+    if (!in_line) {  // line still holds an older pixel's costs: the previous ones replace them
+      clear(line, 1 + line_lo, line_width);
+      L::store(line + 1 + lo, last);
+    }
     int16_t* prev = line + 1 + new_lo;
     if (w == lanes::kCount) {
       // One chunk: it reads the previous costs before any is replaced.
-      const auto l = stepChunk(prev, L::widen(row.costs + at), penalty, jump, base);
+      last = stepChunk(prev, L::widen(row.costs + at), penalty, jump, base);
       clear(line, 1 + lo, width);
-      L::store(prev, l);
-      L::store(row.sums + at, L::add(L::load(row.sums + at), l));
-      least = L::least(l);
+      L::store(prev, last);
+      L::store(row.sums + at, L::add(L::load(row.sums + at), last));
+      least = L::least(last);
     } else {
       auto m = L::splat(kAbsent);
       for (int j = 0; j < w; j += lanes::kCount) {
@@ -64,8 +95,9 @@ struct Horizontal {
       std::memcpy(prev, tmp, sizeof(int16_t) * static_cast<size_t>(w));
       least = L::least(m);
     }
-    lo = new_lo;
-    width = w;
+    lo = line_lo = new_lo;
+    width = line_width = w;
+    in_line = true;
   }
 };
 

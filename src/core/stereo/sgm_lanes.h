@@ -50,6 +50,11 @@ struct Scalar {
     for (int i = 1; i < kCount; ++i) m = a.x[i] < m ? a.x[i] : m;
     return m;
   }
+  /// Lane i of a shifted by K lanes: a[i + K], or `fill` beyond the ends.
+  template <int K>
+  static V shift(const V& a, int16_t fill) {
+    return map([&](int i) { return i + K >= 0 && i + K < kCount ? a.x[i + K] : fill; });
+  }
   /// The first lane of the least value (lanes never negative); *value gets it.
   static int argLeast(const V& a, int16_t* value) {
     int j = 0;
@@ -105,6 +110,15 @@ struct Vector {
     a = min(a, __builtin_shuffle(a, V{1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14}));
     return a[0];
 #endif
+  }
+  template <int K>
+  static V shift(V a, int16_t fill) {
+    // Lane i + K of a, or lane 16 (the first of the fill vector) beyond the ends: two
+    // instructions with AVX2.
+    constexpr auto at = [](int i) { return static_cast<int16_t>(i + K >= 0 && i + K < kCount ? i + K : kCount); };
+    constexpr V index{at(0), at(1), at(2),  at(3),  at(4),  at(5),  at(6),  at(7),
+                      at(8), at(9), at(10), at(11), at(12), at(13), at(14), at(15)};
+    return __builtin_shuffle(a, splat(fill), index);
   }
   static int argLeast(V a, int16_t* value) {
 #if defined(SATLOC_KERNELS_AVX2)
