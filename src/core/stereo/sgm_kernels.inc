@@ -125,9 +125,10 @@ inline void horizontalRowsT(const RowView& a, const RowView& b, bool two, int16_
 /// x - dx in the row before, `above`; none for the first row of a pass: the virtual first
 /// pixel `start`). Path k keeps each row's costs in a compact buffer (cells[k][0] the
 /// previous row's, cells[k][1] this row's) of the pixels' intervals padded by two absent
-/// entries: a pixel whose interval and its previous pixel's are 16 wide and at most 1 px
-/// apart reads the previous cell in place (the common case); any other copies it into the
-/// absolute scratch `tmp[k]` (range + 2 entries, absent, and absent again after). The
+/// entries: a pixel whose interval, widened by 1 px on each side, lies inside its previous
+/// pixel's widened by 2 reads the previous cell in place (the common case: the entries it
+/// reads beyond that cell are its absent padding); any other copies it into the absolute
+/// scratch `tmp[k]` (range + 2 entries, absent, and absent again after). The
 /// paths' sum (kWrite, the first pass), or it plus the row's sums, is stored to row.out. The path count
 /// and the pass are template arguments, and the row's arrays local pointers, so that the
 /// per-pixel bookkeeping stays in registers (it is most of the work for 16-wide intervals).
@@ -183,7 +184,7 @@ void verticalRowT(const RowView& row, const RowView* above, const int* dx, int16
         const int lq = above_lo[q], wq = above_width[q], delta = lo - lq;
         const int16_t* cell = prev_cells[k] + (above_start[q] - above0 + 4 * q + 2);
         m = prev_least[k][q];
-        if (w == lanes::kCount && wq == lanes::kCount && delta >= -1 && delta <= 1) {
+        if (delta >= -1 && delta + w <= wq + 1) {
           prev[k] = cell + delta;
         } else {
           std::memcpy(tmp[k] + 1 + lq, cell, sizeof(int16_t) * static_cast<size_t>(wq));
