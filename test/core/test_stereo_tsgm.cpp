@@ -379,13 +379,12 @@ TEST(SgmKernels, EveryCopyMatchesTheScalarReference) {
                    base + 2 * (57 * 68 + 4) + 2 * 57};
       state[p] = &states[p];
     }
-    const int dx[3] = {0, 1, -1};
-    k.vertical_row(a, nullptr, 3, dx, 5, 70, state, start.data(), false);
+    k.vertical_row(a, nullptr, 3, 5, 70, state, start.data(), false);
     for (auto& st : states) {
       std::swap(st.cells[0], st.cells[1]);
       std::swap(st.least[0], st.least[1]);
     }
-    k.vertical_row(b, &a, 3, dx, 5, 70, state, start.data(), false);
+    k.vertical_row(b, &a, 3, 5, 70, state, start.data(), false);
     o.index.resize(57);
     o.best.resize(57);
     o.around.resize(2 * 57);

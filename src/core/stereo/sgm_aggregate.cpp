@@ -42,20 +42,21 @@ void Aggregation::run(const std::vector<uint8_t>& costs, const SearchIntervals& 
   scratch_.resize(8 * stride);
   start_.assign(stride, 0);  // the virtual first pixel: 0 inside, absent at the ends
   start_.front() = start_.back() = kAbsent;
-  // The dx of each vertical path (its previous pixel at x - dx in the row before).
-  // 4: vertical and horizontal; 8: and the diagonals. (Only the paths from above and the
+  // The vertical paths of each pass (sgm_kernels.h, kVerticalShift): 4 paths, the vertical
+  // one (and the horizontal ones); 8, and the diagonals. (Only the paths from above and the
   // horizontal ones, 5 in one pass, were clearly worse than 8 on Middlebury Aloe.)
-  const std::vector<int> dx = penalties.paths == 4 ? std::vector<int>{0} : std::vector<int>{0, 1, -1};
+  const int paths = penalties.paths == 4 ? 1 : 3;
   if (wanted.empty()) wanted = cv::Range(0, intervals.rows);
   CV_Assert(wanted.start >= 0 && wanted.end <= intervals.rows);
-  pass(costs, intervals, dx, true, wanted, {});
-  pass(costs, intervals, dx, false, wanted, row_done);
+  pass(costs, intervals, paths, true, wanted, {});
+  pass(costs, intervals, paths, false, wanted, row_done);
 }
 
-void Aggregation::pass(const std::vector<uint8_t>& costs, const SearchIntervals& s, const std::vector<int>& dx,
+void Aggregation::pass(const std::vector<uint8_t>& costs, const SearchIntervals& s, int vertical_paths,
                        bool down, cv::Range wanted, const std::function<void(int, const int16_t*)>& row_done) {
   const size_t cols = static_cast<size_t>(s.cols), stride = static_cast<size_t>(s.range) + 2;
-  const size_t cell_row = cols * (static_cast<size_t>(s.range) + 4) + 4, paths = dx.size();
+  const size_t cell_row = cols * (static_cast<size_t>(s.range) + 4) + 4;
+  const size_t paths = static_cast<size_t>(vertical_paths);
   // Per path: two rows of compact cells, two rows of minima, one absolute scratch.
   cells_.resize(paths * (2 * cell_row + 2 * cols + stride));
   VerticalState states[3];
@@ -85,7 +86,7 @@ void Aggregation::pass(const std::vector<uint8_t>& costs, const SearchIntervals&
     const int y = down ? i : s.rows - 1 - i;
     const bool is_wanted = y >= wanted.start && y < wanted.end;
     const RowView row = view(y);
-    kernels_->vertical_row(row, i > 0 ? &previous : nullptr, static_cast<int>(paths), dx.data(), p1_, p2_, state,
+    kernels_->vertical_row(row, i > 0 ? &previous : nullptr, vertical_paths, p1_, p2_, state,
                            start_.data(), down || y >= wanted.end);
     for (size_t k = 0; k < paths; ++k) {
       std::swap(states[k].cells[0], states[k].cells[1]);

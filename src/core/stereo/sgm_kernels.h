@@ -18,6 +18,10 @@
 
 namespace satloc::stereo::detail {
 
+/// The vertical paths of one pass: path k's previous pixel of x is x - kVerticalShift[k] in
+/// the row before; 1 path (the vertical) with 4 paths in all, 3 (and the diagonals) with 8.
+constexpr int kVerticalShift[3] = {0, 1, -1};
+
 /// An entry outside a pixel's interval: above any path cost (L <= 24 + P2 < kAbsent for
 /// P2 <= 4000), and kAbsent + P1 still fits int16.
 constexpr int16_t kAbsent = 0x3FFF;
@@ -53,12 +57,12 @@ struct SgmKernels {
   /// `scratch` holds 4 (range + 2) + 4 range entries.
   void (*horizontal_rows)(const RowView& a, const RowView& b, bool two, int16_t p1, int16_t p2, int16_t* scratch,
                           int range);
-  /// One row of the vertical and diagonal paths dx[0 .. paths) (at most 3; the previous
-  /// pixel of x at x - dx in the row `above`, or the virtual first pixel `start`, 0 inside
+  /// One row of the vertical and diagonal paths kVerticalShift[0 .. paths) (paths 1 or 3; the
+  /// previous pixel of x at x - shift in the row `above`, or the virtual first pixel `start`, 0 inside
   /// and kAbsent at both ends, where there is none): reads state[k]'s previous row, writes
   /// its current one. Their sum, plus the row's sums unless `write` (the first pass), is
   /// stored to row.out.
-  void (*vertical_row)(const RowView& row, const RowView* above, int paths, const int* dx, int16_t p1, int16_t p2,
+  void (*vertical_row)(const RowView& row, const RowView* above, int paths, int16_t p1, int16_t p2,
                        VerticalState* const* state, const int16_t* start, bool write);
   /// The winners of one row's sums (widths multiples of 16; pixel x's at
   /// row_sums[start[x] - start[0]]): index[x] the winner's position in x's interval, or -1 (not
@@ -85,7 +89,7 @@ std::vector<const SgmKernels*> sgmKernelCopies();
 #define SATLOC_SGM_KERNELS_DECLARE(ns)                                                                     \
   namespace ns {                                                                                          \
   void horizontalRows(const RowView&, const RowView&, bool, int16_t, int16_t, int16_t*, int);             \
-  void verticalRow(const RowView&, const RowView*, int, const int*, int16_t, int16_t, VerticalState* const*,  \
+  void verticalRow(const RowView&, const RowView*, int, int16_t, int16_t, VerticalState* const*,              \
                    const int16_t*, bool);                                                                   \
   void winnersRow(const int16_t*, const int16_t*, const int16_t*, const int64_t*, int, int, int, int16_t*,  \
                   int16_t*, int16_t*);                                                                    \

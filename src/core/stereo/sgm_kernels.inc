@@ -121,8 +121,8 @@ inline void horizontalRowsT(const RowView& a, const RowView& b, bool two, int16_
 }
 
 
-/// One row of the vertical and diagonal paths dx[0 .. kPaths) (the previous pixel of x at
-/// x - dx in the row before, `above`; none for the first row of a pass: the virtual first
+/// One row of the vertical and diagonal paths kVerticalShift[0 .. kPaths) (the previous
+/// pixel of x at x - shift in the row before, `above`; none for the first row of a pass: the virtual first
 /// pixel `start`). Path k keeps each row's costs in a compact buffer (cells[k][0] the
 /// previous row's, cells[k][1] this row's) of the pixels' intervals padded by two absent
 /// entries: a pixel whose interval, widened by 1 px on each side, lies inside its previous
@@ -133,8 +133,8 @@ inline void horizontalRowsT(const RowView& a, const RowView& b, bool two, int16_
 /// and the pass are template arguments, and the row's arrays local pointers, so that the
 /// per-pixel bookkeeping stays in registers (it is most of the work for 16-wide intervals).
 template <int kPaths, bool kWrite>
-void verticalRowT(const RowView& row, const RowView* above, const int* dx, int16_t p1, int16_t p2,
-                  VerticalState* const* state, const int16_t* start) {
+void verticalRowT(const RowView& row, const RowView* above, int16_t p1, int16_t p2, VerticalState* const* state,
+                  const int16_t* start) {
   const uint8_t* __restrict costs = row.costs;
   const int16_t* sums = row.sums;  // may be out itself (the sums written back)
   int16_t* out = row.out;
@@ -161,7 +161,7 @@ void verticalRowT(const RowView& row, const RowView* above, const int* dx, int16
     prev_least[k] = state[k]->least[0];
     least_out[k] = state[k]->least[1];
     tmp[k] = state[k]->tmp;
-    shift[k] = dx[k];
+    shift[k] = kVerticalShift[k];
   }
   const auto penalty = L::splat(p1);
   const auto absent = L::splat(kAbsent);
@@ -252,21 +252,14 @@ void horizontalRows(const RowView& a, const RowView& b, bool two, int16_t p1, in
   horizontalRowsT(a, b, two, p1, p2, scratch, range);
 }
 
-void verticalRow(const RowView& row, const RowView* above, int paths, const int* dx, int16_t p1, int16_t p2,
+void verticalRow(const RowView& row, const RowView* above, int paths, int16_t p1, int16_t p2,
                  VerticalState* const* state, const int16_t* start, bool write) {
-  // The two path sets of Aggregation: the vertical path alone (4 paths), or with the
-  // diagonals (8).
-  if (paths == 1) {
-    if (write) verticalRowT<1, true>(row, above, dx, p1, p2, state, start);
-    else verticalRowT<1, false>(row, above, dx, p1, p2, state, start);
-  } else if (paths == 3) {
-    if (write) verticalRowT<3, true>(row, above, dx, p1, p2, state, start);
-    else verticalRowT<3, false>(row, above, dx, p1, p2, state, start);
+  if (paths == 3) {
+    if (write) verticalRowT<3, true>(row, above, p1, p2, state, start);
+    else verticalRowT<3, false>(row, above, p1, p2, state, start);
   } else {
-    for (int k = 0; k < paths; ++k) {  // any other count: one path at a time, summed
-      if (write && k == 0) verticalRowT<1, true>(row, above, dx + k, p1, p2, state + k, start);
-      else verticalRowT<1, false>(row, above, dx + k, p1, p2, state + k, start);
-    }
+    if (write) verticalRowT<1, true>(row, above, p1, p2, state, start);
+    else verticalRowT<1, false>(row, above, p1, p2, state, start);
   }
 }
 

@@ -33,7 +33,7 @@ class Aggregation {
            const std::function<void(int, const int16_t*)>& row_done = {}, cv::Range wanted = cv::Range());
 
  private:
-  void pass(const std::vector<uint8_t>& costs, const SearchIntervals& s, const std::vector<int>& dx, bool down,
+  void pass(const std::vector<uint8_t>& costs, const SearchIntervals& s, int vertical_paths, bool down,
             cv::Range wanted, const std::function<void(int, const int16_t*)>& row_done);
 
   std::vector<int16_t> cells_, scratch_, start_, row_sums_;
