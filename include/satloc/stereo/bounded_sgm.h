@@ -119,7 +119,7 @@ class BoundedSgm {
 
  private:
   cv::Mat matchLevel(const cv::Mat& census_left, const cv::Mat& census_right, const SearchIntervals& intervals,
-                     int rows, int keep, const SgmPenalties& penalties, int pad);
+                     int rows, int keep, int out_rows, const SgmPenalties& penalties, int pad);
 
   StereoParams params_;
   SgmPenalties penalties_;

@@ -33,9 +33,12 @@ constexpr int kBandOverlap = 32;
 /// Speckle filter and conversion of a level's CV_16S disparity to px (kInvalidDisparity).
 cv::Mat toPixels(cv::Mat disp16, int window, double range) {
   if (window > 0) cv::filterSpeckles(disp16, -16, window, range * 16.0);
-  cv::Mat out;
-  disp16.convertTo(out, CV_32F, 1.0 / 16.0);
-  out.setTo(kInvalidDisparity, out < 0.0f);
+  cv::Mat out(disp16.size(), CV_32FC1);
+  for (int y = 0; y < disp16.rows; ++y) {
+    const int16_t* d = disp16.ptr<int16_t>(y);
+    float* o = out.ptr<float>(y);
+    for (int x = 0; x < disp16.cols; ++x) o[x] = d[x] < 0 ? kInvalidDisparity : static_cast<float>(d[x]) / 16.0f;
+  }
   return out;
 }
 
@@ -74,10 +77,12 @@ BoundedSgm::BoundedSgm(const StereoParams& params) : params_(params) {
 }
 
 cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census_right,
-                               const SearchIntervals& intervals, int rows, int keep, const SgmPenalties& penalties,
-                               int pad) {
-  // Rows [0, keep) are wanted; those below, to `rows`, only let the vertical paths settle.
-  cv::Mat disp16(rows, intervals.cols, CV_16SC1, cv::Scalar(-16));
+                               const SearchIntervals& intervals, int rows, int keep, int out_rows,
+                               const SgmPenalties& penalties, int pad) {
+  // Rows [0, keep) are wanted; those below, to `rows`, only let the vertical paths settle;
+  // the disparity has out_rows, invalid from keep on.
+  cv::Mat disp16(out_rows, intervals.cols, CV_16SC1);
+  disp16.rowRange(keep, out_rows).setTo(-16);
   const int bands = keep >= 4 * kBandOverlap * threads_ ? threads_ : 1;
   auto band = [&](int b) {
     const int keep0 = keep * b / bands, keep1 = keep * (b + 1) / bands;
@@ -146,17 +151,15 @@ cv::Mat BoundedSgm::compute(const cv::Mat& left, const cv::Mat& right, int fine_
     else
       intervalsFromCoarser(padLeft(coarser_own, pad / 2), cv::Size(lp.cols, rows), range, params_.search_width,
                            params_.search_margin, &intervals);
-    cv::Mat disp16(l.size(), CV_16SC1, cv::Scalar(-16));
     SgmPenalties penalties = penalties_;
     if (k == 0 && n > 1) penalties.paths = params_.fine_sgm_paths;
     // The census of the matched rows and of the 3 below them that its window reaches.
     const cv::Range census_rows(0, std::min(l.rows, rows + 3));
     const int keep = k == 0 && n > 1 ? std::min(rows, fine_rows) : rows;
-    cv::Mat matched = matchLevel(censusTransform(lp.rowRange(census_rows)), censusTransform(rp.rowRange(census_rows)),
-                                 intervals, rows, keep, penalties, pad)
-                          .colRange(pad, pad + l.cols);
-    if (!params_.fill_left_border) invalidateLeftBand(&matched);
-    matched.rowRange(0, keep).copyTo(disp16.rowRange(0, keep));
+    cv::Mat disp16 = matchLevel(censusTransform(lp.rowRange(census_rows)), censusTransform(rp.rowRange(census_rows)),
+                                intervals, rows, keep, l.rows, penalties, pad)
+                         .colRange(pad, pad + l.cols);
+    if (!params_.fill_left_border) invalidateLeftBand(&disp16);
     cv::Mat disp = toPixels(disp16, params_.speckle_window >> (2 * k), params_.speckle_range);
     if (per_level) (*per_level)[static_cast<size_t>(k)] = disp.clone();
     if (k > 0) coarser_own = disp.clone();  // the finest level guides no other
