@@ -12,6 +12,7 @@
 #include "satloc/stereo/bounded_sgm.h"
 #include "satloc/stereo/mr_sgbm.h"
 #include "../../src/core/stereo/sgm_kernels.h"
+#include "../../src/core/stereo/sgm_stages.h"
 #include "test_stereo_util.h"
 
 using namespace satloc::stereo;
@@ -237,6 +238,34 @@ TEST(AggregateCosts, EqualSgmsDefinitionOnRandomAndDriftingIntervals) {
                             << (scalar ? ", scalar" : ", vector");
       }
     }
+  }
+}
+
+TEST(AggregateCosts, WantedRowsGetTheWholeAggregationsSumsFromARowBuffer) {
+  // The matcher aggregates rows it only needs for the vertical paths to settle, and takes
+  // each wanted row's final sums from a row buffer: they must be the full aggregation's.
+  const SearchIntervals s = driftingIntervals(14, 45, 64, 8);
+  std::vector<uint8_t> costs(static_cast<size_t>(s.total()));
+  cv::RNG rng(5);
+  for (auto& c : costs) c = static_cast<uint8_t>(rng.uniform(0, 25));
+  for (int paths : {4, 8}) {
+    const SgmPenalties pen{4, 40, paths};
+    std::vector<int16_t> full;
+    aggregateCosts(costs, s, pen, &full);
+    std::vector<int16_t> sums(costs.size(), 1234);  // stale values: none may be read
+    std::vector<int> seen;
+    int wrong = 0;
+    satloc::stereo::detail::Aggregation().run(
+        costs, s, pen, false, &sums,
+        [&](int y, const int16_t* row_sums) {
+          seen.push_back(y);
+          const int64_t first = s.start[static_cast<size_t>(y) * s.cols];
+          const int64_t n = s.start[static_cast<size_t>(y + 1) * s.cols] - first;
+          for (int64_t i = 0; i < n; ++i) wrong += row_sums[i] != full[static_cast<size_t>(first + i)];
+        },
+        cv::Range(3, 9));
+    EXPECT_EQ(seen, (std::vector<int>{8, 7, 6, 5, 4, 3})) << "paths " << paths;
+    EXPECT_EQ(wrong, 0) << "paths " << paths;
   }
 }
 

@@ -234,15 +234,15 @@ inline int winner(const int16_t* s, int lo, int w, int range, int uniqueness, in
     }
   }
   *best = least;
-  if ((j == 0 && lo > 0) || (j == w - 1 && lo + w < range)) return -1;
-  if (uniqueness > 0) {
-    // The smallest sum beyond +-1 px of the winner must exceed it by the ratio.
-    auto other = L::splat(INT16_MAX);
-    for (int k = 0; k < w; k += lanes::kCount)
-      other = L::min(other, L::maskRange(L::load(s + k), k, j - 1, j + 1, INT16_MAX));
-    if (L::least(other) * (100 - uniqueness) < least * 100) return -1;
-  }
-  return j;
+  // The smallest sum beyond +-1 px of the winner must exceed it by the ratio. Computed for
+  // every pixel and combined without branches: which pixels fail is data, and mispredicted
+  // branches cost more than the test.
+  auto other = L::splat(INT16_MAX);
+  for (int k = 0; k < w; k += lanes::kCount)
+    other = L::min(other, L::maskRange(L::load(s + k), k, j - 1, j + 1, INT16_MAX));
+  const bool unique = uniqueness <= 0 || L::least(other) * (100 - uniqueness) >= least * 100;
+  const bool on_edge = (j == 0 && lo > 0) | (j == w - 1 && lo + w < range);
+  return unique & !on_edge ? j : -1;
 }
 
 }  // namespace
