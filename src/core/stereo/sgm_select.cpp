@@ -33,8 +33,10 @@ namespace detail {
 
 void Selection::row(const int16_t* row_sums, const SearchIntervals& intervals, int y, int16_t* disp) {
   const size_t cols = static_cast<size_t>(intervals.cols), row = static_cast<size_t>(y) * cols;
-  right_cost_.assign(cols, INT32_MAX);
-  right_disp_.assign(cols, -1);
+  // One slot past the row's right pixels takes what has no right pixel (no branches on the
+  // data: which pixels have a winner is data, and mispredictions cost more than the work).
+  right_cost_.assign(cols + 1, INT32_MAX);
+  right_disp_.assign(cols + 1, -1);
   index_.resize(cols);
   best_.resize(cols);
   around_.resize(2 * cols);
@@ -44,31 +46,32 @@ void Selection::row(const int16_t* row_sums, const SearchIntervals& intervals, i
                        index_.data(), best_.data(), around_.data());
   parabolaOffsets(best_.data(), around_.data(), intervals.cols, offset_.data());
   const int16_t* lo_of = intervals.lo.data() + row;
-  for (int x = 0; x < intervals.cols; ++x) {
-    const int j = index_[static_cast<size_t>(x)], best = best_[static_cast<size_t>(x)], lo = lo_of[x];
-    disp[x] = j < 0 ? kInvalid16 : static_cast<int16_t>(16 * (lo + j) + offset_[static_cast<size_t>(x)]);
-    if (j < 0) continue;
-    // The right image's disparity: the cheapest left winner that lands on each right pixel.
-    const int xr = x - (lo + j);
-    if (xr >= 0 && best < right_cost_[static_cast<size_t>(xr)]) {
-      right_cost_[static_cast<size_t>(xr)] = best;
-      right_disp_[static_cast<size_t>(xr)] = lo + j;
-    }
+  const int n = intervals.cols;
+  for (int x = 0; x < n; ++x) {
+    const int j = index_[static_cast<size_t>(x)], best = best_[static_cast<size_t>(x)], d = lo_of[x] + j;
+    disp[x] = j < 0 ? kInvalid16 : static_cast<int16_t>(16 * d + offset_[static_cast<size_t>(x)]);
+    // The right image's disparity: the cheapest left winner that lands on each right pixel
+    // (the first of equals).
+    const int xr = x - d;
+    const size_t slot = j >= 0 && xr >= 0 ? static_cast<size_t>(xr) : cols;
+    const bool better = best < right_cost_[slot];
+    right_cost_[slot] = better ? best : right_cost_[slot];
+    right_disp_[slot] = better ? d : right_disp_[slot];
   }
+  right_disp_[cols] = -1;
   if (params_.lr_max_diff < 0) return;
   // A left disparity fails when the right disparities at both pixels it may land on (floor
   // and ceiling of x - d) exist and differ from it by more than lr_max_diff; one that lands
   // left of the right image (the left band) cannot be checked and stays.
-  for (int x = 0; x < intervals.cols; ++x) {
-    if (disp[x] < 0) continue;
-    const int down = disp[x] >> 4, up = (disp[x] + 15) >> 4;
+  const int max_diff = params_.lr_max_diff;
+  for (int x = 0; x < n; ++x) {
+    const int v = disp[x], down = v >> 4, up = (v + 15) >> 4;
     auto disagrees = [&](int d) {
       const int xr = x - d;
-      if (xr < 0 || xr >= intervals.cols) return false;  // no right pixel to check against
-      const int r = right_disp_[static_cast<size_t>(xr)];
-      return r >= 0 && std::abs(r - d) > params_.lr_max_diff;
+      const int r = right_disp_[xr >= 0 && xr < n ? static_cast<size_t>(xr) : cols];  // -1: nothing to check
+      return r >= 0 && std::abs(r - d) > max_diff;
     };
-    if (disagrees(down) && disagrees(up)) disp[x] = kInvalid16;
+    disp[x] = v >= 0 && disagrees(down) && disagrees(up) ? kInvalid16 : static_cast<int16_t>(v);
   }
 }
 
