@@ -53,10 +53,11 @@ void Selection::row(const int16_t* row_sums, const SearchIntervals& intervals, i
     // The right image's disparity: the cheapest left winner that lands on each right pixel
     // (the first of equals).
     const int xr = x - d;
-    const size_t slot = j >= 0 && xr >= 0 ? static_cast<size_t>(xr) : cols;
-    const bool better = best < right_cost_[slot];
-    right_cost_[slot] = better ? best : right_cost_[slot];
-    right_disp_[slot] = better ? d : right_disp_[slot];
+    const size_t slot = (j >= 0) & (xr >= 0) ? static_cast<size_t>(xr) : cols;
+    const int cost = right_cost_[slot], owner = right_disp_[slot];
+    const bool better = best < cost;
+    right_cost_[slot] = better ? best : cost;
+    right_disp_[slot] = better ? d : owner;
   }
   right_disp_[cols] = -1;
   if (params_.lr_max_diff < 0) return;
@@ -68,10 +69,10 @@ void Selection::row(const int16_t* row_sums, const SearchIntervals& intervals, i
     const int v = disp[x], down = v >> 4, up = (v + 15) >> 4;
     auto disagrees = [&](int d) {
       const int xr = x - d;
-      const int r = right_disp_[xr >= 0 && xr < n ? static_cast<size_t>(xr) : cols];  // -1: nothing to check
-      return r >= 0 && std::abs(r - d) > max_diff;
+      const int r = right_disp_[(xr >= 0) & (xr < n) ? static_cast<size_t>(xr) : cols];  // -1: nothing to check
+      return (r >= 0) & (std::abs(r - d) > max_diff);
     };
-    disp[x] = v >= 0 && disagrees(down) && disagrees(up) ? kInvalid16 : static_cast<int16_t>(v);
+    disp[x] = (v >= 0) & disagrees(down) & disagrees(up) ? kInvalid16 : static_cast<int16_t>(v);
   }
 }
 
