@@ -65,8 +65,9 @@ cv::Mat censusTransform(const cv::Mat& grey);
 
 /// Cost of every (pixel, disparity) of `intervals`: the Hamming distance (0..24) between the
 /// left census at x and the right one at x - d; `outside_cost` where x - d is before column
-/// `outside_before` (the images' replicated left padding) or before 0: a match that the right
-/// image cannot show costs the same at every disparity, so the path terms decide there.
+/// `outside_before` (0: the right image's first column; more for images padded on the left)
+/// or before 0: a match that the right image cannot show costs the same at every disparity,
+/// so the path terms decide there.
 /// Rows [first_row, first_row + intervals.rows) of the census images. `scalar_reference`:
 /// the plain-loop kernels (the tests' reference; the same costs).
 void matchingCosts(const cv::Mat& census_left, const cv::Mat& census_right, int first_row,
@@ -119,7 +120,7 @@ class BoundedSgm {
 
  private:
   cv::Mat matchLevel(const cv::Mat& census_left, const cv::Mat& census_right, const SearchIntervals& intervals,
-                     int rows, int keep, int out_rows, const SgmPenalties& penalties, int pad);
+                     int rows, int keep, int out_rows, const SgmPenalties& penalties);
 
   StereoParams params_;
   SgmPenalties penalties_;

@@ -42,14 +42,6 @@ cv::Mat toPixels(cv::Mat disp16, int window, double range) {
   return out;
 }
 
-/// `image` with `pad` replicated columns on its left.
-cv::Mat padLeft(const cv::Mat& image, int pad) {
-  if (pad == 0) return image;
-  cv::Mat out;
-  cv::copyMakeBorder(image, out, 0, 0, pad, 0, cv::BORDER_REPLICATE);
-  return out;
-}
-
 /// Marks invalid every disparity (CV_16S, 1/16 px) whose match lies left of the image.
 void invalidateLeftBand(cv::Mat* disp16) {
   for (int y = 0; y < disp16->rows; ++y) {
@@ -78,7 +70,7 @@ BoundedSgm::BoundedSgm(const StereoParams& params) : params_(params) {
 
 cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census_right,
                                const SearchIntervals& intervals, int rows, int keep, int out_rows,
-                               const SgmPenalties& penalties, int pad) {
+                               const SgmPenalties& penalties) {
   // Rows [0, keep) are wanted; those below, to `rows`, only let the vertical paths settle;
   // the disparity has out_rows, invalid from keep on.
   cv::Mat disp16(out_rows, intervals.cols, CV_16SC1);
@@ -92,11 +84,12 @@ cv::Mat BoundedSgm::matchLevel(const cv::Mat& census_left, const cv::Mat& census
     SearchIntervals copy;
     if (bands > 1) copy = intervals.band(in0, in1);
     const SearchIntervals& s = bands > 1 ? copy : intervals;
-    // A match in the padding costs P1 at every disparity: less than a real mismatch, and the
-    // same for all, so that the paths carry the band's disparity in from its neighbours (the
-    // padding's own census costs are structured junk that left many of the band's road
-    // pixels without a unique winner; the figures are in issue 27's note).
-    matchingCosts(census_left, census_right, in0, s, &ws.costs, false, pad, std::min(penalties.p1, 24));
+    // A match left of the right image (the left band's) costs P1 at every disparity: less
+    // than a real mismatch, and the same for all, so that the paths carry the band's
+    // disparity in from its neighbours (the census costs of a replicated border there are
+    // structured junk that left many of the band's road pixels without a unique winner; the
+    // figures are in issue 27's note).
+    matchingCosts(census_left, census_right, in0, s, &ws.costs, false, 0, std::min(penalties.p1, 24));
     // Each kept row's winners as soon as its sums are final.
     detail::Selection selection(selection_, false);
     ws.aggregation.run(
@@ -139,26 +132,25 @@ cv::Mat BoundedSgm::compute(const cv::Mat& left, const cv::Mat& right, int fine_
     const int range = ranges_[static_cast<size_t>(k)];
     // With coarser levels, full resolution matches its own rows (and an overlap below them).
     const int rows = k == 0 && n > 1 ? std::min(l.rows, fine_rows + kBandOverlap) : l.rows;
-    // Both images padded on the left by the range (MR-SGBM's fill_left_border): the left
-    // band, whose matches lie left of the right image, gets a flat cost there (matchLevel)
-    // and its horizontal paths start that far out; the coarser guide is padded to match.
-    // Without it, that band is left invalid.
-    const int pad = params_.fill_left_border ? range : 0;
-    const cv::Mat lp = padLeft(l, pad), rp = padLeft(pyr_right[static_cast<size_t>(k)], pad);
+    const cv::Mat& r = pyr_right[static_cast<size_t>(k)];
+    // The left band, whose matches lie left of the right image, gets a flat cost there
+    // (matchLevel) and keeps what the paths carry in with fill_left_border (MR-SGBM's
+    // option; it pads both images instead, which for this matcher only added columns of
+    // flat costs that searched the whole range: the replicated guide is full of holes), or
+    // is left invalid.
     SearchIntervals& intervals = intervals_[static_cast<size_t>(k)];
     if (coarser.empty())
-      intervals.setFull(rows, lp.cols, range);
+      intervals.setFull(rows, l.cols, range);
     else
-      intervalsFromCoarser(padLeft(coarser_own, pad / 2), cv::Size(lp.cols, rows), range, params_.search_width,
-                           params_.search_margin, &intervals);
+      intervalsFromCoarser(coarser_own, cv::Size(l.cols, rows), range, params_.search_width, params_.search_margin,
+                           &intervals);
     SgmPenalties penalties = penalties_;
     if (k == 0 && n > 1) penalties.paths = params_.fine_sgm_paths;
     // The census of the matched rows and of the 3 below them that its window reaches.
     const cv::Range census_rows(0, std::min(l.rows, rows + 3));
     const int keep = k == 0 && n > 1 ? std::min(rows, fine_rows) : rows;
-    cv::Mat disp16 = matchLevel(censusTransform(lp.rowRange(census_rows)), censusTransform(rp.rowRange(census_rows)),
-                                intervals, rows, keep, l.rows, penalties, pad)
-                         .colRange(pad, pad + l.cols);
+    cv::Mat disp16 = matchLevel(censusTransform(l.rowRange(census_rows)), censusTransform(r.rowRange(census_rows)),
+                                intervals, rows, keep, l.rows, penalties);
     if (!params_.fill_left_border) invalidateLeftBand(&disp16);
     cv::Mat disp = toPixels(disp16, params_.speckle_window >> (2 * k), params_.speckle_range);
     if (per_level) (*per_level)[static_cast<size_t>(k)] = disp.clone();
