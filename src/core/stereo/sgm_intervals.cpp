@@ -99,7 +99,18 @@ void intervalsFromCoarser(const cv::Mat& coarse, cv::Size fine_size, int range, 
     }
     int16_t* lo = s.lo.data() + static_cast<size_t>(y) * s.cols;
     int16_t* width = s.width.data() + static_cast<size_t>(y) * s.cols;
-    for (int x = 0; x < s.cols; ++x) {
+    if (y > 0 && cy == std::min((y - 1) / 2, coarse.rows - 1)) {  // the row above's intervals
+      std::copy(lo - s.cols, lo, lo);
+      std::copy(width - s.cols, width, width);
+      continue;
+    }
+    // Each coarse pixel's twice (the last one's for the columns beyond).
+    const int pairs = std::min(coarse.cols, s.cols / 2);
+    for (int cx = 0; cx < pairs; ++cx) {
+      lo[2 * cx] = lo[2 * cx + 1] = row_lo[static_cast<size_t>(cx)];
+      width[2 * cx] = width[2 * cx + 1] = row_width[static_cast<size_t>(cx)];
+    }
+    for (int x = 2 * pairs; x < s.cols; ++x) {
       const int cx = std::min(x / 2, coarse.cols - 1);
       lo[x] = row_lo[static_cast<size_t>(cx)];
       width[x] = row_width[static_cast<size_t>(cx)];
