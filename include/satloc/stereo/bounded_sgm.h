@@ -23,6 +23,7 @@
 #include <opencv2/core.hpp>
 
 #include "satloc/stereo/mr_sgbm.h"
+#include "satloc/stereo/speckles.h"
 
 namespace satloc::stereo {
 
@@ -127,6 +128,7 @@ class BoundedSgm {
   SelectionParams selection_;
   std::vector<int> ranges_;
   std::vector<SearchIntervals> intervals_;  // one per level, kept from one pair to the next
+  SpeckleWorkspace speckles_;
   int threads_ = 1;
   std::vector<std::shared_ptr<struct BandWorkspace>> workspaces_;  // one per band (thread)
 };

@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "sgm_stages.h"
@@ -30,9 +29,10 @@ constexpr int kAutoP1 = 4, kAutoP2 = 40;
 // have settled at its edges.
 constexpr int kBandOverlap = 32;
 
-/// Speckle filter and conversion of a level's CV_16S disparity to px (kInvalidDisparity).
-cv::Mat toPixels(cv::Mat disp16, int window, double range) {
-  if (window > 0) cv::filterSpeckles(disp16, -16, window, range * 16.0);
+/// Speckle filter (cv::filterSpeckles' result) and conversion of a level's CV_16S disparity
+/// to px (kInvalidDisparity).
+cv::Mat toPixels(cv::Mat disp16, int window, double range, SpeckleWorkspace* speckles) {
+  removeSpeckles(disp16, -16, window, cvRound(range * 16.0), speckles);
   cv::Mat out(disp16.size(), CV_32FC1);
   for (int y = 0; y < disp16.rows; ++y) {
     const int16_t* d = disp16.ptr<int16_t>(y);
@@ -152,7 +152,7 @@ cv::Mat BoundedSgm::compute(const cv::Mat& left, const cv::Mat& right, int fine_
     cv::Mat disp16 = matchLevel(censusTransform(l.rowRange(census_rows)), censusTransform(r.rowRange(census_rows)),
                                 intervals, rows, keep, l.rows, penalties);
     if (!params_.fill_left_border) invalidateLeftBand(&disp16);
-    cv::Mat disp = toPixels(disp16, params_.speckle_window >> (2 * k), params_.speckle_range);
+    cv::Mat disp = toPixels(disp16, params_.speckle_window >> (2 * k), params_.speckle_range, &speckles_);
     if (per_level) (*per_level)[static_cast<size_t>(k)] = disp.clone();
     if (k > 0) coarser_own = disp.clone();  // the finest level guides no other
     if (!coarser.empty()) fillHolesFromCoarser(disp, coarser, params_.fill_max_excess);
