@@ -12,6 +12,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 
+#include "satloc/stereo/speckles.h"
+
 namespace satloc::stereo {
 
 /// Marks a pixel without a disparity in every disparity image of this module. The minimum
@@ -169,6 +171,7 @@ class MrSgbm {
   std::vector<int> level_disparities_;
   int max_disparity_ = 0;
   std::shared_ptr<class BoundedSgm> bounded_;  // mode kBounded
+  SpeckleWorkspace speckles_;
 };
 
 /// Fills the invalid pixels of `fine` (CV_32FC1) with 2 x the nearest-neighbour upsampled

@@ -228,7 +228,7 @@ cv::Mat MrSgbm::compute(const cv::Mat& left, const cv::Mat& right, std::vector<c
     // A blob of A pixels at full resolution covers A / 4^k pixels at level k.
     const int window = params_.speckle_window >> (2 * k);
     // CV_16S disparities carry 4 fractional bits: the invalid value is -16, steps scale by 16.
-    if (window > 0) cv::filterSpeckles(disp16[k], -16, window, params_.speckle_range * 16.0);
+    removeSpeckles(disp16[k], -16, window, cvRound(params_.speckle_range * 16.0), &speckles_);
     disp16[k].convertTo(disp[k], CV_32F, 1.0 / 16.0);
     disp[k].setTo(kInvalidDisparity, disp[k] < 0.0f);
   }
