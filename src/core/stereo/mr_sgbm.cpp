@@ -274,8 +274,10 @@ void fillHolesFromCoarser(cv::Mat& fine, const cv::Mat& coarse, double max_exces
       }
       if (!(c[u] >= 0.0f)) continue;
       const float candidate = 2.0f * c[u];
-      // fmin ignores a missing (NaN) side; with no valid neighbour at all the hole is filled.
-      const float background = std::fmin(left_valid[u], last);
+      // A missing (NaN) side is ignored, as std::fmin does (inline: fmin is a library call
+      // with the baseline ISA); with no valid neighbour at all the hole is filled.
+      const float l = left_valid[u];
+      const float background = std::isnan(l) ? last : std::isnan(last) ? l : std::min(l, last);
       if (max_excess >= 0.0 && candidate > background + max_excess) continue;
       f[u] = candidate;
     }
