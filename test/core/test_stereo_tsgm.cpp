@@ -60,6 +60,14 @@ SearchIntervals driftingIntervals(int rows, int cols, int range, uint64_t seed) 
   return s;
 }
 
+// A cost of 0 to 24 census bits for every entry of the intervals.
+std::vector<uint8_t> randomCosts(const SearchIntervals& s, uint64_t seed) {
+  std::vector<uint8_t> costs(static_cast<size_t>(s.total()));
+  cv::RNG rng(seed);
+  for (auto& c : costs) c = static_cast<uint8_t>(rng.uniform(0, 25));
+  return costs;
+}
+
 // SGM's sums by the definition, path by path over absolute disparities, an entry outside a
 // pixel's interval infinite; each path starts from a virtual pixel of zero costs.
 std::vector<int> definitionSums(const std::vector<uint8_t>& costs, const SearchIntervals& s, const SgmPenalties& pen) {
@@ -203,9 +211,7 @@ TEST(AggregateCosts, TwoPixelsFollowTheRecurrenceAndTreatOutsideAsAbsent) {
 
 TEST(AggregateCosts, VectorKernelsMatchTheScalarReferenceBitForBit) {
   const SearchIntervals s = randomIntervals(23, 41, 64, 5);
-  std::vector<uint8_t> costs(static_cast<size_t>(s.total()));
-  cv::RNG rng(9);
-  for (auto& c : costs) c = static_cast<uint8_t>(rng.uniform(0, 25));
+  const std::vector<uint8_t> costs = randomCosts(s, 9);
   for (int paths : {4, 8}) {
     std::vector<int16_t> fast, reference;
     aggregateCosts(costs, s, {7, 90, paths}, &fast);
@@ -222,9 +228,7 @@ TEST(AggregateCosts, EqualSgmsDefinitionOnRandomAndDriftingIntervals) {
   // a register while its intervals drift by a pixel) against the recurrence written out.
   for (int kind = 0; kind < 2; ++kind) {
     const SearchIntervals s = kind == 0 ? randomIntervals(9, 37, 64, 3) : driftingIntervals(9, 61, 48, 4);
-    std::vector<uint8_t> costs(static_cast<size_t>(s.total()));
-    cv::RNG rng(11);
-    for (auto& c : costs) c = static_cast<uint8_t>(rng.uniform(0, 25));
+    const std::vector<uint8_t> costs = randomCosts(s, 11);
     for (int paths : {4, 8}) {
       const SgmPenalties pen{5, 60, paths};
       const std::vector<int> expected = definitionSums(costs, s, pen);
@@ -245,9 +249,7 @@ TEST(AggregateCosts, WantedRowsGetTheWholeAggregationsSumsFromARowBuffer) {
   // The matcher aggregates rows it only needs for the vertical paths to settle, and takes
   // each wanted row's final sums from a row buffer: they must be the full aggregation's.
   const SearchIntervals s = driftingIntervals(14, 45, 64, 8);
-  std::vector<uint8_t> costs(static_cast<size_t>(s.total()));
-  cv::RNG rng(5);
-  for (auto& c : costs) c = static_cast<uint8_t>(rng.uniform(0, 25));
+  const std::vector<uint8_t> costs = randomCosts(s, 5);
   for (int paths : {4, 8}) {
     const SgmPenalties pen{4, 40, paths};
     std::vector<int16_t> full;
