@@ -161,7 +161,7 @@ class MrSgbm {
   };
   std::vector<Task> planTasks(const std::vector<cv::Mat>& pyr_left, int fine_rows) const;
   /// The full image's disparity from the region of interest's (rows), clipped to maxDisparity().
-  cv::Mat inImage(cv::Mat roi_disparity, cv::Size size, cv::Range rows) const;
+  cv::Mat inImage(const cv::Mat& roi_disparity, cv::Size size, cv::Range rows) const;
   void matchTask(const Task& task, const std::vector<cv::Mat>& pyr_left,
                  const std::vector<cv::Mat>& pyr_right, std::vector<cv::Mat>& disp16);
 

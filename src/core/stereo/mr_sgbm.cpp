@@ -240,11 +240,19 @@ cv::Mat MrSgbm::compute(const cv::Mat& left, const cv::Mat& right, std::vector<c
   return inImage(disp[0], grey_left.size(), rows);
 }
 
-cv::Mat MrSgbm::inImage(cv::Mat roi_disparity, cv::Size size, cv::Range rows) const {
+cv::Mat MrSgbm::inImage(const cv::Mat& roi_disparity, cv::Size size, cv::Range rows) const {
+  CV_Assert(roi_disparity.type() == CV_32FC1 && roi_disparity.cols == size.width &&
+            roi_disparity.rows == rows.size());
+  cv::Mat out(size, CV_32FC1);
+  out.rowRange(0, rows.start).setTo(kInvalidDisparity);
+  out.rowRange(rows.end, size.height).setTo(kInvalidDisparity);
   // A coarse level searches a range that, scaled up, may exceed the full-resolution one.
-  roi_disparity.setTo(kInvalidDisparity, roi_disparity > static_cast<float>(maxDisparity()));
-  cv::Mat out(size, CV_32FC1, cv::Scalar(kInvalidDisparity));
-  roi_disparity.copyTo(out.rowRange(rows));
+  const auto max_disparity = static_cast<float>(maxDisparity());
+  for (int y = 0; y < roi_disparity.rows; ++y) {
+    const float* in = roi_disparity.ptr<float>(y);
+    float* o = out.ptr<float>(rows.start + y);
+    for (int x = 0; x < size.width; ++x) o[x] = in[x] > max_disparity ? kInvalidDisparity : in[x];
+  }
   return out;
 }
 
