@@ -39,8 +39,9 @@ lr_max_diff: 1
 speckle_window: 100
 # Largest disparity step (px) between neighbours inside one blob.
 speckle_range: 2.0
-# Pad the images on the left by the search range, so that the left band of the image, which
-# SGBM never matches, gets disparities too (true/false).
+# Give disparities to the left band of the image, whose matches lie left of the right image
+# (true/false): SGBM never matches it, so its modes pad both images on the left by the search
+# range; tsgm costs those matches a flat P1 and lets the paths carry the band's disparity in.
 fill_left_border: true
 # Hole filling: a coarse level's disparity fills a hole only if it is at most this much (px,
 # of the finer level) above the smaller of the nearest valid disparities left and right of it

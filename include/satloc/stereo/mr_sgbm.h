@@ -66,8 +66,9 @@ struct StereoParams {
   /// by 1/4 per level) are removed; 0 disables it.
   int speckle_window = 100;
   double speckle_range = 2.0;  ///< max disparity step (px) inside one speckle blob
-  /// Pads the images on the left by the disparity range before matching, so that the
-  /// left band of width num_disparities, which SGBM never matches, gets disparities too.
+  /// Gives disparities to the left band of width num_disparities, whose matches lie left of
+  /// the right image: the SGBM modes pad both images on the left by the disparity range
+  /// (SGBM never matches the band), tsgm costs those matches a flat P1 (BoundedSgm).
   bool fill_left_border = true;
   /// Hole filling: a coarse disparity fills a hole only if it is at most this much (px of the
   /// finer level) above the smaller of the nearest valid disparities left and right of it in
