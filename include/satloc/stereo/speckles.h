@@ -3,9 +3,9 @@
 /// The speckle filter of a disparity image: OpenCV's cv::filterSpeckles (the same regions and
 /// the same result), by union-find over runs instead of a flood fill from every pixel. A
 /// region is a 4-connected set of valid pixels whose neighbours differ by at most max_diff;
-/// regions of at most max_size pixels are set invalid. Written here because the flood fill
-/// was about a twelfth of the coarse-to-fine SGM's CPU time at full resolution (issue 27's
-/// note); the test checks it against cv::filterSpeckles.
+/// regions of at most max_size pixels are set invalid. Written here for speed: OpenCV's
+/// flood fill, one pixel at a time, was a large share of the coarse-to-fine SGM's CPU (the
+/// figures are in issue 27's notes); the test checks the result against cv::filterSpeckles.
 
 #include <cstdint>
 #include <vector>
