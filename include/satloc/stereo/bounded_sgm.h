@@ -111,9 +111,9 @@ class BoundedSgm {
   /// Throws StereoError on bad parameters.
   explicit BoundedSgm(const StereoParams& params);
 
-  /// Disparity of a grey pair of equal sizes (one compute() at a time per instance) (rows of the region of interest), in full
+  /// Disparity of a grey pair of equal sizes (the rows of the region of interest), in full
   /// resolution pixels, CV_32FC1, kInvalidDisparity where none; with `per_level`, each
-  /// level's own disparity before hole filling, too.
+  /// level's own disparity before hole filling, too. One compute() at a time per instance.
   cv::Mat compute(const cv::Mat& left, const cv::Mat& right, int fine_rows, std::vector<cv::Mat>* per_level);
 
   /// The disparity range of each level (px of that level), finest first.

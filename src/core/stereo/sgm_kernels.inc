@@ -120,18 +120,18 @@ inline void horizontalRowsT(const RowView& a, const RowView& b, bool two, int16_
   }
 }
 
-
 /// One row of the vertical and diagonal paths kVerticalShift[0 .. kPaths) (the previous
-/// pixel of x at x - shift in the row before, `above`; none for the first row of a pass: the virtual first
-/// pixel `start`). Path k keeps each row's costs in a compact buffer (cells[k][0] the
-/// previous row's, cells[k][1] this row's) of the pixels' intervals padded by two absent
-/// entries: a pixel whose interval, widened by 1 px on each side, lies inside its previous
-/// pixel's widened by 2 reads the previous cell in place (the common case: the entries it
-/// reads beyond that cell are its absent padding); any other copies it into the absolute
-/// scratch `tmp[k]` (range + 2 entries, absent, and absent again after). The
-/// paths' sum (kWrite, the first pass), or it plus the row's sums, is stored to row.out. The path count
-/// and the pass are template arguments, and the row's arrays local pointers, so that the
-/// per-pixel bookkeeping stays in registers (it is most of the work for 16-wide intervals).
+/// pixel of x at x - shift in the row before, `above`; none for the first row of a pass:
+/// the virtual first pixel `start`). Path k keeps each row's costs in a compact buffer
+/// (cells[k][0] the previous row's, cells[k][1] this row's) of the pixels' intervals padded
+/// by two absent entries: a pixel whose interval, widened by 1 px on each side, lies inside
+/// its previous pixel's widened by 2 reads the previous cell in place (the common case: the
+/// entries it reads beyond that cell are its absent padding); any other copies it into the
+/// absolute scratch `tmp[k]` (range + 2 entries, absent, and absent again after). The
+/// paths' sum (kWrite, the first pass), or it plus the row's sums, is stored to row.out.
+/// The path count and the pass are template arguments, and the row's arrays local
+/// pointers, so that the per-pixel bookkeeping stays in registers (it is most of the work
+/// for 16-wide intervals).
 template <int kPaths, bool kWrite>
 void verticalRowT(const RowView& row, const RowView* above, int16_t p1, int16_t p2, VerticalState* const* state,
                   const int16_t* start) {
@@ -154,14 +154,12 @@ void verticalRowT(const RowView& row, const RowView* above, int16_t p1, int16_t 
   const int16_t* prev_least[kPaths];
   int16_t* least_out[kPaths];
   int16_t* tmp[kPaths];
-  int shift[kPaths];
   for (int k = 0; k < kPaths; ++k) {
     prev_cells[k] = state[k]->cells[0];
     cells[k] = state[k]->cells[1];
     prev_least[k] = state[k]->least[0];
     least_out[k] = state[k]->least[1];
     tmp[k] = state[k]->tmp;
-    shift[k] = kVerticalShift[k];
   }
   const auto penalty = L::splat(p1);
   const auto absent = L::splat(kAbsent);
@@ -174,7 +172,7 @@ void verticalRowT(const RowView& row, const RowView* above, int16_t p1, int16_t 
     int copied_width[kPaths];
     L::V jump[kPaths], base[kPaths], least[kPaths];
     for (int k = 0; k < kPaths; ++k) {
-      const int q = x - shift[k];
+      const int q = x - kVerticalShift[k];
       copied[k] = -1;
       copied_width[k] = 0;
       int16_t m = 0;
@@ -292,8 +290,9 @@ inline void hamming16(uint32_t c, const uint32_t* rev, uint8_t* out) {
   const __m256i centre = _mm256_set1_epi32(static_cast<int>(c));
   auto count = [&](const uint32_t* p) {
     const __m256i x = _mm256_xor_si256(centre, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)));
-    const __m256i bytes = _mm256_add_epi8(_mm256_shuffle_epi8(table, _mm256_and_si256(x, nibble)),
-                                          _mm256_shuffle_epi8(table, _mm256_and_si256(_mm256_srli_epi16(x, 4), nibble)));
+    const __m256i low = _mm256_shuffle_epi8(table, _mm256_and_si256(x, nibble));
+    const __m256i high = _mm256_shuffle_epi8(table, _mm256_and_si256(_mm256_srli_epi16(x, 4), nibble));
+    const __m256i bytes = _mm256_add_epi8(low, high);
     return _mm256_madd_epi16(_mm256_maddubs_epi16(bytes, ones8), ones16);  // per 32-bit lane
   };
   // Packing interleaves the 128-bit halves; the permutes put the lanes back in order.

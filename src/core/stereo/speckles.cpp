@@ -67,11 +67,12 @@ void removeSpeckles(cv::Mat& disp16, int16_t invalid, int max_size, int max_diff
     int32_t* ids = ws->run_of[y & 1].data();
     const int16_t* d = disp16.ptr<int16_t>(y);
     labelRuns(d, cols, y, invalid, max_diff, ids, ws);
-    if (y > 0) joinRows(d, disp16.ptr<int16_t>(y - 1), ids, ws->run_of[(y - 1) & 1].data(), cols, max_diff, &ws->parent);
+    if (y > 0) {
+      joinRows(d, disp16.ptr<int16_t>(y - 1), ids, ws->run_of[(y - 1) & 1].data(), cols, max_diff, &ws->parent);
+    }
   }
-  // A root has the smallest run id of its region, so each run's root comes before it: one
-  // pass sums the regions' pixels at their roots (the runs' own counts are kept by roots
-  // only once their region is summed; later runs only add to their root).
+  // A root has the smallest run id of its region, and only non-roots are added to roots:
+  // one pass in id order leaves each region's pixel count at its root.
   const auto runs = static_cast<int32_t>(ws->parent.size());
   for (int32_t r = 0; r < runs; ++r) {
     const int32_t root = findRoot(ws->parent, r);
