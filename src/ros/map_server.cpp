@@ -68,32 +68,40 @@ void MapServer::readLayerParameters() {
   if (p.distance_max_m <= 0.0) throw std::runtime_error("parameter ~distance_max_m must be > 0 (metres)");
 }
 
-void MapServer::publishLayer(const std::string& name, const cv::Mat& layer, const maps::ServedMap& map,
+void MapServer::publishLayer(const std::string& name, cv::Mat layer, const geo::GridGeometry& grid,
                              const std_msgs::Header& header) {
-  layer_pubs_.at(name).publish(toGridMsg(layer, map.grid, map.grid.resolution, header));
-  if (params_.preview_max_side <= 0) return;
   int factor = 1;
-  const cv::Mat small = maps::previewLayer(layer, params_.preview_max_side, &factor);
+  const cv::Mat small = params_.preview_max_side > 0 ? maps::previewLayer(layer, params_.preview_max_side, &factor)
+                                                     : cv::Mat();
+  const nav_msgs::OccupancyGridConstPtr msg = toGridMsg(layer, grid, grid.resolution, header);
+  layer.release();  // the message holds the cells now
+  layer_pubs_.at(name).publish(msg);
   if (factor <= 1) return;
   auto pub = layer_pubs_.find("preview/" + name);
   if (pub == layer_pubs_.end()) {
     pub = layer_pubs_.emplace("preview/" + name,
                               nh_.advertise<nav_msgs::OccupancyGrid>("map/preview/" + name, 1, true)).first;
   }
-  pub->second.publish(toGridMsg(small, map.grid, map.grid.resolution * factor, header));
+  pub->second.publish(toGridMsg(small, grid, grid.resolution * factor, header));
 }
 
-void MapServer::publish(const maps::ServedMap& map, bool from_cache) {
+void MapServer::publish(maps::ServedMap map, bool from_cache) {
   for (const auto& warning : map.warnings) ROS_WARN("map_server: %s", warning.c_str());
   std_msgs::Header header;
   header.frame_id = params_.frame_id;
   header.stamp = ros::Time::now();
-  for (const auto& [name, layer] : map.layers) publishLayer(name, layer, map, header);
-  image_pub_.publish(cv_bridge::CvImage(header, "bgr8", map.satellite_image).toImageMsg());
+  const bool has_road = map.layers.count("road") > 0;
+  // The largest image first, while nothing else is serialized yet; a CvImage is serialized
+  // straight from its cv::Mat (no sensor_msgs/Image copy).
+  image_pub_.publish(cv_bridge::CvImage(header, "bgr8", map.satellite_image));
+  map.satellite_image.release();
+  for (auto it = map.layers.begin(); it != map.layers.end(); it = map.layers.erase(it)) {
+    publishLayer(it->first, std::move(it->second), map.grid, header);
+  }
   ROS_INFO("map_server: %s: %dx%d px at %.3f m/px, origin [%.2f, %.2f], geo_origin %.7f %.7f%s%s",
            params_.map.c_str(), map.grid.width, map.grid.height, map.grid.resolution,
            map.grid.origin.x(), map.grid.origin.y(), map.geo_origin.lat, map.geo_origin.lon,
-           map.layers.count("road") ? "" : " (no road map)", from_cache ? " (layers from the cache)" : "");
+           has_road ? "" : " (no road map)", from_cache ? " (layers from the cache)" : "");
 }
 
 bool MapServer::reload(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& response) {

@@ -118,3 +118,20 @@ TEST(Preview, ShrinksByWholeBlocksKeepingTheOrigin) {
   EXPECT_EQ(previewLayer(layer, 200, &factor).rows, 70);
   EXPECT_EQ(factor, 1);
 }
+
+TEST(Preview, AveragesEachBlockAndMarksMostlyUnknownBlocksUnknown) {
+  cv::Mat layer(8, 8, CV_8SC1, cv::Scalar(10));
+  layer.at<int8_t>(0, 0) = -1;                       // block (0,0): (15 * 10 - 1) / 16 = 9.31
+  layer(cv::Rect(4, 0, 4, 4)).setTo(-1);             // block (0,1): 12 unknown, 4 cells of 2
+  layer(cv::Rect(4, 0, 4, 1)).setTo(2);              //   mean -0.25: unknown
+  layer(cv::Rect(0, 4, 4, 4)).setTo(100);            // block (1,0): 100
+  layer(cv::Rect(4, 4, 2, 4)).setTo(60);             // block (1,1): (8 * 60 + 8 * 10) / 16 = 35
+  int factor = 0;
+  const cv::Mat small = previewLayer(layer, 2, &factor);
+  ASSERT_EQ(factor, 4);
+  ASSERT_EQ(small.size(), cv::Size(2, 2));
+  EXPECT_EQ(small.at<int8_t>(0, 0), 9);
+  EXPECT_EQ(small.at<int8_t>(0, 1), -1);
+  EXPECT_EQ(small.at<int8_t>(1, 0), 100);
+  EXPECT_EQ(small.at<int8_t>(1, 1), 35);
+}

@@ -61,6 +61,9 @@ struct MapLayers {
   cv::Mat road_likelihood;              ///< I_RD; empty if the bundle has no road
 };
 
+/// The satellite image's features (CV_8UC1, 255 = feature): I_TT of the map alone.
+cv::Mat satelliteFeatures(const MapBundle& bundle, const LayerParams& params);
+
 /// Builds the derived layers of `bundle`.
 MapLayers buildLayers(const MapBundle& bundle, const LayerParams& params);
 

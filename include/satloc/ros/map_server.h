@@ -40,8 +40,10 @@ class MapServer {
  private:
   void readParameters();
   void readLayerParameters();
-  void publish(const maps::ServedMap& map, bool from_cache);
-  void publishLayer(const std::string& name, const cv::Mat& layer, const maps::ServedMap& map,
+  /// Publishes `map` and lets each of its images go once published (the latched publishers
+  /// keep a serialized copy each: holding the images too would double the peak memory).
+  void publish(maps::ServedMap map, bool from_cache);
+  void publishLayer(const std::string& name, cv::Mat layer, const geo::GridGeometry& grid,
                     const std_msgs::Header& header);
   bool reload(std_srvs::Trigger::Request& request, std_srvs::Trigger::Response& response);
 

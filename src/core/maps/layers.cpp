@@ -92,14 +92,19 @@ cv::Mat roadLikelihood(const cv::Mat& road, double resolution, double lambda_m, 
 
 namespace satloc::maps {
 
-MapLayers buildLayers(const MapBundle& bundle, const LayerParams& params) {
+cv::Mat satelliteFeatures(const MapBundle& bundle, const LayerParams& params) {
   const double res = bundle.grid.resolution;
   cv::Mat grey;
   cv::cvtColor(bundle.satellite, grey, cv::COLOR_BGR2GRAY);
   const cv::Mat region =
       featureRegion(bundle.road, grey.size(), res, params.features.region_margin_m);
+  return thresholdFeatures(grey, region, bundle.satellite_valid, res, params.features);
+}
+
+MapLayers buildLayers(const MapBundle& bundle, const LayerParams& params) {
+  const double res = bundle.grid.resolution;
   MapLayers layers;
-  layers.satellite_features = thresholdFeatures(grey, region, bundle.satellite_valid, res, params.features);
+  layers.satellite_features = satelliteFeatures(bundle, params);
   layers.satellite_features_distance =
       distanceToMask(layers.satellite_features, res, params.distance_max_m);
   if (bundle.hasRoad()) {

@@ -26,10 +26,14 @@ cv::Mat maskLayer(const cv::Mat& mask, const cv::Mat& valid) {
 
 cv::Mat scaledLayer(const cv::Mat& values, double full_scale, const cv::Mat& valid) {
   CV_Assert(values.type() == CV_32FC1 && full_scale > 0.0);
-  cv::Mat clipped, layer;
-  cv::min(cv::max(values, 0.0), full_scale, clipped);
-  clipped.convertTo(layer, CV_8SC1, 100.0 / full_scale);
-  if (!valid.empty()) layer.setTo(-1, valid == 0);
+  // Row by row: a whole-image float temporary of a large map would be hundreds of MB.
+  cv::Mat layer(values.size(), CV_8SC1), clipped;
+  for (int r = 0; r < values.rows; ++r) {
+    cv::min(cv::max(values.row(r), 0.0), full_scale, clipped);
+    cv::Mat out = layer.row(r);
+    clipped.convertTo(out, CV_8SC1, 100.0 / full_scale);
+    if (!valid.empty()) out.setTo(-1, valid.row(r) == 0);
+  }
   return layer;
 }
 

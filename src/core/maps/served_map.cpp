@@ -1,11 +1,12 @@
 #include "satloc/maps/served_map.h"
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <opencv2/imgproc.hpp>
 #include <sstream>
+#include <vector>
 #include <unistd.h>
 
 #include "satloc/maps/map_error.h"
@@ -78,20 +79,26 @@ std::string describe(const MapBundleOptions& options, const LayerParams& p) {
 }  // namespace
 
 ServedMap buildServedMap(const MapBundle& bundle, const LayerParams& params) {
-  const MapLayers derived = buildLayers(bundle, params);
   ServedMap map;
   map.grid = bundle.grid;
   map.geo_origin = bundle.geo_origin;
   map.satellite_image = bundle.satellite;
   map.warnings = bundle.warnings;
+  const double res = bundle.grid.resolution;
   const cv::Mat& valid = bundle.satellite_valid;
   map.layers["satellite"] = satelliteIntensityLayer(bundle);
-  map.layers["satellite_features"] = maskLayer(derived.satellite_features, valid);
-  map.layers["satellite_features_distance"] =
-      scaledLayer(derived.satellite_features_distance, params.distance_max_m, valid);
+  // One derived layer at a time, each encoded as soon as it is made: the float layers of a
+  // 2 km map are 256 MB each, so holding them all (buildLayers) would double the peak memory.
+  {
+    const cv::Mat features = satelliteFeatures(bundle, params);
+    map.layers["satellite_features"] = maskLayer(features, valid);
+    map.layers["satellite_features_distance"] =
+        scaledLayer(distanceToMask(features, res, params.distance_max_m), params.distance_max_m, valid);
+  }
   if (bundle.hasRoad()) {
     map.layers["road"] = roadLayer(bundle);
-    map.layers["road_likelihood"] = scaledLayer(derived.road_likelihood, 1.0, bundle.road_valid);
+    map.layers["road_likelihood"] = scaledLayer(
+        roadLikelihood(bundle.road, res, params.road_lambda_m, params.road_floor), 1.0, bundle.road_valid);
   }
   return map;
 }
@@ -216,13 +223,27 @@ cv::Mat previewLayer(const cv::Mat& layer, int max_side, int* factor) {
   const int k = max_side > 0 ? (side + max_side - 1) / max_side : 1;
   if (factor) *factor = std::max(k, 1);
   if (k <= 1) return layer;
-  // Crop to whole blocks, keeping the bottom-left corner where the grid's origin is.
-  const int rows = layer.rows / k * k, cols = layer.cols / k * k;
-  cv::Mat values, small, out;
-  layer(cv::Rect(0, layer.rows - rows, cols, rows)).convertTo(values, CV_32F);
-  cv::resize(values, small, cv::Size(cols / k, rows / k), 0, 0, cv::INTER_AREA);
-  small.setTo(-1.0f, small < 0.0f);
-  small.convertTo(out, CV_8SC1);
+  // Crop to whole blocks, keeping the bottom-left corner where the grid's origin is. The
+  // block sums are integers, one preview row at a time (a float copy of a 2 km map's layer
+  // for cv::resize would be 256 MB).
+  const int rows = layer.rows / k * k, cols = layer.cols / k * k, top = layer.rows - rows;
+  cv::Mat out(rows / k, cols / k, CV_8SC1);
+  std::vector<int> sums(out.cols);
+  const double area = static_cast<double>(k) * k;
+  for (int r = 0; r < out.rows; ++r) {
+    std::fill(sums.begin(), sums.end(), 0);
+    for (int dy = 0; dy < k; ++dy) {
+      const int8_t* src = layer.ptr<int8_t>(top + r * k + dy);
+      for (int c = 0; c < out.cols; ++c, src += k) {
+        for (int dx = 0; dx < k; ++dx) sums[c] += src[dx];
+      }
+    }
+    int8_t* o = out.ptr<int8_t>(r);
+    for (int c = 0; c < out.cols; ++c) {
+      const double mean = sums[c] / area;
+      o[c] = mean < 0.0 ? int8_t{-1} : static_cast<int8_t>(cvRound(mean));
+    }
+  }
   return out;
 }
 
