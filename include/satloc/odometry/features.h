@@ -82,6 +82,10 @@ class FeatureSet {
   int rows_ = 0;
   std::vector<int> cell_start_;  // CSR layout: features of cell c are cell_items_[start[c]..start[c+1])
   std::vector<int> cell_items_;
+  // The features' positions and descriptors in cell_items_ order, so that a search reads
+  // them contiguously instead of through the index.
+  std::vector<cv::Point2f> cell_uv_;
+  std::vector<Descriptor> cell_descriptors_;
 };
 
 /** Sum of absolute differences of two descriptors. */

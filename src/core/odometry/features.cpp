@@ -64,9 +64,9 @@ std::vector<cv::KeyPoint> min_eigen_corners(const cv::Mat& grey, const FeaturePa
   return corners;
 }
 
-}  // namespace
-
-int descriptor_distance(const Descriptor& a, const Descriptor& b) {
+// Inline within this file: best_match compares each query with dozens of candidates, and
+// descriptor_distance, an exported symbol of a shared library, is called through the PLT.
+inline int sad32(const Descriptor& a, const Descriptor& b) {
 #if defined(__SSE2__)
   // Inlined PSADBW: the matcher compares each feature with dozens of candidates, and a
   // library call per 32-byte comparison cost more than the comparison itself.
@@ -80,6 +80,10 @@ int descriptor_distance(const Descriptor& a, const Descriptor& b) {
   return cv::hal::normL1_(a.data(), b.data(), kDescriptorBytes);
 #endif
 }
+
+}  // namespace
+
+int descriptor_distance(const Descriptor& a, const Descriptor& b) { return sad32(a, b); }
 
 FeatureSet::FeatureSet(std::vector<Feature> features, cv::Size image_size, int cell_px)
     : features_(std::move(features)), image_size_(image_size), cell_px_(std::max(1, cell_px)) {
@@ -98,6 +102,13 @@ FeatureSet::FeatureSet(std::vector<Feature> features, cv::Size image_size, int c
   cell_items_.resize(features_.size());
   std::vector<int> fill(cell_start_.begin(), cell_start_.end() - 1);
   for (std::size_t i = 0; i < features_.size(); ++i) cell_items_[fill[cell_of[i]]++] = static_cast<int>(i);
+  cell_uv_.resize(features_.size());
+  cell_descriptors_.resize(features_.size());
+  for (std::size_t k = 0; k < cell_items_.size(); ++k) {
+    const Feature& f = features_[static_cast<std::size_t>(cell_items_[k])];
+    cell_uv_[k] = {f.u, f.v};
+    cell_descriptors_[k] = f.descriptor;
+  }
 }
 
 int FeatureSet::best_match(const Descriptor& d, float u_min, float u_max, float v_min, float v_max,
@@ -114,9 +125,9 @@ int FeatureSet::best_match(const Descriptor& d, float u_min, float u_max, float 
     for (int cx = cx0; cx <= cx1; ++cx) {
       const int c = cy * cols_ + cx;
       for (int k = cell_start_[c]; k < cell_start_[c + 1]; ++k) {
-        const Feature& f = features_[static_cast<std::size_t>(cell_items_[k])];
-        if (f.u < u_min || f.u > u_max || f.v < v_min || f.v > v_max) continue;
-        const int dist = descriptor_distance(d, f.descriptor);
+        const cv::Point2f& p = cell_uv_[static_cast<std::size_t>(k)];
+        if (p.x < u_min || p.x > u_max || p.y < v_min || p.y > v_max) continue;
+        const int dist = sad32(d, cell_descriptors_[static_cast<std::size_t>(k)]);
         if (dist < best_distance) {
           best_distance = dist;
           best = cell_items_[k];
