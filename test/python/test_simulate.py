@@ -74,7 +74,7 @@ def test_ci_small_dataset_is_complete_and_consistent(ci_small):
                   'stereo/right/camera_info', 'ground_truth/odom'):
         assert info[topic].message_count == n, topic
     assert info['/tf_static'].message_count == 1
-    assert bag.get_compression_info().compression == 'lz4'
+    assert bag.get_compression_info().compression == 'none'  # the default: readers skip lz4's cost
     right = next(m for _, m, _ in bag.read_messages(topics=['stereo/right/camera_info']))
     assert right.P[3] == pytest.approx(-408.5 * 0.12)
     left = next(m for _, m, _ in bag.read_messages(topics=['stereo/left/image_rect']))
@@ -150,6 +150,22 @@ def test_same_world_and_seed_give_identical_output(tmp_path):
         digests.append(_digest(str(tmp_path / name)))
     assert digests[0] == digests[1]
     assert digests[0] != digests[2]
+
+
+@needs_sim
+def test_bag_compression_changes_the_chunks_not_the_messages(tmp_path):
+    import rosbag
+    world = write_world(str(tmp_path), TINY)
+    messages = {}
+    for compression in ('none', 'lz4'):
+        out = tmp_path / compression
+        r = run_simulate('--world', world, '--out', str(out), '--max-frames', '3', '--bag-compression', compression)
+        assert r.returncode == 0, r.stderr
+        with rosbag.Bag(str(out / 'drive.bag')) as bag:
+            assert bag.get_compression_info().compression == compression
+            messages[compression] = [(topic, raw[1], t) for topic, raw, t in bag.read_messages(raw=True)]
+    assert len(messages['none']) > 3 * 4
+    assert messages['none'] == messages['lz4']
 
 
 @needs_sim

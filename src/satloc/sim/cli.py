@@ -22,6 +22,9 @@ def parse_args(argv):
     p.add_argument('--seed', type=int, help='overrides the world seed')
     p.add_argument('--raw', action='store_true', help='write stereo/*/image_raw with radial-tangential '
                    'distortion (sensor.raw_distortion) and the matching calibration, instead of image_rect')
+    p.add_argument('--bag-compression', choices=('none', 'lz4', 'bz2'), default='none',
+                   help='chunk compression of drive.bag (default none: lz4 saves about 10 %% of a rendered '
+                   'drive and costs each reader about 9 ms of CPU a 1024x768 frame)')
     p.add_argument('--max-frames', type=int, help='stop after this many frames (quick looks)')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.add_argument('--json', action='store_true', help='print the summary as JSON')
@@ -48,7 +51,8 @@ def main(argv=None):
     try:
         world = load_world(path=args.world, preset=args.preset, seed=args.seed)
         from satloc.sim.simulate import simulate
-        summary = simulate(world, args.out, progress=not args.quiet, max_frames=args.max_frames, raw=args.raw)
+        summary = simulate(world, args.out, progress=not args.quiet, max_frames=args.max_frames, raw=args.raw,
+                           bag_compression=args.bag_compression)
     except WorldError as e:
         print('simulate: error: %s' % e, file=sys.stderr)
         return 2

@@ -27,13 +27,15 @@ def rotation_to_quaternion(R):
 
 
 class BagWriter:
-    """The drive's bag, written without a ROS master (rosbag with lz4 chunks)."""
+    """The drive's bag, written without a ROS master. Its chunks are not compressed by default:
+    lz4 saves about 10 % of a rendered drive's size, and costing every reader of the bag (the
+    localize player, rosbag play) about 9 ms of CPU a 1024x768 frame to decompress."""
 
     def __init__(self, path, camera, base_T_left, base_T_right, frames=('base_link', 'stereo_left_optical',
                                                                           'stereo_right_optical'),
-                 distortion=None):
+                 distortion=None, compression='none'):
         import rosbag
-        self.bag = rosbag.Bag(path, 'w', compression='lz4')
+        self.bag = rosbag.Bag(path, 'w', compression=compression)
         self.camera = camera
         # With a distortion (--raw), images go to image_raw with the distorted calibration.
         self.distortion = list(distortion) if distortion is not None else None

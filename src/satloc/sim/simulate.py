@@ -86,7 +86,7 @@ def _rendered_frames(w, n, distorter):
             yield frame
 
 
-def simulate(world, out, progress=True, max_frames=None, raw=False):
+def simulate(world, out, progress=True, max_frames=None, raw=False, bag_compression='none'):
     """Writes the dataset; returns a summary dict (frames, distance, timings)."""
     t0 = time.time()
     os.makedirs(out, exist_ok=True)
@@ -100,7 +100,8 @@ def simulate(world, out, progress=True, max_frames=None, raw=False):
     # The bag and the gt_disparity files are written by a process of their own (see
     # satloc.sim.writer); started here, its start-up overlaps the satellite render.
     writer = WriterProcess((os.path.join(out, 'drive.bag'), cam, w.mount_left, w.mount_right),
-                           {'distortion': world['sensor']['raw_distortion'] if raw else None})
+                           {'distortion': world['sensor']['raw_distortion'] if raw else None,
+                            'compression': bag_compression})
     bar = None
     try:
         sat, mis = _write_map(w, world, out, rng)
