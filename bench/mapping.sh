@@ -14,6 +14,7 @@
 # demo drive instead of paper_2km (data/demo, made by make demo or make dataset PRESET=demo).
 # MAPPING_BLOCK=NAME puts the figures under that key of mapping.json, beside the others (e.g.
 # pf_smoothed with MAPPING_TRAJECTORY=OUT/trajectory_pf_smoothed.tum after the ground truth's run).
+# MAPPING_STEREO_MODE=tsgm maps with another matcher (stereo_depth's mode; default 3way).
 set -euo pipefail
 if [ -n "${QUICK:-}" ]; then
   DATASET=${MAPPING_DATASET:-data/demo}
@@ -37,6 +38,7 @@ run=$out/mapping_run${MAPPING_BLOCK:+_$MAPPING_BLOCK}
 rm -rf "$run"
 args=(--dataset "$DATASET" --trajectory "$TRAJECTORY" --out "$run" --labels)
 [ -n "${MAPPING_MAX_FRAMES:-}" ] && args+=(--max-frames "$MAPPING_MAX_FRAMES")
+[ -n "${MAPPING_STEREO_MODE:-}" ] && args+=(--stereo-mode "$MAPPING_STEREO_MODE")
 nice -n 10 rosrun satloc build_map "${args[@]}"
 score=(--dataset "$DATASET" --run "$run" --out "$out/mapping.json")
 [ -n "${MAPPING_BLOCK:-}" ] && score+=(--block "$MAPPING_BLOCK")

@@ -37,7 +37,7 @@ using namespace satloc;
 namespace {
 
 struct Options {
-  std::string dataset, trajectory, out, config;
+  std::string dataset, trajectory, out, config, stereo_mode = "3way";
   long every = 1;
   long max_frames = 0;
   bool labels = false, pcd = false, quiet = false, support = false;
@@ -45,9 +45,10 @@ struct Options {
 
 const char* kUsage =
     "usage: build_map --dataset DATASET --trajectory T.tum --out OUT [--config CLOUD_MAPPER.yaml]\n"
-    "                 [--every N] [--max-frames N] [--labels] [--pcd] [--support] [--quiet]\n"
+    "                 [--every N] [--max-frames N] [--stereo-mode MODE] [--labels] [--pcd] [--support] [--quiet]\n"
     "  --every N       use every Nth stereo pair (default 1)\n"
     "  --max-frames N  stop after N used pairs (default: all)\n"
+    "  --stereo-mode M the matcher (stereo_depth's mode: sgbm, 3way, hh4, tsgm; default 3way)\n"
     "  --labels        read DATASET/gt_disparity/NNNNNN_label.png (simulator) to count the overlay's\n"
     "                  road pixels that come from moving objects (build_map.json overlay.dynamic_pct)\n"
     "  --pcd           also write OUT/cloud.pcd\n"
@@ -79,6 +80,7 @@ Options parseArgs(int argc, char** argv) {
     else if (a == "--config") o.config = value();
     else if (a == "--every") o.every = toInt(a, value());
     else if (a == "--max-frames") o.max_frames = toInt(a, value());
+    else if (a == "--stereo-mode") o.stereo_mode = value();
     else if (a == "--labels") o.labels = true;
     else if (a == "--pcd") o.pcd = true;
     else if (a == "--quiet") o.quiet = true;
@@ -89,6 +91,7 @@ Options parseArgs(int argc, char** argv) {
   if (o.dataset.empty() || o.trajectory.empty() || o.out.empty())
     throw std::invalid_argument("--dataset, --trajectory and --out are required");
   if (o.every < 1) throw std::invalid_argument("--every must be >= 1");
+  stereo::sgbmModeFromString(o.stereo_mode);  // names a bad mode before any work
   return o;
 }
 
@@ -229,7 +232,9 @@ int run(const Options& o) {
   const maps::MapBundle bundle = maps::loadMapBundle((fs::path(o.dataset) / "map").string());
   const mapping::Trajectory trajectory = mapping::Trajectory::readTum(o.trajectory);
   BagStereoReader bag((fs::path(o.dataset) / "drive.bag").string());
-  stereo::MrSgbm sgbm{stereo::StereoParams()};
+  stereo::StereoParams stereo_params;
+  stereo_params.mode = stereo::sgbmModeFromString(o.stereo_mode);
+  stereo::MrSgbm sgbm{stereo_params};
   const stereo::CloudLimits limits;
   mapping::CloudMap map(map_params);
   mapping::OverlayCanvas canvas(bundle.grid, overlay_params);
