@@ -32,6 +32,10 @@ PointCloud reprojectToCloud(const cv::Mat& disparity, const cv::Mat& colour,
   if (!(model.fx > 0.0 && model.fy > 0.0 && model.baseline > 0.0))
     throw StereoError("stereo: the stereo model needs fx, fy and baseline > 0");
   PointCloud cloud;
+  // At most a point a pixel: reserved once (the pages no point reaches are never touched),
+  // rather than grown by copies, about twenty of them for a 1024x768 frame's cloud.
+  cloud.xyz.reserve(disparity.total());
+  cloud.rgb.reserve(disparity.total());
   const double fb = model.fx * model.baseline;
   // Disparities outside (fb / max_depth, fb / min_depth] fall outside the range limits.
   const double d_min = fb / limits.max_depth;
