@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <vector>
 
+#include <opencv2/imgproc.hpp>
+
 #include "satloc/odometry/stereo_odometry.h"
 #include "test_odometry_render.h"
 
@@ -72,6 +74,41 @@ TEST(OdometryPipeline, FeaturesAreBucketed) {
   }
   EXPECT_GT(lower_filled, 0.9 * lower);
   EXPECT_THROW(odo::detect_features(cv::Mat(100, 100, CV_32F), p), std::invalid_argument);
+}
+
+// The descriptor is the 3x3 Sobel gradients (u, then v) on a 4x4 lattice (offsets -5, -2, 2,
+// 5 px) around the feature, as cv::Sobel and convertTo(CV_8U, 0.25, 128) make them, on a
+// rendered frame and on noise (whose gradients saturate and hit every rounding tie).
+TEST(OdometryPipeline, DescriptorsSampleOpenCVsScaledSobelGradients) {
+  cv::Mat noise(240, 320, CV_8UC1);
+  cv::RNG rng(7);
+  rng.fill(noise, cv::RNG::UNIFORM, 0, 256);
+  const auto pair = render_pair(the_scene(), bumblebee2(), kSize, Eigen::Isometry3d::Identity());
+  for (const cv::Mat& grey : {pair.first, noise}) {
+    odo::FeatureParams p;
+    p.border_px = 0;  // the least border (7 px): the outermost samples' neighbourhoods touch the edge
+    const odo::FeatureSet set = odo::detect_features(grey, p);
+    ASSERT_GT(set.size(), 100u);
+    cv::Mat gu, gv;
+    cv::Sobel(grey, gu, CV_16S, 1, 0, 3);
+    cv::Sobel(grey, gv, CV_16S, 0, 1, 3);
+    gu.convertTo(gu, CV_8U, 0.25, 128.0);
+    gv.convertTo(gv, CV_8U, 0.25, 128.0);
+    const int lattice[4] = {-5, -2, 2, 5};
+    int mismatches = 0;
+    for (const odo::Feature& f : set.features()) {
+      int k = 0;
+      for (int oy : lattice) {
+        for (int ox : lattice) {
+          const int u = static_cast<int>(f.u) + ox, v = static_cast<int>(f.v) + oy;
+          mismatches += f.descriptor[k] != gu.at<uint8_t>(v, u);
+          mismatches += f.descriptor[k + 16] != gv.at<uint8_t>(v, u);
+          ++k;
+        }
+      }
+    }
+    EXPECT_EQ(mismatches, 0);
+  }
 }
 
 TEST(OdometryPipeline, CircularMatchesAgreeWithTheTrueMotion) {

@@ -21,24 +21,29 @@ namespace {
 // cameras does not change the descriptor.
 constexpr int kLattice[4] = {-5, -2, 2, 5};
 
-// Gradients scaled into 8 bits with 128 as zero, so that the descriptor distance is a plain
-// byte SAD (vectorized by OpenCV's hal::normL1_).
-cv::Mat sobel_8u(const cv::Mat& grey, int dx, int dy) {
-  cv::Mat g16, g8;
-  cv::Sobel(grey, g16, CV_16S, dx, dy, 3);
-  g16.convertTo(g8, CV_8U, 0.25, 128.0);
-  return g8;
+// A Sobel gradient (3x3, as cv::Sobel's) scaled into 8 bits with 128 as zero, rounded as
+// convertTo(CV_8U, 0.25, 128) rounds, so that the descriptor distance is a plain byte SAD.
+inline std::uint8_t scaled_gradient(int g) {
+  return cv::saturate_cast<std::uint8_t>(static_cast<float>(g) * 0.25f + 128.f);
 }
 
-Descriptor describe(const cv::Mat& du, const cv::Mat& dv, int u, int v) {
+// The gradients at the lattice's points only: whole-frame gradient images cost two passes over
+// four images a frame for the ~50 thousand samples the features take. A feature lies at least
+// 7 px inside the image (detect_features' border), so each 3x3 neighbourhood is inside it.
+Descriptor describe(const cv::Mat& grey, int u, int v) {
   Descriptor d{};
+  const std::ptrdiff_t step = static_cast<std::ptrdiff_t>(grey.step);
   int k = 0;
   for (int oy : kLattice) {
-    const std::uint8_t* row_u = du.ptr<std::uint8_t>(v + oy);
-    const std::uint8_t* row_v = dv.ptr<std::uint8_t>(v + oy);
+    const std::uint8_t* row = grey.ptr<std::uint8_t>(v + oy);
     for (int ox : kLattice) {
-      d[k] = row_u[u + ox];
-      d[k + 16] = row_v[u + ox];
+      const std::uint8_t* c = row + u + ox;
+      const std::uint8_t* a = c - step;  // the row above
+      const std::uint8_t* b = c + step;  // the row below
+      const int gu = (a[1] - a[-1]) + 2 * (c[1] - c[-1]) + (b[1] - b[-1]);
+      const int gv = (b[-1] + 2 * b[0] + b[1]) - (a[-1] + 2 * a[0] + a[1]);
+      d[k] = scaled_gradient(gu);
+      d[k + 16] = scaled_gradient(gv);
       ++k;
     }
   }
@@ -165,8 +170,6 @@ FeatureSet detect_features(const cv::Mat& grey, const FeatureParams& params) {
     buckets[static_cast<std::size_t>(static_cast<int>(p.y) / bucket * bcols + static_cast<int>(p.x) / bucket)]
         .push_back(static_cast<int>(i));
   }
-  const cv::Mat du = sobel_8u(grey, 1, 0);
-  const cv::Mat dv = sobel_8u(grey, 0, 1);
   std::vector<Feature> features;
   features.reserve(buckets.size() * static_cast<std::size_t>(std::max(0, params.bucket_max_features)));
   const auto stronger = [&](int a, int b) { return corners[a].response > corners[b].response; };
@@ -179,7 +182,7 @@ FeatureSet detect_features(const cv::Mat& grey, const FeatureParams& params) {
       f.u = kp.pt.x;
       f.v = kp.pt.y;
       f.response = kp.response;
-      f.descriptor = describe(du, dv, static_cast<int>(kp.pt.x), static_cast<int>(kp.pt.y));
+      f.descriptor = describe(grey, static_cast<int>(kp.pt.x), static_cast<int>(kp.pt.y));
       features.push_back(f);
     }
   }
