@@ -23,8 +23,8 @@ def parse_args(argv):
     p.add_argument('--raw', action='store_true', help='write stereo/*/image_raw with radial-tangential '
                    'distortion (sensor.raw_distortion) and the matching calibration, instead of image_rect')
     p.add_argument('--bag-compression', choices=('none', 'lz4', 'bz2'), default='none',
-                   help='chunk compression of drive.bag (default none: lz4 saves about 10 %% of a rendered '
-                   'drive and costs each reader about 9 ms of CPU a 1024x768 frame)')
+                   help='chunk compression of drive.bag (default none: rendered images barely compress, '
+                   'and decompressing them costs every reader of the bag CPU at each frame)')
     p.add_argument('--max-frames', type=int, help='stop after this many frames (quick looks)')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.add_argument('--json', action='store_true', help='print the summary as JSON')

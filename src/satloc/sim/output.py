@@ -28,8 +28,8 @@ def rotation_to_quaternion(R):
 
 class BagWriter:
     """The drive's bag, written without a ROS master. Its chunks are not compressed by default:
-    lz4 saves about 10 % of a rendered drive's size, and costing every reader of the bag (the
-    localize player, rosbag play) about 9 ms of CPU a 1024x768 frame to decompress."""
+    rendered images barely compress, and decompressing them would cost every reader of the bag
+    (the localize player, rosbag play) CPU at each frame."""
 
     def __init__(self, path, camera, base_T_left, base_T_right, frames=('base_link', 'stereo_left_optical',
                                                                           'stereo_right_optical'),
