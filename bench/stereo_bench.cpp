@@ -353,11 +353,12 @@ Json sideBySide(const std::vector<std::string>& dirs, const fs::path& shared, in
     const cv::Mat r = readImage(stem + "_right.png", cv::IMREAD_GRAYSCALE);
     const bool labelled = fs::exists(stem + "_label.png");
     const cv::Mat road = labelled ? readImage(stem + "_label.png", cv::IMREAD_GRAYSCALE) == road_label : cv::Mat();
-    // Every pixel of stereo_depth's region of interest (road, scenery and cars): where the
-    // matchers' clouds differ in size, the road figures alone do not show it.
+    // Every pixel of stereo_depth's region of interest (road, scenery and cars): all of them
+    // go into the cloud, not only the road's.
     const StereoParams defaults;
     cv::Mat roi(l.size(), CV_8UC1, cv::Scalar(0));
-    roi.rowRange(static_cast<int>(defaults.roi_top_fraction * l.rows), static_cast<int>(defaults.roi_bottom_fraction * l.rows))
+    roi.rowRange(static_cast<int>(defaults.roi_top_fraction * l.rows),
+                 static_cast<int>(defaults.roi_bottom_fraction * l.rows))
         .setTo(255);
     for (size_t i = 0; i < matchers.size(); ++i) {
       cv::Mat d = serial[i]->compute(l, r);
@@ -411,8 +412,9 @@ Json sideBySide(const std::vector<std::string>& dirs, const fs::path& shared, in
                                   .num("kitti_ground_tilt_deg", k.tilt_deg, k.found));
     std::cerr << "side by side (" << pfms.size() << " frames) " << matchers[i].name << ": CPU "
               << median(m["cpu_ms"]) << " ms, wall " << median(m["wall_ms"]) << " ms, road density "
-              << median(m["road_density_pct"]) << " %, road bad3 " << median(m["bad3_pct"]) << " %, ROI density "
-              << median(m["roi_density_pct"]) << " %, ROI bad3 " << median(m["roi_bad3_pct"]) << " %; Middlebury density " << sm.density_pct << " %, bad3 " << sm.bad3_pct << " %; KITTI ground "
+              << median(m["road_density_pct"]) << " %, road bad3 " << median(m["bad3_pct"])
+              << " %, ROI density " << median(m["roi_density_pct"]) << " %, ROI bad3 " << median(m["roi_bad3_pct"])
+              << " %; Middlebury density " << sm.density_pct << " %, bad3 " << sm.bad3_pct << " %; KITTI ground "
               << k.height_m << " m below, tilt " << k.tilt_deg << " deg\n";
   }
   out.num("speedup_vs_sgbm3way_full", median(f[2]["cpu_ms"]) / std::max(median(f[0]["cpu_ms"]), 1e-9));

@@ -69,8 +69,8 @@ std::vector<cv::KeyPoint> min_eigen_corners(const cv::Mat& grey, const FeaturePa
   return corners;
 }
 
-// Inline within this file: best_match compares each query with dozens of candidates, and
-// descriptor_distance, an exported symbol of a shared library, is called through the PLT.
+// Inline within this file: descriptor_distance, an exported symbol of a shared library, is
+// called through the PLT.
 inline int sad32(const Descriptor& a, const Descriptor& b) {
 #if defined(__SSE2__)
   // Inlined PSADBW: the matcher compares each feature with dozens of candidates, and a
