@@ -204,7 +204,7 @@ def start_pose(ground_truth, stamp_s):
 
 
 def launch_xml(overrides, bundle='', out='', init='known', resolution=0.25, rviz=False, nodelets=True,
-               respawn=False, use_sim_time=False):
+               respawn=False, use_sim_time=False, mapper=True):
     """The bring-up of the whole chain (launch/localize.launch) under NAMESPACE, with the overrides
     as rosparams. localize plays the frames and the bag's own /tf_static itself, without a clock
     unless use_sim_time (then it publishes /clock, as rosbag play --clock does)."""
@@ -214,7 +214,7 @@ def launch_xml(overrides, bundle='', out='', init='known', resolution=0.25, rviz
                        ('init', init), ('output_dir', os.path.abspath(out) if out else ''),
                        ('ns', NAMESPACE.strip('/')), ('use_sim_time', 'true' if use_sim_time else 'false'), ('static_tf', 'false'),
                        ('rviz', 'true' if rviz else 'false'), ('nodelets', 'true' if nodelets else 'false'),
-                       ('respawn', 'true' if respawn else 'false')):
+                       ('respawn', 'true' if respawn else 'false'), ('mapper', 'true' if mapper else 'false')):
         lines.append('    <arg name="%s" value="%s"/>' % (key, esc(value)))
     lines.append('  </include>')
     for node, params in overrides.items():
@@ -237,7 +237,7 @@ def bring_up(args, overrides, port):
     bundle = getattr(args, 'map', None) or os.path.join(args.dataset, 'map')  # the fault suite's broken maps
     atomic_write_text(path, launch_xml(overrides, bundle, args.out, args.init, bundle_resolution(bundle), args.rviz,
                                        getattr(args, 'nodelets', True), getattr(args, 'respawn', False),
-                                       getattr(args, 'use_sim_time', False)))
+                                       getattr(args, 'use_sim_time', False), getattr(args, 'mapper', True)))
     log = open(os.path.join(args.out, 'nodes.log'), 'w', encoding='utf-8')
     env = dict(os.environ, ROS_MASTER_URI='http://127.0.0.1:%d' % port)
     return subprocess.Popen(['roslaunch', '-p', str(port), path], stdout=log, stderr=subprocess.STDOUT, env=env,
@@ -328,7 +328,7 @@ def write_outputs(args, odometry, lost, timing, interrupted=False, frames_played
         {'dataset': os.path.abspath(args.dataset), 'init': args.init, 'mode': mode, 'rate': args.rate,
          'window': getattr(args, 'window', 1) if args.rate is None else None,
          'nodelets': bool(getattr(args, 'nodelets', True)),
-         'nodes': list(NODES), 'config': args.config, 'interrupted': bool(interrupted),
+         'nodes': [n for n in NODES if n != 'cloud_mapper' or getattr(args, 'mapper', True)], 'config': args.config, 'interrupted': bool(interrupted),
          'frames_played': frames_played, 'frames_in_bag': frames_in_bag}, indent=1))
 
 

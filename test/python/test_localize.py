@@ -97,6 +97,8 @@ def test_overrides_are_checked(tmp_path):
     assert '<arg name="rviz" value="true"/>' in localize.launch_xml({}, rviz=True)
     assert '<arg name="nodelets" value="true"/>' in localize.launch_xml({})
     assert '<arg name="nodelets" value="false"/>' in localize.launch_xml({}, nodelets=False)
+    assert '<arg name="mapper" value="true"/>' in localize.launch_xml({})
+    assert '<arg name="mapper" value="false"/>' in localize.launch_xml({}, mapper=False)
 
 
 def test_lockstep_waits_for_transforms_unless_the_user_says_otherwise():

@@ -182,15 +182,21 @@ def test_sigterm_leaves_valid_partial_results(tmp_path):
 
 
 @pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
-def test_lockstep_gives_the_same_trajectories_with_one_or_three_frames_in_flight(tmp_path):
+def test_lockstep_gives_the_same_trajectories_with_one_or_three_frames_in_flight_and_without_mapper(tmp_path):
     """--window 3 (the default) overlaps frames in the pipeline; every node still sees every
-    frame in order, so the trajectories are byte for byte those of --window 1."""
-    outs = {}
-    for window in ('1', '3'):
-        outs[window] = tmp_path / ('w' + window)
-        r = subprocess.run(_localize(outs[window], '--lockstep', '--window', window, '--quiet'),
+    frame in order, so the trajectories are byte for byte those of --window 1. Nothing of the
+    localization reads cloud_mapper, so --no-mapper (the worlds sweep) gives them too."""
+    runs = {'w1': ['--window', '1'], 'w3': ['--window', '3'], 'no_mapper': ['--no-mapper']}
+    for key, extra in runs.items():
+        r = subprocess.run(_localize(tmp_path / key, '--lockstep', '--quiet', *extra),
                            capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stderr
-        assert json.loads((outs[window] / 'run.json').read_text())['window'] == int(window)
+    assert json.loads((tmp_path / 'w1' / 'run.json').read_text())['window'] == 1
+    assert json.loads((tmp_path / 'w3' / 'run.json').read_text())['window'] == 3
+    assert 'cloud_mapper' in json.loads((tmp_path / 'w3' / 'run.json').read_text())['nodes']
+    assert 'cloud_mapper' not in json.loads((tmp_path / 'no_mapper' / 'run.json').read_text())['nodes']
+    assert (tmp_path / 'w3' / 'cloud.ply').is_file() and not (tmp_path / 'no_mapper' / 'cloud.ply').exists()
     for name in ('trajectory_vo.tum', 'trajectory_pf_online.tum', 'trajectory_pf_smoothed.tum'):
-        assert (outs['1'] / name).read_text() == (outs['3'] / name).read_text(), name
+        reference = (tmp_path / 'w1' / name).read_text()
+        for key in ('w3', 'no_mapper'):
+            assert (tmp_path / key / name).read_text() == reference, (key, name)

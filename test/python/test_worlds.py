@@ -315,7 +315,7 @@ def test_the_commands_get_no_fixed_ros_master(monkeypatch):
     assert 'SATLOC_LOCALIZE_PORT' not in env and 'ROS_MASTER_URI' not in env
     job = {'dataset': '/d', 'runs': '/r'}
     assert runner.localize_cmd(job, 'known')[2:] == ['--dataset', '/d', '--out', '/r/known', '--init', 'known',
-                                                      '--lockstep', '--quiet']
+                                                      '--lockstep', '--no-mapper', '--quiet']
 
 
 @needs_shared

@@ -79,8 +79,11 @@ def simulate_cmd(job):
 
 
 def localize_cmd(job, init):
+    # The sweep judges the localization only: without cloud_mapper (which nothing of it reads)
+    # the trajectories are the same in lockstep, and a world saves its CPU and a cloud.ply of
+    # hundreds of MB to a few GB.
     return ['/usr/bin/python3', os.path.join(repo_root(), 'scripts', 'localize'), '--dataset', job['dataset'],
-            '--out', run_dir(job, init), '--init', init, '--lockstep', '--quiet']
+            '--out', run_dir(job, init), '--init', init, '--lockstep', '--no-mapper', '--quiet']
 
 
 def run_dir(job, init):
