@@ -215,7 +215,7 @@ int run(const ros::NodeHandle& pnh) {
     }
     if (dump_every > 0 && ms.size() % static_cast<std::size_t>(dump_every) == 0) writeHypotheses(hyp_csv, in.stamp, loc);
   }
-  loc.writeTrajectories(out + "/trajectory_pf_online.tum", out + "/trajectory_pf_smoothed.tum");
+  loc.writeTrajectories(out + "/trajectory_pf_online.tum", out + "/trajectory_pf_smoothed.tum", out + "/integrity.csv");
   std::ofstream(out + "/replay.json") << "{\"frames\": " << ms.size() << ", \"ms_median\": " << percentile(ms, 0.5)
                                       << ", \"ms_p95\": " << percentile(ms, 0.95) << "}\n";
   std::cout << "satloc_pf_replay: " << ms.size() << " frames, median " << percentile(ms, 0.5) << " ms\n";

@@ -127,7 +127,7 @@ converged_sigma: 2.0           # pf/info says converged when the position std de
 max_published_particles: 2000  # pf/particles is subsampled to about this many
 # output_dir: /path/to/OUT     # ~save_trajectory (and shutdown) write trajectory_pf_{online,smoothed}.tum here
 
-# --- Kidnapping (issue 11). pf/info says "lost" (lost: true, level ERROR) from the frame where the
+# --- Kidnapping (issue 11). pf/info says "lost" (lost: true, level WARN; ERROR after 30 s) from the frame where the
 # fast average of the frame's log likelihood falls lost_drop below its slow average (a teleported car: -14 to -31
 # against -2 to -6 on demo), until the whole cloud, spread again since (lost_relocalize, or augmented MCL's
 # recovery particles), has stayed within converged_sigma for 10 frames; both are logged. Without either the
@@ -138,6 +138,15 @@ lost_drop: 5.0                 # nats; lost when the fast average falls this far
 lost_slow_rate: 0.01           # per frame; rate of the slow average (about 10 s at 10 Hz)
 lost_fast_rate: 0.3            # per frame; rate of the fast average (about 0.3 s)
 lost_relocalize: false         # lost: global localization again with particles_global (the paths so far are kept)
+
+# --- Integrity (issue 13). With every pf/pose a protection radius: the radius around the estimate that holds the
+# true position with 95 % and 99 % probability (pf/info radius95_m, radius99_m; the pose covariance's x, y block is
+# widened until its 95 % circle is radius95; output_dir/integrity.csv). It is the radius of the whole weighted cloud
+# (a second mode counts) or of the estimate's covariance, whichever is larger, times integrity_spread_gain, widened by
+# 1 + drop / integrity_drop_scale while the frame likelihood's fast average lies `drop` nats below its slow one.
+integrity_spread_gain: 1.0     # times the cloud's radius: resampling keeps a cloud tighter than its true error
+integrity_floor_m: 0.5         # m; the radii are never smaller (the maps' own registration error)
+integrity_drop_scale: 5.0      # nats; the radii double at a drop of this much (<= 0: no widening)
 
 # --- Resume after a crash (amcl's save_pose_rate; issue 11). The estimate (x, y, yaw, its covariance,
 # the particles' mean speed, the stamp and VO's odom pose) is saved on the parameter server as

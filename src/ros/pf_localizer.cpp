@@ -31,6 +31,9 @@ PfLocalizer::PfLocalizer(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   path_pub_ = nh_.advertise<nav_msgs::Path>("pf/path", 2, true);
   fix_pub_ = nh_.advertise<sensor_msgs::NavSatFix>("pf/fix", 10);
   info_pub_ = nh_.advertise<diagnostic_msgs::DiagnosticArray>("pf/info", 10);
+  // The standard aggregator topic too (rqt_robot_monitor, diagnostic_aggregator), at most once a
+  // second of stamps and at every change of level.
+  diagnostics_pub_ = nh_.advertise<diagnostic_msgs::DiagnosticArray>("/diagnostics", 10);
   for (int i = 0; i < 3; ++i) {
     layer_subs_[i] = nh_.subscribe<nav_msgs::OccupancyGrid>(
         kLayerTopics[i], 1, [this, i](const nav_msgs::OccupancyGridConstPtr& msg) { onLayer(msg, i); });
@@ -257,6 +260,9 @@ bool PfLocalizer::reportLost(double stamp) {
   const auto event =
       lost_monitor_.update(stamp, s.log_mean_likelihood, localizer_->cloudSigma(), !localizer_->globalPhase(),
                            s.recovery_particles);
+  // The estimate is not to be trusted while lost or still localizing globally: both are "lost"
+  // in integrity.csv.
+  localizer_->setFit(lost_monitor_.lost() || localizer_->globalPhase(), lost_monitor_.drop());
   if (event == pf::LostMonitor::Event::kLost) {
     ROS_WARN("pf_localizer: lost at %.3f: the frame likelihood fell %.1f nats below its average (~lost_drop %.1f)%s",
              stamp, std::max(drop_before, lost_monitor_.drop()), params_.lost.lost_drop,

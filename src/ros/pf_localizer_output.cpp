@@ -38,7 +38,8 @@ geometry_msgs::Pose toPose(const pf::Pose2& p) {
 void PfLocalizer::publish(const ros::Time& t) {
   const double stamp = t.toSec();
   const pf::Pose2 pose = localizer_->online();
-  const Eigen::Matrix3d cov = localizer_->onlineCovariance();
+  // The covariance users see holds the protection radius: its 95 % circle is radius95.
+  const Eigen::Matrix3d cov = pf::protectedCovariance(localizer_->onlineCovariance(), integrity().radius95_m);
   geometry_msgs::PoseWithCovarianceStamped out;
   out.header.stamp = t;
   out.header.frame_id = params_.map_frame;
@@ -60,6 +61,11 @@ void PfLocalizer::publish(const ros::Time& t) {
   if (last_frame_) publishTransform(t, pose);
   publishDiagnostics(stamp);
   maybeSavePose(stamp);
+}
+
+pf::Integrity PfLocalizer::integrity() const {
+  const std::vector<pf::Integrity>& rows = localizer_->integrityPath();
+  return rows.empty() ? pf::Integrity{} : rows.back();
 }
 
 void PfLocalizer::publishParticles(const std_msgs::Header& header) {
@@ -131,7 +137,12 @@ void PfLocalizer::publishDiagnostics(double stamp) {
                    : off_map              ? "off the map"
                    : converged            ? "converged"
                                           : "not converged";
-  if (lost_monitor_.lost()) status.level = diagnostic_msgs::DiagnosticStatus::ERROR;
+  // Lost: WARN, and ERROR once it has lasted kLostErrorS (the estimate has been unusable too long).
+  constexpr double kLostErrorS = 30.0;
+  const double lost_s = lost_monitor_.lost() ? stamp - lost_monitor_.lostSince() : 0.0;
+  if (lost_monitor_.lost()) {
+    status.level = lost_s > kLostErrorS ? diagnostic_msgs::DiagnosticStatus::ERROR : diagnostic_msgs::DiagnosticStatus::WARN;
+  }
   status.values = {kv("ess", std::to_string(s.ess)),
                    kv("particles", std::to_string(localizer_->filter().particles().size())),
                    kv("converged", converged ? "true" : "false"),
@@ -140,6 +151,9 @@ void PfLocalizer::publishDiagnostics(double stamp) {
                    kv("off_map", std::to_string(s.off_map)),
                    kv("resampled", s.resampled ? "true" : "false"),
                    kv("lost", lost_monitor_.lost() ? "true" : "false"),
+                   kv("lost_for_s", std::to_string(lost_s)),
+                   kv("radius95_m", std::to_string(integrity().radius95_m)),
+                   kv("radius99_m", std::to_string(integrity().radius99_m)),
                    kv("recovery_particles", std::to_string(s.recovery_particles)),
                    kv("log_likelihood", std::to_string(s.log_mean_likelihood)),
                    kv("likelihood_drop", std::to_string(lost_monitor_.drop())),
@@ -154,6 +168,21 @@ void PfLocalizer::publishDiagnostics(double stamp) {
                    kv("s_I", std::to_string(params_.core.pf.weight.s_I))};
   array.status.push_back(status);
   info_pub_.publish(array);
+  publishAggregated(array);
+}
+
+void PfLocalizer::publishAggregated(diagnostic_msgs::DiagnosticArray array) {
+  const double stamp = array.header.stamp.toSec();
+  const int level = array.status[0].level;
+  if (level == diagnostics_level_ && diagnostics_stamp_ >= 0.0 && stamp - diagnostics_stamp_ < 1.0 &&
+      stamp >= diagnostics_stamp_) {
+    return;
+  }
+  array.status[0].name = ros::this_node::getName();  // unique among the robot's nodes
+  array.status[0].hardware_id = "satloc";
+  diagnostics_pub_.publish(array);
+  diagnostics_stamp_ = stamp;
+  diagnostics_level_ = level;
 }
 
 void PfLocalizer::restartTimeLine(const Frame& frame, double back_s) {
@@ -190,7 +219,8 @@ std::string PfLocalizer::save(const std::string& suffix) {
   try {
     std::filesystem::create_directories(params_.output_dir);
     localizer_->writeTrajectories(params_.output_dir + "/trajectory_pf_online" + suffix + ".tum",
-                                  params_.output_dir + "/trajectory_pf_smoothed" + suffix + ".tum");
+                                  params_.output_dir + "/trajectory_pf_smoothed" + suffix + ".tum",
+                                  params_.output_dir + "/integrity" + suffix + ".csv");
   } catch (const std::exception& e) {
     return e.what();
   }

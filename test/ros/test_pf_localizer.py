@@ -117,12 +117,15 @@ class PfLocalizerCiSmall(unittest.TestCase):
         self.frame_ms = []
         rospy.Subscriber('pf/info', DiagnosticArray, self.on_info)
         rospy.Subscriber('pf/fix', NavSatFix, lambda m: self.last.update(fix=m))
+        self.aggregated = []
+        rospy.Subscriber('/diagnostics', DiagnosticArray, self.aggregated.append)
         self.tf_buffer = tf2_ros.Buffer()
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
 
     def on_pose(self, msg):
         with self.cond:
             self.poses[round(msg.header.stamp.to_sec(), 3)] = msg.pose.pose
+            self.last['pose'] = msg
             self.cond.notify_all()
 
     def on_info(self, msg):
@@ -218,6 +221,15 @@ class PfLocalizerCiSmall(unittest.TestCase):
         self.assertEqual(values['particles'], '2000')
         self.assertEqual(values['converged'], 'true')
         self.assertEqual(values['frames'], str(frames))
+        # The protection radii (converged on ci_small: a few metres at most), and the pose's
+        # covariance widened to carry radius95 as its 95 % circle.
+        r95, r99 = float(values['radius95_m']), float(values['radius99_m'])
+        self.assertTrue(0.5 <= r95 <= r99 < 5.0, (r95, r99))
+        c = np.array(self.last['pose'].pose.covariance).reshape(6, 6)[:2, :2]
+        self.assertGreaterEqual(math.sqrt(max(np.linalg.eigvalsh(c))) * math.sqrt(-2 * math.log(0.05)), r95 - 1e-3)
+        # Its status on /diagnostics too, under the node's name.
+        ours = [st for m in self.aggregated for st in m.status if st.name.endswith('pf_localizer')]
+        self.assertTrue(ours and ours[-1].hardware_id == 'satloc', len(self.aggregated))
         fix = self.last['fix']
         self.assertEqual(fix.header.stamp, t)
         # ci_small's geo_origin is 40.52 N, 74.46 W; near it, WGS84's radii of curvature turn

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "satloc/pf/estimate.h"
+#include "satloc/pf/integrity.h"
 #include "satloc/pf/particle_filter.h"
 
 namespace satloc::pf {
@@ -18,6 +19,7 @@ namespace satloc::pf {
 struct LocalizerParams {
   PfParams pf;
   ModeParams modes;
+  IntegrityParams integrity;
   /// Global localization starts with a softer satellite factor, wider noise, VO as the speed
   /// control (vo_gain_v 1) and no VO factor:
   /// among 50k particles, lucky wrong ones would otherwise outweigh the right hypothesis
@@ -121,10 +123,19 @@ class Localizer {
   Eigen::Matrix3d onlineCovariance() const { return tracker_.covariance(); }
   /// The online estimates so far, one per frame.
   const StampedPath& onlinePath() const { return online_path_; }
+  /// The integrity of each online estimate (the same stamps as onlinePath). A frame's row
+  /// comes from the cloud and the covariance alone (lost during the global phase) until setFit
+  /// gives the frame's fit.
+  const std::vector<Integrity>& integrityPath() const { return integrity_path_; }
+  /// The last frame's fit to its observations (LostMonitor: lost, likelihood drop in nats):
+  /// recomputes its integrity row with them.
+  void setFit(bool lost, double drop);
   /// The smoothed path: the lineage of the heaviest particle of the last frame.
   StampedPath smoothedPath() const;
-  /// Writes both TUM files atomically. @throws std::runtime_error naming the file.
-  void writeTrajectories(const std::string& online_tum, const std::string& smoothed_tum) const;
+  /// Writes both TUM files atomically, and the integrity rows (writeIntegrityCsv) unless
+  /// `integrity_csv` is empty. @throws std::runtime_error naming the file.
+  void writeTrajectories(const std::string& online_tum, const std::string& smoothed_tum,
+                         const std::string& integrity_csv = "") const;
 
   const ParticleFilter& filter() const { return filter_; }
   const ModeTracker& tracker() const { return tracker_; }
@@ -145,6 +156,8 @@ class Localizer {
   ParticleFilter filter_;
   ModeTracker tracker_;
   StampedPath online_path_;
+  std::vector<Integrity> integrity_path_;  ///< one row per online_path_ row
+  SpreadRadii spread_;                     ///< of the last estimate (setFit widens it)
   StampedPath smoothed_prefix_;  ///< the smoothed path up to the last relocalizeGlobal
   bool speed_from_vo_ = false;  ///< the next update sets the particles' speed from its VO step
   bool global_phase_ = false;

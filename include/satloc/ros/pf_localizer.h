@@ -12,6 +12,7 @@
 #include <string>
 
 #include <Eigen/Core>
+#include <diagnostic_msgs/DiagnosticArray.h>
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
 #include <nav_msgs/OccupancyGrid.h>
 #include <nav_msgs/Odometry.h>
@@ -76,6 +77,10 @@ class PfLocalizer {
   void publishFix(const std_msgs::Header& header, const pf::Pose2& pose, const Eigen::Matrix3d& cov);
   void publishTransform(const ros::Time& t, const pf::Pose2& pose);
   void publishDiagnostics(double stamp);
+  /// pf/info's status on /diagnostics: at most once a second of stamps, and at every change of level.
+  void publishAggregated(diagnostic_msgs::DiagnosticArray array);
+  /// The integrity (protection radii, lost) of the estimate last published.
+  pf::Integrity integrity() const;
   bool globalLocalization(std_srvs::Empty::Request& request, std_srvs::Empty::Response& response);
   bool saveTrajectory(std_srvs::Trigger::Request& request, std_srvs::Trigger::Response& response);
   /// Writes trajectory_pf_{online,smoothed}<suffix>.tum into ~output_dir; "" or the error.
@@ -95,7 +100,9 @@ class PfLocalizer {
   bool have_map_ = false;
   bool transform_sent_ = false;  ///< map -> odom sent at least once
   ros::Subscriber layer_subs_[3], odom_sub_, features_sub_, init_sub_, gps_sub_;
-  ros::Publisher particles_pub_, pose_pub_, path_pub_, fix_pub_, info_pub_;
+  ros::Publisher particles_pub_, pose_pub_, path_pub_, fix_pub_, info_pub_, diagnostics_pub_;
+  double diagnostics_stamp_ = -1.0;  ///< stamp of the last /diagnostics message
+  int diagnostics_level_ = -1;       ///< its level
   ros::ServiceServer global_srv_, save_srv_;
   tf2_ros::TransformBroadcaster tf_broadcaster_;
   std::unique_ptr<dynamic_reconfigure::Server<PfLocalizerConfig>> reconfigure_;

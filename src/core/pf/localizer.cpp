@@ -9,7 +9,9 @@
 namespace satloc::pf {
 
 Localizer::Localizer(const LocalizerParams& params)
-    : params_(params), filter_(params.pf), tracker_(params.modes) {}
+    : params_(params), filter_(params.pf), tracker_(params.modes) {
+  validate(params.integrity);
+}
 
 void Localizer::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d& cov, double v,
                           std::size_t count) {
@@ -24,6 +26,7 @@ void Localizer::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d
   filter_.initKnown(stamp, mean, cov, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
   online_path_.clear();
+  integrity_path_.clear();
   smoothed_prefix_.clear();
   estimate(OdometryStep{});
 }
@@ -38,17 +41,20 @@ void Localizer::initGlobal(double stamp, double v, std::size_t count) {
   filter_.initGlobal(stamp, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
   online_path_.clear();
+  integrity_path_.clear();
   smoothed_prefix_.clear();
   estimate(OdometryStep{});
 }
 
 void Localizer::relocalizeGlobal(double stamp, std::size_t count) {
   StampedPath online = std::move(online_path_);
+  std::vector<Integrity> integrity = std::move(integrity_path_);
   StampedPath smoothed = smoothedPath();
   initGlobal(stamp, -1.0, count);
   // initGlobal's own first estimate (the start of the global phase, anywhere on the road)
   // is not kept: the previous estimate stands for this frame.
   online_path_ = std::move(online);
+  integrity_path_ = std::move(integrity);
   smoothed_prefix_ = std::move(smoothed);
   while (!smoothed_prefix_.empty() && smoothed_prefix_.back().first >= stamp) smoothed_prefix_.pop_back();
 }
@@ -195,11 +201,21 @@ void Localizer::estimate(OdometryStep step) {
   }
   tracker_.update(step, extractModes(P, w, params_.modes));
   online_path_.emplace_back(filter_.stamp(), tracker_.pose());
+  spread_ = spreadRadii(P, w, tracker_.pose(), tracker_.covariance(), params_.integrity);
+  // Still localizing globally: not to be trusted (lost), whatever the LostMonitor says later.
+  integrity_path_.push_back(protection(filter_.stamp(), spread_, global_phase_, 0.0, params_.integrity));
 }
 
-void Localizer::writeTrajectories(const std::string& online_tum, const std::string& smoothed_tum) const {
+void Localizer::setFit(bool lost, double drop) {
+  if (integrity_path_.empty()) return;
+  integrity_path_.back() = protection(integrity_path_.back().stamp, spread_, lost, drop, params_.integrity);
+}
+
+void Localizer::writeTrajectories(const std::string& online_tum, const std::string& smoothed_tum,
+                                  const std::string& integrity_csv) const {
   writeTumAtomic(online_tum, online_path_);
   writeTumAtomic(smoothed_tum, smoothedPath());
+  if (!integrity_csv.empty()) writeIntegrityCsv(integrity_csv, integrity_path_);
 }
 
 }  // namespace satloc::pf

@@ -186,6 +186,15 @@ void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
   p->lost.converged_sigma_m = p->converged_sigma_m;
   require(p->lost.slow_rate >= 0.0 && p->lost.slow_rate <= 1.0 && p->lost.fast_rate > 0.0 && p->lost.fast_rate <= 1.0,
           "lost_slow_rate must be in [0, 1] and lost_fast_rate in (0, 1]");
+  pf::IntegrityParams& g = p->core.integrity;
+  pnh.param("integrity_spread_gain", g.spread_gain, g.spread_gain);
+  pnh.param("integrity_floor_m", g.floor_m, g.floor_m);
+  pnh.param("integrity_drop_scale", g.drop_scale_nats, g.drop_scale_nats);
+  try {
+    pf::validate(g);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(std::string("parameter ~") + e.what());
+  }
   pnh.param("save_pose_period_s", p->save_pose_period_s, p->save_pose_period_s);
   require(p->save_pose_period_s >= 0.0, "save_pose_period_s must be >= 0 (s; 0 = never)");
   pnh.param("resume", p->resume, p->resume);
