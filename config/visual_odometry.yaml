@@ -61,3 +61,19 @@ retry_window_fraction: 0.75   # a fit that puts >10 % of its points beyond this 
                               # their predicted positions is distrusted and the wide windows are searched (periodic facades)
 check_rectification: true     # measure the median row offset of stereo matches each frame
 max_frames_bridged: 3         # lost frames in a row matched against the last good frame before it is replaced
+
+# --- A step a car can make (issue 13), judged in base_link beyond car_noise_sigmas of the step's own std dev ---
+# A step that breaks a limit is rejected as lost (vo/info: rejected, its reason; the Kalman prediction bridges it).
+car_check: true               # check each fitted step against the limits below
+car_max_slip: 0.5             # m/s; sideways speed of base_link (a car moves along its heading)
+car_min_turn_radius: 5.0      # m; the yaw rate may reach |speed| / radius (+ car_yaw_rate_slack)
+car_yaw_rate_slack: 0.05      # rad/s; what a car at rest may seem to turn by
+car_max_yaw_rate: 1.047       # rad/s; above any speed (60 deg/s; drives reach 45)
+car_min_accel: -8.0           # m/s^2; hardest braking
+car_max_accel: 5.0            # m/s^2; hardest acceleration
+car_noise_sigmas: 3.0         # a limit counts as broken only beyond this many std devs of the step
+car_step_noise_floor: 0.1     # m; the step's position std dev is at least this (the fit claims a few cm, but a frame placed
+                              # 0.16 m off makes a pair of steps whose correction, rejected, kept the error in)
+car_yaw_noise_floor: 0.005    # rad; the same for its yaw
+agreement_chi2: 22.46         # a fit this far (squared Mahalanobis, 6 dof; 99.9 %) from the Kalman prediction is
+                              # accepted with its covariance widened by d^2 / agreement_chi2 (<= 0: never)

@@ -62,6 +62,24 @@ VisualOdometry::VisualOdometry(ros::NodeHandle nh, ros::NodeHandle pnh)
            right_sub_.getTopic().c_str(), params_.approximate_sync ? "approximate" : "exact");
 }
 
+void VisualOdometry::readCarLimits(odometry::CarLimits* car) {
+  pnh_.param("car_check", car->enabled, car->enabled);
+  pnh_.param("car_max_slip", car->max_slip_mps, car->max_slip_mps);
+  pnh_.param("car_min_turn_radius", car->min_turn_radius_m, car->min_turn_radius_m);
+  pnh_.param("car_yaw_rate_slack", car->yaw_rate_slack_rad_s, car->yaw_rate_slack_rad_s);
+  pnh_.param("car_max_yaw_rate", car->max_yaw_rate_rad_s, car->max_yaw_rate_rad_s);
+  pnh_.param("car_min_accel", car->min_accel_mps2, car->min_accel_mps2);
+  pnh_.param("car_max_accel", car->max_accel_mps2, car->max_accel_mps2);
+  pnh_.param("car_noise_sigmas", car->noise_sigmas, car->noise_sigmas);
+  pnh_.param("car_step_noise_floor", car->step_noise_floor_m, car->step_noise_floor_m);
+  pnh_.param("car_yaw_noise_floor", car->yaw_noise_floor_rad, car->yaw_noise_floor_rad);
+  try {
+    odometry::validate(*car);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(std::string("~") + e.what());
+  }
+}
+
 void VisualOdometry::readParameters() {
   VisualOdometryParams& p = params_;
   pnh_.param("odom_frame", p.odom_frame, p.odom_frame);
@@ -117,6 +135,8 @@ void VisualOdometry::readParameters() {
   pnh_.param("predict_with_acceleration", c.predict_with_acceleration, c.predict_with_acceleration);
   pnh_.param("retry_window_fraction", c.retry_window_fraction, c.retry_window_fraction);
   if (!(c.retry_window_fraction > 0.0)) throw std::runtime_error("~retry_window_fraction must be > 0");
+  readCarLimits(&c.car);
+  pnh_.param("agreement_chi2", c.agreement_chi2, c.agreement_chi2);
   if (p.odom_frame.empty() || p.base_frame.empty()) throw std::runtime_error("~odom_frame and ~base_frame must not be empty");
   if (p.queue_size < 1) throw std::runtime_error("~queue_size must be >= 1");
   if (p.max_time_jump <= 0.0) throw std::runtime_error("~max_time_jump must be > 0 s");
@@ -220,6 +240,7 @@ void VisualOdometry::onPair(const sensor_msgs::ImageConstPtr& left, const sensor
   last_left_digest_ = digest;
   if (!vo_) {
     vo_ = std::make_unique<odometry::StereoOdometry>(camera, params_.core);
+    vo_->set_vehicle(base_from_camera_);  // the car check judges each step in base_link
     restart_odom_T_base_ = last_odom_T_base_;  // a restart carries on from where odom was
   }
   odometry::FrameResult result;
@@ -239,11 +260,14 @@ void VisualOdometry::onPair(const sensor_msgs::ImageConstPtr& left, const sensor
                       result.row_disparity_px, params_.max_row_disparity);
   }
   ++frames_;
-  if (result.lost) {
-    ++lost_frames_;
+  if (result.rejected) {
+    ROS_WARN_THROTTLE(2.0, "visual_odometry: the step at %.3f is not one a car makes (%s): rejected, predicting from the "
+                      "Kalman filter", stamp.toSec(), result.car.reason.c_str());
+  } else if (result.lost) {
     ROS_WARN_THROTTLE(2.0, "visual_odometry: lost at %.3f (%d matches, %d inliers): predicting from the Kalman filter",
                       stamp.toSec(), result.matches, result.inliers);
   }
+  if (result.lost) ++lost_frames_;
   publish(result, stamp, camera_frame);
 }
 
@@ -293,12 +317,19 @@ void VisualOdometry::publish(const odometry::FrameResult& result, const ros::Tim
   status.name = "visual_odometry";
   status.hardware_id = camera_frame;
   status.level = result.lost ? diagnostic_msgs::DiagnosticStatus::WARN : diagnostic_msgs::DiagnosticStatus::OK;
-  status.message = result.first ? "first frame" : (result.lost ? "lost" : "tracking");
+  status.message = result.first ? "first frame" : result.rejected ? "rejected: " + result.car.reason
+                                                 : result.lost   ? "lost"
+                                                 : result.widened > 1.0 ? "tracking (widened)" : "tracking";
   status.values = {kv("matches", std::to_string(result.matches)),
                    kv("inliers", std::to_string(result.inliers)),
                    kv("ms", std::to_string(result.ms)),
                    kv("lost", result.lost ? "true" : "false"),
                    kv("wide_retry", result.wide_retry ? "true" : "false"),
+                   kv("rejected", result.rejected ? "true" : "false"),
+                   kv("widened", std::to_string(result.widened)),
+                   kv("agreement_d2", std::to_string(result.agreement_d2)),
+                   kv("speed_mps", std::to_string(result.car.speed_mps)),
+                   kv("slip_mps", std::to_string(result.car.slip_mps)),
                    kv("features", std::to_string(result.features_left)),
                    kv("circles_closed", std::to_string(result.circles_closed)),
                    kv("rms_px", std::to_string(result.rms_px)),

@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
+#include "satloc/odometry/car_check.h"
 #include "satloc/odometry/features.h"
 #include "satloc/odometry/kalman.h"
 #include "satloc/odometry/matching.h"
@@ -54,6 +55,14 @@ struct OdometryParams {
   double retry_window_fraction = 0.75;
   /** Keep each frame's matches and inliers in FrameResult (for offline inspection). */
   bool keep_matches = false;
+  /** Steps a car cannot make are rejected as lost (checked in base_link: set_vehicle). */
+  CarLimits car;
+  /**
+   * A fit that disagrees with the Kalman prediction by a squared Mahalanobis distance above
+   * this (6 dof; 22.46 is the 99.9 % quantile) is accepted with its covariance widened by
+   * d^2 / agreement_chi2, so that the step is worth what its agreement says (<= 0: never).
+   */
+  double agreement_chi2 = 22.46;
 };
 
 /** The result of one frame. */
@@ -84,6 +93,10 @@ struct FrameResult {
   Eigen::Isometry3d prediction = Eigen::Isometry3d::Identity();
   bool predicted = false;        ///< The search windows were centred on the prediction.
   bool wide_retry = false;       ///< The fit from the predicted windows was distrusted: wide windows were used.
+  bool rejected = false;         ///< The fit was a step no car makes (then lost too).
+  CarCheck car;                  ///< The car check of the fit (base_link; only with set_vehicle).
+  double agreement_d2 = 0.0;     ///< Squared Mahalanobis distance of the fit from the prediction (0: none).
+  double widened = 1.0;          ///< The factor the covariance was widened by (1: accepted as it was).
   std::vector<StereoMatch> fit_matches;  ///< The matches of the fit (only with keep_matches).
   std::vector<int> fit_inliers;          ///< Their inliers (indices; only with keep_matches).
 };
@@ -111,6 +124,8 @@ class StereoOdometry {
 
   /** Forgets the reference frame, the pose and the filter. */
   void reset();
+  /** The camera's pose in base_link: from then on each fit is checked against params().car. */
+  void set_vehicle(const Eigen::Isometry3d& base_from_camera);
 
   /** The camera model. */
   const StereoCamera& camera() const { return camera_; }
@@ -137,7 +152,17 @@ class StereoOdometry {
   Eigen::Isometry3d pose_ = Eigen::Isometry3d::Identity();
   Matrix6d pose_covariance_ = Matrix6d::Zero();
 
+  bool have_vehicle_ = false;
+  Eigen::Isometry3d base_from_camera_ = Eigen::Isometry3d::Identity();
+
   void set_reference(const StereoFrame& frame, double stamp);
+  /**
+   * Judges a fit of dt seconds: false when it is a step no car makes; else widens
+   * `covariance` by its disagreement with the Kalman prediction (velocity_before, after the
+   * filter's predict). Fills result.rejected, car, agreement_d2 and widened.
+   */
+  bool judge_fit(const Eigen::Isometry3d& increment, Matrix6d* covariance, double dt,
+                 const Vector6d& velocity_before, FrameResult& result) const;
   MotionEstimate measure(const StereoFrame& curr, const Eigen::Isometry3d* prediction, FrameResult& result) const;
 };
 

@@ -56,6 +56,8 @@ class VisualOdometry {
   using ApproxPolicy = message_filters::sync_policies::ApproximateTime<Image, Image, Info, Info>;
 
   void readParameters();
+  /// ~car_* into the core's car check (issue 13). @throws std::runtime_error naming a bad one.
+  void readCarLimits(odometry::CarLimits* car);
   void onPair(const sensor_msgs::ImageConstPtr& left, const sensor_msgs::ImageConstPtr& right,
               const sensor_msgs::CameraInfoConstPtr& left_info, const sensor_msgs::CameraInfoConstPtr& right_info);
   bool checkInput(const Image& left, const Image& right, const Info& left_info, const Info& right_info,

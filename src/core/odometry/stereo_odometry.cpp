@@ -1,6 +1,7 @@
 #include "satloc/odometry/stereo_odometry.h"
 
 #include <chrono>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -36,6 +37,36 @@ void StereoOdometry::reset() {
   reference_ = StereoFrame();
   pose_ = reference_pose_ = Eigen::Isometry3d::Identity();
   pose_covariance_ = reference_pose_covariance_ = Matrix6d::Zero();
+}
+
+void StereoOdometry::set_vehicle(const Eigen::Isometry3d& base_from_camera) {
+  base_from_camera_ = base_from_camera;
+  have_vehicle_ = true;
+}
+
+bool StereoOdometry::judge_fit(const Eigen::Isometry3d& increment, Matrix6d* covariance, double dt,
+                               const Vector6d& velocity_before, FrameResult& result) const {
+  if (have_vehicle_ && params_.car.enabled) {
+    const Eigen::Isometry3d& B = base_from_camera_;
+    const Matrix6d AdB = adjoint(B);
+    const double previous = kf_.initialized() ? (AdB * velocity_before)(0) : std::nan("");
+    result.car = check_car_step(B * increment * B.inverse(), AdB * *covariance * AdB.transpose(), dt, previous,
+                                params_.car);
+    if (!result.car.ok) {
+      result.rejected = true;
+      return false;
+    }
+  }
+  if (kf_.initialized() && params_.agreement_chi2 > 0.0) {
+    const Vector6d innovation = increment_to_velocity(increment, dt) - kf_.velocity();
+    const Matrix6d S = kf_.velocity_covariance() + *covariance / (dt * dt);
+    result.agreement_d2 = innovation.dot(S.ldlt().solve(innovation));
+    if (result.agreement_d2 > params_.agreement_chi2) {
+      result.widened = result.agreement_d2 / params_.agreement_chi2;
+      *covariance *= result.widened;
+    }
+  }
+  return true;
 }
 
 void StereoOdometry::set_reference(const StereoFrame& frame, double stamp) {
@@ -134,9 +165,9 @@ FrameResult StereoOdometry::process(const cv::Mat& left, const cv::Mat& right, d
     const bool predict = params_.use_prediction && kf_.initialized();
     const Eigen::Isometry3d prediction = velocity_to_increment(
         params_.predict_with_acceleration ? kf_.velocity() : velocity_before, dt_reference);
-    const MotionEstimate est = measure(curr, predict ? &prediction : nullptr, result);
+    MotionEstimate est = measure(curr, predict ? &prediction : nullptr, result);
     const Eigen::Isometry3d previous = pose_;
-    if (est.ok) {
+    if (est.ok && judge_fit(est.increment, &est.covariance, dt_reference, velocity_before, result)) {
       kf_.update(increment_to_velocity(est.increment, dt_reference), est.covariance / (dt_reference * dt_reference));
       const Eigen::Isometry3d step =
           params_.use_filtered_motion ? velocity_to_increment(kf_.velocity(), dt_reference) : est.increment;
