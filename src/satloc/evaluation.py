@@ -16,6 +16,12 @@
   800 m by distance along the ground truth, a first frame every 10 frames).
   `lost_frames` counts the stamps listed in OUT/vo_lost.txt (one stamp in seconds per line,
   '#' comments allowed), 0 when the file does not exist.
+- Integrity (pf_online, from OUT/integrity.csv, issue 13): at each frame of the online
+  estimate with an integrity row (the same stamps), whether its error exceeds radius95_m and
+  radius99_m (`radius95_exceed_pct`, `radius99_exceed_pct`, over every such frame, the global
+  phase included), the share of frames flagged lost (`lost_pct`), `silent_wrong_s`, the
+  longest stretch of time with the error over SILENT_WRONG_M while lost was false (from its
+  first frame to the frame after its last), and `radius95_median_m`. Null without the file.
 """
 import json
 import math
@@ -37,7 +43,9 @@ VO_KEYS = ("ate_rmse_m", "max_error_m", "final_error_m", "kitti_t_err_pct",
            "kitti_r_err_deg_per_m", "lost_frames")
 PF_SMOOTHED_KEYS = ("ate_rmse_m", "max_error_m", "p95_error_m", "final_error_m",
                     "heading_rmse_deg", "heading_max_deg")
-PF_ONLINE_KEYS = PF_SMOOTHED_KEYS + ("converged_after_s",)
+INTEGRITY_KEYS = ("radius95_exceed_pct", "radius99_exceed_pct", "lost_pct", "silent_wrong_s", "radius95_median_m")
+PF_ONLINE_KEYS = PF_SMOOTHED_KEYS + ("converged_after_s",) + INTEGRITY_KEYS
+SILENT_WRONG_M = 10.0
 RUNTIME_KEYS = ("wall_s", "realtime_factor", "dropped_frames")
 BLOCK_KEYS = {"vo": VO_KEYS, "pf_online": PF_ONLINE_KEYS, "pf_smoothed": PF_SMOOTHED_KEYS}
 
@@ -158,6 +166,65 @@ def _series(gt, i, est):
     return Series(est, gt.distances()[i], errors, heading)
 
 
+def read_integrity(path):
+    """OUT/integrity.csv (a header `stamp,lost,radius95_m,radius99_m`, then one row per pf/pose)
+    as arrays (stamps, lost, radius95_m, radius99_m); None when the file does not exist."""
+    if not os.path.exists(path):
+        return None
+    rows = []
+    with open(path, encoding="utf-8") as f:
+        header = f.readline().strip()
+        if header.replace(" ", "") != "stamp,lost,radius95_m,radius99_m":
+            raise EvaluationError(f"{path}: the header is {header!r}, not 'stamp,lost,radius95_m,radius99_m'")
+        for n, line in enumerate(f, start=2):
+            if not line.strip():
+                continue
+            try:
+                stamp, lost, r95, r99 = (float(x) for x in line.split(","))
+            except ValueError:
+                raise EvaluationError(f"{path}:{n}: not four numbers: {line.strip()!r}") from None
+            if not all(math.isfinite(v) for v in (stamp, r95, r99)) or lost not in (0.0, 1.0) or min(r95, r99) < 0:
+                raise EvaluationError(f"{path}:{n}: lost must be 0 or 1 and the radii finite and >= 0: {line.strip()!r}")
+            rows.append((stamp, lost, r95, r99))
+    if not rows:
+        raise EvaluationError(f"{path}: no row after the header")
+    a = np.array(rows)
+    return a[:, 0], a[:, 1] > 0.5, a[:, 2], a[:, 3]
+
+
+def longest_silent_wrong_s(times, errors_m, lost, bound_m=SILENT_WRONG_M):
+    """The longest stretch of time with the error over bound_m while not lost: from its first
+    frame to the frame after its last (to its last frame at the end of the drive)."""
+    longest, begin = 0.0, None
+    bad = (np.asarray(errors_m) > bound_m) & ~np.asarray(lost, dtype=bool)
+    for k, b in enumerate(bad):
+        if b and begin is None:
+            begin = k
+        elif not b and begin is not None:
+            longest, begin = max(longest, times[k] - times[begin]), None
+    if begin is not None:
+        longest = max(longest, times[-1] - times[begin])
+    return float(longest)
+
+
+def integrity_figures(series, integrity, max_diff=DEFAULT_MAX_DIFF_S):
+    """The integrity keys of pf_online from its Series and read_integrity's arrays (None: all null)."""
+    if integrity is None:
+        return {k: None for k in INTEGRITY_KEYS}
+    stamps, lost, r95, r99 = integrity
+    i, j = associate(series.trajectory.stamps, stamps, max_diff)
+    if len(i) == 0:
+        raise EvaluationError("integrity.csv: no row at a stamp of trajectory_pf_online.tum")
+    e = series.errors_m[i]
+    return {
+        "radius95_exceed_pct": float(100.0 * np.mean(e > r95[j])),
+        "radius99_exceed_pct": float(100.0 * np.mean(e > r99[j])),
+        "lost_pct": float(100.0 * np.mean(lost[j])),
+        "silent_wrong_s": longest_silent_wrong_s(series.trajectory.stamps[i], e, lost[j]),
+        "radius95_median_m": float(np.median(r95[j])),
+    }
+
+
 def _pf_figures(s, start, converged_after_s=None, online=True):
     e, h = s.errors_m[start:], np.abs(s.heading_errors_deg[start:])
     block = {
@@ -170,6 +237,7 @@ def _pf_figures(s, start, converged_after_s=None, online=True):
     }
     if online:
         block["converged_after_s"] = converged_after_s
+        block.update({k: None for k in INTEGRITY_KEYS})  # evaluate_run fills them from integrity.csv
     return block
 
 
@@ -353,6 +421,8 @@ def evaluate_run(dataset, results, init=None, max_diff=DEFAULT_MAX_DIFF_S):
         metrics["pf_online"], ev.series["pf_online"], w = pf_metrics(
             gt, trajectories["pf_online"], init, "pf_online", max_diff=max_diff)
         warnings.extend(w)
+        integrity = read_integrity(os.path.join(results, "integrity.csv"))
+        metrics["pf_online"].update(integrity_figures(ev.series["pf_online"], integrity, max_diff))
         # A filter that never converged counts the smoothed figures from frame 0 too.
         converged = metrics["pf_online"]["converged_after_s"] or 0.0
     if "pf_smoothed" in trajectories:
@@ -369,5 +439,6 @@ def write_metrics(path, metrics):
 
 
 __all__ = ["associate", "wrap_deg", "convergence_index", "kitti_errors", "pf_metrics", "vo_metrics",
-           "evaluate_run", "write_metrics", "read_init", "read_runtime", "read_lost_frames",
+           "evaluate_run", "write_metrics", "read_init", "read_integrity", "integrity_figures",
+           "longest_silent_wrong_s", "read_runtime", "read_lost_frames",
            "EvaluationError", "TumError", "Evaluation", "Series"]

@@ -279,7 +279,9 @@ EXPECTED_KEYS = {
     "vo": {"ate_rmse_m", "max_error_m", "final_error_m", "kitti_t_err_pct",
            "kitti_r_err_deg_per_m", "lost_frames"},
     "pf_online": {"ate_rmse_m", "max_error_m", "p95_error_m", "final_error_m",
-                  "heading_rmse_deg", "heading_max_deg", "converged_after_s"},
+                  "heading_rmse_deg", "heading_max_deg", "converged_after_s",
+                  # issue 13's integrity figures (null without OUT/integrity.csv)
+                  "radius95_exceed_pct", "radius99_exceed_pct", "lost_pct", "silent_wrong_s", "radius95_median_m"},
     "pf_smoothed": {"ate_rmse_m", "max_error_m", "p95_error_m", "final_error_m",
                     "heading_rmse_deg", "heading_max_deg"},
     "runtime": {"wall_s", "realtime_factor", "dropped_frames"},
@@ -314,14 +316,67 @@ def test_metrics_keys_equal_design(tmp_path):
     result = ev.evaluate_run(str(tmp_path / "drive_a"), str(tmp_path / "out"))
     assert key_tree(result.metrics) == EXPECTED_KEYS
     example = design_metrics_example()
-    if example is not None:
-        assert key_tree(result.metrics) == key_tree(example)
+    if example is not None:  # DESIGN §4's keys, plus issue 13's integrity keys under pf_online
+        design = key_tree(example)
+        design["pf_online"] |= set(ev.INTEGRITY_KEYS)
+        assert key_tree(result.metrics) == design
     assert list(result.metrics) == list(EXPECTED_KEYS)  # the DESIGN's order too
     ev.write_metrics(tmp_path / "out" / "metrics.json", result.metrics)
     back = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert back["dataset"] == "drive_a" and back["frames"] == 600 and back["init"] == "known"
     assert back["pf_online"]["ate_rmse_m"] == pytest.approx(1.0)
     assert back["runtime"] == {"wall_s": None, "realtime_factor": None, "dropped_frames": None}
+
+
+def _write_integrity(path, stamps, lost, r95, r99):
+    path.write_text("stamp,lost,radius95_m,radius99_m\n" + "".join(
+        "%.6f,%d,%.3f,%.3f\n" % row for row in zip(stamps, lost, r95, r99)))
+
+
+def test_integrity_figures_against_a_known_error(tmp_path):
+    """pf_online is 1 m off everywhere; 10 % of the frames have radius95 0.5 m (exceeded) and
+    2 % radius99 0.8 m; 30 frames (3 s at 10 Hz) are flagged lost."""
+    gt = write_run(tmp_path / "d", tmp_path / "o")
+    n = len(gt)
+    r95 = np.where(np.arange(n) % 10 == 0, 0.5, 2.0)
+    r99 = np.where(np.arange(n) % 50 == 0, 0.8, 3.0)
+    lost = (np.arange(n) >= 100) & (np.arange(n) < 130)
+    _write_integrity(tmp_path / "o" / "integrity.csv", gt.stamps, lost, r95, r99)
+    pf = ev.evaluate_run(str(tmp_path / "d"), str(tmp_path / "o")).metrics["pf_online"]
+    assert pf["radius95_exceed_pct"] == pytest.approx(10.0)
+    assert pf["radius99_exceed_pct"] == pytest.approx(2.0)
+    assert pf["lost_pct"] == pytest.approx(100.0 * 30 / n)
+    assert pf["radius95_median_m"] == pytest.approx(2.0)
+    assert pf["silent_wrong_s"] == 0.0  # 1 m is never over 10 m
+
+
+def test_silent_wrong_is_the_longest_stretch_over_10_m_not_flagged_lost():
+    t = np.arange(0.0, 10.0, 0.1)
+    e = np.zeros_like(t)
+    e[10:30] = 12.0   # 2.0 s wrong, not flagged
+    e[50:90] = 20.0   # 4.0 s wrong, but flagged lost from 5.5 s: 0.5 s silent
+    lost = np.zeros(len(t), dtype=bool)
+    lost[55:90] = True
+    e[95:] = 11.0     # wrong to the end: 9.9 - 9.5 = 0.4 s
+    assert ev.longest_silent_wrong_s(t, e, lost) == pytest.approx(2.0)
+    lost[:] = True
+    assert ev.longest_silent_wrong_s(t, e, lost) == 0.0
+
+
+@pytest.mark.parametrize("content, message", [
+    ("stamp,x\n1,0,1,1\n", "the header is"),
+    ("stamp,lost,radius95_m,radius99_m\n1,0,1\n", ":2: not four numbers"),
+    ("stamp,lost,radius95_m,radius99_m\n1,2,1,1\n", ":2: lost must be 0 or 1"),
+    ("stamp,lost,radius95_m,radius99_m\n1,0,nan,1\n", ":2: lost must be 0 or 1 and the radii finite"),
+    ("stamp,lost,radius95_m,radius99_m\n", "no row after the header"),
+])
+def test_bad_integrity_csv_names_the_file_and_line(tmp_path, content, message):
+    path = tmp_path / "integrity.csv"
+    path.write_text(content)
+    with pytest.raises(ev.EvaluationError) as info:
+        ev.read_integrity(str(path))
+    assert str(path) in str(info.value) and message in str(info.value)
+    assert ev.read_integrity(str(tmp_path / "none.csv")) is None
 
 
 def test_missing_trajectory_gives_null_block_and_warning(tmp_path):

@@ -47,12 +47,19 @@ def _check_run(out, m, init):
         assert (out / name).is_file(), name
     frames = len(read_tum(str(out / 'trajectory_vo.tum')).stamps)
     assert len(read_tum(str(out / 'trajectory_pf_online.tum')).stamps) == frames
+    # integrity.csv: a row per online estimate, at its stamps, and its figures in metrics.json.
+    rows = (out / 'integrity.csv').read_text().splitlines()
+    assert rows[0] == 'stamp,lost,radius95_m,radius99_m' and len(rows) == frames + 1
+    online = read_tum(str(out / 'trajectory_pf_online.tum')).stamps
+    assert [float(r.split(',')[0]) for r in rows[1:]] == pytest.approx(list(online), abs=1e-6)
     assert m['init'] == init and m['frames'] == frames
     pf = m['pf_online']
     if init == 'global':
         assert pf['converged_after_s'] is not None and pf['converged_after_s'] < CONVERGED_BOUND_S, pf
     assert pf['final_error_m'] < FINAL_ERROR_BOUND_M, pf
     assert pf['max_error_m'] <= MAX_ERROR_BOUND_M, pf
+    assert pf['radius95_median_m'] is not None and pf['radius99_exceed_pct'] <= pf['radius95_exceed_pct'], pf
+    assert pf['silent_wrong_s'] == 0.0, pf  # never 10 m off on ci_small
     timing = json.loads((out / 'timing.json').read_text())
     assert timing['nodes']['pf_localizer']['frames'] == frames - 1
     assert timing['nodes']['pf_localizer']['ms_median'] > 0

@@ -290,7 +290,7 @@ def fake_command(cmd, log_path, timeout_s):
     err = 4.0 if 'world_001' in out and out.endswith('known') else 1.0
     write_tum(os.path.join(out, 'trajectory_pf_online.tum'), offset(gt, lambda t: err))
     with open(os.path.join(out, 'metrics.json'), 'w') as f:
-        json.dump({'vo': {'kitti_t_err_pct': 0.75}}, f)
+        json.dump({'vo': {'kitti_t_err_pct': 0.75}, 'pf_online': {'silent_wrong_s': err, 'radius95_median_m': 2.0}}, f)
     with open(os.path.join(out, 'run.json'), 'w') as f:
         json.dump({'interrupted': False}, f)
     return 0
@@ -384,10 +384,16 @@ def test_the_dask_sweep_runs_the_real_runner_and_assembles_worlds_json(tmp_path)
     assert missing == []
     assert set(doc) == {'seed', 'count', 'worlds', 'summary'} and doc['seed'] == 7 and doc['count'] == 3
     assert set(doc['summary']) == {'known_success_pct', 'global_success_pct', 'ate_p50_m', 'ate_p90_m',
-                                   'max_p50_m', 'max_p90_m', 'worst'}
+                                   'max_p50_m', 'max_p90_m', 'worst', 'integrity'}
     w0, w1, w2 = doc['worlds']
     assert set(w0) == {'name', 'params', 'frames', 'distance_m', 'max_yaw_rate_deg_s', 'max_lateral_acc_mps2',
-                       'vo_t_err_pct', 'known', 'global'}
+                       'vo_t_err_pct', 'known', 'global', 'integrity'}
+    assert set(w0['integrity']) == {'known', 'global'} and set(w1['integrity']) == {'known'}
+    assert set(w0['integrity']['known']) == set(judge.INTEGRITY_KEYS)
+    assert w1['integrity']['known']['silent_wrong_s'] == 4.0 and w1['integrity']['known']['lost_pct'] is None
+    assert doc['summary']['integrity']['silent_wrong_s_max'] == 4.0
+    assert doc['summary']['integrity']['radius95_median_m_p50'] == 2.0
+    assert doc['summary']['integrity']['radius95_exceed_pct_max'] is None
     assert set(w0['known']) == set(judge.W_KEYS) and w1['global'] is None and w0['global']['success']
     assert w0['frames'] == 300 and w0['distance_m'] == pytest.approx(299.0)
     assert w0['max_yaw_rate_deg_s'] == 12.5 and w0['vo_t_err_pct'] == 0.75

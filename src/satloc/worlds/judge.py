@@ -25,6 +25,29 @@ GLOBAL_CONVERGE_S = 60.0
 W_KEYS = ('ate_rmse_m', 'max_error_m', 'heading_max_deg', 'converged_after_s', 'success')
 
 
+# metrics.json's integrity figures of pf_online (issue 13), kept per run in the sweep.
+INTEGRITY_KEYS = ('radius95_exceed_pct', 'radius99_exceed_pct', 'lost_pct', 'silent_wrong_s', 'radius95_median_m')
+
+
+def integrity_of(metrics):
+    """The integrity figures of a run's metrics.json (None for each without it)."""
+    pf = (metrics or {}).get('pf_online') or {}
+    return {k: pf.get(k) for k in INTEGRITY_KEYS}
+
+
+def integrity_summary(worlds):
+    """Over the known-start runs: the worst silent_wrong_s and exceedances, and the medians of
+    radius95 and of the share lost (None where no run has the figure)."""
+    runs = [(w.get('integrity') or {}).get('known') or {} for w in worlds]
+
+    def values(key):
+        return [r[key] for r in runs if r.get(key) is not None]
+    worst = lambda key: max(values(key)) if values(key) else None  # noqa: E731
+    return {'silent_wrong_s_max': worst('silent_wrong_s'), 'radius95_exceed_pct_max': worst('radius95_exceed_pct'),
+            'radius99_exceed_pct_max': worst('radius99_exceed_pct'),
+            'radius95_median_m_p50': _pct(values('radius95_median_m'), 50), 'lost_pct_p50': _pct(values('lost_pct'), 50)}
+
+
 def failed_run():
     return {'ate_rmse_m': None, 'max_error_m': None, 'heading_max_deg': None, 'converged_after_s': None,
             'success': False, 'where': None}
@@ -146,4 +169,5 @@ def summary(worlds, ranges, worst=3):
         'max_p50_m': _pct([k['max_error_m'] for k in known], 50),   # the worlds issue asks for it; not in DESIGN §9
         'max_p90_m': _pct([k['max_error_m'] for k in known], 90),
         'worst': [{'name': w['name'], 'why': why(w, ranges)} for w in ranked[:worst]],
+        'integrity': integrity_summary(worlds),   # issue 13; not in DESIGN §9
     }

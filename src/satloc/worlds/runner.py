@@ -206,7 +206,7 @@ def run_world(job, run_cmd=run_command):
               'distance_m': None, 'max_yaw_rate_deg_s': None, 'max_lateral_acc_mps2': None,
               'vo_t_err_pct': None, 'known': judge.failed_run(),
               'global': judge.failed_run() if job['global'] else None, 'metrics': {}, 'error': None,
-              'problems': [], 'timing_s': {}}
+              'problems': [], 'timing_s': {}, 'integrity': {}}
     result['error'] = ensure_dataset(job, run_cmd)
     result['timing_s']['simulate'] = time.time() - start
     if result['error'] is None:
@@ -228,6 +228,7 @@ def run_world(job, run_cmd=run_command):
             result['metrics'][init] = metrics
             result[init], judged = judge_run(job, init, gt)
             result['problems'] += [x for x in (problem, judged) if x]
+            result['integrity'][init] = judge.integrity_of(metrics)
         vo = (result['metrics'].get('known') or {}).get('vo') or {}
         result['vo_t_err_pct'] = vo.get('kitti_t_err_pct')
     result['timing_s']['total'] = time.time() - start

@@ -119,6 +119,7 @@ def _world_entry(result):
     for init in ('known', 'global'):
         w = result.get(init)
         entry[init] = None if w is None else {k: w.get(k) for k in judge.W_KEYS}
+    entry['integrity'] = result.get('integrity') or {}  # issue 13's figures of each run (not in DESIGN §9's W)
     return entry
 
 
