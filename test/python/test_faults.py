@@ -63,6 +63,54 @@ def test_freeze_repeats_the_images_before_the_window_under_new_stamps():
     assert out[5][1][inj.LEFT].header.stamp == out[5][0]
 
 
+def test_foreign_shows_the_frames_offset_later_under_the_windows_stamps():
+    out = _play(inj.Foreign(3, first=2, last=4))
+    assert _ids(out) == [0, 1, 5, 6, 4, 5, 6, 7, 8, 9]
+    assert [round(s.to_sec() - 100, 1) for s, _ in out] == [round(0.1 * k, 1) for k in range(10)]
+    assert out[2][1][inj.LEFT].header.stamp == out[2][0] and out[3][1][inj.RIGHT_INFO].header.stamp == out[3][0]
+    # Near the end of the drive there is nothing to show instead: the frames go as they are.
+    assert _ids(_play(inj.Foreign(5, first=7, last=9))) == list(range(10))
+
+
+def _small_drive(tmp_path):
+    """A 30 x 20 m map at 0.5 m/px: a bright satellite column at u = 10 and a road along row 20,
+    which a 26 s drive follows east at 1 m/s."""
+    from satloc.mapbundle import write_bundle
+    from satloc.tum import Trajectory, write_tum, yaw_quaternions
+    sat = np.full((40, 60, 3), 50, np.uint8)
+    sat[:, 10] = 250
+    road = np.zeros((40, 60), bool)
+    road[20, :] = True
+    dataset = tmp_path / 'drive'
+    write_bundle(str(dataset / 'map'), sat, 0.5, (0.0, 0.0), (40.0, -74.0, 0.0), road=road)
+    t = np.arange(27.0)
+    xy = np.stack([2.0 + t, np.full_like(t, 9.75), np.zeros_like(t)], axis=1)  # row 20's centre: y 9.75 m
+    write_tum(str(dataset / 'ground_truth.tum'), Trajectory(100.0 + t, xy, yaw_quaternions(np.zeros_like(t))))
+    return dataset
+
+
+def test_shifted_satellite_moves_the_image_not_the_road(tmp_path):
+    from satloc.mapbundle import load_bundle
+    dataset = _small_drive(tmp_path)
+    b = load_bundle(inj.ShiftedSatellite(2.0, -1.0).prepare(str(dataset), str(tmp_path / 'out')))
+    bright = np.where(b.satellite[10, :, 0] == 250)[0]
+    assert bright.tolist() == [14]   # 2 m east at 0.5 m/px: 4 columns
+    # Shifted 1 m south too: the 4 columns uncovered in the west and the 2 rows in the north hold the mean grey, 53.
+    assert (b.satellite[:, :4] == 53).all() and (b.satellite[:2, :] == 53).all() and b.satellite[2, 20, 0] == 50
+    assert b.road[20].all() and b.road.sum() == 60   # the road layer stays where it was
+
+
+def test_road_missing_clears_the_road_near_the_middle_of_the_drive(tmp_path):
+    from satloc.mapbundle import load_bundle
+    dataset = _small_drive(tmp_path)
+    injector = inj.RoadMissing(0.3, 0.6, radius_m=1.0)
+    b = load_bundle(injector.prepare(str(dataset), str(tmp_path / 'out')))
+    # Frames 8-15 of 27 (x 10-17 m, u 19.5-33.5, rounded to 20 and 34), each clearing 1 m (2 px) around it.
+    gone = np.where(~b.road[20])[0]
+    assert gone.tolist() == list(range(18, 37))
+    assert b.road.sum() == 60 - 19 and '(19 cells)' in injector.events[0][1]
+
+
 def test_reorder_swaps_pairs_so_that_stamps_go_back():
     out = _play(inj.Reorder(first=2, last=6))
     assert _ids(out) == [0, 1, 3, 2, 5, 4, 6, 7, 8, 9]
@@ -195,7 +243,7 @@ def test_judge_names_messages_crashes_and_bad_estimates():
 def test_every_case_has_a_known_group_and_a_unique_name():
     names = [c.name for c in catalog.CASES]
     assert len(names) == len(set(names))
-    assert {c.group for c in catalog.CASES} <= {'sensors', 'time', 'kidnapping', 'processes', 'maps'}
+    assert {c.group for c in catalog.CASES} <= {'sensors', 'time', 'kidnapping', 'processes', 'maps', 'estimate'}
     assert any(c.quick for c in catalog.CASES)
 
 

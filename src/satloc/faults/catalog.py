@@ -135,6 +135,21 @@ CASES = [
       for kind, what in (('missing', 'missing'), ('truncated', 'cut to a third'), ('bomb', 'a decompression bomb'))],
     Case('leave_map', 'maps', 'the map covers only the west 60 % of the drive: the car drives off it',
          lambda: inj.LeaveMap(0.6), message=r'pf_localizer: off the map', error_m=10.0),
+    # 6. Faults that hit the estimate (issue 13): judged as the others, with issue 13's bounds
+    # (under 5 m within 30 s of the fault's end). ci_small drives 13-17 m/s at 10 Hz.
+    # VO either cannot match the false frame (lost) or rejects its step (not one a car makes), at
+    # the fault's first frame (the drives start at 1600000000 s, 10 Hz).
+    Case('false_step_10m', 'estimate', 'frame 60 carries the images of frame 67: a false VO step of about 10 m '
+         '(and one back)', lambda: inj.Foreign(7, first=60, last=61),
+         message=r'visual_odometry: (lost at|the step at) 1600000006\.000', recover_s=5.0, error_m=5.0),
+    Case('foreign_30', 'estimate', 'demo: frames 100-129 carry the images of frames 400-429, 3 s of another part '
+         'of the drive', lambda: inj.Foreign(300, first=100, last=130),
+         message=r'visual_odometry: (lost at|the step at) 1600000010\.000', recover_s=30.0, error_m=5.0,
+         dataset='demo'),
+    Case('satellite_shift_5m', 'estimate', 'the satellite image misregistered by 5 m east against the road map',
+         lambda: inj.ShiftedSatellite(5.0), recover_s=0.0, error_m=5.0),
+    Case('road_missing', 'estimate', 'the road map lacks the road driven from 30 to 60 % of the drive',
+         lambda: inj.RoadMissing(0.3, 0.6), recover_s=0.0, error_m=5.0),
 ]
 
 

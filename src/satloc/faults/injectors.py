@@ -469,3 +469,98 @@ class Kidnap(Injector):
             if self.end_index is None and stamp.to_sec() >= self.jump_stamp - 1e-6:
                 self.end_index = len(playback.stamps)
             yield stamp, frame
+
+
+class Foreign(Injector):
+    """Faults that hit the estimate (issue 13): the frames of the window carry the images of the
+    frames `offset` later, with their own stamps, as from another part of the drive. One frame
+    is a false step of offset frame periods' travel; a longer window is a false stretch that
+    VO follows, between a false step in and one out."""
+
+    def __init__(self, offset, **kw):
+        super().__init__(**kw)
+        self.offset = offset
+
+    def stream(self, frames, playback):
+        import collections
+        source, ahead, i = iter(frames), collections.deque(), 0
+        while True:
+            wanted = self.offset + 1 if self.first <= i < self.last else 1
+            while len(ahead) < wanted:
+                nxt = next(source, None)
+                if nxt is None:
+                    break
+                ahead.append(nxt)
+            if not ahead:
+                return
+            stamp, frame = ahead.popleft()
+            if i == self.last and playback is not None:
+                # The frames were read ahead, so the runner's count of them ends the window early.
+                self.end_index = len(playback.stamps)
+            if self.first <= i < self.last and len(ahead) >= self.offset:
+                shown = {t: copy.deepcopy(m) for t, m in ahead[self.offset - 1][1].items()}
+                for m in shown.values():
+                    m.header.stamp = stamp
+                self.events.append((i, 'the images of frame %d' % (i + self.offset)))
+                frame = shown
+            yield stamp, frame
+            i += 1
+
+
+class ShiftedSatellite(Injector):
+    """The satellite image is misregistered: shifted by (east, north) metres against the road
+    layer and the map frame (the edge filled with the image's mean)."""
+
+    def __init__(self, east_m=5.0, north_m=0.0, **kw):
+        super().__init__(first=0, last=0, **kw)
+        self.east_m, self.north_m = east_m, north_m
+
+    def prepare(self, dataset, out):
+        from satloc.mapbundle import load_bundle, write_bundle
+        b = load_bundle(os.path.join(dataset, 'map'))
+        du, dv = int(round(self.east_m / b.resolution)), int(round(-self.north_m / b.resolution))
+        shifted = np.empty_like(b.satellite)
+        shifted[...] = b.satellite.reshape(-1, 3).mean(axis=0).astype(np.uint8)
+        h, w = b.satellite.shape[:2]
+        src = b.satellite[max(0, -dv):h - max(0, dv), max(0, -du):w - max(0, du)]
+        shifted[max(0, dv):max(0, dv) + src.shape[0], max(0, du):max(0, du) + src.shape[1]] = src
+        folder = os.path.join(out, 'map')
+        write_bundle(folder, shifted, b.resolution, b.origin, b.geo_origin, road=b.road)
+        self.events.append((None, 'satellite shifted %.1f m east, %.1f m north (%d, %d px)'
+                            % (self.east_m, self.north_m, du, -dv)))
+        return folder
+
+
+class RoadMissing(Injector):
+    """The road map lacks the road driven: road cells within radius_m of the ground truth
+    between the fractions start and end of the drive are cleared."""
+
+    def __init__(self, start=0.3, end=0.6, radius_m=8.0, **kw):
+        super().__init__(first=0, last=0, **kw)
+        self.start, self.end, self.radius_m = start, end, radius_m
+
+    def prepare(self, dataset, out):
+        from satloc.mapbundle import load_bundle, write_bundle
+        from satloc.tum import read_tum
+        b = load_bundle(os.path.join(dataset, 'map'))
+        if b.road is None:
+            raise ValueError('%s has no road layer to take a road from' % os.path.join(dataset, 'map'))
+        gt = read_tum(os.path.join(dataset, 'ground_truth.tum'))
+        n = len(gt.stamps)
+        xy = gt.positions[int(self.start * n):int(self.end * n), :2]
+        u, v = b.map_to_pixel(xy[:, 0], xy[:, 1])
+        road = b.road.copy()
+        r = int(np.ceil(self.radius_m / b.resolution))
+        vv, uu = np.mgrid[-r:r + 1, -r:r + 1]
+        disc = vv ** 2 + uu ** 2 <= r * r
+        cleared = 0
+        for cu, cv in zip(np.round(u).astype(int), np.round(v).astype(int)):
+            rows, cols = cv + vv[disc], cu + uu[disc]
+            ok = (rows >= 0) & (rows < b.height) & (cols >= 0) & (cols < b.width)
+            cleared += int(road[rows[ok], cols[ok]].sum())
+            road[rows[ok], cols[ok]] = False
+        folder = os.path.join(out, 'map')
+        write_bundle(folder, b.satellite, b.resolution, b.origin, b.geo_origin, road=road)
+        self.events.append((None, 'road cleared within %.0f m of the drive from %.0f to %.0f %% (%d cells)'
+                            % (self.radius_m, 100 * self.start, 100 * self.end, cleared)))
+        return folder
