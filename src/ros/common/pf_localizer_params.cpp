@@ -10,6 +10,16 @@
 namespace satloc {
 namespace {
 
+/// pf::validate(params), its std::invalid_argument rethrown as the parameter's error.
+template <typename T>
+void validated(const T& params) {
+  try {
+    pf::validate(params);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(std::string("parameter ~") + e.what());
+  }
+}
+
 void require(bool ok, const std::string& what) {
   if (!ok) throw std::runtime_error("parameter ~" + what);
 }
@@ -87,11 +97,7 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("hypothesis_min_particles", h.min_particles, h.min_particles);
   pnh.param("hypothesis_min_share", h.min_share, h.min_share);
   pnh.param("max_hypotheses", h.max_hypotheses, h.max_hypotheses);
-  try {
-    pf::validate(h);
-  } catch (const std::invalid_argument& e) {
-    throw std::runtime_error(std::string("parameter ~") + e.what());
-  }
+  validated(h);
   require(core->global_s_I > 0.0 && core->global_sigma_theta_rad >= 0.0 && core->global_sigma_v_mps >= 0.0 && core->global_until_sigma_m > 0.0,
           "global_s_I and global_until_sigma must be > 0, global_sigma_theta_rad and global_sigma_v_mps >= 0");
   pf::ModeParams& md = core->modes;
@@ -101,11 +107,7 @@ void readCore(const ros::NodeHandle& pnh, pf::LocalizerParams* core) {
   pnh.param("mode_gate_m", md.gate_m, md.gate_m);
   pnh.param("switch_ratio", md.switch_ratio, md.switch_ratio);
   pnh.param("switch_frames", md.switch_frames, md.switch_frames);
-  try {
-    pf::validate(core->pf);
-  } catch (const std::invalid_argument& e) {
-    throw std::runtime_error(std::string("parameter ~") + e.what());
-  }
+  validated(core->pf);
   require(md.max_modes >= 1 && md.cell_m > 0.0 && md.radius_m > 0.0 && md.gate_m > 0.0,
           "max_modes must be >= 1 and mode_cell_m, mode_radius_m, mode_gate_m > 0");
 }
@@ -190,11 +192,7 @@ void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
   pnh.param("integrity_spread_gain", g.spread_gain, g.spread_gain);
   pnh.param("integrity_floor_m", g.floor_m, g.floor_m);
   pnh.param("integrity_drop_scale", g.drop_scale_nats, g.drop_scale_nats);
-  try {
-    pf::validate(g);
-  } catch (const std::invalid_argument& e) {
-    throw std::runtime_error(std::string("parameter ~") + e.what());
-  }
+  validated(g);
   pnh.param("save_pose_period_s", p->save_pose_period_s, p->save_pose_period_s);
   require(p->save_pose_period_s >= 0.0, "save_pose_period_s must be >= 0 (s; 0 = never)");
   pnh.param("resume", p->resume, p->resume);
@@ -202,11 +200,7 @@ void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
   pnh.param("resume_max_age", r.max_age_s, r.max_age_s);
   pnh.param("resume_sigma_growth_xy", r.sigma_growth_xy_mps, r.sigma_growth_xy_mps);
   pnh.param("resume_sigma_growth_yaw", r.sigma_growth_yaw_rps, r.sigma_growth_yaw_rps);
-  try {
-    pf::validate(r);
-  } catch (const std::invalid_argument& e) {
-    throw std::runtime_error(std::string("parameter ~") + e.what());
-  }
+  validated(r);
   readGeoOrigin(pnh, p);
   readCore(pnh, &p->core);
 }
