@@ -1,6 +1,7 @@
 // Known-answer test of LostMonitor: lost on the frame where the fast average of the log
 // likelihood first falls lost_drop below the slow one; re-converged only after
-// converged_frames tight frames of tracking in a row. Localizer::relocalizeGlobal keeps the paths.
+// converged_frames tight frames of tracking in a row; armed only once the cloud has first
+// converged. Localizer::relocalizeGlobal keeps the paths.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -11,6 +12,16 @@
 
 using namespace satloc::pf;
 
+namespace {
+
+// A start at `t0` and converged_frames (3) tight frames at -4: the monitor is armed.
+void armed(LostMonitor* m, double t0) {
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(m->update(t0 + 0.1 * k, -4.0, 0.5, true), LostMonitor::Event::kNone);
+  EXPECT_TRUE(m->armed());
+}
+
+}  // namespace
+
 TEST(PfLostMonitor, LostOnAFallOfTheLikelihoodAndReconvergedAfterTightFrames) {
   LostParams p;
   p.slow_rate = 0.0;  // the slow average stays at the first frame's -4
@@ -19,6 +30,7 @@ TEST(PfLostMonitor, LostOnAFallOfTheLikelihoodAndReconvergedAfterTightFrames) {
   p.converged_sigma_m = 2.0;
   p.converged_frames = 3;
   LostMonitor m(p);
+  armed(&m, 0.6);
   EXPECT_EQ(m.update(1.0, -4.0, 0.5, true), LostMonitor::Event::kNone);
   // Ordinary ups and downs of 2-3 nats are no loss.
   EXPECT_EQ(m.update(1.1, -7.0, 0.5, true), LostMonitor::Event::kNone);  // fast -5.5
@@ -46,6 +58,7 @@ TEST(PfLostMonitor, LostOnAFallOfTheLikelihoodAndReconvergedAfterTightFrames) {
   // Lost again, with no global phase after it: a tight cloud, whatever its likelihood, stays
   // lost; recovery particles spread it, and then tight frames re-converge it.
   LostMonitor stay(p);
+  armed(&stay, 0.6);
   stay.update(1.0, -4.0, 0.5, true);
   EXPECT_EQ(stay.update(1.1, -20.0, 0.5, true), LostMonitor::Event::kLost);
   for (int k = 0; k < 20; ++k) EXPECT_EQ(stay.update(1.2 + 0.1 * k, -4.0, 0.5, true), LostMonitor::Event::kNone);
@@ -57,8 +70,33 @@ TEST(PfLostMonitor, LostOnAFallOfTheLikelihoodAndReconvergedAfterTightFrames) {
   // Off (lost_drop 0): never lost.
   p.lost_drop = 0.0;
   LostMonitor off(p);
+  armed(&off, 0.6);
   off.update(1.0, -4.0, 0.5, true);
   EXPECT_EQ(off.update(1.1, -1000.0, 0.5, true), LostMonitor::Event::kNone);
+}
+
+// A start whose cloud is still wide: its likelihood falls by tens of nats while the cloud finds
+// its place (demo's known start: 56 nats in the second frame), which is no loss. The monitor
+// arms once the cloud has been tight for converged_frames frames, and a fall counts from then;
+// a global phase disarms it again.
+TEST(PfLostMonitor, NoLossWhileTheCloudFirstConverges) {
+  LostParams p;
+  p.converged_frames = 3;
+  LostMonitor m(p);
+  EXPECT_EQ(m.update(0.0, -4.0, 5.0, true), LostMonitor::Event::kNone);
+  EXPECT_EQ(m.update(0.1, -60.0, 5.0, true), LostMonitor::Event::kNone);
+  EXPECT_EQ(m.update(0.2, -30.0, 1.5, true), LostMonitor::Event::kNone);
+  EXPECT_EQ(m.update(0.3, -30.0, 3.0, true), LostMonitor::Event::kNone);  // wide again: the count restarts
+  EXPECT_FALSE(m.armed());
+  for (int k = 4; k < 7; ++k) EXPECT_EQ(m.update(0.1 * k, -8.0, 1.0, true), LostMonitor::Event::kNone);
+  EXPECT_TRUE(m.armed());
+  EXPECT_FALSE(m.lost());
+  EXPECT_EQ(m.update(0.7, -40.0, 1.0, true), LostMonitor::Event::kLost);  // from -8: fast -17.6
+  m.reset();
+  EXPECT_FALSE(m.armed());
+  EXPECT_EQ(m.update(1.0, -4.0, 0.5, true), LostMonitor::Event::kNone);
+  EXPECT_EQ(m.update(1.1, -4.0, 0.5, false), LostMonitor::Event::kNone);  // global phase
+  EXPECT_FALSE(m.armed());
 }
 
 TEST(PfRelocalize, GlobalLocalizationMidDriveKeepsThePathsSoFar) {

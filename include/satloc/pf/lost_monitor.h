@@ -39,12 +39,23 @@ class LostMonitor {
   double lostSince() const { return lost_since_; }
   /// Fast minus slow average (nats): how far the likelihood has fallen.
   double drop() const { return slow_ - fast_; }
-  void reset() { lost_ = false, started_ = false, good_frames_ = 0; }
+  void reset() {
+    lost_ = false;
+    started_ = false;
+    armed_ = false;
+    good_frames_ = armed_frames_ = 0;
+  }
+  /// False until the cloud has first converged (converged_frames tight frames) after a start or
+  /// a global phase: before, the likelihood moves as the cloud finds its place, and no fall of
+  /// it counts.
+  bool armed() const { return armed_; }
 
  private:
   LostParams params_;
   bool lost_ = false, started_ = false;
   bool respread_ = false;  ///< a global phase or recovery particles came since the loss
+  bool armed_ = false;     ///< the cloud has converged since the start: falls of the likelihood count
+  int armed_frames_ = 0;   ///< tight frames in a row before armed_
   double slow_ = 0.0, fast_ = 0.0, lost_since_ = 0.0;
   int good_frames_ = 0;
 };

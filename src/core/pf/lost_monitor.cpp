@@ -12,6 +12,17 @@ LostMonitor::Event LostMonitor::update(double stamp, double ll, double cloud_sig
     slow_ = fast_ = ll;
     started_ = true;
     good_frames_ = 0;
+    armed_ = false;
+    armed_frames_ = 0;
+    return Event::kNone;
+  }
+  if (!lost_ && !armed_) {
+    // Until the cloud has first converged (after a start or a global phase) its likelihood
+    // changes as it finds its place (demo, a known start 5 m wide: 56 nats down in the second
+    // frame, then lost for the whole drive): the averages start from the converged cloud.
+    slow_ = fast_ = ll;
+    armed_frames_ = cloud_sigma_m < params_.converged_sigma_m ? armed_frames_ + 1 : 0;
+    armed_ = armed_frames_ >= params_.converged_frames;
     return Event::kNone;
   }
   fast_ += params_.fast_rate * (ll - fast_);
