@@ -7,6 +7,9 @@
 #   WORLDS_SCHEDULER=tcp://H:P  a running Dask scheduler instead (its workers must see this
 #                               repository, data/ and results/ at the same paths)
 #   WORLDS_SMALL=1              the --small worlds (12-18 s drives, 320 px cameras): a check in minutes
+#   WORLDS_CONFIG=FILE          localize --config FILE for every run (judging a change of defaults:
+#                               the drives are shared, the runs are not)
+#   WORLDS_RESULTS=DIR          where worlds.json and worlds/ go (default results/bench)
 #   WORLDS_KEEP_BAGS=1          keep each drive.bag (by default removed once its world is judged: a
 #                               full-size drive is 4.7 MB a frame, a 5 km one at 20 Hz tens of GB)
 # Each world is one task; its result is results/bench/worlds/<seed>/<name>.json, written when
@@ -24,9 +27,10 @@ fi
 }
 export SATLOC_SHARED_DATA=${SATLOC_SHARED_DATA:-$(cd .. && pwd)/shared/data}
 args=(--seed "${WORLDS_SEED:-1}" --count "${WORLDS_COUNT:-16}" --workers "${WORLDS_WORKERS:-1}"
-      --data data/worlds --results results/bench)
+      --data data/worlds --results "${WORLDS_RESULTS:-results/bench}")
 [ -n "${WORLDS_SCHEDULER:-}" ] && args+=(--scheduler "$WORLDS_SCHEDULER")
 [ -n "${WORLDS_SMALL:-}" ] && args+=(--small)
 [ -n "${WORLDS_KEEP_BAGS:-}" ] && args+=(--keep-bags)
+[ -n "${WORLDS_CONFIG:-}" ] && args+=(--config "$WORLDS_CONFIG")
 echo "bench/worlds.sh: satloc.worlds.sweep ${args[*]}"
 PYTHONPATH=$PWD/src${PYTHONPATH:+:$PYTHONPATH} exec nice -n 10 /usr/bin/python3 -m satloc.worlds.sweep "${args[@]}"

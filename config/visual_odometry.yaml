@@ -64,7 +64,8 @@ max_frames_bridged: 3         # lost frames in a row matched against the last go
 
 # --- A step a car can make (issue 13), judged in base_link beyond car_noise_sigmas of the step's own std dev ---
 # A step that breaks a limit is rejected as lost (vo/info: rejected, its reason; the Kalman prediction bridges it).
-car_check: true               # check each fitted step against the limits below
+# Off, and agreement_chi2 0, until the worlds sweep has judged them against today's VO (they change its output).
+car_check: false              # check each fitted step against the limits below
 car_max_slip: 0.5             # m/s; sideways speed of base_link (a car moves along its heading)
 car_min_turn_radius: 5.0      # m; the yaw rate may reach |speed| / radius (+ car_yaw_rate_slack)
 car_yaw_rate_slack: 0.05      # rad/s; what a car at rest may seem to turn by
@@ -75,5 +76,5 @@ car_noise_sigmas: 3.0         # a limit counts as broken only beyond this many s
 car_step_noise_floor: 0.1     # m; the step's position std dev is at least this (the fit claims a few cm, but a frame placed
                               # 0.16 m off makes a pair of steps whose correction, rejected, kept the error in)
 car_yaw_noise_floor: 0.005    # rad; the same for its yaw
-agreement_chi2: 22.46         # a fit this far (squared Mahalanobis, 6 dof; 99.9 %) from the Kalman prediction is
-                              # accepted with its covariance widened by d^2 / agreement_chi2 (<= 0: never)
+agreement_chi2: 0.0           # > 0: a fit this far (squared Mahalanobis, 6 dof; 22.46 is the 99.9 % quantile) from the
+                              # Kalman prediction is accepted with its covariance widened by d^2 / agreement_chi2 (0: never)

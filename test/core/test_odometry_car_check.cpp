@@ -46,10 +46,23 @@ Eigen::Isometry3d base_from_camera(double ahead = 0.0) {
   return B;
 }
 
+odo::CarLimits on() {
+  odo::CarLimits limits;  // 0.5 m/s slip, 5 m radius, 0.05 rad/s slack, [-8, 5] m/s^2, 3 sigma
+  limits.enabled = true;  // off by default until the worlds sweep has judged it
+  return limits;
+}
+
+odo::OdometryParams checked() {
+  odo::OdometryParams p;
+  p.car = on();
+  p.agreement_chi2 = 22.46;
+  return p;
+}
+
 }  // namespace
 
 TEST(CarCheck, KnownAnswersOfEachLimit) {
-  odo::CarLimits limits;  // 0.5 m/s slip, 5 m radius, 0.05 rad/s slack, [-8, 5] m/s^2, 3 sigma
+  odo::CarLimits limits = on();
   limits.step_noise_floor_m = limits.yaw_noise_floor_rad = 0.0;  // the step's own sigmas alone
   const odo::Matrix6d tight = sigmas(0.001, 1e-4);
   // 10 m/s straight on, from 10 m/s: fine.
@@ -92,7 +105,7 @@ TEST(CarCheck, KnownAnswersOfEachLimit) {
 }
 
 TEST(CarCheck, TheNoiseFloorKeepsAFramesCorrectionAndRejectsGrossSteps) {
-  const odo::CarLimits limits;  // a step sigma of at least 0.1 m
+  const odo::CarLimits limits = on();  // a step sigma of at least 0.1 m
   const odo::Matrix6d claimed = sigmas(0.02, 1e-4);  // what the fit claims
   // ci_small's pair: a step 0.16 m short (14 m/s from 15.2), then its correction, 0.11 m long:
   // 2.7 m/s up in 0.1 s, 27 m/s^2, within 3 x 0.1 m / 0.1 s / 0.1 s = 30 m/s^2 of the limit.
@@ -113,7 +126,7 @@ TEST(CarCheck, TheNoiseFloorKeepsAFramesCorrectionAndRejectsGrossSteps) {
 TEST(CarCheck, ThePipelineRejectsASidewaysStepAndAJumpAndKeepsDriving) {
   const satloc_test::Scene scene = corridor_scene();
   const cv::Size size(1024, 768);
-  odo::StereoOdometry vo(bumblebee2()), unchecked(bumblebee2());
+  odo::StereoOdometry vo(bumblebee2(), checked()), unchecked(bumblebee2(), checked());
   vo.set_vehicle(base_from_camera(1.5));  // straight on: the lever arm changes nothing
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   for (int k = 0; k < 12; ++k) {
@@ -142,7 +155,7 @@ TEST(CarCheck, ThePipelineRejectsASidewaysStepAndAJumpAndKeepsDriving) {
 TEST(CarCheck, ATurnAt45DegreesASecondAndAStandstillAreKept) {
   const satloc_test::Scene scene = corridor_scene();
   const cv::Size size(1024, 768);
-  odo::StereoOdometry vo(bumblebee2());
+  odo::StereoOdometry vo(bumblebee2(), checked());
   vo.set_vehicle(base_from_camera());
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   for (int k = 0; k < 22; ++k) {

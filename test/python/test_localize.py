@@ -229,11 +229,7 @@ def test_end_to_end_on_a_short_drive(tmp_path):
     m = json.loads((out / 'metrics.json').read_text())
     frames = len(read_tum(str(out / 'trajectory_vo.tum')).stamps)
     assert m['frames'] == frames and frames >= 20
-    # VO never loses track on this easy drive; a frame is "lost" only when the car check rejected
-    # its step (once here: a fit 0.24 m, 5 of its sigmas, longer than the truth; the rejections
-    # are logged, throttled to one in 2 s).
-    rejected = (out / 'nodes.log').read_text().count('is not one a car makes')
-    assert m['vo']['lost_frames'] <= 2 and (rejected >= 1 or m['vo']['lost_frames'] == 0)
+    assert m['vo']['lost_frames'] == 0
     assert m['vo']['final_error_m'] < 0.03 * m['distance_m']
     timing = json.loads((out / 'timing.json').read_text())
     assert timing['nodes']['visual_odometry']['frames'] == frames - 1

@@ -308,6 +308,24 @@ def _calls(tmp_path):
     return path.read_text().splitlines() if path.exists() else []
 
 
+def test_a_config_goes_to_every_run_and_into_the_runs_stamp_only(tmp_path):
+    config = tmp_path / 'trial.yaml'
+    config.write_text('visual_odometry: {car_check: true}\n')
+    plain = sweep.plan(3, 2, True, str(tmp_path / 'data'), str(tmp_path / 'res'))
+    trial = sweep.plan(3, 2, True, str(tmp_path / 'data'), str(tmp_path / 'res'), config=str(config))
+    assert '--config' not in runner.localize_cmd(plain[0], 'known')
+    assert runner.localize_cmd(trial[0], 'known')[-2:] == ['--config', str(config)]
+    # The same drives serve both; their runs are told apart.
+    assert runner._stamp(plain[0]) == runner._stamp(trial[0])
+    assert runner._run_stamp(plain[0]) != runner._run_stamp(trial[0])
+    assert trial[0]['config_sha256'] in runner._run_stamp(trial[0])
+    # A result of the plain sweep is not one of the trial's.
+    os.makedirs(os.path.dirname(plain[0]['result']), exist_ok=True)
+    with open(plain[0]['result'], 'w') as f:
+        json.dump({'world_sha256': plain[0]['world_sha256'], 'code': plain[0]['code'], 'config_sha256': None}, f)
+    assert sweep.read_result(plain[0]) is not None and sweep.read_result(trial[0]) is None
+
+
 def test_the_commands_get_no_fixed_ros_master(monkeypatch):
     monkeypatch.setenv('SATLOC_LOCALIZE_PORT', '11311')
     monkeypatch.setenv('ROS_MASTER_URI', 'http://127.0.0.1:11311')

@@ -15,9 +15,12 @@
 namespace satloc {
 namespace odometry {
 
-/** A car's limits; a step beyond any of them (by more than its noise) is rejected. */
+/**
+ * A car's limits; a step beyond any of them (by more than its noise) is rejected. Off by
+ * default until the worlds sweep has judged it (config/visual_odometry.yaml: car_check).
+ */
 struct CarLimits {
-  bool enabled = true;
+  bool enabled = false;
   /** Sideways speed of base_link (m/s): a car does not slide; base_link moves along its heading. */
   double max_slip_mps = 0.5;
   /** |yaw rate| <= |forward speed| / min_turn_radius_m + yaw_rate_slack_rad_s. */

@@ -60,9 +60,10 @@ struct OdometryParams {
   /**
    * A fit that disagrees with the Kalman prediction by a squared Mahalanobis distance above
    * this (6 dof; 22.46 is the 99.9 % quantile) is accepted with its covariance widened by
-   * d^2 / agreement_chi2, so that the step is worth what its agreement says (<= 0: never).
+   * d^2 / agreement_chi2, so that the step is worth what its agreement says (<= 0: never, the
+   * default until the worlds sweep has judged it; 22.46 is the value to try).
    */
-  double agreement_chi2 = 22.46;
+  double agreement_chi2 = 0.0;
 };
 
 /** The result of one frame. */

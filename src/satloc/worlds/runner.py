@@ -83,7 +83,8 @@ def localize_cmd(job, init):
     # the trajectories are the same in lockstep, and a world saves its CPU and a cloud.ply of
     # hundreds of MB to a few GB.
     return ['/usr/bin/python3', os.path.join(repo_root(), 'scripts', 'localize'), '--dataset', job['dataset'],
-            '--out', run_dir(job, init), '--init', init, '--lockstep', '--no-mapper', '--quiet']
+            '--out', run_dir(job, init), '--init', init, '--lockstep', '--no-mapper', '--quiet'] + (
+                ['--config', job['config']] if job.get('config') else [])
 
 
 def run_dir(job, init):
@@ -111,6 +112,11 @@ def _read_json(path):
 def _stamp(job):
     """What a finished dataset or run was made from: the world YAML and the commit."""
     return 'made from %s (sha256 %s) by commit %s\n' % (job['world'], job.get('world_sha256'), job.get('code'))
+
+
+def _run_stamp(job):
+    """What a finished run was made from: its dataset's stamp and the localize --config."""
+    return _stamp(job) + ('with --config sha256 %s\n' % job['config_sha256'] if job.get('config_sha256') else '')
 
 
 def _read_text(path):
@@ -152,7 +158,7 @@ def ensure_run(job, init, run_cmd):
     out = run_dir(job, init)
     done = os.path.join(out, '.done')
     metrics = _read_json(os.path.join(out, 'metrics.json'))
-    if _read_text(done) == _stamp(job) and metrics is not None:
+    if _read_text(done) == _run_stamp(job) and metrics is not None:
         return metrics, None
     shutil.rmtree(out, ignore_errors=True)
     os.makedirs(out, exist_ok=True)
@@ -164,7 +170,7 @@ def ensure_run(job, init, run_cmd):
     if status != 0:
         return metrics, 'localize --init %s failed (exit %d): %s' % (init, status, _log_tail(log))
     with open(done, 'w', encoding='utf-8') as f:
-        f.write(_stamp(job))
+        f.write(_run_stamp(job))
     return metrics, None
 
 
@@ -202,6 +208,7 @@ def run_world(job, run_cmd=run_command):
     start = time.time()
     result = {'name': job['name'], 'index': job['index'], 'seed': job['seed'], 'small': job['small'],
               'world_sha256': job.get('world_sha256'), 'code': job.get('code'),
+              'config': job.get('config'), 'config_sha256': job.get('config_sha256'),
               'params': job['params'], 'world': job['world'], 'dataset': job['dataset'], 'frames': None,
               'distance_m': None, 'max_yaw_rate_deg_s': None, 'max_lateral_acc_mps2': None,
               'vo_t_err_pct': None, 'known': judge.failed_run(),

@@ -44,10 +44,16 @@ def code_version():
     return r.stdout.strip() if r.returncode == 0 else None
 
 
-def plan(seed, count, small, data_root, results_root, shared=None, keep_bags=False):
-    """Draws the worlds and returns their jobs (runner.make_job), in index order."""
+def plan(seed, count, small, data_root, results_root, shared=None, keep_bags=False, config=None):
+    """Draws the worlds and returns their jobs (runner.make_job), in index order. config: a
+    localize --config OVERRIDES.yaml for every run (its sha256 is part of the runs' stamp, not
+    of the datasets': the same drives serve every config)."""
     tag = '%d%s' % (seed, '-small' if small else '')
     code = code_version()
+    extra = {}
+    if config:
+        with open(config, 'rb') as f:
+            extra = {'config': os.path.abspath(config), 'config_sha256': hashlib.sha256(f.read()).hexdigest()}
     paths = draw.draw_worlds(count, seed, os.path.join(data_root, tag, 'worlds'), small, shared)
     jobs = []
     for index, path in enumerate(paths):
@@ -55,7 +61,7 @@ def plan(seed, count, small, data_root, results_root, shared=None, keep_bags=Fal
             sha = hashlib.sha256(f.read()).hexdigest()
         jobs.append(runner.make_job(index, seed, small, path, os.path.join(data_root, tag),
                                     os.path.join(results_root, 'worlds', tag), draw.params_of(seed, index, small),
-                                    world_sha256=sha, code=code, keep_bags=keep_bags))
+                                    world_sha256=sha, code=code, keep_bags=keep_bags, **extra))
     return jobs
 
 
@@ -66,7 +72,8 @@ def read_result(job):
             result = json.load(f)
     except (OSError, ValueError):
         return None
-    same = result.get('world_sha256') == job['world_sha256'] and result.get('code') == job.get('code')
+    same = (result.get('world_sha256') == job['world_sha256'] and result.get('code') == job.get('code')
+            and result.get('config_sha256') == job.get('config_sha256'))
     return result if same else None
 
 
@@ -153,6 +160,8 @@ def main(argv=None):
     p.add_argument('--scheduler', default=None, help='a running Dask scheduler, tcp://host:port')
     p.add_argument('--data', default='data/worlds', help='folder of the drawn worlds and their datasets')
     p.add_argument('--results', default='results/bench', help='folder of worlds.json, worlds.png, worlds/')
+    p.add_argument('--config', default=None, help='localize --config OVERRIDES.yaml for every run (to judge a '
+                   'change of defaults on the sweep; keep its results apart with --results)')
     p.add_argument('--keep-bags', action='store_true', help='keep each world\'s drive.bag and gt_disparity/ '
                    '(by default removed once the world is judged: tens of GB for a long full-size drive)')
     args = p.parse_args(argv)
@@ -162,7 +171,8 @@ def main(argv=None):
     # SIGTERM as Ctrl-C: the cluster is closed, its workers' commands stop (runner.run_command).
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
-        jobs = plan(args.seed, args.count, args.small, args.data, args.results, keep_bags=args.keep_bags)
+        jobs = plan(args.seed, args.count, args.small, args.data, args.results, keep_bags=args.keep_bags,
+                    config=args.config)
     except (draw.DrawError, OSError) as e:
         print('worlds sweep: error: %s' % e, file=sys.stderr)
         return 2
