@@ -7,8 +7,8 @@
 #   WORLDS_SCHEDULER=tcp://H:P  a running Dask scheduler instead (its workers must see this
 #                               repository, data/ and results/ at the same paths)
 #   WORLDS_SMALL=1              the --small worlds (12-18 s drives, 320 px cameras): a check in minutes
-#   WORLDS_CONFIG=FILE          localize --config FILE for every run (judging a change of defaults:
-#                               the drives are shared, the runs are not)
+#   WORLDS_CONFIG=FILE          localize --config FILE for every run (judging a change of defaults;
+#                               the drives are shared with a plain sweep that kept its bags)
 #   WORLDS_RESULTS=DIR          where worlds.json and worlds/ go (default results/bench)
 #   WORLDS_KEEP_BAGS=1          keep each drive.bag (by default removed once its world is judged: a
 #                               full-size drive is 4.7 MB a frame, a 5 km one at 20 Hz tens of GB)
