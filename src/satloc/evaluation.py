@@ -207,14 +207,15 @@ def longest_silent_wrong_s(times, errors_m, lost, bound_m=SILENT_WRONG_M):
     return float(longest)
 
 
-def integrity_figures(series, integrity, max_diff=DEFAULT_MAX_DIFF_S):
+def integrity_figures(series, integrity, max_diff=DEFAULT_MAX_DIFF_S, source="integrity.csv"):
     """The integrity keys of pf_online from its Series and read_integrity's arrays (None: all null)."""
     if integrity is None:
         return {k: None for k in INTEGRITY_KEYS}
     stamps, lost, r95, r99 = integrity
     i, j = associate(series.trajectory.stamps, stamps, max_diff)
     if len(i) == 0:
-        raise EvaluationError("integrity.csv: no row at a stamp of trajectory_pf_online.tum")
+        raise EvaluationError(f"{source}: no row within {max_diff} s of a stamp of trajectory_pf_online.tum "
+                              "(is it from another run?)")
     e = series.errors_m[i]
     return {
         "radius95_exceed_pct": float(100.0 * np.mean(e > r95[j])),
@@ -421,8 +422,9 @@ def evaluate_run(dataset, results, init=None, max_diff=DEFAULT_MAX_DIFF_S):
         metrics["pf_online"], ev.series["pf_online"], w = pf_metrics(
             gt, trajectories["pf_online"], init, "pf_online", max_diff=max_diff)
         warnings.extend(w)
-        integrity = read_integrity(os.path.join(results, "integrity.csv"))
-        metrics["pf_online"].update(integrity_figures(ev.series["pf_online"], integrity, max_diff))
+        integrity_path = os.path.join(results, "integrity.csv")
+        metrics["pf_online"].update(integrity_figures(ev.series["pf_online"], read_integrity(integrity_path),
+                                                      max_diff, integrity_path))
         # A filter that never converged counts the smoothed figures from frame 0 too.
         converged = metrics["pf_online"]["converged_after_s"] or 0.0
     if "pf_smoothed" in trajectories:

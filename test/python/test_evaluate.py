@@ -350,6 +350,15 @@ def test_integrity_figures_against_a_known_error(tmp_path):
     assert pf["silent_wrong_s"] == 0.0  # 1 m is never over 10 m
 
 
+def test_integrity_of_another_run_is_refused_naming_the_file(tmp_path):
+    gt = write_run(tmp_path / "d", tmp_path / "o")
+    n = len(gt)
+    _write_integrity(tmp_path / "o" / "integrity.csv", gt.stamps + 1000.0, np.zeros(n), np.ones(n), np.ones(n))
+    with pytest.raises(ev.EvaluationError) as info:
+        ev.evaluate_run(str(tmp_path / "d"), str(tmp_path / "o"))
+    assert str(tmp_path / "o" / "integrity.csv") in str(info.value) and "no row within" in str(info.value)
+
+
 def test_silent_wrong_is_the_longest_stretch_over_10_m_not_flagged_lost():
     t = np.arange(0.0, 10.0, 0.1)
     e = np.zeros_like(t)
