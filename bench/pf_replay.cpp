@@ -41,8 +41,10 @@ struct Recording {
 };
 
 // The topic without the namespace localize runs the chain in ("/satloc/vo/odometry" -> "/vo/odometry"),
-// so a recording from the root namespace and one from localize read the same.
-std::string withoutNamespace(const std::string& topic) {
+// so a recording from the root namespace and one from localize read the same. rosbag record keeps
+// a relative name as it was given (localize.launch's recorder: "vo/odometry").
+std::string withoutNamespace(const std::string& recorded) {
+  const std::string topic = recorded.empty() || recorded[0] == '/' ? recorded : "/" + recorded;
   for (const char* name : {"/vo/odometry", "/topview/features", "/map/"}) {
     const std::size_t at = topic.find(name);
     if (at != std::string::npos) return topic.substr(at);

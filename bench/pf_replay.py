@@ -29,7 +29,8 @@ def first_stamp(bag_path):
     import rosbag
     with rosbag.Bag(bag_path) as bag:
         for topic, msg, _ in bag.read_messages():
-            if topic.endswith('/vo/odometry'):  # /vo/odometry, or /satloc/vo/odometry from localize
+            # /vo/odometry; /satloc/vo/odometry; vo/odometry from localize --record-pf-inputs
+            if ('/' + topic).endswith('/vo/odometry'):
                 return msg.header.stamp.to_sec()
     raise SystemExit('pf_replay: %s has no /vo/odometry' % bag_path)
 

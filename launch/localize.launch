@@ -35,6 +35,8 @@
   <arg name="calibration" default="$(find satloc)/config/bumblebee2.yaml" doc="live: driver parameters + calibration"/>
   <arg name="driver" default="true" doc="live: start the BumbleBee2 driver (false: another driver runs)"/>
   <arg name="rviz_config" default="$(find satloc)/rviz/satloc.rviz"/>
+  <arg name="record_pf_inputs" default="" doc="a bag path: record pf_localizer's inputs there (vo/odometry,
+       topview/features and the map layers), for bench/pf_replay.py; empty = no recording"/>
   <arg name="mapper" default="true" doc="start cloud_mapper (map/cloud, map/overlay; ~save into output_dir)"/>
   <arg name="nodelets" default="true" doc="run stereo_depth, visual_odometry, topview_builder and cloud_mapper as
        nodelets in one manager (ns/nodelet_manager), which hands images and clouds over without copies;
@@ -93,6 +95,12 @@
       <arg if="$(eval output_dir != '')" name="save_dir" value="$(arg output_dir)"/>
       <arg name="respawn" value="$(arg respawn)"/>
     </include>
+
+    <!-- pf_localizer's inputs, for replaying the filter alone (bench/pf_replay.py). The layers are
+         latched: recorded once. lz4 because the layers are mostly constant cells. -->
+    <node if="$(eval record_pf_inputs != '')" pkg="rosbag" type="record" name="pf_inputs_recorder"
+          args="--lz4 --output-name=$(arg record_pf_inputs) vo/odometry topview/features map/road_likelihood
+                map/satellite_features_distance map/road map/satellite_features"/>
 
     <include if="$(arg live)" file="$(find satloc)/launch/bumblebee2.launch">
       <arg name="driver" value="$(arg driver)"/>

@@ -33,6 +33,11 @@ STEREO_TOPICS = ('stereo/left/image_rect', 'stereo/right/image_rect',
 STATIC_TOPICS = ('/tf_static', 'tf_static')
 GROUND_TRUTH_TOPIC = 'ground_truth/odom'  # republished as it is, for rviz
 NODES = ('map_server', 'stereo_depth', 'visual_odometry', 'topview_builder', 'pf_localizer', 'cloud_mapper')
+# pf_localizer's inputs (--record-pf-inputs), as bench/pf_replay.py reads them, and their recorder.
+PF_INPUTS_BAG = 'pf_inputs.bag'
+PF_INPUT_TOPICS = ('vo/odometry', 'topview/features', 'map/road_likelihood', 'map/satellite_features_distance',
+                   'map/road', 'map/satellite_features')
+RECORDER = 'pf_inputs_recorder'
 # Lockstep waits for the transforms a stage needs instead of giving up after the live
 # defaults (0.1-0.2 s): on a loaded machine visual_odometry's odom -> base_link can come later
 # than the cloud of the same frame, and a top view built without it would make the run depend
@@ -204,17 +209,19 @@ def start_pose(ground_truth, stamp_s):
 
 
 def launch_xml(overrides, bundle='', out='', init='known', resolution=0.25, rviz=False, nodelets=True,
-               respawn=False, use_sim_time=False, mapper=True):
+               respawn=False, use_sim_time=False, mapper=True, record=''):
     """The bring-up of the whole chain (launch/localize.launch) under NAMESPACE, with the overrides
     as rosparams. localize plays the frames and the bag's own /tf_static itself, without a clock
-    unless use_sim_time (then it publishes /clock, as rosbag play --clock does)."""
+    unless use_sim_time (then it publishes /clock, as rosbag play --clock does). record: a bag
+    path for pf_localizer's inputs (launch/localize.launch's record_pf_inputs), '' for none."""
     esc = lambda v: str(v).replace('&', '&amp;').replace('"', '&quot;')  # noqa: E731
     lines = ['<launch>', '  <include file="$(find satloc)/launch/localize.launch">']
     for key, value in (('map', os.path.abspath(bundle) if bundle else ''), ('resolution', repr(resolution)),
                        ('init', init), ('output_dir', os.path.abspath(out) if out else ''),
                        ('ns', NAMESPACE.strip('/')), ('use_sim_time', 'true' if use_sim_time else 'false'), ('static_tf', 'false'),
                        ('rviz', 'true' if rviz else 'false'), ('nodelets', 'true' if nodelets else 'false'),
-                       ('respawn', 'true' if respawn else 'false'), ('mapper', 'true' if mapper else 'false')):
+                       ('respawn', 'true' if respawn else 'false'), ('mapper', 'true' if mapper else 'false'),
+                       ('record_pf_inputs', os.path.abspath(record) if record else '')):
         lines.append('    <arg name="%s" value="%s"/>' % (key, esc(value)))
     lines.append('  </include>')
     for node, params in overrides.items():
@@ -237,11 +244,53 @@ def bring_up(args, overrides, port):
     bundle = getattr(args, 'map', None) or os.path.join(args.dataset, 'map')  # the fault suite's broken maps
     atomic_write_text(path, launch_xml(overrides, bundle, args.out, args.init, bundle_resolution(bundle), args.rviz,
                                        getattr(args, 'nodelets', True), getattr(args, 'respawn', False),
-                                       getattr(args, 'use_sim_time', False), getattr(args, 'mapper', True)))
+                                       getattr(args, 'use_sim_time', False), getattr(args, 'mapper', True),
+                                       pf_inputs_path(args)))
     log = open(os.path.join(args.out, 'nodes.log'), 'w', encoding='utf-8')
     env = dict(os.environ, ROS_MASTER_URI='http://127.0.0.1:%d' % port)
     return subprocess.Popen(['roslaunch', '-p', str(port), path], stdout=log, stderr=subprocess.STDOUT, env=env,
                             start_new_session=True)
+
+
+def pf_inputs_path(args):
+    """OUT/pf_inputs.bag with --record-pf-inputs, else ''."""
+    return os.path.join(args.out, PF_INPUTS_BAG) if getattr(args, 'record_pf_inputs', False) else ''
+
+
+def wait_recorder(rosgraph, launch, timeout_s):
+    """Waits until the recorder of pf_localizer's inputs listens to all of them, so that it misses
+    no frame of the drive."""
+    master = rosgraph.Master('/localize')
+    deadline = time.time() + timeout_s
+    topics = [name(t) for t in PF_INPUT_TOPICS]
+    while True:
+        subscribers = {t: nodes for t, nodes in master.getSystemState()[1]}
+        missing = [t for t in topics if name(RECORDER) not in subscribers.get(t, [])]
+        if not missing:
+            return
+        if launch.poll() is not None:
+            raise LocalizeError('roslaunch exited with %d (see nodes.log)' % launch.returncode)
+        if time.time() > deadline:
+            raise LocalizeError('the recorder of the pf inputs did not subscribe to %s within %.0f s (see nodes.log)'
+                                % (', '.join(missing), timeout_s))
+        time.sleep(0.1)
+
+
+def check_recording(path, frames):
+    """The recorded pf inputs are closed and hold every played frame's vo/odometry; returns a
+    problem to report, or None."""
+    if os.path.isfile(path + '.active') or not os.path.isfile(path):
+        return '%s was not closed (no %s): the recorder did not stop cleanly' % (path + '.active', path)
+    import rosbag
+    try:
+        with rosbag.Bag(path) as bag:
+            # rosbag record keeps the relative names localize.launch gives it
+            count = bag.get_message_count('vo/odometry')
+    except (rosbag.ROSBagException, OSError, ValueError) as e:
+        return '%s: %s' % (path, e)
+    if count < frames:
+        return '%s holds %d vo/odometry messages for %d frames played' % (path, count, frames)
+    return None
 
 
 class Interrupted(Exception):
@@ -277,6 +326,8 @@ def run(args, evaluate_cmd, fault=None):
         if fault is not None:
             fault.playback = playback
         playback.connect(getattr(args, 'map_timeout_s', 300.0))
+        if pf_inputs_path(args):
+            wait_recorder(rosgraph, launch, 30.0)
         cpu.start()
         try:
             playback.play()
@@ -301,6 +352,10 @@ def run(args, evaluate_cmd, fault=None):
     odometry, lost, ms, latency, drive_s, wall_s, dropped = playback.result()
     timing = timing_summary(wall_s, drive_s, ms, latency, len(playback.stamps), dropped)
     timing['cpu'] = cpu.summary(len(playback.stamps))
+    if pf_inputs_path(args):
+        problem = check_recording(pf_inputs_path(args), len(playback.stamps))
+        if problem:
+            print('localize: %s' % problem, file=sys.stderr)
     write_outputs(args, odometry, lost, timing, interrupted, len(playback.stamps), playback.count)
     metrics = evaluate(args, evaluate_cmd)
     if interrupted:

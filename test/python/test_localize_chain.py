@@ -192,8 +192,9 @@ def test_sigterm_leaves_valid_partial_results(tmp_path):
 def test_lockstep_gives_the_same_trajectories_with_one_or_three_frames_in_flight_and_without_mapper(tmp_path):
     """--window 3 (the default) overlaps frames in the pipeline; every node still sees every
     frame in order, so the trajectories are byte for byte those of --window 1. Nothing of the
-    localization reads cloud_mapper, so --no-mapper (the worlds sweep) gives them too."""
-    runs = {'w1': ['--window', '1'], 'w3': ['--window', '3'], 'no_mapper': ['--no-mapper']}
+    localization reads cloud_mapper, so --no-mapper (the worlds sweep) gives them too, and so
+    does recording the filter's inputs beside it (--record-pf-inputs, as the sweep does)."""
+    runs = {'w1': ['--window', '1'], 'w3': ['--window', '3'], 'no_mapper': ['--no-mapper', '--record-pf-inputs']}
     for key, extra in runs.items():
         r = subprocess.run(_localize(tmp_path / key, '--lockstep', '--quiet', *extra),
                            capture_output=True, text=True, timeout=600)
@@ -207,3 +208,32 @@ def test_lockstep_gives_the_same_trajectories_with_one_or_three_frames_in_flight
         reference = (tmp_path / 'w1' / name).read_text()
         for key in ('w3', 'no_mapper'):
             assert (tmp_path / key / name).read_text() == reference, (key, name)
+
+
+@pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
+def test_recorded_pf_inputs_hold_every_frame_and_replay_the_filter(tmp_path):
+    """localize --record-pf-inputs closes OUT/pf_inputs.bag with every frame's vo/odometry and
+    top view and the map layers once; bench/pf_replay.py runs the filter alone on it and comes
+    within centimetres of the node (the same core on the same inputs; not bit for bit: the node
+    starts from initialpose's message, the replay from its parameters)."""
+    import rosbag
+    out = tmp_path / 'run'
+    r = subprocess.run(_localize(out, '--lockstep', '--quiet', '--no-mapper', '--record-pf-inputs'),
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and 'pf_inputs.bag' not in r.stderr, r.stderr
+    assert not (out / 'pf_inputs.bag.active').exists()
+    frames = len(read_tum(str(out / 'trajectory_vo.tum')).stamps)
+    with rosbag.Bag(str(out / 'pf_inputs.bag')) as bag:
+        counts = {t: i.message_count for t, i in bag.get_type_and_topic_info().topics.items()}
+    assert counts['vo/odometry'] == frames and counts['topview/features'] == frames, counts
+    for layer in ('map/road_likelihood', 'map/satellite_features_distance', 'map/road'):
+        assert counts[layer] == 1, counts
+    replay = tmp_path / 'replay'
+    r = subprocess.run([sys.executable, os.path.join(REPO, 'bench', 'pf_replay.py'), '--inputs',
+                        str(out / 'pf_inputs.bag'), '--dataset', CI_SMALL, '--out', str(replay)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    node, again = (read_tum(str(d / 'trajectory_pf_online.tum')) for d in (out, replay))
+    assert list(again.stamps) == list(node.stamps)
+    gap = max(float(((a - b) ** 2).sum()) ** 0.5 for a, b in zip(node.positions[:, :2], again.positions[:, :2]))
+    assert gap < 0.3, gap

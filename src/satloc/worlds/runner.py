@@ -81,9 +81,11 @@ def simulate_cmd(job):
 def localize_cmd(job, init):
     # The sweep judges the localization only: without cloud_mapper (which nothing of it reads)
     # the trajectories are the same in lockstep, and a world saves its CPU and a cloud.ply of
-    # hundreds of MB to a few GB.
+    # hundreds of MB to a few GB. The filter's inputs are kept (pf_inputs.bag): a change of the
+    # filter alone is then judged on every world by replaying them (satloc.worlds.replay).
     return ['/usr/bin/python3', os.path.join(repo_root(), 'scripts', 'localize'), '--dataset', job['dataset'],
-            '--out', run_dir(job, init), '--init', init, '--lockstep', '--no-mapper', '--quiet'] + (
+            '--out', run_dir(job, init), '--init', init, '--lockstep', '--no-mapper', '--record-pf-inputs',
+            '--quiet'] + (
                 ['--config', job['config']] if job.get('config') else [])
 
 
