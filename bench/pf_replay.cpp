@@ -26,6 +26,7 @@
 #include "pf_diagnose.h"
 #include "satloc/maps/layers.h"
 #include "satloc/pf/localizer.h"
+#include "satloc/pf/lost_monitor.h"
 #include "satloc/ros/pf_inputs.h"
 #include "satloc/ros/pf_localizer_params.h"
 
@@ -70,7 +71,10 @@ Recording readBag(const std::string& path) {
       }
     }
   }
-  if (!rec.layers[0] || !rec.layers[1]) throw std::runtime_error(path + ": no map/road_likelihood or map/satellite_features_distance");
+  if (!rec.layers[0] || (!rec.layers[1] && !rec.satellite_features)) {
+    throw std::runtime_error(path + ": no map/road_likelihood, or neither map/satellite_features_distance nor "
+                             "map/satellite_features");
+  }
   if (rec.odometry.size() < 2) throw std::runtime_error(path + ": fewer than two vo/odometry messages");
   return rec;
 }
@@ -143,7 +147,10 @@ int run(const ros::NodeHandle& pnh) {
   readPfLocalizerParams(pnh, &params);
   const Recording rec = readBag(bag);
   pf::Localizer loc(params.core);
-  auto map = std::make_shared<pf::PfMap>(pfMapFromLayers(*rec.layers[0], *rec.layers[1], rec.layers[2].get(),
+  // I_MDT is recomputed below from the thresholded satellite when that was recorded, so a
+  // recording without the distance layer (the recorder missed its latched message) still serves.
+  const nav_msgs::OccupancyGrid& distance = rec.layers[1] ? *rec.layers[1] : *rec.satellite_features;
+  auto map = std::make_shared<pf::PfMap>(pfMapFromLayers(*rec.layers[0], distance, rec.layers[2].get(),
                                                         params.distance_max_m, params.road_floor));
   // With the thresholded satellite recorded, I_MDT is recomputed for this run's distance_max_m,
   // so one recording serves every clip (map_server would serve the same, to the percent).
@@ -164,6 +171,7 @@ int run(const ros::NodeHandle& pnh) {
     return 2;
   }
   std::vector<double> ms;
+  pf::LostMonitor lost(params.lost);
   std::size_t cursor = 0;
   int dump_every = 0;  // ~dump_hypotheses: write hypotheses.csv every this many frames (0: never)
   pnh.param("dump_hypotheses", dump_every, 0);
@@ -207,6 +215,11 @@ int run(const ros::NodeHandle& pnh) {
     if (const auto* f = matchFeatures(rec, in.stamp, params.stamp_tolerance_s, &cursor)) in.top_view = featurePoints(*f);
     const auto start = std::chrono::steady_clock::now();
     loc.update(in);
+    // As the node: lost by the likelihood's fall or the global phase, in integrity.csv (no
+    // relocalization: lost_relocalize is the node's).
+    const pf::FrameStats& s = loc.filter().stats();
+    lost.update(in.stamp, s.log_mean_likelihood, loc.cloudSigma(), !loc.globalPhase(), s.recovery_particles);
+    loc.setFit(lost.lost() || loc.globalPhase(), lost.drop());
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
     writeFrame(csv, in, loc, ms.back());
     if (truth && diagnose_every > 0 && ms.size() % static_cast<std::size_t>(diagnose_every) == 0) {

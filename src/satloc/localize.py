@@ -285,11 +285,15 @@ def check_recording(path, frames):
     try:
         with rosbag.Bag(path) as bag:
             # rosbag record keeps the relative names localize.launch gives it
-            count = bag.get_message_count('vo/odometry')
+            counts = {t: bag.get_message_count(t) for t in PF_INPUT_TOPICS}
     except (rosbag.ROSBagException, OSError, ValueError) as e:
         return '%s: %s' % (path, e)
-    if count < frames:
-        return '%s holds %d vo/odometry messages for %d frames played' % (path, count, frames)
+    if counts['vo/odometry'] < frames:
+        return '%s holds %d vo/odometry messages for %d frames played' % (path, counts['vo/odometry'], frames)
+    if not counts['map/road_likelihood'] or not (counts['map/satellite_features_distance'] or
+                                                 counts['map/satellite_features']):
+        return '%s misses map layers (%s): bench/pf_replay.py cannot replay it' % (
+            path, ', '.join('%s %d' % (t, counts[t]) for t in PF_INPUT_TOPICS if t.startswith('map/')))
     return None
 
 
