@@ -148,6 +148,26 @@ integrity_spread_gain: 1.0     # times the cloud's radius: resampling keeps a cl
 integrity_floor_m: 0.5         # m; the radii are never smaller (the maps' own registration error)
 integrity_drop_scale: 5.0      # nats; the radii double at a drop of this much (<= 0: no widening)
 
+# --- Contradiction (issue 13, part 3). A filter locked onto a wrong place keeps a tight cloud and nearly the
+# likelihood it had when right, so neither the radius nor lost_drop shows it. With fit_check, each frame's road and
+# chamfer factors are also scored at a grid of offsets (east, north; every fit_step_m within fit_radius_m) around the
+# estimate, and each offset keeps a fading sum (about fit_memory_frames frames) of its log likelihood ratio against
+# the estimate: a wrong lock follows VO from a wrong start, so it stays displaced from the truth by the same map-frame
+# offset, through turns too. An offset at least fit_min_offset_m away whose sum exceeds fit_contradiction_nats
+# contradicts the estimate: lost in pf/info and integrity.csv, and the radii reach out to it as its sum grows. With
+# fit_recover_share > 0 that share of the particles then moves, half around the offset (fit_recover_sigma_m,
+# fit_recover_sigma_rad), half evenly over the probes' disc, and the sums start over. Off until the worlds sweep
+# judges it (a default changes only so); config/trials/fit_check.yaml turns it on.
+fit_check: false               # score the observations around the estimate (about 450 probes a frame)
+fit_radius_m: 12.0             # m; probes within this of the estimate (a wrong lock slides along the road)
+fit_step_m: 1.0                # m; between probes
+fit_memory_frames: 50.0        # frames; the sums fade by 1 - 1/50 a frame
+fit_contradiction_nats: 60.0   # nats; an offset this much more likely than the estimate contradicts it
+fit_min_offset_m: 3.0          # m; nearer offsets are the estimate's own spread, never a verdict
+fit_recover_share: 0.0         # share of the particles moved to a contradicting offset (0: only flag it)
+fit_recover_sigma_m: 1.0       # m; their spread around it
+fit_recover_sigma_rad: 0.03    # rad; their heading spread
+
 # --- Resume after a crash (amcl's save_pose_rate; issue 11). The estimate (x, y, yaw, its covariance,
 # the particles' mean speed, the stamp and VO's odom pose) is saved on the parameter server as
 # ~saved_pose, which outlives the node (a kill -9 and a respawn find it there), and, with output_dir,

@@ -263,6 +263,7 @@ bool PfLocalizer::reportLost(double stamp) {
   // The estimate is not to be trusted while lost or still localizing globally: both are "lost"
   // in integrity.csv.
   localizer_->setFit(lost_monitor_.lost() || localizer_->globalPhase(), lost_monitor_.drop());
+  reportFit(stamp);
   if (event == pf::LostMonitor::Event::kLost) {
     ROS_WARN("pf_localizer: lost at %.3f: the frame likelihood fell %.1f nats below its average (~lost_drop %.1f)%s",
              stamp, std::max(drop_before, lost_monitor_.drop()), params_.lost.lost_drop,
@@ -275,6 +276,29 @@ bool PfLocalizer::reportLost(double stamp) {
     ROS_INFO("pf_localizer: re-converged at %.3f, %.1f s after it was lost", stamp, stamp - lost_monitor_.lostSince());
   }
   return false;
+}
+
+void PfLocalizer::reportFit(double stamp) {
+  const pf::FitCheck& fit = localizer_->fitCheck();
+  if (!localizer_->fitContradicted()) {
+    contradicted_since_ = -1.0;
+    return;
+  }
+  const bool recovered = params_.core.fit_recover_share > 0.0;
+  const bool first = contradicted_since_ < 0.0;
+  if (first) contradicted_since_ = stamp;
+  if (!first && !recovered) return;  // said once; pf/info says it every frame
+  ROS_WARN("pf_localizer: contradicted at %.3f: the observations fit the pose %.1f m east, %.1f m north of the "
+           "estimate better by over %.0f nats (~fit_contradiction_nats)%s",
+           stamp, fit.bestOffset().x(), fit.bestOffset().y(), params_.core.fit.contradiction_nats,
+           recovered ? "; moving ~fit_recover_share of the particles there" : "");
+}
+
+bool PfLocalizer::lost() const { return lost_monitor_.lost() || localizer_->fitContradicted(); }
+
+double PfLocalizer::lostSince() const {
+  if (lost_monitor_.lost() && contradicted_since_ >= 0.0) return std::min(lost_monitor_.lostSince(), contradicted_since_);
+  return lost_monitor_.lost() ? lost_monitor_.lostSince() : contradicted_since_;
 }
 
 void PfLocalizer::addObservations(pf::FrameInput* in, const nav_msgs::OccupancyGridConstPtr& features) {

@@ -133,14 +133,15 @@ void PfLocalizer::publishDiagnostics(double stamp) {
   diagnostic_msgs::DiagnosticStatus status;
   status.name = "pf_localizer";
   status.level = converged && !off_map ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
-  status.message = lost_monitor_.lost() ? (params_.lost_relocalize ? "lost (localizing globally again)" : "lost")
+  status.message = lost_monitor_.lost()          ? (params_.lost_relocalize ? "lost (localizing globally again)" : "lost")
+                   : localizer_->fitContradicted() ? "lost (the observations contradict the estimate)"
                    : off_map              ? "off the map"
                    : converged            ? "converged"
                                           : "not converged";
   // Lost: WARN, and ERROR once it has lasted kLostErrorS (the estimate has been unusable too long).
   constexpr double kLostErrorS = 30.0;
-  const double lost_s = lost_monitor_.lost() ? stamp - lost_monitor_.lostSince() : 0.0;
-  if (lost_monitor_.lost()) {
+  const double lost_s = lost() ? stamp - lostSince() : 0.0;
+  if (lost()) {
     status.level = lost_s > kLostErrorS ? diagnostic_msgs::DiagnosticStatus::ERROR : diagnostic_msgs::DiagnosticStatus::WARN;
   }
   status.values = {kv("ess", std::to_string(s.ess)),
@@ -150,13 +151,16 @@ void PfLocalizer::publishDiagnostics(double stamp) {
                    kv("position_sigma_m", std::to_string(sigma)),
                    kv("off_map", std::to_string(s.off_map)),
                    kv("resampled", s.resampled ? "true" : "false"),
-                   kv("lost", lost_monitor_.lost() ? "true" : "false"),
+                   kv("lost", lost() ? "true" : "false"),
                    kv("lost_for_s", std::to_string(lost_s)),
                    kv("radius95_m", std::to_string(integrity().radius95_m)),
                    kv("radius99_m", std::to_string(integrity().radius99_m)),
                    kv("recovery_particles", std::to_string(s.recovery_particles)),
                    kv("log_likelihood", std::to_string(s.log_mean_likelihood)),
                    kv("likelihood_drop", std::to_string(lost_monitor_.drop())),
+                   kv("fit_advantage_nats", std::to_string(localizer_->fitCheck().advantage())),
+                   kv("fit_offset_m", std::to_string(localizer_->fitCheck().bestOffset().norm())),
+                   kv("fit_recoveries", std::to_string(localizer_->fitRecoveries())),
                    kv("likelihood_ratio", std::to_string(s.w_slow > 0.0 ? s.w_fast / s.w_slow : 1.0)),
                    kv("cloud_sigma_m", std::to_string(localizer_->cloudSigma())),
                    kv("map", have_map_ ? "true" : "false"),

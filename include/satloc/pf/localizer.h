@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "satloc/pf/estimate.h"
+#include "satloc/pf/fit_check.h"
 #include "satloc/pf/integrity.h"
 #include "satloc/pf/particle_filter.h"
 
@@ -20,6 +21,17 @@ struct LocalizerParams {
   PfParams pf;
   ModeParams modes;
   IntegrityParams integrity;
+  /// Whether the observations contradict the estimate (fit_check.h), outside the global phase.
+  /// Contradicted, the frame is lost in integrity.csv, and the radii reach out to the better
+  /// offset as its evidence grows (FitCheck::doubtRadius).
+  FitCheckParams fit;
+  /// Recovery from a contradicted estimate: this share of the particles moves, half around the
+  /// better offset (N with fit_recover_sigma_m, fit_recover_sigma_rad), half evenly over the
+  /// probes' disc (ParticleFilter::inject), and the sums start over. 0: no recovery (the
+  /// estimate is only flagged).
+  double fit_recover_share = 0.0;
+  double fit_recover_sigma_m = 1.0;
+  double fit_recover_sigma_rad = 0.03;
   /// Global localization starts with a softer satellite factor, wider noise, VO as the speed
   /// control (vo_gain_v 1) and no VO factor:
   /// among 50k particles, lucky wrong ones would otherwise outweigh the right hypothesis
@@ -138,6 +150,11 @@ class Localizer {
                          const std::string& integrity_csv = "") const;
 
   const ParticleFilter& filter() const { return filter_; }
+  const FitCheck& fitCheck() const { return fit_; }
+  /// True when the last frame's estimate was contradicted (before any recovery of that frame).
+  bool fitContradicted() const { return fit_contradicted_; }
+  /// Recoveries from a contradicted estimate so far.
+  int fitRecoveries() const { return fit_recoveries_; }
   const ModeTracker& tracker() const { return tracker_; }
 
  private:
@@ -149,6 +166,8 @@ class Localizer {
   void resetTrackingModels();
   /// Starts (unobserved step) or ends (converged cloud) the reacquisition after a gap.
   void updateReacquire(const OdometryStep& step);
+  /// The fit check of the frame's estimate, and the recovery from a contradicted one.
+  void checkFit(const FrameInput& in);
   /// The filter's parameters for the current phase.
   PfParams phaseParams() const;
 
@@ -168,6 +187,9 @@ class Localizer {
   int scale_age_ = 0;          ///< tracking frames since the scale model started (sigma_vo_scale_early)
   bool reacquire_ = false;     ///< after an unobserved step, until the cloud converges (reacquire_vo_gain_v)
   int reacquire_count_ = 0;    ///< consecutive frames of the reacquisition with a converged cloud
+  FitCheck fit_;
+  bool fit_contradicted_ = false;
+  int fit_recoveries_ = 0;
 };
 
 }  // namespace satloc::pf

@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <random>
 #include <vector>
@@ -141,6 +142,17 @@ class ParticleFilter {
   /// The chamfer cost C/C_max in [0, 1] of `points` (base_link) at `pose` on I_MDT, minus
   /// chamfer_background times that of the footprint's lattice (chamferLattice).
   double chamferCost(const Pose2& pose, const std::vector<Eigen::Vector2f>& points) const;
+  /// The top view's points weightChamfer uses: an even subsample of at most max_chamfer_points.
+  std::vector<Eigen::Vector2f> chamferPoints(const std::vector<Eigen::Vector2f>& points) const;
+  /// The frame's observation log likelihood of `pose` as the filter weighs a particle there:
+  /// the road factor and the chamfer factor of `points` (chamferPoints of the top view) with
+  /// the current weights; not the VO factor, which compares a particle with its parent.
+  double observationLogLikelihood(const Pose2& pose, const std::vector<Eigen::Vector2f>& points) const;
+  /// Moves each particle with probability `share` to a pose drawn by `draw` (from the filter's
+  /// RNG: deterministic), keeping its speed and VO scale, with no ancestor (as augmented MCL's
+  /// recovery particles); then all weights are equal. Returns how many moved. Between frames
+  /// (after finishFrame). @throws std::invalid_argument for a share outside [0, 1].
+  std::size_t inject(double share, const std::function<Pose2(std::mt19937_64&)>& draw);
   /// The background lattice of chamfer_background: kChamferLattice points evenly over the
   /// bounding box of `points` (base_link, metres); empty for no points.
   static std::vector<Eigen::Vector2f> chamferLattice(const std::vector<Eigen::Vector2f>& points);

@@ -80,7 +80,13 @@ class PfLocalizer {
   /// pf/info's status on /diagnostics: at most once a second of stamps, and at every change of level.
   void publishAggregated(diagnostic_msgs::DiagnosticArray array);
   /// The integrity (protection radii, lost) of the estimate last published.
+  /// Logs a contradicting fit (pf::Localizer::fitContradicted) and keeps since when.
+  void reportFit(double stamp);
   pf::Integrity integrity() const;
+  /// Lost: by the fall of the likelihood (lost_monitor_) or by a contradicting fit
+  /// (pf::Localizer::fitContradicted); since when (valid while lost).
+  bool lost() const;
+  double lostSince() const;
   bool globalLocalization(std_srvs::Empty::Request& request, std_srvs::Empty::Response& response);
   bool saveTrajectory(std_srvs::Trigger::Request& request, std_srvs::Trigger::Response& response);
   /// Writes trajectory_pf_{online,smoothed}<suffix>.tum into ~output_dir; "" or the error.
@@ -114,6 +120,7 @@ class PfLocalizer {
   bool global_requested_ = false;
   std::optional<LoadedPose> resume_from_;  ///< the saved pose a respawned node starts from (~resume)
   pf::LostMonitor lost_monitor_;           ///< lost (kidnapped) / re-converged, for pf/info and the log
+  double contradicted_since_ = -1.0;       ///< stamp from which the fit has contradicted the estimate (< 0: not)
   double last_save_stamp_ = -1.0;          ///< stamp of the last saved pose (< 0: none yet)
   nav_msgs::Path path_;
   int frames_ = 0;

@@ -3,14 +3,20 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "satloc/pf/trajectory_io.h"
 
 namespace satloc::pf {
 
 Localizer::Localizer(const LocalizerParams& params)
-    : params_(params), filter_(params.pf), tracker_(params.modes) {
+    : params_(params), filter_(params.pf), tracker_(params.modes), fit_(params.fit) {
   validate(params.integrity);
+  if (!(params.fit_recover_share >= 0.0 && params.fit_recover_share <= 1.0) || !(params.fit_recover_sigma_m >= 0.0) ||
+      !(params.fit_recover_sigma_rad >= 0.0)) {
+    throw std::invalid_argument("localizer parameter fit_recover_share must be in [0, 1] and fit_recover_sigma_m, "
+                                "fit_recover_sigma_rad >= 0");
+  }
 }
 
 void Localizer::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d& cov, double v,
@@ -25,6 +31,8 @@ void Localizer::initKnown(double stamp, const Pose2& mean, const Eigen::Matrix3d
   filter_.setParams(phaseParams());
   filter_.initKnown(stamp, mean, cov, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
+  fit_.reset();
+  fit_contradicted_ = false;
   online_path_.clear();
   integrity_path_.clear();
   smoothed_prefix_.clear();
@@ -40,6 +48,8 @@ void Localizer::initGlobal(double stamp, double v, std::size_t count) {
   filter_.setParams(phaseParams());
   filter_.initGlobal(stamp, speed_from_vo_ ? 0.0 : v, count);
   tracker_.reset();
+  fit_.reset();
+  fit_contradicted_ = false;
   online_path_.clear();
   integrity_path_.clear();
   smoothed_prefix_.clear();
@@ -88,6 +98,40 @@ void Localizer::update(const FrameInput& in) {
   updateVoScale();
   updateReacquire(in.step);
   estimate(in.step);
+  checkFit(in);
+}
+
+void Localizer::checkFit(const FrameInput& in) {
+  fit_contradicted_ = false;
+  if (!params_.fit.enabled) return;
+  if (global_phase_ || (!in.step.observed && in.step.dt > 0.0)) {
+    fit_.reset();  // no estimate to check yet, or a step that moved it by a guess
+    return;
+  }
+  if (in.top_view.empty()) return;
+  const std::vector<Eigen::Vector2f> points = filter_.chamferPoints(in.top_view);
+  fit_.update(tracker_.pose(), [&](const Pose2& p) { return filter_.observationLogLikelihood(p, points); });
+  fit_contradicted_ = fit_.contradicted();
+  // The radii reach out to the better offset (a tight cloud in the wrong place is not trusted
+  // for its tightness), and a contradicted estimate is lost.
+  spread_.r95_m = std::max(spread_.r95_m, fit_.doubtRadius());
+  spread_.r99_m = std::max(spread_.r99_m, fit_.doubtRadius());
+  integrity_path_.back() = protection(integrity_path_.back().stamp, spread_, fit_contradicted_, 0.0, params_.integrity);
+  if (!fit_contradicted_ || params_.fit_recover_share <= 0.0) return;
+  // Half of the moved particles go around the best offset, half evenly over the probes' disc:
+  // the sums' best is where the evidence has gathered, which a drifting offset (a heading
+  // error) may have left.
+  const Pose2 estimate = tracker_.pose(), best = shifted(estimate, fit_.bestOffset());
+  const double sxy = params_.fit_recover_sigma_m, sth = params_.fit_recover_sigma_rad, r = params_.fit.radius_m;
+  filter_.inject(params_.fit_recover_share, [&](std::mt19937_64& rng) {
+    std::normal_distribution<double> normal;
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    if (unit(rng) < 0.5) return Pose2{best.x + sxy * normal(rng), best.y + sxy * normal(rng), best.theta + sth * normal(rng)};
+    const double rho = r * std::sqrt(unit(rng)), phi = 2.0 * M_PI * unit(rng);
+    return Pose2{estimate.x + rho * std::cos(phi), estimate.y + rho * std::sin(phi), estimate.theta + sth * normal(rng)};
+  });
+  fit_.reset();
+  ++fit_recoveries_;
 }
 
 void Localizer::updateReacquire(const OdometryStep& step) {
@@ -208,7 +252,8 @@ void Localizer::estimate(OdometryStep step) {
 
 void Localizer::setFit(bool lost, double drop) {
   if (integrity_path_.empty()) return;
-  integrity_path_.back() = protection(integrity_path_.back().stamp, spread_, lost, drop, params_.integrity);
+  integrity_path_.back() =
+      protection(integrity_path_.back().stamp, spread_, lost || fit_contradicted_, drop, params_.integrity);
 }
 
 void Localizer::writeTrajectories(const std::string& online_tum, const std::string& smoothed_tum,

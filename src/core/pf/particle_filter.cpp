@@ -284,10 +284,7 @@ void ParticleFilter::weightChamfer(const std::vector<Eigen::Vector2f>& points) {
       !initialized()) {
     return;
   }
-  // An even subsample keeps the cost's spatial spread while bounding the work per particle.
-  const std::size_t n = std::min<std::size_t>(points.size(), static_cast<std::size_t>(wp.max_chamfer_points));
-  std::vector<Eigen::Vector2f> used(n);
-  for (std::size_t k = 0; k < n; ++k) used[k] = points[k * points.size() / n];
+  std::vector<Eigen::Vector2f> used = chamferPoints(points);
   const std::vector<Eigen::Vector2f> lattice =
       wp.chamfer_background > 0.0 ? toPixelUnits(chamferLattice(points), map_->grid.resolution) : std::vector<Eigen::Vector2f>{};
   used = toPixelUnits(used, map_->grid.resolution);
@@ -304,6 +301,44 @@ void ParticleFilter::weightChamfer(const std::vector<Eigen::Vector2f>& points) {
       if (kb > 0.0) P.log_weight[i] += kb * meanFeatureDistance(m, pose, lattice);
     }
   });
+}
+
+std::vector<Eigen::Vector2f> ParticleFilter::chamferPoints(const std::vector<Eigen::Vector2f>& points) const {
+  // An even subsample keeps the cost's spatial spread while bounding the work per particle.
+  const std::size_t n = std::min<std::size_t>(points.size(), static_cast<std::size_t>(params_.weight.max_chamfer_points));
+  std::vector<Eigen::Vector2f> used(n);
+  for (std::size_t k = 0; k < n; ++k) used[k] = points[k * points.size() / n];
+  return used;
+}
+
+double ParticleFilter::observationLogLikelihood(const Pose2& pose, const std::vector<Eigen::Vector2f>& points) const {
+  const WeightParams& wp = params_.weight;
+  double ll = 0.0;
+  if (wp.road_weight > 0.0 && map_ && !map_->road_likelihood.empty()) {
+    const float ird = sampleBilinear(map_->road_likelihood, map_->grid, pose.x, pose.y,
+                                     static_cast<float>(wp.outside_likelihood));
+    ll += wp.road_weight * std::log(std::max(ird, 1e-12f));
+  }
+  if (wp.chamfer_weight > 0.0) ll -= wp.chamfer_weight * chamferCost(pose, points) / wp.s_I;
+  return ll;
+}
+
+std::size_t ParticleFilter::inject(double share, const std::function<Pose2(std::mt19937_64&)>& draw) {
+  if (!(share >= 0.0 && share <= 1.0)) throw std::invalid_argument("inject: the share must be in [0, 1]");
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  Particles& P = particles_;
+  std::size_t moved = 0;
+  for (std::size_t i = 0; i < P.size(); ++i) {
+    if (unit(rng_) >= share) continue;
+    const Pose2 p = draw(rng_);
+    P.x[i] = p.x;
+    P.y[i] = p.y;
+    P.theta[i] = wrapAngle(p.theta);
+    if (i < parents_.size()) parents_[i] = -1;
+    ++moved;
+  }
+  std::fill(P.log_weight.begin(), P.log_weight.end(), -std::log(static_cast<double>(std::max<std::size_t>(1, P.size()))));
+  return moved;
 }
 
 void ParticleFilter::weightGps(const Eigen::Vector2d& xy, double sigma_m) {

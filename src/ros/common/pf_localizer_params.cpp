@@ -193,6 +193,20 @@ void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
   pnh.param("integrity_floor_m", g.floor_m, g.floor_m);
   pnh.param("integrity_drop_scale", g.drop_scale_nats, g.drop_scale_nats);
   validated(g);
+  pf::FitCheckParams& fit = p->core.fit;
+  pnh.param("fit_check", fit.enabled, fit.enabled);
+  pnh.param("fit_radius_m", fit.radius_m, fit.radius_m);
+  pnh.param("fit_step_m", fit.step_m, fit.step_m);
+  pnh.param("fit_memory_frames", fit.memory_frames, fit.memory_frames);
+  pnh.param("fit_contradiction_nats", fit.contradiction_nats, fit.contradiction_nats);
+  pnh.param("fit_min_offset_m", fit.min_offset_m, fit.min_offset_m);
+  validated(fit);
+  pnh.param("fit_recover_share", p->core.fit_recover_share, p->core.fit_recover_share);
+  pnh.param("fit_recover_sigma_m", p->core.fit_recover_sigma_m, p->core.fit_recover_sigma_m);
+  pnh.param("fit_recover_sigma_rad", p->core.fit_recover_sigma_rad, p->core.fit_recover_sigma_rad);
+  require(p->core.fit_recover_share >= 0.0 && p->core.fit_recover_share <= 1.0 && p->core.fit_recover_sigma_m >= 0.0 &&
+              p->core.fit_recover_sigma_rad >= 0.0,
+          "fit_recover_share must be in [0, 1] and fit_recover_sigma_m, fit_recover_sigma_rad >= 0");
   pnh.param("save_pose_period_s", p->save_pose_period_s, p->save_pose_period_s);
   require(p->save_pose_period_s >= 0.0, "save_pose_period_s must be >= 0 (s; 0 = never)");
   pnh.param("resume", p->resume, p->resume);
