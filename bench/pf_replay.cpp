@@ -147,14 +147,23 @@ int run(const ros::NodeHandle& pnh) {
   readPfLocalizerParams(pnh, &params);
   const Recording rec = readBag(bag);
   pf::Localizer loc(params.core);
-  // I_MDT is recomputed below from the thresholded satellite when that was recorded, so a
-  // recording without the distance layer (the recorder missed its latched message) still serves.
+  // The recorded I_MDT is what the node used (in percent of the run's distance_max_m, ~recorded_
+  // distance_max_m: localize.launch's 2 m), so the replay follows the node. It is recomputed from
+  // the thresholded satellite for another distance_max_m (one recording serves every clip), or
+  // when the recorder missed the latched distance layer.
+  double recorded_max = 2.0;
+  pnh.param("recorded_distance_max_m", recorded_max, recorded_max);
+  const bool recompute = !rec.layers[1] || std::abs(params.distance_max_m - recorded_max) > 1e-9;
   const nav_msgs::OccupancyGrid& distance = rec.layers[1] ? *rec.layers[1] : *rec.satellite_features;
   auto map = std::make_shared<pf::PfMap>(pfMapFromLayers(*rec.layers[0], distance, rec.layers[2].get(),
-                                                        params.distance_max_m, params.road_floor));
-  // With the thresholded satellite recorded, I_MDT is recomputed for this run's distance_max_m,
-  // so one recording serves every clip (map_server would serve the same, to the percent).
-  if (rec.satellite_features && sameGeometry(rec.satellite_features->info, rec.layers[0]->info)) {
+                                                        recompute ? params.distance_max_m : recorded_max,
+                                                        params.road_floor));
+  if (recompute) {
+    if (!rec.satellite_features || !sameGeometry(rec.satellite_features->info, rec.layers[0]->info)) {
+      throw std::runtime_error(bag + ": no map/satellite_features of the layers' geometry to recompute I_MDT from "
+                               "(distance_max_m " + std::to_string(params.distance_max_m) + " m, recorded " +
+                               std::to_string(recorded_max) + " m)");
+    }
     const cv::Mat features = layerImage(*rec.satellite_features, 1.0f, 0.0f) > 50.0f;
     map->setFeatureDistance(maps::distanceToMask(features, map->grid.resolution, params.distance_max_m));
   }

@@ -213,9 +213,9 @@ def test_lockstep_gives_the_same_trajectories_with_one_or_three_frames_in_flight
 @pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
 def test_recorded_pf_inputs_hold_every_frame_and_replay_the_filter(tmp_path):
     """localize --record-pf-inputs closes OUT/pf_inputs.bag with every frame's vo/odometry and
-    top view and the map layers once; bench/pf_replay.py runs the filter alone on it and comes
-    within centimetres of the node (the same core on the same inputs; not bit for bit: the node
-    starts from initialpose's message, the replay from its parameters)."""
+    top view and the map layers once; bench/pf_replay.py runs the filter alone on it and gives
+    the node's trajectory and integrity.csv byte for byte (the same core on the same inputs in
+    the same order), so a replay judges a change of the filter as the whole chain would."""
     import rosbag
     out = tmp_path / 'run'
     r = subprocess.run(_localize(out, '--lockstep', '--quiet', '--no-mapper', '--record-pf-inputs'),
@@ -233,7 +233,5 @@ def test_recorded_pf_inputs_hold_every_frame_and_replay_the_filter(tmp_path):
                         str(out / 'pf_inputs.bag'), '--dataset', CI_SMALL, '--out', str(replay)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    node, again = (read_tum(str(d / 'trajectory_pf_online.tum')) for d in (out, replay))
-    assert list(again.stamps) == list(node.stamps)
-    gap = max(float(((a - b) ** 2).sum()) ** 0.5 for a, b in zip(node.positions[:, :2], again.positions[:, :2]))
-    assert gap < 0.3, gap
+    for name in ('trajectory_pf_online.tum', 'integrity.csv'):
+        assert (replay / name).read_text() == (out / name).read_text(), name

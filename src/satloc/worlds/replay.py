@@ -10,11 +10,13 @@ pf_localizer section first, then each --set) and judged as the sweep judges (sat
 judge). What the filter does not read (stereo, VO, the top view) is not replayed: a change there
 needs the whole sweep.
 
-The replay comes within centimetres of the node, not bit for bit (the node starts from
-initialpose's message, the replay from its parameters), so with overrides the baseline is
-replayed too (OUT/baseline, no overrides): OUT/replay.json's summary holds the change
-(`replayed`), the baseline replayed (`baseline`) and the sweep's own figures (`sweep`), each as
-worlds.json's summary, and the worlds' entries beside each other.
+The replay gives the node's trajectories and integrity.csv byte for byte (the same core on the
+same inputs in the same order: test_localize_chain.py checks it), so the sweep's own figures are
+the baseline of a change made on the sweep's commit. Another commit may have changed the filter
+itself: then (and with --baseline yes) the baseline is replayed too, without overrides, into
+OUT/baseline. OUT/replay.json's summary holds the change (`replayed`), the baseline replayed
+(`baseline`, or null) and the sweep's own figures (`sweep`), each as worlds.json's summary, and
+the worlds' entries beside each other.
 """
 import argparse
 import glob
@@ -79,9 +81,9 @@ def replay_cmd(inputs, dataset, out, init, sets):
     return cmd
 
 
-def replay_world(world, sweep_dir, out_dir, sets, run=subprocess.run):
-    """Replays one world's runs; returns its entry: the replayed W and integrity per init, the
-    sweep's own beside them, and the problems met."""
+def replay_world(world, sweep_dir, out_dir, sets, run=subprocess.run, inits=('known', 'global')):
+    """Replays one world's runs (those of `inits`); returns its entry: the replayed W and
+    integrity per init, the sweep's own beside them, and the problems met."""
     from satloc.tum import TumError, read_tum
     entry = {'name': world['name'], 'params': world.get('params'), 'vo_t_err_pct': world.get('vo_t_err_pct'),
              'sweep': {'known': world.get('known'), 'global': world.get('global'),
@@ -90,7 +92,7 @@ def replay_world(world, sweep_dir, out_dir, sets, run=subprocess.run):
     if entry['error']:
         return entry
     gt = read_tum(os.path.join(world['dataset'], 'ground_truth.tum'))
-    for init in ('known', 'global'):
+    for init in inits:
         if init == 'global' and world.get('global') is None:
             continue
         entry[init] = judge.failed_run()
@@ -129,10 +131,10 @@ def compare(entries, baseline, ranges):
             'sweep': judge.summary(own, ranges)}
 
 
-def replay_all(worlds, sweep_dir, out_dir, sets, jobs):
+def replay_all(worlds, sweep_dir, out_dir, sets, jobs, inits):
     os.makedirs(out_dir, exist_ok=True)
     with ThreadPoolExecutor(max(1, jobs)) as pool:
-        return list(pool.map(lambda w: replay_world(w, sweep_dir, out_dir, sets), worlds))
+        return list(pool.map(lambda w: replay_world(w, sweep_dir, out_dir, sets, inits=inits), worlds))
 
 
 def main(argv=None):
@@ -143,6 +145,10 @@ def main(argv=None):
     ap.add_argument('--config', default=None, help="a localize --config YAML: its pf_localizer section")
     ap.add_argument('--jobs', type=int, default=2, help='replays at once (default 2)')
     ap.add_argument('--only', nargs='+', default=(), metavar='NAME', help='these worlds only')
+    ap.add_argument('--baseline', choices=('auto', 'yes', 'no'), default='auto',
+                    help='replay the baseline too: auto = when the sweep was made by another commit')
+    ap.add_argument('--init', choices=('known', 'global', 'both'), default='both',
+                    help='which runs to replay (a global one keeps 50,000 particles until it converges: the dearest)')
     args = ap.parse_args(argv)
     from satloc.worlds.sweep import param_ranges
     try:
@@ -151,8 +157,13 @@ def main(argv=None):
     except ReplayError as e:
         print('satloc.worlds.replay: %s' % e, file=sys.stderr)
         return 2
-    entries = replay_all(worlds, args.sweep, args.out, sets, args.jobs)
-    baseline = replay_all(worlds, args.sweep, os.path.join(args.out, 'baseline'), [], args.jobs) if sets else None
+    inits = ('known', 'global') if args.init == 'both' else (args.init,)
+    entries = replay_all(worlds, args.sweep, args.out, sets, args.jobs, inits)
+    from satloc.worlds.sweep import code_version
+    other_code = any(w.get('code') != code_version() for w in worlds)
+    with_baseline = args.baseline == 'yes' or (args.baseline == 'auto' and bool(sets) and other_code)
+    baseline = (replay_all(worlds, args.sweep, os.path.join(args.out, 'baseline'), [], args.jobs, inits)
+                if with_baseline else None)
     small = any(w.get('small') for w in worlds)
     doc = {'sweep': os.path.abspath(args.sweep), 'overrides': sets, 'worlds': entries, 'baseline': baseline,
            'summary': compare(entries, baseline, param_ranges(small))}
