@@ -54,6 +54,9 @@ TEST(PfFitCheck, TheSumsFadeAndContradictOnceTheBetterOffsetHasGatheredEnough) {
   // 32 (1 - 0.9^n) / 0.1 >= 100 first at n = 4 (32, 60.8, 86.7, 110.1).
   EXPECT_EQ(first, 4);
   EXPECT_EQ(fit.frames(), 20);
+  // The margin: the best place more than 3 m from (0, 8) is sqrt(10) m from it, (1, 5) or
+  // (3, 7): 0.5 (64 - 10) = 27 a frame, so the margin is 5 a frame, summed as the advantage.
+  EXPECT_NEAR(fit.margin(), expected * 5.0 / 32.0, 1e-9);
   EXPECT_NEAR(fit.doubtRadius(), 8.0, 1e-12);  // sure: the whole offset
   fit.reset();
   EXPECT_EQ(fit.frames(), 0);
@@ -76,6 +79,17 @@ TEST(PfFitCheck, AnEstimateOnTheTruthIsNeverContradictedAndOffsetsNearItNeverCou
   EXPECT_NEAR(near.bestOffset().x(), 3.0, 1e-12);
   EXPECT_NEAR(near.advantage(), 3.0 * (1.0 - std::pow(0.9, 50)) / 0.1, 1e-9);
   EXPECT_FALSE(near.contradicted());
+}
+
+TEST(PfFitCheck, TwoEquallyGoodPlacesContradictButHaveNoMargin) {
+  FitCheck fit(onParams());
+  const Pose2 estimate{0.0, 0.0, 0.0};
+  const FitCheck::Score north = peakedAt({0.0, 8.0, 0.0}, 0.5), south = peakedAt({0.0, -8.0, 0.0}, 0.5);
+  for (int frame = 0; frame < 20; ++frame) {
+    fit.update(estimate, [&](const Pose2& p) { return std::max(north(p), south(p)); });
+  }
+  EXPECT_TRUE(fit.contradicted());  // the estimate is wrong either way ...
+  EXPECT_NEAR(fit.margin(), 0.0, 1e-9);  // ... but which place is right is a guess
 }
 
 TEST(PfFitCheck, OffIsSilentAndANonFiniteEstimateScoreSkipsTheFrame) {

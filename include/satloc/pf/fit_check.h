@@ -64,6 +64,10 @@ class FitCheck {
   double advantage() const { return advantage_; }
   /// Its offset (east, north; m).
   const Eigen::Vector2d& bestOffset() const { return best_offset_; }
+  /// How unambiguous the best offset is: its sum less the best sum of the offsets more than
+  /// min_offset_m away from it (nats; a repeating road gives two near-equal places, and then a
+  /// recovery would be a guess).
+  double margin() const { return margin_; }
   bool contradicted() const { return params_.enabled && advantage_ >= params_.contradiction_nats; }
   /// How far a protection radius must reach to hold the better offset, by how sure it is:
   /// |bestOffset| times advantage / contradiction_nats, at most |bestOffset| (m; 0 if none).
@@ -75,6 +79,7 @@ class FitCheck {
   std::vector<double> sums_;              ///< per probe: the fading sum of its ratio (nats)
   int frames_ = 0;
   double advantage_ = 0.0;
+  double margin_ = 0.0;
   Eigen::Vector2d best_offset_ = Eigen::Vector2d::Zero();
 };
 

@@ -30,6 +30,9 @@ struct LocalizerParams {
   /// probes' disc (ParticleFilter::inject), and the sums start over. 0: no recovery (the
   /// estimate is only flagged).
   double fit_recover_share = 0.0;
+  /// ... only when the better offset is unambiguous: its sum beats every place more than
+  /// fit.min_offset_m from it by this (FitCheck::margin, nats).
+  double fit_recover_margin_nats = 30.0;
   double fit_recover_sigma_m = 1.0;
   double fit_recover_sigma_rad = 0.03;
   /// Global localization starts with a softer satellite factor, wider noise, VO as the speed

@@ -40,6 +40,7 @@ void FitCheck::reset() {
   std::fill(sums_.begin(), sums_.end(), 0.0);
   frames_ = 0;
   advantage_ = 0.0;
+  margin_ = 0.0;
   best_offset_.setZero();
 }
 
@@ -54,6 +55,11 @@ void FitCheck::update(const Pose2& estimate, const Score& score) {
     sums_[k] = keep * sums_[k] + (std::isfinite(there) ? std::max(-50.0, there - here) : -50.0);
     if (sums_[k] > advantage_) advantage_ = sums_[k], best_offset_ = offsets_[k];
   }
+  double second = -1e300;
+  for (std::size_t k = 0; k < offsets_.size(); ++k) {
+    if ((offsets_[k] - best_offset_).norm() > params_.min_offset_m) second = std::max(second, sums_[k]);
+  }
+  margin_ = second > -1e300 ? advantage_ - second : advantage_;
   ++frames_;
 }
 

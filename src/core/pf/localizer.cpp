@@ -117,7 +117,7 @@ void Localizer::checkFit(const FrameInput& in) {
   spread_.r95_m = std::max(spread_.r95_m, fit_.doubtRadius());
   spread_.r99_m = std::max(spread_.r99_m, fit_.doubtRadius());
   integrity_path_.back() = protection(integrity_path_.back().stamp, spread_, fit_contradicted_, 0.0, params_.integrity);
-  if (!fit_contradicted_ || params_.fit_recover_share <= 0.0) return;
+  if (!fit_contradicted_ || params_.fit_recover_share <= 0.0 || fit_.margin() < params_.fit_recover_margin_nats) return;
   // Half of the moved particles go around the best offset, half evenly over the probes' disc:
   // the sums' best is where the evidence has gathered, which a drifting offset (a heading
   // error) may have left.

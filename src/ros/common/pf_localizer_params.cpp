@@ -202,6 +202,7 @@ void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
   pnh.param("fit_min_offset_m", fit.min_offset_m, fit.min_offset_m);
   validated(fit);
   pnh.param("fit_recover_share", p->core.fit_recover_share, p->core.fit_recover_share);
+  pnh.param("fit_recover_margin_nats", p->core.fit_recover_margin_nats, p->core.fit_recover_margin_nats);
   pnh.param("fit_recover_sigma_m", p->core.fit_recover_sigma_m, p->core.fit_recover_sigma_m);
   pnh.param("fit_recover_sigma_rad", p->core.fit_recover_sigma_rad, p->core.fit_recover_sigma_rad);
   require(p->core.fit_recover_share >= 0.0 && p->core.fit_recover_share <= 1.0 && p->core.fit_recover_sigma_m >= 0.0 &&
