@@ -62,6 +62,9 @@ def check_options(args):
         raise LocalizeError('--dataset %s: has no drive.bag' % args.dataset)
     if getattr(args, 'window', 1) < 1:
         raise LocalizeError('--window %s: must be at least 1 frame' % args.window)
+    duration = getattr(args, 'duration', None)
+    if duration is not None and not (duration > 0 and np.isfinite(duration)):
+        raise LocalizeError('--duration %s: must be a positive number of seconds of the drive' % duration)
     if args.rate is not None and not (args.rate > 0 and np.isfinite(args.rate)):
         raise LocalizeError('--rate %s: must be a positive number (1 = real time)' % args.rate)
     if not os.path.isfile(os.path.join(args.dataset, 'map', 'map.yaml')):
@@ -326,7 +329,8 @@ def run(args, evaluate_cmd, fault=None):
         _wait_master(rosgraph, launch, 30.0)
         rospy.init_node('localize', anonymous=True, disable_signals=True)
         playback = pb.Playback(bag, ground_truth, args.rate, not args.quiet, window=getattr(args, 'window', 1),
-                               fault=fault, clock=getattr(args, 'use_sim_time', False))
+                               fault=fault, clock=getattr(args, 'use_sim_time', False),
+                               duration_s=getattr(args, 'duration', None))
         if fault is not None:
             fault.playback = playback
         playback.connect(getattr(args, 'map_timeout_s', 300.0))
@@ -386,6 +390,7 @@ def write_outputs(args, odometry, lost, timing, interrupted=False, frames_played
     atomic_write_text(os.path.join(out, 'run.json'), json.dumps(
         {'dataset': os.path.abspath(args.dataset), 'init': args.init, 'mode': mode, 'rate': args.rate,
          'window': getattr(args, 'window', 1) if args.rate is None else None,
+         'duration_s': getattr(args, 'duration', None),
          'nodelets': bool(getattr(args, 'nodelets', True)),
          'nodes': [n for n in NODES if n != 'cloud_mapper' or getattr(args, 'mapper', True)], 'config': args.config, 'interrupted': bool(interrupted),
          'frames_played': frames_played, 'frames_in_bag': frames_in_bag}, indent=1))

@@ -276,7 +276,7 @@ class Playback:
     /clock at the frames' stamps, for a chain started with use_sim_time."""
 
     def __init__(self, bag_path, ground_truth=None, rate=None, progress=True, frame_timeout_s=30.0, window=1,
-                 fault=None, clock=False):
+                 fault=None, clock=False, duration_s=None):
         import rospy  # noqa: F401
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -294,6 +294,8 @@ class Playback:
         if window < 1:
             raise LocalizeError('lockstep window %s: must be at least 1 frame' % window)
         self.window = window
+        # Only the first duration_s of the drive (None: all of it); the frames after are not played.
+        self.duration_s = duration_s
         self._in_flight = collections.deque()
         self.inbox = {'vo': _Inbox('vo/odometry', Odometry), 'vo_info': _Inbox('vo/info', DiagnosticArray),
                       'topview': _Inbox('topview/features', OccupancyGrid),
@@ -427,6 +429,8 @@ class Playback:
                     self.t0 = time.time()
                     if self.ground_truth:
                         self._initial_pose(stamp)
+                if self.duration_s is not None and self.stamps and stamp.to_sec() - self.stamps[0].to_sec() > self.duration_s + 1e-6:
+                    break
                 drive_s = play_clock.advance(stamp.to_sec())
                 if self.rate is not None and self.stamps:
                     # The clock starts at the first frame, once it is answered.

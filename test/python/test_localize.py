@@ -48,6 +48,10 @@ def test_options_name_what_is_wrong(tmp_path, monkeypatch):
     localize.check_options(options(dataset=str(tmp_path)))  # a valid set passes
     with pytest.raises(localize.LocalizeError, match='--window 0: must be at least 1 frame'):
         localize.check_options(options(dataset=str(tmp_path), window=0))
+    for bad in (0.0, -5.0, float('inf')):
+        with pytest.raises(localize.LocalizeError, match='--duration .*must be a positive number of seconds'):
+            localize.check_options(options(dataset=str(tmp_path), duration=bad))
+    localize.check_options(options(dataset=str(tmp_path), duration=60.0))
     monkeypatch.delenv('DISPLAY', raising=False)
     with pytest.raises(localize.LocalizeError, match='--rviz: no X display'):
         localize.check_options(options(dataset=str(tmp_path), rviz=True))

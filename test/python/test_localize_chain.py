@@ -235,3 +235,22 @@ def test_recorded_pf_inputs_hold_every_frame_and_replay_the_filter(tmp_path):
     assert r.returncode == 0, r.stderr
     for name in ('trajectory_pf_online.tum', 'integrity.csv'):
         assert (replay / name).read_text() == (out / name).read_text(), name
+
+
+
+@pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
+def test_duration_plays_only_the_first_seconds_of_the_drive(tmp_path):
+    """--duration 5 plays the frames of the first 5 s (ci_small at 10 Hz: 51, stamps 0 to 5 s),
+    says so in run.json, and evaluate judges those frames."""
+    out = tmp_path / 'run'
+    r = subprocess.run(_localize(out, '--lockstep', '--quiet', '--no-mapper', '--duration', '5'),
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    truth = read_tum(os.path.join(CI_SMALL, 'ground_truth.tum'))
+    for name in ('trajectory_vo.tum', 'trajectory_pf_online.tum'):
+        stamps = read_tum(str(out / name)).stamps
+        assert len(stamps) == int(sum(truth.stamps - truth.stamps[0] <= 5.0 + 1e-6)), name
+        assert stamps[-1] - stamps[0] == pytest.approx(5.0, abs=0.11)
+    run = json.loads((out / 'run.json').read_text())
+    assert run['duration_s'] == 5.0 and not run['interrupted']
+    assert json.loads((out / 'metrics.json').read_text())['pf_online']['ate_rmse_m'] >= 0

@@ -332,6 +332,7 @@ def test_the_commands_get_no_fixed_ros_master(monkeypatch):
     env = runner.command_env()
     assert 'SATLOC_LOCALIZE_PORT' not in env and 'ROS_MASTER_URI' not in env
     job = {'dataset': '/d', 'runs': '/r'}
+    assert runner.localize_cmd(job, 'global')[-2:] == ['--duration', '180']
     assert runner.localize_cmd(job, 'known')[2:] == ['--dataset', '/d', '--out', '/r/known', '--init', 'known',
                                                       '--lockstep', '--no-mapper', '--record-pf-inputs',
                                                       '--quiet']

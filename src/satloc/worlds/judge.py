@@ -8,7 +8,8 @@ judges, not taken from metrics.json:
   start's max from frame 0, where the filter's start transient is; success is
   max error <= 5 m and heading max <= 3 deg in that window;
 - global start: the frames from converged_after_s on (as metrics.json); success is
-  converged within 60 s and a max error <= 5 m after it.
+  converged within 60 s and a max error <= 5 m after it (its run covers the first
+  runner.GLOBAL_WINDOW_S of the drive).
 converged_after_s is, for both, the first time after which the error stays below 5 m
 (DESIGN §4). A run with no trajectory (a failed localize) has null figures and fails.
 """

@@ -26,6 +26,10 @@ import time
 from satloc.worlds import judge
 
 GLOBAL_EVERY = 3
+# A global start is judged on the first GLOBAL_WINDOW_S of its drive: converged within 60 s and
+# held to the window's end (the known start judges the long haul). A global run that has not
+# converged keeps 50,000 particles, so a whole 5 km drive cost it 4-9 min of the sweep.
+GLOBAL_WINDOW_S = 180.0
 INTERRUPTED = (130, -signal.SIGINT, -signal.SIGTERM)
 
 
@@ -85,7 +89,7 @@ def localize_cmd(job, init):
     # filter alone is then judged on every world by replaying them (satloc.worlds.replay).
     return ['/usr/bin/python3', os.path.join(repo_root(), 'scripts', 'localize'), '--dataset', job['dataset'],
             '--out', run_dir(job, init), '--init', init, '--lockstep', '--no-mapper', '--record-pf-inputs',
-            '--quiet'] + (
+            '--quiet'] + (['--duration', '%g' % GLOBAL_WINDOW_S] if init == 'global' else []) + (
                 ['--config', job['config']] if job.get('config') else [])
 
 
