@@ -1,10 +1,12 @@
-# pf_localizer's fit check and its recovery (issue 13, part 3; config/pf_localizer.yaml's
-# "Contradiction" keys), off by default until the worlds sweep has judged them. The filter alone
-# changes, so a finished sweep (which recorded the filter's inputs) judges them in minutes:
+# pf_localizer's fit check (issue 13, part 3; config/pf_localizer.yaml's "Contradiction" keys),
+# off by default until the worlds sweep has judged it; fit_recover.yaml adds the recovery. The
+# filter alone changes, so a finished sweep (which recorded the filter's inputs) judges it in
+# minutes:
 #   PYTHONPATH=src python3 -m satloc.worlds.replay --sweep results/bench/worlds/1 \
 #       --config config/trials/fit_check.yaml --out results/bench/fit_check_1
-# (with a baseline replayed beside it), on two seeds (WORLDS_SEED), one not the one developed on;
-# or as a whole sweep: WORLDS_CONFIG=config/trials/fit_check.yaml WORLDS_RESULTS=... make bench BENCH=worlds
+# on two seeds (WORLDS_SEED), one not the one developed on (seed 1 was).
+# The probes reach 25 m: a drawn world's wrong lock was 16-23 m off along the road.
 pf_localizer:
   fit_check: true
-  fit_recover_share: 0.5
+  fit_radius_m: 25.0
+  fit_step_m: 1.5
