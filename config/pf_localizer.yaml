@@ -154,7 +154,8 @@ integrity_drop_scale: 5.0      # nats; the radii double at a drop of this much (
 # estimate, and each offset keeps a fading sum (about fit_memory_frames frames) of its log likelihood ratio against
 # the estimate: a wrong lock follows VO from a wrong start, so it stays displaced from the truth by the same map-frame
 # offset, through turns too. An offset at least fit_min_offset_m away whose sum exceeds fit_contradiction_nats
-# contradicts the estimate: lost in pf/info and integrity.csv, and the radii reach out to it as its sum grows. With
+# contradicts the estimate: lost in pf/info and integrity.csv. The radii reach out to it as its sum grows, and cover
+# the whole disc (fit_radius_m) once it contradicts: the truth may lie beyond the best probe. With
 # fit_recover_share > 0 that share of the particles then moves, half around the offset (fit_recover_sigma_m,
 # fit_recover_sigma_rad), half evenly over the probes' disc, and the sums start over, if the offset is unambiguous
 # (fit_recover_margin_nats above every place farther than fit_min_offset_m from it). Off until the worlds sweep

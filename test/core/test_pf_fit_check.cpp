@@ -147,6 +147,7 @@ namespace {
 struct LockedRun {
   std::vector<double> err_m;
   std::vector<bool> lost;
+  std::vector<double> radius95_m;
   int recoveries = 0;
 };
 
@@ -172,6 +173,7 @@ LockedRun lockedStart(const LocalizerParams& params, double ahead_m) {
     const Pose2 est = loc.online();
     r.err_m.push_back(std::hypot(est.x - truth[k].x, est.y - truth[k].y));
     r.lost.push_back(loc.integrityPath().back().lost);
+    r.radius95_m.push_back(loc.integrityPath().back().radius95_m);
   }
   r.recoveries = loc.fitRecoveries();
   return r;
@@ -201,6 +203,8 @@ TEST(PfFitCheck, ATightLockAheadOfTheTruthIsSilentWithoutTheCheckAndFoundWithIt)
   for (std::size_t k = 0; k < flagged.lost.size() && first < 0; ++k) first = flagged.lost[k] ? static_cast<int>(k) : -1;
   ASSERT_GE(first, 0);
   EXPECT_LE(first, 50);  // within 5 s
+  EXPECT_LT(flagged.radius95_m[10], 3.0);  // tight before: the cloud's own radius ...
+  EXPECT_GE(flagged.radius95_m[first], params.fit.radius_m);  // ... the probes' disc once contradicted
 
   params.fit_recover_share = 0.5;
   const LockedRun recovered = lockedStart(params, 8.0);

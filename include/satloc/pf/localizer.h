@@ -22,8 +22,8 @@ struct LocalizerParams {
   ModeParams modes;
   IntegrityParams integrity;
   /// Whether the observations contradict the estimate (fit_check.h), outside the global phase.
-  /// Contradicted, the frame is lost in integrity.csv, and the radii reach out to the better
-  /// offset as its evidence grows (FitCheck::doubtRadius).
+  /// The radii reach out to the better offset as its evidence grows (FitCheck::doubtRadius);
+  /// contradicted, the frame is lost in integrity.csv and its radii are at least fit.radius_m.
   FitCheckParams fit;
   /// Recovery from a contradicted estimate: this share of the particles moves, half around the
   /// better offset (N with fit_recover_sigma_m, fit_recover_sigma_rad), half evenly over the

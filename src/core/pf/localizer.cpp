@@ -112,10 +112,13 @@ void Localizer::checkFit(const FrameInput& in) {
   const std::vector<Eigen::Vector2f> points = filter_.chamferPoints(in.top_view);
   fit_.update(tracker_.pose(), [&](const Pose2& p) { return filter_.observationLogLikelihood(p, points); });
   fit_contradicted_ = fit_.contradicted();
-  // The radii reach out to the better offset (a tight cloud in the wrong place is not trusted
-  // for its tightness), and a contradicted estimate is lost.
-  spread_.r95_m = std::max(spread_.r95_m, fit_.doubtRadius());
-  spread_.r99_m = std::max(spread_.r99_m, fit_.doubtRadius());
+  // The radii reach out to the better offset as its evidence grows (a tight cloud in the wrong
+  // place is not trusted for its tightness); a contradicted estimate is lost, and its radii
+  // cover the probes' whole disc: the truth is somewhere the map explains better, perhaps
+  // farther than the best probe.
+  const double doubt = fit_contradicted_ ? std::max(fit_.doubtRadius(), params_.fit.radius_m) : fit_.doubtRadius();
+  spread_.r95_m = std::max(spread_.r95_m, doubt);
+  spread_.r99_m = std::max(spread_.r99_m, doubt);
   integrity_path_.back() = protection(integrity_path_.back().stamp, spread_, fit_contradicted_, 0.0, params_.integrity);
   if (!fit_contradicted_ || params_.fit_recover_share <= 0.0 || fit_.margin() < params_.fit_recover_margin_nats) return;
   // Half of the moved particles go around the best offset, half evenly over the probes' disc:
