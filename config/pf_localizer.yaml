@@ -159,12 +159,15 @@ integrity_drop_scale: 5.0      # nats; the radii double at a drop of this much (
 # fit_recover_share > 0 that share of the particles then moves, half around the offset (fit_recover_sigma_m,
 # fit_recover_sigma_rad), half evenly over the probes' disc, and the sums start over, if the offset is unambiguous
 # (fit_recover_margin_nats above every place farther than fit_min_offset_m from it). Off until the worlds sweep
-# judges it (a default changes only so); config/trials/fit_check.yaml turns it on.
+# judges it (a default changes only so); config/trials/fit_check.yaml turns it on. fit_region_nats > 0 also makes the
+# radii a likelihood-ratio region: radius95 reaches every probe whose sum lies within fit_region_nats of the best
+# (the places the observations cannot tell apart: on a road the map cannot place the car along, far along it).
 fit_check: false               # score the observations around the estimate (about 450 probes a frame)
 fit_radius_m: 12.0             # m; probes within this of the estimate (a wrong lock slides along the road)
 fit_step_m: 1.0                # m; between probes
 fit_memory_frames: 50.0        # frames; the sums fade by 1 - 1/50 a frame
 fit_contradiction_nats: 60.0   # nats; an offset this much more likely than the estimate contradicts it
+fit_region_nats: 0.0           # nats; radius95 reaches every probe within this of the best (0: the cloud's radius only)
 fit_min_offset_m: 3.0          # m; nearer offsets are the estimate's own spread, never a verdict
 fit_recover_share: 0.0         # share of the particles moved to a contradicting offset (0: only flag it)
 fit_recover_margin_nats: 30.0  # nats; ... only if the offset beats every place fit_min_offset_m from it by this (unambiguous)

@@ -5,8 +5,11 @@
 #   PYTHONPATH=src python3 -m satloc.worlds.replay --sweep results/bench/worlds/1 \
 #       --config config/trials/fit_check.yaml --out results/bench/fit_check_1
 # on two seeds (WORLDS_SEED), one not the one developed on (seed 1 was).
-# The probes reach 25 m: a drawn world's wrong lock was 16-23 m off along the road.
+# The probes reach 25 m: a drawn world's wrong lock was 16-23 m off along the road. The
+# protection region (fit_region_nats) widens radius95 to every place the observations cannot
+# tell from the best.
 pf_localizer:
   fit_check: true
   fit_radius_m: 25.0
   fit_step_m: 1.5
+  fit_region_nats: 3.0

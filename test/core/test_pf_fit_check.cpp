@@ -81,6 +81,22 @@ TEST(PfFitCheck, AnEstimateOnTheTruthIsNeverContradictedAndOffsetsNearItNeverCou
   EXPECT_FALSE(near.contradicted());
 }
 
+TEST(PfFitCheck, TheRegionHoldsTheProbesTheObservationsCannotTellFromTheBest) {
+  FitCheck fit(onParams());
+  const Pose2 estimate{3.0, -2.0, 0.0};
+  // On the truth: a probe d away sums -0.5 |d|^2 S, S = (1 - 0.9^20) / 0.1 after 20 frames.
+  for (int frame = 0; frame < 20; ++frame) fit.update(estimate, peakedAt(estimate, 0.5));
+  const double s = (1.0 - std::pow(0.9, 20)) / 0.1;
+  // Within 100 nats: |d| <= sqrt(100 / (0.5 S)) = 4.77 m; the farthest probe inside is (4, 2).
+  EXPECT_NEAR(fit.regionRadius(100.0), std::hypot(4.0, 2.0), 1e-12);
+  EXPECT_NEAR(std::sqrt(100.0 / (0.5 * s)), 4.77, 0.01);
+  EXPECT_DOUBLE_EQ(fit.regionRadius(0.1), 0.0);  // every probe is worse by more: the estimate alone
+  // A flat score (a road the map cannot place the car on): every probe is in the region.
+  FitCheck flat(onParams());
+  for (int frame = 0; frame < 20; ++frame) flat.update(estimate, [](const Pose2&) { return -1.0; });
+  EXPECT_NEAR(flat.regionRadius(3.0), 10.0, 1e-12);
+}
+
 TEST(PfFitCheck, TwoEquallyGoodPlacesContradictButHaveNoMargin) {
   FitCheck fit(onParams());
   const Pose2 estimate{0.0, 0.0, 0.0};

@@ -31,6 +31,11 @@ struct FitCheckParams {
   double memory_frames = 50.0;
   /// Contradicted when an offset's sum exceeds the estimate's by this (nats).
   double contradiction_nats = 60.0;
+  /// The protection region: the probes whose sum lies within region_nats of the best of them
+  /// and the estimate's (0) are places the observations cannot tell from the best, and radius95
+  /// reaches the farthest of them (radius99 with region_nats times chi2_2(0.99) / chi2_2(0.95)).
+  /// 0: no region (the radii come from the cloud alone).
+  double region_nats = 0.0;
   /// Offsets nearer than this are the estimate itself (the cloud's own width): never a verdict.
   double min_offset_m = 3.0;
 };
@@ -69,13 +74,16 @@ class FitCheck {
   /// recovery would be a guess).
   double margin() const { return margin_; }
   bool contradicted() const { return params_.enabled && advantage_ >= params_.contradiction_nats; }
+  /// The distance to the farthest probe whose sum is within `delta` nats of the best of the
+  /// probes' and the estimate's (0): 0 when the estimate beats every probe by more than delta.
+  double regionRadius(double delta) const;
   /// How far a protection radius must reach to hold the better offset, by how sure it is:
   /// |bestOffset| times advantage / contradiction_nats, at most |bestOffset| (m; 0 if none).
   double doubtRadius() const;
 
  private:
   FitCheckParams params_;
-  std::vector<Eigen::Vector2d> offsets_;  ///< probes beyond min_offset_m (east, north)
+  std::vector<Eigen::Vector2d> offsets_;  ///< probes (east, north); those within min_offset_m only for the region
   std::vector<double> sums_;              ///< per probe: the fading sum of its ratio (nats)
   int frames_ = 0;
   double advantage_ = 0.0;

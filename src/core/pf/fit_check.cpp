@@ -22,6 +22,7 @@ void validate(const FitCheckParams& p) {
   require(std::isfinite(p.memory_frames) && p.memory_frames >= 1.0, "memory_frames must be >= 1");
   require(std::isfinite(p.contradiction_nats) && p.contradiction_nats > 0.0, "contradiction_nats must be > 0");
   require(std::isfinite(p.min_offset_m) && p.min_offset_m >= 0.0, "min_offset_m must be >= 0");
+  require(std::isfinite(p.region_nats) && p.region_nats >= 0.0, "region_nats must be >= 0");
 }
 
 FitCheck::FitCheck(const FitCheckParams& params) : params_(params) {
@@ -30,7 +31,7 @@ FitCheck::FitCheck(const FitCheckParams& params) : params_(params) {
   for (int i = -n; i <= n; ++i) {
     for (int j = -n; j <= n; ++j) {
       const Eigen::Vector2d d(i * params_.step_m, j * params_.step_m);
-      if (d.norm() >= params_.min_offset_m && d.norm() > 0.0 && d.norm() <= params_.radius_m + 1e-9) offsets_.push_back(d);
+      if (d.norm() > 0.0 && d.norm() <= params_.radius_m + 1e-9) offsets_.push_back(d);
     }
   }
   sums_.assign(offsets_.size(), 0.0);
@@ -53,14 +54,27 @@ void FitCheck::update(const Pose2& estimate, const Score& score) {
   for (std::size_t k = 0; k < offsets_.size(); ++k) {
     const double there = score(shifted(estimate, offsets_[k]));
     sums_[k] = keep * sums_[k] + (std::isfinite(there) ? std::max(-50.0, there - here) : -50.0);
-    if (sums_[k] > advantage_) advantage_ = sums_[k], best_offset_ = offsets_[k];
+    // The probes nearer than min_offset_m count for the region, never for a verdict.
+    if (offsets_[k].norm() >= params_.min_offset_m && sums_[k] > advantage_) advantage_ = sums_[k], best_offset_ = offsets_[k];
   }
   double second = -1e300;
   for (std::size_t k = 0; k < offsets_.size(); ++k) {
-    if ((offsets_[k] - best_offset_).norm() > params_.min_offset_m) second = std::max(second, sums_[k]);
+    if (offsets_[k].norm() >= params_.min_offset_m && (offsets_[k] - best_offset_).norm() > params_.min_offset_m) {
+      second = std::max(second, sums_[k]);
+    }
   }
   margin_ = second > -1e300 ? advantage_ - second : advantage_;
   ++frames_;
+}
+
+double FitCheck::regionRadius(double delta) const {
+  if (!params_.enabled || frames_ == 0) return 0.0;
+  const double floor = std::max(0.0, advantage_) - delta;
+  double radius = 0.0;
+  for (std::size_t k = 0; k < offsets_.size(); ++k) {
+    if (sums_[k] >= floor) radius = std::max(radius, offsets_[k].norm());
+  }
+  return radius;
 }
 
 double FitCheck::doubtRadius() const {

@@ -117,8 +117,10 @@ void Localizer::checkFit(const FrameInput& in) {
   // cover the probes' whole disc: the truth is somewhere the map explains better, perhaps
   // farther than the best probe.
   const double doubt = fit_contradicted_ ? std::max(fit_.doubtRadius(), params_.fit.radius_m) : fit_.doubtRadius();
-  spread_.r95_m = std::max(spread_.r95_m, doubt);
-  spread_.r99_m = std::max(spread_.r99_m, doubt);
+  // chi2 with 2 degrees of freedom: 9.21 at 0.99 against 5.99 at 0.95.
+  const double region = params_.fit.region_nats;
+  spread_.r95_m = std::max({spread_.r95_m, doubt, region > 0.0 ? fit_.regionRadius(region) : 0.0});
+  spread_.r99_m = std::max({spread_.r99_m, doubt, region > 0.0 ? fit_.regionRadius(region * 9.21 / 5.99) : 0.0});
   integrity_path_.back() = protection(integrity_path_.back().stamp, spread_, fit_contradicted_, 0.0, params_.integrity);
   if (!fit_contradicted_ || params_.fit_recover_share <= 0.0 || fit_.margin() < params_.fit_recover_margin_nats) return;
   // Half of the moved particles go around the best offset, half evenly over the probes' disc:

@@ -200,6 +200,7 @@ void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
   pnh.param("fit_memory_frames", fit.memory_frames, fit.memory_frames);
   pnh.param("fit_contradiction_nats", fit.contradiction_nats, fit.contradiction_nats);
   pnh.param("fit_min_offset_m", fit.min_offset_m, fit.min_offset_m);
+  pnh.param("fit_region_nats", fit.region_nats, fit.region_nats);
   validated(fit);
   pnh.param("fit_recover_share", p->core.fit_recover_share, p->core.fit_recover_share);
   pnh.param("fit_recover_margin_nats", p->core.fit_recover_margin_nats, p->core.fit_recover_margin_nats);
