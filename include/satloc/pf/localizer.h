@@ -171,6 +171,8 @@ class Localizer {
   void updateReacquire(const OdometryStep& step);
   /// The fit check of the frame's estimate, and the recovery from a contradicted one.
   void checkFit(const FrameInput& in);
+  /// Moves fit_recover_share of the particles towards the contradicting offset; the sums start over.
+  void recoverFromFit();
   /// The filter's parameters for the current phase.
   PfParams phaseParams() const;
 

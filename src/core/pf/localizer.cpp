@@ -122,7 +122,12 @@ void Localizer::checkFit(const FrameInput& in) {
   spread_.r95_m = std::max({spread_.r95_m, doubt, region > 0.0 ? fit_.regionRadius(region) : 0.0});
   spread_.r99_m = std::max({spread_.r99_m, doubt, region > 0.0 ? fit_.regionRadius(region * 9.21 / 5.99) : 0.0});
   integrity_path_.back() = protection(integrity_path_.back().stamp, spread_, fit_contradicted_, 0.0, params_.integrity);
-  if (!fit_contradicted_ || params_.fit_recover_share <= 0.0 || fit_.margin() < params_.fit_recover_margin_nats) return;
+  if (fit_contradicted_ && params_.fit_recover_share > 0.0 && fit_.margin() >= params_.fit_recover_margin_nats) {
+    recoverFromFit();
+  }
+}
+
+void Localizer::recoverFromFit() {
   // Half of the moved particles go around the best offset, half evenly over the probes' disc:
   // the sums' best is where the evidence has gathered, which a drifting offset (a heading
   // error) may have left.
