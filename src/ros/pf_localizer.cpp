@@ -279,19 +279,19 @@ bool PfLocalizer::reportLost(double stamp) {
 }
 
 void PfLocalizer::reportFit(double stamp) {
-  const pf::FitCheck& fit = localizer_->fitCheck();
   if (!localizer_->fitContradicted()) {
     contradicted_since_ = -1.0;
     return;
   }
-  const bool recovered = params_.core.fit_recover_share > 0.0;
+  const bool recovered = localizer_->fitRecoveries() > recoveries_reported_;
+  recoveries_reported_ = localizer_->fitRecoveries();
   const bool first = contradicted_since_ < 0.0;
   if (first) contradicted_since_ = stamp;
   if (!first && !recovered) return;  // said once; pf/info says it every frame
   ROS_WARN("pf_localizer: contradicted at %.3f: the observations fit the pose %.1f m east, %.1f m north of the "
            "estimate better by over %.0f nats (~fit_contradiction_nats)%s",
-           stamp, fit.bestOffset().x(), fit.bestOffset().y(), params_.core.fit.contradiction_nats,
-           recovered ? "; moving ~fit_recover_share of the particles there" : "");
+           stamp, localizer_->fitOffset().x(), localizer_->fitOffset().y(), params_.core.fit.contradiction_nats,
+           recovered ? "; moved ~fit_recover_share of the particles there" : "");
 }
 
 bool PfLocalizer::lost() const { return lost_monitor_.lost() || localizer_->fitContradicted(); }

@@ -156,6 +156,8 @@ class Localizer {
   const FitCheck& fitCheck() const { return fit_; }
   /// True when the last frame's estimate was contradicted (before any recovery of that frame).
   bool fitContradicted() const { return fit_contradicted_; }
+  /// The contradicting offset of the last contradicted frame (east, north; m).
+  const Eigen::Vector2d& fitOffset() const { return fit_offset_; }
   /// Recoveries from a contradicted estimate so far.
   int fitRecoveries() const { return fit_recoveries_; }
   const ModeTracker& tracker() const { return tracker_; }
@@ -194,6 +196,7 @@ class Localizer {
   int reacquire_count_ = 0;    ///< consecutive frames of the reacquisition with a converged cloud
   FitCheck fit_;
   bool fit_contradicted_ = false;
+  Eigen::Vector2d fit_offset_ = Eigen::Vector2d::Zero();
   int fit_recoveries_ = 0;
 };
 

@@ -121,6 +121,7 @@ class PfLocalizer {
   std::optional<LoadedPose> resume_from_;  ///< the saved pose a respawned node starts from (~resume)
   pf::LostMonitor lost_monitor_;           ///< lost (kidnapped) / re-converged, for pf/info and the log
   double contradicted_since_ = -1.0;       ///< stamp from which the fit has contradicted the estimate (< 0: not)
+  int recoveries_reported_ = 0;            ///< pf::Localizer::fitRecoveries already logged
   double last_save_stamp_ = -1.0;          ///< stamp of the last saved pose (< 0: none yet)
   nav_msgs::Path path_;
   int frames_ = 0;

@@ -112,6 +112,7 @@ void Localizer::checkFit(const FrameInput& in) {
   const std::vector<Eigen::Vector2f> points = filter_.chamferPoints(in.top_view);
   fit_.update(tracker_.pose(), [&](const Pose2& p) { return filter_.observationLogLikelihood(p, points); });
   fit_contradicted_ = fit_.contradicted();
+  if (fit_contradicted_) fit_offset_ = fit_.bestOffset();
   // The radii reach out to the better offset as its evidence grows (a tight cloud in the wrong
   // place is not trusted for its tightness); a contradicted estimate is lost, and its radii
   // cover the probes' whole disc: the truth is somewhere the map explains better, perhaps
