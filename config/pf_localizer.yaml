@@ -168,6 +168,7 @@ fit_step_m: 1.0                # m; between probes
 fit_memory_frames: 50.0        # frames; the sums fade by 1 - 1/50 a frame
 fit_contradiction_nats: 60.0   # nats; an offset this much more likely than the estimate contradicts it
 fit_region_nats: 0.0           # nats; radius95 reaches every probe within this of the best (0: the cloud's radius only)
+fit_points: 0                  # top-view points a probe scores (an even subsample; 0: the chamfer's max_chamfer_points)
 fit_min_offset_m: 3.0          # m; nearer offsets are the estimate's own spread, never a verdict
 fit_recover_share: 0.0         # share of the particles moved to a contradicting offset (0: only flag it)
 fit_recover_margin_nats: 30.0  # nats; ... only if the offset beats every place fit_min_offset_m from it by this (unambiguous)

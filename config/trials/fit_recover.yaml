@@ -5,4 +5,5 @@ pf_localizer:
   fit_radius_m: 25.0
   fit_step_m: 1.5
   fit_region_nats: 3.0
+  fit_points: 100
   fit_recover_share: 0.5

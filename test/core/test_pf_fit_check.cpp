@@ -138,6 +138,17 @@ TEST(PfFitCheck, ParametersOutOfRangeAreRefusedByName) {
   }
 }
 
+TEST(PfFitCheck, EvenSubsampleSpreadsOverTheOrder) {
+  std::vector<Eigen::Vector2f> points;
+  for (int i = 0; i < 10; ++i) points.emplace_back(static_cast<float>(i), 0.0f);
+  const std::vector<Eigen::Vector2f> four = ParticleFilter::evenSubsample(points, 4);
+  ASSERT_EQ(four.size(), 4u);
+  const float expected[4] = {0.0f, 2.0f, 5.0f, 7.0f};  // k * 10 / 4
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(four[k].x(), expected[k]);
+  EXPECT_EQ(ParticleFilter::evenSubsample(points, 50).size(), 10u);
+  EXPECT_TRUE(ParticleFilter::evenSubsample({}, 3).empty());
+}
+
 TEST(PfFitCheck, InjectMovesTheShareWithEqualWeightsAndKeepsTheSpeeds) {
   PfParams params;
   params.seed = 3;

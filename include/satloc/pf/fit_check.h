@@ -36,6 +36,9 @@ struct FitCheckParams {
   /// reaches the farthest of them (radius99 with region_nats times chi2_2(0.99) / chi2_2(0.95)).
   /// 0: no region (the radii come from the cloud alone).
   double region_nats = 0.0;
+  /// Top-view points a probe scores (an even subsample of the filter's own; 0: all of those).
+  /// The probes cost points x probes lookups a frame.
+  int points = 0;
   /// Offsets nearer than this are the estimate itself (the cloud's own width): never a verdict.
   double min_offset_m = 3.0;
 };

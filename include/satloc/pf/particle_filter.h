@@ -144,6 +144,8 @@ class ParticleFilter {
   double chamferCost(const Pose2& pose, const std::vector<Eigen::Vector2f>& points) const;
   /// The top view's points weightChamfer uses: an even subsample of at most max_chamfer_points.
   std::vector<Eigen::Vector2f> chamferPoints(const std::vector<Eigen::Vector2f>& points) const;
+  /// At most n of `points`, evenly spread over their order (all of them when n >= their count).
+  static std::vector<Eigen::Vector2f> evenSubsample(const std::vector<Eigen::Vector2f>& points, std::size_t n);
   /// The frame's observation log likelihood of `pose` as the filter weighs a particle there:
   /// the road factor and the chamfer factor of `points` (chamferPoints of the top view) with
   /// the current weights; not the VO factor, which compares a particle with its parent.

@@ -23,6 +23,7 @@ void validate(const FitCheckParams& p) {
   require(std::isfinite(p.contradiction_nats) && p.contradiction_nats > 0.0, "contradiction_nats must be > 0");
   require(std::isfinite(p.min_offset_m) && p.min_offset_m >= 0.0, "min_offset_m must be >= 0");
   require(std::isfinite(p.region_nats) && p.region_nats >= 0.0, "region_nats must be >= 0");
+  require(p.points >= 0, "points must be >= 0 (0: the filter's own chamfer points)");
 }
 
 FitCheck::FitCheck(const FitCheckParams& params) : params_(params) {

@@ -109,7 +109,8 @@ void Localizer::checkFit(const FrameInput& in) {
     return;
   }
   if (in.top_view.empty()) return;
-  const std::vector<Eigen::Vector2f> points = filter_.chamferPoints(in.top_view);
+  std::vector<Eigen::Vector2f> points = filter_.chamferPoints(in.top_view);
+  if (params_.fit.points > 0) points = ParticleFilter::evenSubsample(points, static_cast<std::size_t>(params_.fit.points));
   fit_.update(tracker_.pose(), [&](const Pose2& p) { return filter_.observationLogLikelihood(p, points); });
   fit_contradicted_ = fit_.contradicted();
   if (fit_contradicted_) fit_offset_ = fit_.bestOffset();

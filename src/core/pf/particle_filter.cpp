@@ -303,12 +303,16 @@ void ParticleFilter::weightChamfer(const std::vector<Eigen::Vector2f>& points) {
   });
 }
 
-std::vector<Eigen::Vector2f> ParticleFilter::chamferPoints(const std::vector<Eigen::Vector2f>& points) const {
-  // An even subsample keeps the cost's spatial spread while bounding the work per particle.
-  const std::size_t n = std::min<std::size_t>(points.size(), static_cast<std::size_t>(params_.weight.max_chamfer_points));
+std::vector<Eigen::Vector2f> ParticleFilter::evenSubsample(const std::vector<Eigen::Vector2f>& points, std::size_t n) {
+  n = std::min(n, points.size());
   std::vector<Eigen::Vector2f> used(n);
   for (std::size_t k = 0; k < n; ++k) used[k] = points[k * points.size() / n];
   return used;
+}
+
+std::vector<Eigen::Vector2f> ParticleFilter::chamferPoints(const std::vector<Eigen::Vector2f>& points) const {
+  // An even subsample keeps the cost's spatial spread while bounding the work per particle.
+  return evenSubsample(points, static_cast<std::size_t>(params_.weight.max_chamfer_points));
 }
 
 double ParticleFilter::observationLogLikelihood(const Pose2& pose, const std::vector<Eigen::Vector2f>& points) const {

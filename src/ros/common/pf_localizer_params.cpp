@@ -201,6 +201,7 @@ void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
   pnh.param("fit_contradiction_nats", fit.contradiction_nats, fit.contradiction_nats);
   pnh.param("fit_min_offset_m", fit.min_offset_m, fit.min_offset_m);
   pnh.param("fit_region_nats", fit.region_nats, fit.region_nats);
+  pnh.param("fit_points", fit.points, fit.points);
   validated(fit);
   pnh.param("fit_recover_share", p->core.fit_recover_share, p->core.fit_recover_share);
   pnh.param("fit_recover_margin_nats", p->core.fit_recover_margin_nats, p->core.fit_recover_margin_nats);
