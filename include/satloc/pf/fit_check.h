@@ -77,8 +77,9 @@ class FitCheck {
   /// recovery would be a guess).
   double margin() const { return margin_; }
   bool contradicted() const { return params_.enabled && advantage_ >= params_.contradiction_nats; }
-  /// The distance to the farthest probe whose sum is within `delta` nats of the best of the
-  /// probes' and the estimate's (0): 0 when the estimate beats every probe by more than delta.
+  /// The distance to the farthest probe whose sum is within `delta` nats of the best of all
+  /// probes' (the near ones too) and the estimate's (0): 0 when the estimate beats every probe
+  /// by more than delta.
   double regionRadius(double delta) const;
   /// How far a protection radius must reach to hold the better offset, by how sure it is:
   /// |bestOffset| times advantage / contradiction_nats, at most |bestOffset| (m; 0 if none).

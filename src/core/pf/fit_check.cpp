@@ -9,6 +9,10 @@ namespace satloc::pf {
 
 namespace {
 
+// A probe's ratio in one frame is at least this (nats): one odd frame (a probe off the map, a
+// top view of a passing truck) cannot outweigh the sum of the others.
+constexpr double kFloorNats = -50.0;
+
 void require(bool ok, const char* what) {
   if (!ok) throw std::invalid_argument(std::string("fit check parameter ") + what);
 }
@@ -54,7 +58,7 @@ void FitCheck::update(const Pose2& estimate, const Score& score) {
   advantage_ = -1e300;
   for (std::size_t k = 0; k < offsets_.size(); ++k) {
     const double there = score(shifted(estimate, offsets_[k]));
-    sums_[k] = keep * sums_[k] + (std::isfinite(there) ? std::max(-50.0, there - here) : -50.0);
+    sums_[k] = keep * sums_[k] + (std::isfinite(there) ? std::max(kFloorNats, there - here) : kFloorNats);
     // The probes nearer than min_offset_m count for the region, never for a verdict.
     if (offsets_[k].norm() >= params_.min_offset_m && sums_[k] > advantage_) advantage_ = sums_[k], best_offset_ = offsets_[k];
   }
@@ -64,13 +68,15 @@ void FitCheck::update(const Pose2& estimate, const Score& score) {
       second = std::max(second, sums_[k]);
     }
   }
+  if (advantage_ == -1e300) advantage_ = 0.0;  // no probe beyond min_offset_m: no verdict
   margin_ = second > -1e300 ? advantage_ - second : advantage_;
   ++frames_;
 }
 
 double FitCheck::regionRadius(double delta) const {
-  if (!params_.enabled || frames_ == 0) return 0.0;
-  const double floor = std::max(0.0, advantage_) - delta;
+  if (!params_.enabled || frames_ == 0 || sums_.empty()) return 0.0;
+  // The best of the estimate (0) and every probe, the near ones too.
+  const double floor = std::max(0.0, *std::max_element(sums_.begin(), sums_.end())) - delta;
   double radius = 0.0;
   for (std::size_t k = 0; k < offsets_.size(); ++k) {
     if (sums_[k] >= floor) radius = std::max(radius, offsets_[k].norm());
