@@ -118,3 +118,11 @@ def test_a_sweep_that_recorded_no_inputs_or_a_failed_replay_is_a_problem_not_a_f
         return subprocess.CompletedProcess(cmd, 3)
     entry = replay.replay_world(replay.sweep_worlds(str(sweep))[0], str(sweep), str(tmp_path / 'out2'), [], run=failing)
     assert not entry['known']['success'] and 'exit 3' in entry['problems'][0]
+
+
+def test_a_world_without_its_ground_truth_is_an_error_not_a_crash(tmp_path):
+    sweep = sweep_folder(tmp_path, names=('world_000',), global_for=())
+    os.remove(str(tmp_path / 'data' / 'world_000' / 'ground_truth.tum'))
+    run, calls = fake_pf_replay(lambda name, init: 0.0)
+    entry = replay.replay_world(replay.sweep_worlds(str(sweep))[0], str(sweep), str(tmp_path / 'out'), [], run=run)
+    assert calls == [] and 'ground_truth.tum' in entry['error'] and not entry['known']['success']

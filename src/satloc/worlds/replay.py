@@ -91,7 +91,11 @@ def replay_world(world, sweep_dir, out_dir, sets, run=subprocess.run, inits=('kn
              'known': judge.failed_run(), 'global': None, 'integrity': {}, 'problems': [], 'error': world.get('error')}
     if entry['error']:
         return entry
-    gt = read_tum(os.path.join(world['dataset'], 'ground_truth.tum'))
+    try:
+        gt = read_tum(os.path.join(world['dataset'], 'ground_truth.tum'))
+    except (OSError, TumError) as e:
+        entry['error'] = 'the dataset has no readable ground truth: %s' % e
+        return entry
     for init in inits:
         if init == 'global' and world.get('global') is None:
             continue
