@@ -6,7 +6,10 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
-option(SATLOC_WERROR "Treat warnings in satloc's own code as errors" ON)
+# Warnings as errors in satloc's own code: on in the repository's own build (tools/build.sh,
+# which make test runs), off for a user who builds the package in a workspace of their own,
+# where another compiler's new warning must not stop the build.
+option(SATLOC_WERROR "Treat warnings in satloc's own code as errors" OFF)
 
 set(SATLOC_ROS_DEPS roscpp nodelet std_msgs std_srvs sensor_msgs nav_msgs geometry_msgs
   stereo_msgs cv_bridge image_transport message_filters tf2 tf2_ros tf2_eigen tf2_geometry_msgs
@@ -17,6 +20,10 @@ find_package(Eigen3 REQUIRED)
 find_package(GDAL REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(PNG REQUIRED)
+# The nodelets' PLUGINLIB_EXPORT_CLASS. Noetic's (catkin) pluginlib gives its headers through
+# pluginlib_INCLUDE_DIRS; Debian 12 packages the ament pluginlib, whose headers come through its
+# CMake target pluginlib::pluginlib only.
+find_package(pluginlib REQUIRED)
 # GeographicLib ships a Find module outside CMake's default path on Debian and Ubuntu.
 find_path(GeographicLib_INCLUDE_DIR GeographicLib/LocalCartesian.hpp REQUIRED)
 find_library(GeographicLib_LIBRARY NAMES GeographicLib Geographic REQUIRED)
@@ -88,9 +95,10 @@ function(satloc_add_node name)
   target_link_libraries(satloc_${name} PUBLIC satloc_ros satloc_core ${catkin_LIBRARIES})
   target_compile_options(satloc_${name} PRIVATE ${SATLOC_WARNINGS})
   if(EXISTS ${PROJECT_SOURCE_DIR}/src/ros/${name}_nodelet.cpp)
-    # Debian's pluginlib (PLUGINLIB_EXPORT_CLASS of the nodelet) gives its headers through its
-    # CMake target only, not through catkin_INCLUDE_DIRS.
-    target_link_libraries(satloc_${name} PUBLIC pluginlib::pluginlib)
+    target_include_directories(satloc_${name} SYSTEM PUBLIC ${pluginlib_INCLUDE_DIRS})
+    if(TARGET pluginlib::pluginlib)
+      target_link_libraries(satloc_${name} PUBLIC pluginlib::pluginlib)
+    endif()
   endif()
   add_executable(${name} src/ros/${name}_node.cpp)
   target_link_libraries(${name} satloc_${name})

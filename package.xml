@@ -16,6 +16,7 @@
   <!-- ROS layer -->
   <depend>roscpp</depend>
   <depend>nodelet</depend>
+  <depend>pluginlib</depend>          <!-- the nodelets' PLUGINLIB_EXPORT_CLASS -->
   <depend>rospy</depend>
   <depend>std_msgs</depend>
   <depend>std_srvs</depend>
@@ -43,7 +44,14 @@
   <depend>libpng-dev</depend>
   <depend>geographiclib</depend>
 
+  <!-- the simulator's Python binding (satloc._sim) -->
+  <build_depend>pybind11-dev</build_depend>
+
   <!-- Python tools -->
+  <exec_depend>roslaunch</exec_depend>      <!-- localize and the fault suite start the chain with it -->
+  <exec_depend>rosgraph</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>  <!-- the player's /clock -->
+  <exec_depend>python3-osmium</exec_depend> <!-- pyosmium: OSM road networks (maps, simulate) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
@@ -55,7 +63,6 @@
   <exec_depend>rviz</exec_depend>
   <exec_depend>image_proc</exec_depend>
 
-  <test_depend>rosgraph_msgs</test_depend>
   <test_depend>rostest</test_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>gtest</test_depend>

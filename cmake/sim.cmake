@@ -30,9 +30,9 @@ set_source_files_properties(${PROJECT_SOURCE_DIR}/src/core/sim/ground.cpp
 # for bit those of a portable build (paper_2km pairs 100 and 900 hash the same). And Eigen's
 # fixed-size objects keep the 16-byte alignment of the rest of satloc_core, which shares them
 # (the simulator has no dynamic-size Eigen objects; capping EIGEN_MAX_ALIGN_BYTES instead cost
-# 25 %). Only for builds that run where they are built: -DSATLOC_NATIVE_SIM=OFF for binaries
-# that ship to other machines.
-option(SATLOC_NATIVE_SIM "Compile the simulator for the building machine's CPU (-march=native)" ON)
+# 25 %). Only for builds that run where they are built, so it is an opt-in: tools/build.sh (the
+# repository's own build) turns it on; a package built for other machines leaves it off.
+option(SATLOC_NATIVE_SIM "Compile the simulator for the building machine's CPU (-march=native)" OFF)
 include(CheckCXXCompilerFlag)
 check_cxx_compiler_flag(-march=native SATLOC_HAVE_MARCH_NATIVE)
 if(SATLOC_NATIVE_SIM AND SATLOC_HAVE_MARCH_NATIVE)

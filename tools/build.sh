@@ -35,9 +35,14 @@ source "$repo/build/env.sh"
 set -u
 jobs=${JOBS:-$(nproc)}
 log=$repo/build/catkin_make.log
+# This build runs where it is built and is the one make test checks: warnings are errors and
+# the simulator is compiled for this CPU (both off in a user's own workspace, CMakeLists.txt).
+python=/usr/bin/python3
+[ -x "$python" ] || python=$(command -v python3)
 if ! catkin_make -C "$ws" -j"$jobs" \
-      -DPYTHON_EXECUTABLE=/usr/bin/python3 -DPython3_EXECUTABLE=/usr/bin/python3 \
-      -DCMAKE_BUILD_TYPE=Release "$@" >"$log" 2>&1; then
+      -DPYTHON_EXECUTABLE="$python" -DPython3_EXECUTABLE="$python" \
+      -DCMAKE_BUILD_TYPE=Release -DSATLOC_WERROR="${SATLOC_WERROR:-ON}" \
+      -DSATLOC_NATIVE_SIM="${SATLOC_NATIVE_SIM:-ON}" "$@" >"$log" 2>&1; then
   grep -E "error|Error|CMake Error" -A3 "$log" | head -60 >&2
   echo "satloc build: FAILED; the full log is $log" >&2
   exit 1

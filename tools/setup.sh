@@ -46,6 +46,15 @@ if [ -f /opt/ros/noetic/setup.bash ]; then
   if ! rosdep check --from-paths "$repo" --ignore-src -q >/dev/null 2>&1; then
     rosdep install --from-paths "$repo" --ignore-src -y -r -q
   fi
+  # Python modules whose rosdep key a rosdep database may lack: Ubuntu's package directly.
+  extra=()
+  python3 -c 'import osmium' 2>/dev/null || extra+=(python3-pyosmium)
+  python3 -c 'import distributed' 2>/dev/null || extra+=(python3-distributed)
+  if [ ${#extra[@]} -gt 0 ]; then
+    echo "satloc setup: installing ${extra[*]}"
+    export DEBIAN_FRONTEND=noninteractive
+    as_root apt-get install -y -q --no-install-recommends "${extra[@]}" >/dev/null
+  fi
   exit 0
 fi
 

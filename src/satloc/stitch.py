@@ -27,6 +27,7 @@ the bundle's by more than 0.1 % is resized to it first.
 import dataclasses
 import math
 import os
+import warnings
 
 import cv2
 import numpy as np
@@ -101,12 +102,28 @@ def _approx_top_left(patches, resolution):
     return np.array(out, dtype=float)
 
 
-def _sift(patches):
-    sift = cv2.SIFT_create()
+def feature_detector():
+    """(detector, matcher norm, name): SIFT, as the paper stitches, where this OpenCV has it
+    (cv2.SIFT_create since 4.4, the contrib module's xfeatures2d before); else ORB, which
+    every OpenCV has (ROS Noetic's Ubuntu ships 4.2 without the contrib SIFT), with a warning.
+    The area correlation fallback then ties what ORB misses."""
+    for owner in (cv2, getattr(cv2, "xfeatures2d", None)):
+        create = getattr(owner, "SIFT_create", None)
+        if create is not None:
+            try:
+                return create(), cv2.NORM_L2, "SIFT"
+            except cv2.error:  # the contrib module built without its non-free parts
+                pass
+    warnings.warn("maps stitch: this OpenCV (%s) has no SIFT (cv2.SIFT_create needs 4.4 or later); "
+                  "matching with ORB instead" % cv2.__version__)
+    return cv2.ORB_create(nfeatures=4000), cv2.NORM_HAMMING, "ORB"
+
+
+def _features(patches, detector):
     feats = []
     for p in patches:
         grey = cv2.cvtColor(p.rgb, cv2.COLOR_RGB2GRAY)
-        kps, desc = sift.detectAndCompute(grey, None)
+        kps, desc = detector.detectAndCompute(grey, None)
         pts = np.array([k.pt for k in kps], dtype=np.float64).reshape(-1, 2)
         feats.append((pts, desc))
     return feats
@@ -245,9 +262,10 @@ def refine_positions(patches, resolution, params):
     """Approximate top-left corners, measured pair offsets and the solved corners."""
     approx = _approx_top_left(patches, resolution)
     sizes = np.array([(p.rgb.shape[1], p.rgb.shape[0]) for p in patches], dtype=float)
-    feats = _sift(patches)
+    detector, norm, _ = feature_detector()
+    feats = _features(patches, detector)
     greys = [cv2.cvtColor(p.rgb, cv2.COLOR_RGB2GRAY) for p in patches]
-    matcher = cv2.BFMatcher(cv2.NORM_L2)
+    matcher = cv2.BFMatcher(norm)
     pairs = []
     for i in range(len(patches)):
         for j in range(i + 1, len(patches)):

@@ -194,3 +194,24 @@ def test_flat_overlap_is_not_correlated():
     result = stitch.stitch_patches(patches, RES)
     assert not any(p.accepted for p in result.pairs)
     assert np.allclose(result.positions, result.approx, atol=1e-6)
+
+
+@pytest.mark.parametrize("degraded", [False, True])
+def test_without_sift_orb_still_recovers_the_offsets(vegas, degraded, monkeypatch):
+    """An OpenCV before 4.4 (ROS Noetic's Ubuntu) has no cv2.SIFT_create: stitch says so and
+    matches with ORB, to the same bounds on the same seeded grid."""
+    monkeypatch.delattr(cv2, "SIFT_create")
+    if hasattr(cv2, "xfeatures2d"):
+        monkeypatch.delattr(cv2, "xfeatures2d")
+    rng = np.random.default_rng(4)
+    patches, truth = stitch.cut_grid_patches(vegas, 3, 3, 400, 0.25, 15.0, rng, RES)
+    if degraded:
+        degrade(patches, rng)
+    with pytest.warns(UserWarning, match="no SIFT"):
+        result = stitch.stitch_patches(patches, RES)
+        assert stitch.feature_detector()[2] == "ORB"
+    err = stitch.offset_errors(result.positions, truth)
+    print("stitch with ORB%s: median %.3f px, max %.3f px" % (" (degraded)" if degraded else "",
+                                                            np.median(err), err.max()))
+    assert np.median(err) <= 0.5
+    assert err.max() <= 1.5
