@@ -125,6 +125,13 @@ gps_max_age: 0.5               # s, a fix further from the frame's stamp is not 
 # --- Outputs.
 converged_sigma: 2.0           # pf/info says converged when the position std dev is below (m)
 max_published_particles: 2000  # pf/particles is subsampled to about this many
+publish_tf: true               # broadcast map -> odom; false when another node (robot_localization) fuses pf/pose
+                               # and publishes it (cloud_mapper then reads whichever node's map -> odom)
+path_max_poses: 10000          # pf/path keeps at most this many poses: when full, every second one goes, so the whole
+                               # drive stays drawn at one even spacing (0: no bound; an hour at 10 Hz is 36,000 poses)
+path_publish_rate: 2.0         # Hz; pf/path is republished at most this often, in stamp time (0: with every pose)
+fix_altitude_sigma: 10.0       # m; pf/fix's up std dev (its covariance is APPROXIMATED: east/north from the protection
+                               # radius, up from this, since the map is a plane at the origin's altitude)
 # output_dir: /path/to/OUT     # ~save_trajectory (and shutdown) write trajectory_pf_{online,smoothed}.tum here
 
 # --- Kidnapping (issue 11). pf/info says "lost" (lost: true, level WARN; ERROR after 30 s) from the frame where the

@@ -37,6 +37,8 @@
   <arg name="rviz_config" default="$(find satloc)/rviz/satloc.rviz"/>
   <arg name="record_pf_inputs" default="" doc="a bag path: record pf_localizer's inputs there (vo/odometry,
        topview/features and the map layers), for bench/pf_replay.py; empty = no recording"/>
+  <arg name="publish_tf" default="true" doc="pf_localizer broadcasts map -> odom (false: another node, e.g.
+       robot_localization fusing pf/pose and vo/odometry, publishes it)"/>
   <arg name="mapper" default="true" doc="start cloud_mapper (map/cloud, map/overlay; ~save into output_dir)"/>
   <arg name="nodelets" default="true" doc="run stereo_depth, visual_odometry, topview_builder and cloud_mapper as
        nodelets in one manager (ns/nodelet_manager), which hands images and clouds over without copies;
@@ -88,6 +90,7 @@
       <arg name="respawn" value="$(arg respawn)"/>
     </include>
     <param name="pf_localizer/distance_max_m" value="$(arg distance_max_m)" type="double"/>
+    <param name="pf_localizer/publish_tf" value="$(arg publish_tf)" type="bool"/>
     <rosparam if="$(eval init_pose != '')" param="pf_localizer/init_pose" subst_value="true">[$(arg init_pose)]</rosparam>
 
     <include if="$(arg mapper)" file="$(find satloc)/launch/cloud_mapper.launch">

@@ -3,6 +3,7 @@
 #include <cv_bridge/cv_bridge.h>
 #include <nav_msgs/OccupancyGrid.h>
 #include <sensor_msgs/Image.h>
+#include <sensor_msgs/NavSatFix.h>
 
 #include <cstdlib>
 #include <stdexcept>
@@ -25,6 +26,20 @@ std::string defaultCacheDir() {
   return base.empty() ? "" : base + "/satloc/map_cache";
 }
 
+/// The map frame's origin as a fix (REP 105's link between `map` and the Earth): what a
+/// navsat_transform-style consumer needs to turn map coordinates into WGS84 and back. The
+/// origin is a definition, not a measurement: its covariance is zero and marked as known.
+sensor_msgs::NavSatFix geoOriginFix(const geo::GeoPoint& origin, const std_msgs::Header& header) {
+  sensor_msgs::NavSatFix fix;
+  fix.header = header;
+  fix.latitude = origin.lat;
+  fix.longitude = origin.lon;
+  fix.altitude = origin.alt;
+  fix.status.status = sensor_msgs::NavSatStatus::STATUS_FIX;
+  fix.position_covariance_type = sensor_msgs::NavSatFix::COVARIANCE_TYPE_KNOWN;
+  return fix;
+}
+
 }  // namespace
 
 MapServer::MapServer(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
@@ -33,6 +48,7 @@ MapServer::MapServer(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pn
     layer_pubs_[name] = nh_.advertise<nav_msgs::OccupancyGrid>(std::string("map/") + name, 1, true);
   }
   image_pub_ = nh_.advertise<sensor_msgs::Image>("map/satellite_image", 1, true);
+  geo_origin_pub_ = nh_.advertise<sensor_msgs::NavSatFix>("map/geo_origin", 1, true);
   bool from_cache = false;
   publish(maps::loadServedMap(params_.map, params_.load, params_.layers, params_.cache_dir, &from_cache),
           from_cache);
@@ -98,6 +114,7 @@ void MapServer::publish(maps::ServedMap map, bool from_cache) {
   for (auto it = map.layers.begin(); it != map.layers.end(); it = map.layers.erase(it)) {
     publishLayer(it->first, std::move(it->second), map.grid, header);
   }
+  geo_origin_pub_.publish(geoOriginFix(map.geo_origin, header));
   ROS_INFO("map_server: %s: %dx%d px at %.3f m/px, origin [%.2f, %.2f], geo_origin %.7f %.7f%s%s",
            params_.map.c_str(), map.grid.width, map.grid.height, map.grid.resolution,
            map.grid.origin.x(), map.grid.origin.y(), map.geo_origin.lat, map.geo_origin.lon,

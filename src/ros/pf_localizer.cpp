@@ -45,6 +45,7 @@ PfLocalizer::PfLocalizer(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   global_srv_ = nh_.advertiseService("global_localization", &PfLocalizer::globalLocalization, this);
   save_srv_ = pnh_.advertiseService("save_trajectory", &PfLocalizer::saveTrajectory, this);
   path_.header.frame_id = params_.map_frame;
+  path_poses_ = pf::BoundedPath<geometry_msgs::PoseStamped>(static_cast<std::size_t>(params_.path_max_poses));
   reconfigure_ = std::make_unique<dynamic_reconfigure::Server<PfLocalizerConfig>>(pnh_);
   reconfigure_->setCallback([this](PfLocalizerConfig& config, uint32_t level) { onReconfigure(config, level); });
   if (params_.resume) {
@@ -340,7 +341,7 @@ bool PfLocalizer::maybeInitialize(double stamp) {
     return false;
   }
   lost_monitor_.reset();
-  path_.poses.clear();
+  clearPath();
   return true;
 }
 
@@ -362,7 +363,7 @@ bool PfLocalizer::resumeFromSaved(double stamp) {
     return false;
   }
   params_.init_pose.reset();
-  path_.poses.clear();
+  clearPath();
   lost_monitor_.reset();
   return true;
 }
@@ -427,10 +428,12 @@ void PfLocalizer::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedCo
   resume_from_.reset();
   global_requested_ = false;
   lost_monitor_.reset();
-  path_.poses.clear();
+  clearPath();
   ROS_INFO("pf_localizer: initialized at [%.2f, %.2f, %.3f rad] with %d particles%s", p.position.x, p.position.y,
            yawOf(p.orientation), params_.particles_known, kept.c_str());
-  publish(time);
+  // An unstamped initialpose before the first frame: the first frame publishes the start pose
+  // (a pose stamped 0 means "no time" to tf and to fusing nodes).
+  if (!time.isZero()) publish(time);
 }
 
 void PfLocalizer::onGps(const sensor_msgs::NavSatFixConstPtr& msg) {

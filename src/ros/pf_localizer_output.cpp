@@ -52,13 +52,15 @@ void PfLocalizer::publish(const ros::Time& t) {
   geometry_msgs::PoseStamped stamped;
   stamped.header = out.header;
   stamped.pose = out.pose.pose;
-  if (!path_.poses.empty() && path_.poses.back().header.stamp == t) path_.poses.pop_back();  // re-estimated
-  path_.poses.push_back(stamped);
-  path_.header.stamp = t;
-  path_pub_.publish(path_);
+  if (!path_poses_.poses().empty() && path_poses_.poses().back().header.stamp == t) {
+    path_poses_.replaceLast(stamped);  // re-estimated
+  } else {
+    path_poses_.append(stamped);
+  }
+  publishPath(t);
   publishParticles(out.header);
   if (local_frame_) publishFix(out.header, pose, cov);
-  if (last_frame_) publishTransform(t, pose);
+  if (last_frame_ && params_.publish_tf) publishTransform(t, pose);
   publishDiagnostics(stamp);
   maybeSavePose(stamp);
 }
@@ -66,6 +68,21 @@ void PfLocalizer::publish(const ros::Time& t) {
 pf::Integrity PfLocalizer::integrity() const {
   const std::vector<pf::Integrity>& rows = localizer_->integrityPath();
   return rows.empty() ? pf::Integrity{} : rows.back();
+}
+
+void PfLocalizer::publishPath(const ros::Time& t) {
+  // At most path_publish_rate a second of stamps; a stamp back in time (a bag loop) publishes at once.
+  const double stamp = t.toSec(), period = params_.path_publish_rate_hz > 0.0 ? 1.0 / params_.path_publish_rate_hz : 0.0;
+  if (path_published_stamp_ >= 0.0 && stamp >= path_published_stamp_ && stamp - path_published_stamp_ < period) return;
+  path_.header.stamp = t;
+  path_.poses = path_poses_.poses();
+  path_pub_.publish(path_);
+  path_published_stamp_ = stamp;
+}
+
+void PfLocalizer::clearPath() {
+  path_poses_.clear();
+  path_published_stamp_ = -1.0;
 }
 
 void PfLocalizer::publishParticles(const std_msgs::Header& header) {
@@ -86,9 +103,11 @@ void PfLocalizer::publishFix(const std_msgs::Header& header, const pf::Pose2& po
   fix.longitude = g.lon;
   fix.altitude = g.alt;
   fix.status.status = sensor_msgs::NavSatStatus::STATUS_FIX;
-  // ENU position covariance (east, north, up) from the estimate's x, y block.
-  fix.position_covariance = {cov(0, 0), cov(0, 1), 0.0, cov(1, 0), cov(1, 1), 0.0, 0.0, 0.0, 0.0};
-  fix.position_covariance_type = sensor_msgs::NavSatFix::COVARIANCE_TYPE_KNOWN;
+  // ENU position covariance (east, north, up): east and north from the protected x, y block, up
+  // from ~fix_altitude_sigma; approximated, since the protection radius widens the cloud's own.
+  const double up_var = params_.fix_altitude_sigma_m * params_.fix_altitude_sigma_m;
+  fix.position_covariance = {cov(0, 0), cov(0, 1), 0.0, cov(1, 0), cov(1, 1), 0.0, 0.0, 0.0, up_var};
+  fix.position_covariance_type = sensor_msgs::NavSatFix::COVARIANCE_TYPE_APPROXIMATED;
   fix_pub_.publish(fix);
 }
 
@@ -203,7 +222,7 @@ void PfLocalizer::restartTimeLine(const Frame& frame, double back_s) {
   ROS_WARN("pf_localizer: time jumped back by %.2f s to %.3f (a bag loop or a clock set back): the time line restarts "
            "around the last estimate; %s", back_s, frame.stamp, kept.c_str());
   last_frame_ = frame;
-  path_.poses.clear();
+  clearPath();
   if (localizer_->initialized()) publish(frame.time);
 }
 

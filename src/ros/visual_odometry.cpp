@@ -1,5 +1,6 @@
 #include "satloc/ros/visual_odometry.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -29,6 +30,15 @@ odometry::Matrix6d to_parent_axes(const odometry::Matrix6d& body, const Eigen::M
 void copy_covariance(const odometry::Matrix6d& c, boost::array<double, 36>& out) {
   for (int r = 0; r < 6; ++r)
     for (int k = 0; k < 6; ++k) out[static_cast<std::size_t>(6 * r + k)] = c(r, k);
+}
+
+// The pose is exact at the first frame (odom is defined there), but fusing consumers such as
+// robot_localization invert the covariance: a floor on its diagonal keeps it positive definite
+// (1e-9 m^2 and rad^2: far below any real uncertainty).
+constexpr double kMinPoseVariance = 1e-9;
+
+void floor_diagonal(boost::array<double, 36>& cov) {
+  for (std::size_t i = 0; i < 36; i += 7) cov[i] = std::max(cov[i], kMinPoseVariance);
 }
 
 }  // namespace
@@ -287,6 +297,7 @@ void VisualOdometry::publish(const odometry::FrameResult& result, const ros::Tim
   odom.pose.pose = tf2::toMsg(odom_T_base);
   copy_covariance(to_parent_axes(AdB * result.pose_covariance * AdB.transpose(), odom_T_base.linear()),
                   odom.pose.covariance);
+  floor_diagonal(odom.pose.covariance);
   const odometry::Vector6d twist = AdB * result.velocity;  // camera twist -> base_link twist
   odom.twist.twist.linear.x = twist[0];
   odom.twist.twist.linear.y = twist[1];

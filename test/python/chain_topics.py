@@ -27,6 +27,7 @@ EXPECTED = {
     'map/road': ('nav_msgs/OccupancyGrid', 'map'),
     'map/road_likelihood': ('nav_msgs/OccupancyGrid', 'map'),
     'map/satellite_image': ('sensor_msgs/Image', 'map'),
+    'map/geo_origin': ('sensor_msgs/NavSatFix', 'map'),
     'topview/grid': ('nav_msgs/OccupancyGrid', 'base_link'),
     'topview/features': ('nav_msgs/OccupancyGrid', 'base_link'),
     'topview/image': ('sensor_msgs/Image', 'base_link'),

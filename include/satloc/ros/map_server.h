@@ -51,6 +51,7 @@ class MapServer {
   MapServerParams params_;
   std::map<std::string, ros::Publisher> layer_pubs_;
   ros::Publisher image_pub_;
+  ros::Publisher geo_origin_pub_;  ///< map/geo_origin: the map frame's origin in WGS84 (latched)
   ros::ServiceServer reload_srv_;
 };
 

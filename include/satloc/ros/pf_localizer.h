@@ -13,6 +13,7 @@
 
 #include <Eigen/Core>
 #include <diagnostic_msgs/DiagnosticArray.h>
+#include <geometry_msgs/PoseStamped.h>
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
 #include <nav_msgs/OccupancyGrid.h>
 #include <nav_msgs/Odometry.h>
@@ -27,6 +28,7 @@
 
 #include "satloc/geo/local_frame.h"
 #include "satloc/PfLocalizerConfig.h"
+#include "satloc/pf/bounded_path.h"
 #include "satloc/ros/pf_localizer_params.h"
 #include "satloc/ros/pf_resume.h"
 #include "satloc/pf/localizer.h"
@@ -74,6 +76,8 @@ class PfLocalizer {
   bool reportLost(double stamp);
   void publish(const ros::Time& t);
   void publishParticles(const std_msgs::Header& header);
+  void publishPath(const ros::Time& t);  ///< pf/path, at most ~path_publish_rate a second
+  void clearPath();  ///< a new start (initialpose, global localization, a jump back in time)
   void publishFix(const std_msgs::Header& header, const pf::Pose2& pose, const Eigen::Matrix3d& cov);
   void publishTransform(const ros::Time& t, const pf::Pose2& pose);
   void publishDiagnostics(double stamp);
@@ -108,6 +112,7 @@ class PfLocalizer {
   ros::Subscriber layer_subs_[3], odom_sub_, features_sub_, init_sub_, gps_sub_;
   ros::Publisher particles_pub_, pose_pub_, path_pub_, fix_pub_, info_pub_, diagnostics_pub_;
   double diagnostics_stamp_ = -1.0;  ///< stamp of the last /diagnostics message
+  double path_published_stamp_ = -1.0;  ///< stamp of the last pf/path (< 0: publish the next at once)
   int diagnostics_level_ = -1;       ///< its level
   ros::ServiceServer global_srv_, save_srv_;
   tf2_ros::TransformBroadcaster tf_broadcaster_;
@@ -123,7 +128,8 @@ class PfLocalizer {
   double contradicted_since_ = -1.0;       ///< stamp from which the fit has contradicted the estimate (< 0: not)
   int recoveries_reported_ = 0;            ///< pf::Localizer::fitRecoveries already logged
   double last_save_stamp_ = -1.0;          ///< stamp of the last saved pose (< 0: none yet)
-  nav_msgs::Path path_;
+  nav_msgs::Path path_;  ///< pf/path's header and its last published poses
+  pf::BoundedPath<geometry_msgs::PoseStamped> path_poses_;  ///< the estimates, within ~path_max_poses
   int frames_ = 0;
   double last_ms_ = 0.0;
 };

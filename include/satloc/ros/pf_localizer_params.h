@@ -33,6 +33,10 @@ struct PfLocalizerParams {
   double gps_max_age_s = 0.5;
   double converged_sigma_m = 2.0;           ///< "converged" when the position std dev is below
   int max_published_particles = 2000;
+  bool publish_tf = true;                   ///< broadcast map -> odom (off: another node fuses pf/pose)
+  int path_max_poses = 10000;               ///< pf/path keeps at most this many poses, older ones thinned (0: all)
+  double path_publish_rate_hz = 2.0;        ///< pf/path is republished at most this often (0: every pose)
+  double fix_altitude_sigma_m = 10.0;       ///< pf/fix's up std dev: the map is a plane, the road is not
   std::string output_dir;                   ///< where ~save_trajectory writes ("" = not set)
   double save_pose_period_s = 1.0;          ///< save the estimate every this many s of stamps (0 = never)
   bool resume = false;                      ///< start from the last saved pose, if usable

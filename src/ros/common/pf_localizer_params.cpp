@@ -180,6 +180,13 @@ void readPfLocalizerParams(const ros::NodeHandle& pnh, PfLocalizerParams* p) {
   pnh.param("converged_sigma", p->converged_sigma_m, p->converged_sigma_m);
   pnh.param("max_published_particles", p->max_published_particles, p->max_published_particles);
   require(p->max_published_particles > 0, "max_published_particles must be > 0");
+  pnh.param("publish_tf", p->publish_tf, p->publish_tf);
+  pnh.param("path_max_poses", p->path_max_poses, p->path_max_poses);
+  pnh.param("path_publish_rate", p->path_publish_rate_hz, p->path_publish_rate_hz);
+  require(p->path_max_poses == 0 || p->path_max_poses >= 2, "path_max_poses must be 0 (no bound) or >= 2");
+  require(p->path_publish_rate_hz >= 0.0, "path_publish_rate must be >= 0 (Hz; 0: every pose)");
+  pnh.param("fix_altitude_sigma", p->fix_altitude_sigma_m, p->fix_altitude_sigma_m);
+  require(p->fix_altitude_sigma_m > 0.0, "fix_altitude_sigma must be > 0 (m)");
   pnh.param("output_dir", p->output_dir, p->output_dir);
   pnh.param("lost_drop", p->lost.lost_drop, p->lost.lost_drop);
   pnh.param("lost_slow_rate", p->lost.slow_rate, p->lost.slow_rate);
