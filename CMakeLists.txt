@@ -13,7 +13,7 @@ option(SATLOC_WERROR "Treat warnings in satloc's own code as errors" OFF)
 
 set(SATLOC_ROS_DEPS roscpp nodelet std_msgs std_srvs sensor_msgs nav_msgs geometry_msgs
   stereo_msgs cv_bridge image_transport message_filters tf2 tf2_ros tf2_eigen tf2_geometry_msgs
-  diagnostic_msgs rosbag tf2_msgs dynamic_reconfigure)
+  diagnostic_msgs diagnostic_updater rosbag tf2_msgs dynamic_reconfigure)
 find_package(catkin REQUIRED COMPONENTS ${SATLOC_ROS_DEPS})
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d video)
 find_package(Eigen3 REQUIRED)

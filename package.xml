@@ -32,6 +32,7 @@
   <depend>tf2_eigen</depend>
   <depend>tf2_geometry_msgs</depend>
   <depend>diagnostic_msgs</depend>
+  <depend>diagnostic_updater</depend>
   <depend>rosbag</depend>
   <depend>dynamic_reconfigure</depend>
   <depend>tf2_msgs</depend>

@@ -48,3 +48,9 @@ tf_timeout: 0.1              # s; wait for the transforms at the cloud's stamp (
 publish_period: 2.0          # s of cloud stamps; map/cloud and map/overlay at most this often (only with subscribers)
 overlay_window_m: 100.0      # m; map/overlay is this square of the overlay around the vehicle
 save_dir: cloud_mapper       # ~save writes cloud.ply, overlay.png (+ .pgw, .yaml) here; relative = to ROS_HOME
+
+# --- /diagnostics (diagnostic_updater, under the node's name; once a second, ~diagnostic_period):
+# the rate and the stamps of the input, and how many inputs were used or refused, with the last reason.
+diagnostic_min_rate: 4.0       # Hz; a slower input is a WARN (the cameras run at 5-30 Hz)
+diagnostic_max_rate: 35.0      # Hz; a faster one too
+diagnostic_max_delay: 5.0      # s; an input stamped further behind ROS time is a WARN (and any stamp over 1 s ahead)

@@ -90,3 +90,9 @@ queue_size: 5
 # (for example a missing camera_info), or a /clock that stands still under /use_sim_time;
 # images that come again after more than this without any are reported too.
 input_check_s: 5.0
+
+# --- /diagnostics (diagnostic_updater, under the node's name; once a second, ~diagnostic_period):
+# the rate and the stamps of the input, and how many inputs were used or refused, with the last reason.
+diagnostic_min_rate: 4.0       # Hz; a slower input is a WARN (the cameras run at 5-30 Hz)
+diagnostic_max_rate: 35.0      # Hz; a faster one too
+diagnostic_max_delay: 5.0      # s; an input stamped further behind ROS time is a WARN (and any stamp over 1 s ahead)

@@ -27,3 +27,9 @@ max_pose_jump_m: 5.0      # m; a larger odom step between two clouds (a VO reset
 base_frame: base_link     # vehicle frame of the outputs; tf base_frame <- the cloud's frame must exist
 odom_frame: odom          # tf odom_frame <- base_frame (visual_odometry) places the older frames
 tf_timeout: 0.2           # s; wait for a transform at the cloud's stamp (without odom the frame is published alone)
+
+# --- /diagnostics (diagnostic_updater, under the node's name; once a second, ~diagnostic_period):
+# the rate and the stamps of the input, and how many inputs were used or refused, with the last reason.
+diagnostic_min_rate: 4.0       # Hz; a slower input is a WARN (the cameras run at 5-30 Hz)
+diagnostic_max_rate: 35.0      # Hz; a faster one too
+diagnostic_max_delay: 5.0      # s; an input stamped further behind ROS time is a WARN (and any stamp over 1 s ahead)

@@ -78,3 +78,9 @@ car_step_noise_floor: 0.1     # m; the step's position std dev is at least this 
 car_yaw_noise_floor: 0.005    # rad; the same for its yaw
 agreement_chi2: 0.0           # > 0: a fit this far (squared Mahalanobis, 6 dof; 22.46 is the 99.9 % quantile) from the
                               # Kalman prediction is accepted with its covariance widened by d^2 / agreement_chi2 (0: never)
+
+# --- /diagnostics (diagnostic_updater, under the node's name; once a second, ~diagnostic_period):
+# the rate and the stamps of the input, and how many inputs were used or refused, with the last reason.
+diagnostic_min_rate: 4.0       # Hz; a slower input is a WARN (the cameras run at 5-30 Hz)
+diagnostic_max_rate: 35.0      # Hz; a faster one too
+diagnostic_max_delay: 5.0      # s; an input stamped further behind ROS time is a WARN (and any stamp over 1 s ahead)

@@ -20,6 +20,7 @@ namespace satloc {
 CloudMapper::CloudMapper(ros::NodeHandle nh, ros::NodeHandle pnh)
     : nh_(nh), pnh_(pnh), tf_listener_(tf_buffer_) {
   readParameters();
+  diagnostics_ = std::make_unique<InputDiagnostics>(nh_, pnh_, "stereo/points2");
   map_ = mapping::CloudMap(params_.map);
   cloud_pub_ = nh_.advertise<sensor_msgs::PointCloud2>("map/cloud", 1);
   overlay_pub_ = nh_.advertise<sensor_msgs::Image>("map/overlay", 1);
@@ -145,27 +146,18 @@ std::optional<Eigen::Isometry3d> CloudMapper::lookup(const std::string& source, 
 void CloudMapper::onCloud(const sensor_msgs::PointCloud2ConstPtr& msg) {
   std::lock_guard<std::mutex> lock(mutex_);
   const std::string topic = cloud_sub_.getTopic();
-  if (msg->header.frame_id.empty()) {
-    ROS_ERROR_THROTTLE(5.0, "cloud_mapper: %s has an empty frame_id; cloud skipped", topic.c_str());
-    ++skipped_clouds_;
-    return;
-  }
+  diagnostics_->received(msg->header.stamp);
+  if (msg->header.frame_id.empty()) return refuse(topic + " has an empty frame_id");
   stereo::PointCloud cloud;
   try {
     cloud = fromPointCloud2(*msg);
   } catch (const std::exception& e) {
-    ROS_ERROR_THROTTLE(5.0, "cloud_mapper: %s %s; cloud skipped", topic.c_str(), e.what());
-    ++skipped_clouds_;
-    return;
+    return refuse(topic + " " + e.what());
   }
   std::string error;
   const auto map_T_cloud = lookup(msg->header.frame_id, msg->header.stamp, &error);
   const auto map_T_base = map_T_cloud ? lookup(params_.base_frame, msg->header.stamp, &error) : std::nullopt;
-  if (!map_T_cloud || !map_T_base) {
-    ROS_ERROR_THROTTLE(5.0, "cloud_mapper: %s: %s; cloud skipped", topic.c_str(), error.c_str());
-    ++skipped_clouds_;
-    return;
-  }
+  if (!map_T_cloud || !map_T_base) return refuse(topic + ": " + error);
   const auto t0 = std::chrono::steady_clock::now();
   mapping::thinCloud(cloud, params_.map.point_spacing_m, &thin_);
   const mapping::InsertCounts counts = map_.insert(thin_.cloud, *map_T_cloud, &thin_.weight);
@@ -181,6 +173,12 @@ void CloudMapper::onCloud(const sensor_msgs::PointCloud2ConstPtr& msg) {
   if (!canvas_) ROS_WARN_THROTTLE(10.0, "cloud_mapper: no %s yet; the overlay waits for it", grid_sub_.getTopic().c_str());
   publishInfo(msg->header.stamp, ms, counts);
   publishThrottled(msg->header.stamp, *map_T_base);
+  diagnostics_->processed();
+}
+
+void CloudMapper::refuse(const std::string& why) {
+  ++skipped_clouds_;
+  if (diagnostics_->rejected(why)) ROS_ERROR("cloud_mapper: %s; cloud skipped", why.c_str());
 }
 
 void CloudMapper::publishThrottled(const ros::Time& stamp, const Eigen::Isometry3d& map_T_base) {

@@ -5,6 +5,7 @@
 #include <sensor_msgs/Image.h>
 #include <sensor_msgs/NavSatFix.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <stdexcept>
 
@@ -42,8 +43,12 @@ sensor_msgs::NavSatFix geoOriginFix(const geo::GeoPoint& origin, const std_msgs:
 
 }  // namespace
 
-MapServer::MapServer(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
+MapServer::MapServer(ros::NodeHandle nh, ros::NodeHandle pnh)
+    : nh_(nh), pnh_(pnh), updater_(nh, pnh, pnh.getNamespace()) {
   readParameters();
+  updater_.setHardwareID("satloc");
+  updater_.add("map", this, &MapServer::reportMap);
+  diagnostics_timer_ = nh_.createTimer(ros::Duration(1.0), [this](const ros::TimerEvent&) { updater_.update(); });
   for (const char* name : kLayers) {
     layer_pubs_[name] = nh_.advertise<nav_msgs::OccupancyGrid>(std::string("map/") + name, 1, true);
   }
@@ -115,6 +120,10 @@ void MapServer::publish(maps::ServedMap map, bool from_cache) {
     publishLayer(it->first, std::move(it->second), map.grid, header);
   }
   geo_origin_pub_.publish(geoOriginFix(map.geo_origin, header));
+  char served[256];
+  std::snprintf(served, sizeof served, "%dx%d px at %.3f m/px%s", map.grid.width, map.grid.height,
+                map.grid.resolution, has_road ? "" : ", no road map");
+  served_ = served;
   ROS_INFO("map_server: %s: %dx%d px at %.3f m/px, origin [%.2f, %.2f], geo_origin %.7f %.7f%s%s",
            params_.map.c_str(), map.grid.width, map.grid.height, map.grid.resolution,
            map.grid.origin.x(), map.grid.origin.y(), map.geo_origin.lat, map.geo_origin.lon,
@@ -128,12 +137,26 @@ bool MapServer::reload(std_srvs::Trigger::Request&, std_srvs::Trigger::Response&
             from_cache);
     response.success = true;
     response.message = "reloaded " + params_.map;
+    reload_error_.clear();
   } catch (const maps::MapError& e) {
     ROS_ERROR("map_server: reload failed, keeping the previous map: %s", e.what());
     response.success = false;
     response.message = e.what();
+    reload_error_ = e.what();
   }
+  updater_.force_update();
   return true;
+}
+
+void MapServer::reportMap(diagnostic_updater::DiagnosticStatusWrapper& status) {
+  if (reload_error_.empty()) {
+    status.summary(diagnostic_msgs::DiagnosticStatus::OK, "serving " + params_.map);
+  } else {
+    status.summary(diagnostic_msgs::DiagnosticStatus::WARN, "the last reload failed (the previous map is served): " +
+                                                                reload_error_);
+  }
+  status.add("bundle", params_.map);
+  status.add("layers", served_);
 }
 
 }  // namespace satloc

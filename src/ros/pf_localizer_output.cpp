@@ -201,7 +201,9 @@ void PfLocalizer::publishAggregated(diagnostic_msgs::DiagnosticArray array) {
       stamp >= diagnostics_stamp_) {
     return;
   }
-  array.status[0].name = ros::this_node::getName();  // unique among the robot's nodes
+  // Unique among the robot's nodes, without the leading slash, as diagnostic_updater names the
+  // other nodes' statuses ("satloc/pf_localizer").
+  array.status[0].name = ros::this_node::getName().substr(1);
   array.status[0].hardware_id = "satloc";
   diagnostics_pub_.publish(array);
   diagnostics_stamp_ = stamp;

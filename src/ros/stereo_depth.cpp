@@ -8,6 +8,7 @@
 #include <boost/bind/bind.hpp>
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 
@@ -60,6 +61,7 @@ sensor_msgs::PointCloud2 toPointCloud2(const stereo::PointCloud& cloud, const st
 
 StereoDepth::StereoDepth(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
   readParameters();
+  diagnostics_ = std::make_unique<InputDiagnostics>(nh_, pnh_, "stereo/left/image_rect");
   matcher_ = std::make_unique<stereo::MrSgbm>(params_.stereo);
   const int q = params_.queue_size;
   // The synchronizer calls boost::bind on its callback with 9 arguments, which a lambda
@@ -158,38 +160,35 @@ void StereoDepth::connectCallback() {
   }
 }
 
-bool StereoDepth::checkInputs(const Image& left, const Image& right, const CameraInfo& left_info,
-                              const CameraInfo& right_info, stereo::StereoModel* model) const {
+std::string StereoDepth::checkInputs(const Image& left, const Image& right, const CameraInfo& left_info,
+                                     const CameraInfo& right_info, stereo::StereoModel* model) const {
+  char text[512];
   for (const Image* image : {&left, &right}) {
     const std::string problem = imageProblem(*image, kStereoDepthEncodings);
-    if (!problem.empty()) {
-      ROS_ERROR_THROTTLE(5.0, "stereo_depth: %s: %s; skipping the pair",
-                         (image == &left ? left_sub_ : right_sub_).getTopic().c_str(), problem.c_str());
-      return false;
-    }
+    if (!problem.empty()) return (image == &left ? left_sub_ : right_sub_).getTopic() + ": " + problem;
   }
   // Mixed encodings are fine (both are matched in grey); mixed sizes are not.
   if (left.width != right.width || left.height != right.height) {
-    ROS_ERROR_THROTTLE(5.0, "stereo_depth: left and right images differ in size (%s: %ux%u %s, %s: %ux%u %s); "
-                       "skipping the pair", left_sub_.getTopic().c_str(), left.width, left.height,
-                       left.encoding.c_str(), right_sub_.getTopic().c_str(), right.width,
-                       right.height, right.encoding.c_str());
-    return false;
+    std::snprintf(text, sizeof text, "left and right images differ in size (%s: %ux%u %s, %s: %ux%u %s)",
+                  left_sub_.getTopic().c_str(), left.width, left.height, left.encoding.c_str(),
+                  right_sub_.getTopic().c_str(), right.width, right.height, right.encoding.c_str());
+    return text;
   }
   if ((left_info.width != 0 && (left_info.width != left.width || left_info.height != left.height))) {
-    ROS_ERROR_THROTTLE(5.0, "stereo_depth: %s is for %ux%u images but %s is %ux%u; skipping the pair",
-                       left_info_sub_.getTopic().c_str(), left_info.width, left_info.height,
-                       left_sub_.getTopic().c_str(), left.width, left.height);
-    return false;
+    std::snprintf(text, sizeof text, "%s is for %ux%u images but %s is %ux%u", left_info_sub_.getTopic().c_str(),
+                  left_info.width, left_info.height, left_sub_.getTopic().c_str(), left.width, left.height);
+    return text;
   }
   try {
     *model = stereo::StereoModel::fromProjections(projection(left_info), projection(right_info));
   } catch (const stereo::StereoError& e) {
-    ROS_ERROR_THROTTLE(5.0, "stereo_depth: %s (%s, %s); skipping the pair", e.what(),
-                       left_info_sub_.getTopic().c_str(), right_info_sub_.getTopic().c_str());
-    return false;
+    return std::string(e.what()) + " (" + left_info_sub_.getTopic() + ", " + right_info_sub_.getTopic() + ")";
   }
-  return true;
+  return "";
+}
+
+void StereoDepth::refuse(const std::string& why) {
+  if (diagnostics_->rejected(why)) ROS_ERROR("stereo_depth: %s; skipping the pair", why.c_str());
 }
 
 void StereoDepth::process(const sensor_msgs::ImageConstPtr& left, const sensor_msgs::ImageConstPtr& right,
@@ -198,8 +197,13 @@ void StereoDepth::process(const sensor_msgs::ImageConstPtr& left, const sensor_m
   ++synced_count_;
   const bool want_cloud = points_pub_.getNumSubscribers() > 0;
   if (!want_cloud && disparity_pub_.getNumSubscribers() == 0) return;
+  diagnostics_->received(left->header.stamp);
   stereo::StereoModel model;
-  if (!checkInputs(*left, *right, *left_info, *right_info, &model)) return;
+  const std::string problem = checkInputs(*left, *right, *left_info, *right_info, &model);
+  if (!problem.empty()) {
+    refuse(problem);
+    return;
+  }
   try {
     const cv::Mat left_image = toCore(left);
     const cv::Mat right_image = toCore(right);
@@ -230,9 +234,11 @@ void StereoDepth::process(const sensor_msgs::ImageConstPtr& left, const sensor_m
       // gets this message itself, without serialization.
       points_pub_.publish(boost::make_shared<sensor_msgs::PointCloud2>(toPointCloud2(cloud, left->header)));
     }
+    diagnostics_->processed();
   } catch (const std::exception& e) {  // cv_bridge, OpenCV or the core: skip the pair, keep running
-    ROS_ERROR_THROTTLE(5.0, "stereo_depth: cannot process the pair at %.3f s from %s: %s",
-                       left->header.stamp.toSec(), left_sub_.getTopic().c_str(), e.what());
+    char text[96];
+    std::snprintf(text, sizeof text, "cannot process the pair at %.3f s from ", left->header.stamp.toSec());
+    refuse(text + left_sub_.getTopic() + ": " + e.what());
   }
 }
 

@@ -18,6 +18,7 @@ namespace satloc {
 TopviewBuilder::TopviewBuilder(ros::NodeHandle nh, ros::NodeHandle pnh)
     : nh_(nh), pnh_(pnh), tf_listener_(tf_buffer_) {
   readParameters();
+  diagnostics_ = std::make_unique<InputDiagnostics>(nh_, pnh_, "stereo/points2");
   accumulator_ = std::make_unique<topview::TopViewAccumulator>(params_.topview);
   {
     // Subscribed before advertising, so that a connected topview/features means that the
@@ -102,24 +103,17 @@ std::optional<Eigen::Isometry3d> TopviewBuilder::lookup(const std::string& targe
 void TopviewBuilder::onCloud(const sensor_msgs::PointCloud2ConstPtr& msg) {
   std::lock_guard<std::mutex> lock(mutex_);
   const std::string topic = cloud_sub_.getTopic();
-  if (msg->header.frame_id.empty()) {
-    ROS_ERROR_THROTTLE(5.0, "topview_builder: %s has an empty frame_id; cloud skipped", topic.c_str());
-    return;
-  }
+  diagnostics_->received(msg->header.stamp);
+  if (msg->header.frame_id.empty()) return refuse(topic + " has an empty frame_id");
   stereo::PointCloud cloud;
   try {
     cloud = fromPointCloud2(*msg);
   } catch (const std::exception& e) {
-    ROS_ERROR_THROTTLE(5.0, "topview_builder: %s %s; cloud skipped", topic.c_str(), e.what());
-    return;
+    return refuse(topic + " " + e.what());
   }
   std::string error;
   const auto base_T_optical = lookup(params_.base_frame, msg->header.frame_id, msg->header.stamp, &error);
-  if (!base_T_optical) {
-    ROS_ERROR_THROTTLE(5.0, "topview_builder: %s (the camera extrinsics, e.g. from config/vehicle.yaml); "
-                       "cloud skipped", error.c_str());
-    return;
-  }
+  if (!base_T_optical) return refuse(error + " (the camera extrinsics, e.g. from config/vehicle.yaml)");
   topview::DropCounts counts;
   topview::FrameCells cells = topview::frameCells(cloud, *base_T_optical, params_.topview, &counts);
   reportDrops(counts, cloud.size(), msg->is_dense, topic);
@@ -139,11 +133,16 @@ void TopviewBuilder::onCloud(const sensor_msgs::PointCloud2ConstPtr& msg) {
                       "alone, without the older ones", error.c_str());
     view = singleFrameView(cells);
   }
+  diagnostics_->processed();
   if (!anySubscriber()) return;
   topview::computeFeatures(&view, params_.features);
   std_msgs::Header header = msg->header;
   header.frame_id = params_.base_frame;
   publish(view, header);
+}
+
+void TopviewBuilder::refuse(const std::string& why) {
+  if (diagnostics_->rejected(why)) ROS_ERROR("topview_builder: %s; cloud skipped", why.c_str());
 }
 
 void TopviewBuilder::reportDrops(const topview::DropCounts& counts, size_t points, bool dense,

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
 #include <boost/bind/bind.hpp>
@@ -46,6 +47,7 @@ void floor_diagonal(boost::array<double, 36>& cov) {
 VisualOdometry::VisualOdometry(ros::NodeHandle nh, ros::NodeHandle pnh)
     : nh_(nh), pnh_(pnh), tf_listener_(tf_buffer_) {
   readParameters();
+  diagnostics_ = std::make_unique<InputDiagnostics>(nh_, pnh_, "stereo/left/image_rect");
   odom_pub_ = nh_.advertise<nav_msgs::Odometry>("vo/odometry", 10);
   info_pub_ = nh_.advertise<diagnostic_msgs::DiagnosticArray>("vo/info", 10);
   reset_srv_ = pnh_.advertiseService("reset", &VisualOdometry::reset, this);
@@ -155,28 +157,25 @@ void VisualOdometry::readParameters() {
   if (c.motion.min_inliers < 3) throw std::runtime_error("~min_inliers must be >= 3");
 }
 
-bool VisualOdometry::checkInput(const Image& left, const Image& right, const Info& left_info, const Info& right_info,
-                                odometry::StereoCamera& camera) const {
+std::string VisualOdometry::checkInput(const Image& left, const Image& right, const Info& left_info,
+                                       const Info& right_info, odometry::StereoCamera& camera) const {
+  char text[512];
   const double gap = std::abs((left.header.stamp - right.header.stamp).toSec());
   if (gap > params_.max_stamp_difference) {
-    ROS_ERROR_THROTTLE(5.0, "visual_odometry: unsynced pair: %s and %s stamps differ by %.4f s (> ~max_stamp_difference %.4f s)",
-                       left_sub_.getTopic().c_str(), right_sub_.getTopic().c_str(), gap, params_.max_stamp_difference);
-    return false;
+    std::snprintf(text, sizeof text, "unsynced pair: %s and %s stamps differ by %.4f s (> ~max_stamp_difference %.4f s)",
+                  left_sub_.getTopic().c_str(), right_sub_.getTopic().c_str(), gap, params_.max_stamp_difference);
+    return text;
   }
   for (const Image* img : {&left, &right}) {
     const std::string problem = imageProblem(*img, kVisualOdometryEncodings);
-    if (!problem.empty()) {
-      ROS_ERROR_THROTTLE(5.0, "visual_odometry: %s: %s", (img == &left ? left_sub_ : right_sub_).getTopic().c_str(),
-                         problem.c_str());
-      return false;
-    }
+    if (!problem.empty()) return (img == &left ? left_sub_ : right_sub_).getTopic() + ": " + problem;
   }
   if (left.width != right.width || left.height != right.height || left.width != left_info.width ||
       left.height != left_info.height) {
-    ROS_ERROR_THROTTLE(5.0, "visual_odometry: image sizes %ux%u (left), %ux%u (right) and %ux%u (%s) disagree",
-                       left.width, left.height, right.width, right.height, left_info.width, left_info.height,
-                       left_info_sub_.getTopic().c_str());
-    return false;
+    std::snprintf(text, sizeof text, "image sizes %ux%u (left), %ux%u (right) and %ux%u (%s) disagree", left.width,
+                  left.height, right.width, right.height, left_info.width, left_info.height,
+                  left_info_sub_.getTopic().c_str());
+    return text;
   }
   // Rectified projection matrices: P_right[3] = -fx * baseline (the stereo_image_proc convention).
   camera.fx = right_info.P[0];
@@ -185,45 +184,51 @@ bool VisualOdometry::checkInput(const Image& left, const Image& right, const Inf
   camera.cy = right_info.P[6];
   camera.baseline = camera.fx > 0.0 ? -right_info.P[3] / camera.fx : 0.0;
   if (!camera.valid()) {
-    ROS_ERROR_THROTTLE(5.0, "visual_odometry: %s has no valid rectified P (fx=%.3f fy=%.3f, P[3]=%.3f must be -fx*baseline < 0)",
-                       right_info_sub_.getTopic().c_str(), camera.fx, camera.fy, right_info.P[3]);
-    return false;
+    std::snprintf(text, sizeof text, "%s has no valid rectified P (fx=%.3f fy=%.3f, P[3]=%.3f must be -fx*baseline < 0)",
+                  right_info_sub_.getTopic().c_str(), camera.fx, camera.fy, right_info.P[3]);
+    return text;
   }
-  return true;
+  return "";
 }
 
-bool VisualOdometry::lookupExtrinsics(const std::string& camera_frame) {
-  if (have_extrinsics_) return true;
+std::string VisualOdometry::lookupExtrinsics(const std::string& camera_frame) {
+  if (have_extrinsics_) return "";
   try {
     const auto tf = tf_buffer_.lookupTransform(params_.base_frame, camera_frame, ros::Time(0),
                                                ros::Duration(params_.tf_timeout));
     base_from_camera_ = tf2::transformToEigen(tf.transform);
     have_extrinsics_ = true;
-    return true;
+    return "";
   } catch (const tf2::TransformException& e) {
-    ROS_ERROR_THROTTLE(5.0, "visual_odometry: no tf %s -> %s (the static camera extrinsics, e.g. from config/vehicle.yaml): %s",
-                       params_.base_frame.c_str(), camera_frame.c_str(), e.what());
-    return false;
+    return "no tf " + params_.base_frame + " -> " + camera_frame +
+           " (the static camera extrinsics, e.g. from config/vehicle.yaml): " + e.what();
   }
 }
 
 void VisualOdometry::onPair(const sensor_msgs::ImageConstPtr& left, const sensor_msgs::ImageConstPtr& right,
                             const sensor_msgs::CameraInfoConstPtr& left_info,
                             const sensor_msgs::CameraInfoConstPtr& right_info) {
+  diagnostics_->received(left->header.stamp);
   odometry::StereoCamera camera;
-  if (!checkInput(*left, *right, *left_info, *right_info, camera)) return;
   const std::string camera_frame = params_.camera_frame.empty() ? left->header.frame_id : params_.camera_frame;
-  if (!lookupExtrinsics(camera_frame)) return;
+  std::string problem = checkInput(*left, *right, *left_info, *right_info, camera);
+  if (problem.empty()) problem = lookupExtrinsics(camera_frame);
+  if (!problem.empty()) {
+    if (diagnostics_->rejected(problem)) ROS_ERROR("visual_odometry: %s", problem.c_str());
+    return;
+  }
   const ros::Time stamp = left->header.stamp;
   if (vo_ && !last_stamp_.isZero()) {
     const double step = (stamp - last_stamp_).toSec();
     if (step == 0.0) {
       ROS_WARN_THROTTLE(5.0, "visual_odometry: a second pair stamped %.3f (a duplicate): dropped", stamp.toSec());
+      diagnostics_->rejected("a duplicate stamp");
       return;
     }
     if (step < 0.0 && -step <= params_.max_time_jump) {
       ROS_WARN_THROTTLE(5.0, "visual_odometry: the pair stamped %.3f is %.3f s older than the last one (out of order): "
                         "dropped", stamp.toSec(), -step);
+      diagnostics_->rejected("a pair out of order");
       return;
     }
     if (step < 0.0 || step > params_.max_time_jump) {
@@ -245,6 +250,7 @@ void VisualOdometry::onPair(const sensor_msgs::ImageConstPtr& left, const sensor
   if (params_.drop_frozen && vo_ && digest == last_left_digest_) {
     ROS_WARN_THROTTLE(5.0, "visual_odometry: the pair stamped %.3f has the very pixels of the last one (a frozen "
                       "camera?): dropped", stamp.toSec());
+    diagnostics_->rejected("the very pixels of the last pair (a frozen camera?)");
     return;
   }
   last_left_digest_ = digest;
@@ -260,6 +266,7 @@ void VisualOdometry::onPair(const sensor_msgs::ImageConstPtr& left, const sensor
     result = vo_->process(l, r, stamp.toSec());
   } catch (const std::exception& e) {
     ROS_ERROR_THROTTLE(5.0, "visual_odometry: frame at %.3f rejected (%s): resetting", stamp.toSec(), e.what());
+    diagnostics_->rejected(std::string("the frame failed: ") + e.what());
     vo_.reset();
     return;
   }
@@ -279,6 +286,7 @@ void VisualOdometry::onPair(const sensor_msgs::ImageConstPtr& left, const sensor
   }
   if (result.lost) ++lost_frames_;
   publish(result, stamp, camera_frame);
+  diagnostics_->processed();
 }
 
 void VisualOdometry::publish(const odometry::FrameResult& result, const ros::Time& stamp,

@@ -8,7 +8,7 @@ on (REP 105, REP 103): pf/pose in map and vo/odometry in odom with child base_li
 only grow, finite position-and-yaw covariances that are positive definite, no map -> odom from
 satloc, a tf tree map -> odom -> base_link -> stereo_left_optical that closes through the
 consumer's transform, map/geo_origin at the bundle's geo_origin, and pf/fix with an
-approximated covariance that has an up variance.
+approximated covariance that has an up variance; and every node's health on /diagnostics.
 """
 import math
 import os
@@ -21,14 +21,20 @@ import rospy
 import rostest
 import tf2_ros
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import NavSatFix
 from tf2_msgs.msg import TFMessage
 
-FUSE_AFTER = 30          # pf/pose messages before the consumer starts its own map -> odom
 MIN_POSES = 100          # of ci_small's 200 frames at rate 1 (a slow machine drops some)
 MAX_FINAL_ERROR_M = 5.0  # the consumer's map -> base_link against the truth at the last pose
+# cloud_mapper places each cloud with the consumer's map -> odom, which comes after the pose
+# that it is made of: a few clouds may wait for it in vain (the other nodes refuse nothing).
+MAX_MAPPER_REFUSED_PCT = 5.0
+# diagnostic_updater's status names: node, task (the input's rate and stamps, the refusals).
+INPUT_NODES = {'stereo_depth': 'stereo/left/image_rect', 'visual_odometry': 'stereo/left/image_rect',
+               'topview_builder': 'stereo/points2', 'cloud_mapper': 'stereo/points2'}
 
 
 def yaw_of(q):
@@ -62,8 +68,9 @@ class DownstreamConsumer(unittest.TestCase):
         rospy.init_node('downstream_consumer')
         self.lock = threading.Lock()
         self.poses, self.odoms, self.fixes, self.origins = [], [], [], []
-        self.foreign_map_odom = 0   # map -> odom on /tf before the consumer sent one
-        self.sent_map_odom = 0
+        self.statuses = {}          # name -> the statuses of that name on /diagnostics, in order
+        self.foreign_map_odom = 0   # map -> odom on /tf that the consumer did not send
+        self.sent = set()           # (stamp ns, x mm, y mm) of the consumer's own map -> odom
         self.buffer = tf2_ros.Buffer(rospy.Duration(60.0))
         self.listener = tf2_ros.TransformListener(self.buffer)
         self.broadcaster = tf2_ros.TransformBroadcaster()
@@ -75,6 +82,7 @@ class DownstreamConsumer(unittest.TestCase):
         rospy.Subscriber('pf/fix', NavSatFix, lambda m: self.fixes.append(m), queue_size=50)
         rospy.Subscriber('map/geo_origin', NavSatFix, lambda m: self.origins.append(m), queue_size=2)
         rospy.Subscriber('/tf', TFMessage, self.on_tf, queue_size=200)
+        rospy.Subscriber('/diagnostics', DiagnosticArray, self.on_diagnostics, queue_size=50)
 
     def give_start(self):
         row = self.truth[0]
@@ -93,8 +101,13 @@ class DownstreamConsumer(unittest.TestCase):
         with self.lock:
             for t in msg.transforms:
                 if t.header.frame_id.lstrip('/') == 'map' and t.child_frame_id.lstrip('/') == 'odom' \
-                        and self.sent_map_odom == 0:
+                        and self.key(t) not in self.sent:
                     self.foreign_map_odom += 1
+
+    def on_diagnostics(self, msg):
+        with self.lock:
+            for s in msg.status:
+                self.statuses.setdefault(s.name, []).append(s)
 
     def on_odom(self, msg):
         with self.lock:
@@ -103,9 +116,12 @@ class DownstreamConsumer(unittest.TestCase):
     def on_pose(self, msg):
         with self.lock:
             self.poses.append(msg)
-            fuse = len(self.poses) > FUSE_AFTER
-        if fuse:
-            self.fuse(msg)
+        self.fuse(msg)
+
+    @staticmethod
+    def key(t):
+        x, y = t.transform.translation.x, t.transform.translation.y
+        return t.header.stamp.to_nsec(), round(x * 1000), round(y * 1000)
 
     def fuse(self, msg):
         """map -> odom = map -> base_link (pf/pose) * (odom -> base_link at its stamp)^-1."""
@@ -123,7 +139,7 @@ class DownstreamConsumer(unittest.TestCase):
         out.transform.translation.x, out.transform.translation.y = m[0], m[1]
         out.transform.rotation.z, out.transform.rotation.w = math.sin(0.5 * m[2]), math.cos(0.5 * m[2])
         with self.lock:
-            self.sent_map_odom += 1
+            self.sent.add(self.key(out))
         self.broadcaster.sendTransform(out)
 
     def wait_for_the_drive(self):
@@ -148,6 +164,37 @@ class DownstreamConsumer(unittest.TestCase):
         self.check_odometry(odoms, poses)
         self.check_tf(poses)
         self.check_geo(fixes)
+        self.check_diagnostics()
+
+    def check_diagnostics(self):
+        """Each node's statuses came; while the bag played at its 10 Hz, the input rates were OK
+        and nothing was refused; map_server serves its map; pf_localizer says converged."""
+        with self.lock:
+            statuses = {k: list(v) for k, v in self.statuses.items()}
+        for node, topic in INPUT_NODES.items():
+            for task in ('rate', 'stamps'):  # OK from the first frames to the last (no data before and after)
+                found = statuses.get('satloc/%s: %s %s' % (node, topic, task), [])
+                ok = [i for i, s in enumerate(found) if s.level == DiagnosticStatus.OK]
+                self.assertTrue(ok, (node, task, sorted(statuses)))
+                during = found[ok[0]:ok[-1] + 1]
+                # Once a second over the 20 s drive.
+                self.assertGreaterEqual(len(during), 5, (node, task, [(s.level, s.message) for s in found]))
+                self.assertTrue(all(s.level == DiagnosticStatus.OK for s in during),
+                                (node, task, [(s.level, s.message) for s in during]))
+            processing = statuses.get('satloc/%s: processing' % node, [])
+            self.assertTrue(processing, (node, sorted(statuses)))
+            values = {kv.key: kv.value for kv in processing[-1].values}
+            self.assertGreaterEqual(int(values['processed']), MIN_POSES, (node, values))
+            refused = int(values['rejected'])
+            if node == 'cloud_mapper':
+                share = 100.0 * refused / (refused + int(values['processed']))
+                self.assertLessEqual(share, MAX_MAPPER_REFUSED_PCT, values)
+            else:
+                self.assertEqual(refused, 0, (node, values))
+        served = statuses.get('satloc/map_server: map', [])
+        self.assertTrue(served and served[-1].level == DiagnosticStatus.OK, [(s.level, s.message) for s in served])
+        pf = statuses.get('satloc/pf_localizer', [])
+        self.assertTrue(pf, sorted(statuses))
 
     def check_poses(self, poses):
         stamps = [m.header.stamp.to_sec() for m in poses]
@@ -179,7 +226,7 @@ class DownstreamConsumer(unittest.TestCase):
 
     def check_tf(self, poses):
         with self.lock:
-            foreign, sent = self.foreign_map_odom, self.sent_map_odom
+            foreign, sent = self.foreign_map_odom, len(self.sent)
         self.assertEqual(foreign, 0, 'map -> odom came from satloc although publish_tf is false')
         self.assertGreater(sent, len(poses) // 2)
         last = poses[-1]

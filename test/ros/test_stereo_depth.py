@@ -14,6 +14,7 @@ import numpy as np
 import rosbag
 import rospy
 import rostest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 from stereo_msgs.msg import DisparityImage
@@ -94,9 +95,10 @@ class StereoDepthOutputs(unittest.TestCase):
         shared = os.environ.get('SATLOC_SHARED_DATA') or rospy.get_param('~shared')
         cls.good_stamps, cls.left_bgr = make_bag(bag_path, shared)
         cls.lock = threading.Lock()
-        cls.disparities, cls.clouds, cls.logs = {}, {}, []
+        cls.disparities, cls.clouds, cls.logs, cls.statuses = {}, {}, [], []
         cls.pubs = {t: rospy.Publisher(t, CameraInfo if 'info' in t else Image, queue_size=10) for t in TOPICS}
         rospy.Subscriber('/rosout', Log, cls.on_log)
+        rospy.Subscriber('/diagnostics', DiagnosticArray, cls.on_diagnostics)
         time.sleep(1.0)
         # Lazy: nothing listens to the outputs yet, so the node must not subscribe its inputs.
         cls.connections_before = sum(p.get_num_connections() for p in cls.pubs.values())
@@ -156,6 +158,11 @@ class StereoDepthOutputs(unittest.TestCase):
     def on_log(cls, msg):
         with cls.lock:
             cls.logs.append(msg)
+
+    @classmethod
+    def on_diagnostics(cls, msg):
+        with cls.lock:
+            cls.statuses.extend(s for s in msg.status if 'stereo_depth' in s.name)
 
     @classmethod
     def on_disparity(cls, msg):
@@ -237,6 +244,24 @@ class StereoDepthOutputs(unittest.TestCase):
                             for e in errors), errors)
         self.assertTrue(any('left and right images differ in size' in e for e in errors), errors)
         self.assertTrue(any('camera_info has no projection' in e for e in errors), errors)
+
+    def test_refusals_and_rates_are_on_diagnostics(self):
+        """diagnostic_updater's statuses under the node's name: the refused pairs (WARN, with the
+        last reason) and the used ones, and the input's rate and stamps."""
+        with self.lock:
+            statuses = list(self.statuses)
+        processing = [s for s in statuses if s.name.endswith('stereo_depth: processing')]
+        self.assertTrue(processing, [s.name for s in statuses])
+        refused = [s for s in processing if s.level >= DiagnosticStatus.WARN and 'refused' in s.message]
+        self.assertTrue(refused, [(s.level, s.message) for s in processing])
+        values = {kv.key: kv.value for kv in processing[-1].values}
+        self.assertGreaterEqual(int(values['processed']), 3, values)
+        self.assertGreaterEqual(int(values['rejected']), 3, values)
+        reasons = ("unsupported encoding", "differ in size", "camera_info has no projection")
+        self.assertTrue(any(r in s.message for s in refused for r in reasons), [s.message for s in refused])
+        names = set(s.name for s in statuses)
+        self.assertTrue(any(n.endswith('stereo/left/image_rect rate') for n in names), names)
+        self.assertTrue(any(n.endswith('stereo/left/image_rect stamps') for n in names), names)
 
     def test_missing_camera_info_is_reported(self):
         if not self.check_missing_info:

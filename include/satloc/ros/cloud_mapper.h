@@ -38,6 +38,7 @@
 #include "satloc/mapping/cloud_map.h"
 #include "satloc/mapping/overlay.h"
 #include "satloc/mapping/thinning.h"
+#include "satloc/ros/input_diagnostics.h"
 
 namespace satloc {
 
@@ -74,6 +75,8 @@ class CloudMapper {
   void publishInfo(const ros::Time& stamp, double ms, const mapping::InsertCounts& counts);
 
   ros::NodeHandle nh_, pnh_;
+  std::unique_ptr<InputDiagnostics> diagnostics_;  ///< /diagnostics: the clouds' rate, stamps, refusals
+  void refuse(const std::string& why);  ///< a throttled error (the cloud is skipped) and the counts
   CloudMapperParams params_;
   tf2_ros::Buffer tf_buffer_;
   tf2_ros::TransformListener tf_listener_;

@@ -4,6 +4,7 @@
 /// from a disk cache) and publishes them as latched OccupancyGrids in the `map` frame
 /// (DESIGN §3).
 
+#include <diagnostic_updater/diagnostic_updater.h>
 #include <ros/ros.h>
 #include <std_srvs/Trigger.h>
 
@@ -46,8 +47,14 @@ class MapServer {
   void publishLayer(const std::string& name, cv::Mat layer, const geo::GridGeometry& grid,
                     const std_msgs::Header& header);
   bool reload(std_srvs::Trigger::Request& request, std_srvs::Trigger::Response& response);
+  /// /diagnostics: the map served (OK), or the last reload's failure (WARN: the old map stays).
+  void reportMap(diagnostic_updater::DiagnosticStatusWrapper& status);
 
   ros::NodeHandle nh_, pnh_;
+  diagnostic_updater::Updater updater_;
+  ros::Timer diagnostics_timer_;
+  std::string served_;         ///< what is served, for /diagnostics
+  std::string reload_error_;   ///< the last reload's failure ("" = none since the last success)
   MapServerParams params_;
   std::map<std::string, ros::Publisher> layer_pubs_;
   ros::Publisher image_pub_;

@@ -16,6 +16,7 @@
 #include <mutex>
 #include <string>
 
+#include "satloc/ros/input_diagnostics.h"
 #include "satloc/stereo/mr_sgbm.h"
 #include "satloc/stereo/point_cloud.h"
 
@@ -53,9 +54,10 @@ class StereoDepth {
   void process(const sensor_msgs::ImageConstPtr& left, const sensor_msgs::ImageConstPtr& right,
                const sensor_msgs::CameraInfoConstPtr& left_info,
                const sensor_msgs::CameraInfoConstPtr& right_info);
-  /// False (with a throttled error) if the images or camera_infos cannot be used.
-  bool checkInputs(const Image& left, const Image& right, const CameraInfo& left_info,
-                   const CameraInfo& right_info, stereo::StereoModel* model) const;
+  /// Why the images or camera_infos cannot be used, naming the topic; "" if they can.
+  std::string checkInputs(const Image& left, const Image& right, const CameraInfo& left_info,
+                          const CameraInfo& right_info, stereo::StereoModel* model) const;
+  void refuse(const std::string& why);  ///< a throttled error and the diagnostics' count
   /// Reports inputs that never arrive or never synchronize (a missing camera_info above all).
   void checkArrivals(const ros::WallTimerEvent& event);
   /// Counts a left image, and says so when images come again after more than ~input_check_s without.
@@ -66,6 +68,7 @@ class StereoDepth {
 
   ros::NodeHandle nh_, pnh_;
   StereoDepthParams params_;
+  std::unique_ptr<InputDiagnostics> diagnostics_;  ///< /diagnostics: the stereo pairs' rate, stamps, refusals
   std::unique_ptr<stereo::MrSgbm> matcher_;
   std::mutex process_mutex_;   // MrSgbm is not reentrant; a nodelet manager may be multi-threaded
   std::mutex connect_mutex_;

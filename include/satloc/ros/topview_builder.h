@@ -28,6 +28,7 @@
 #include <string>
 
 #include "satloc/maps/layers.h"
+#include "satloc/ros/input_diagnostics.h"
 #include "satloc/topview/top_view.h"
 
 namespace satloc {
@@ -69,6 +70,8 @@ class TopviewBuilder {
   void publish(const topview::TopView& view, const std_msgs::Header& header);
 
   ros::NodeHandle nh_, pnh_;
+  std::unique_ptr<InputDiagnostics> diagnostics_;  ///< /diagnostics: the clouds' rate, stamps, refusals
+  void refuse(const std::string& why);  ///< a throttled error (the cloud is skipped) and the count
   TopviewBuilderParams params_;
   tf2_ros::Buffer tf_buffer_;
   tf2_ros::TransformListener tf_listener_;

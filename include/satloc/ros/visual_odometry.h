@@ -23,6 +23,7 @@
 #include <tf2_ros/transform_listener.h>
 
 #include "satloc/odometry/stereo_odometry.h"
+#include "satloc/ros/input_diagnostics.h"
 
 namespace satloc {
 
@@ -60,14 +61,17 @@ class VisualOdometry {
   void readCarLimits(odometry::CarLimits* car);
   void onPair(const sensor_msgs::ImageConstPtr& left, const sensor_msgs::ImageConstPtr& right,
               const sensor_msgs::CameraInfoConstPtr& left_info, const sensor_msgs::CameraInfoConstPtr& right_info);
-  bool checkInput(const Image& left, const Image& right, const Info& left_info, const Info& right_info,
-                  odometry::StereoCamera& camera) const;
-  bool lookupExtrinsics(const std::string& camera_frame);
+  /// Why the pair cannot be used, naming the topic ("" if it can); fills `camera`.
+  std::string checkInput(const Image& left, const Image& right, const Info& left_info, const Info& right_info,
+                         odometry::StereoCamera& camera) const;
+  /// base_link -> camera_frame from tf; "" when known, else why not.
+  std::string lookupExtrinsics(const std::string& camera_frame);
   void publish(const odometry::FrameResult& result, const ros::Time& stamp, const std::string& camera_frame);
   bool reset(std_srvs::Trigger::Request& request, std_srvs::Trigger::Response& response);
 
   ros::NodeHandle nh_, pnh_;
   VisualOdometryParams params_;
+  std::unique_ptr<InputDiagnostics> diagnostics_;  ///< /diagnostics: the pairs' rate, stamps, refusals
   message_filters::Subscriber<Image> left_sub_, right_sub_;
   message_filters::Subscriber<Info> left_info_sub_, right_info_sub_;
   std::unique_ptr<message_filters::Synchronizer<ExactPolicy>> exact_sync_;
