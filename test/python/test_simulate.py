@@ -788,3 +788,28 @@ def test_one_band_16_bit_utm_orthophoto_is_draped_in_place(tmp_path):
     # The ramp runs west to east (darker west): the ramp survives the draping.
     quarter = grey.shape[1] // 4
     assert np.mean(grey[:, :quarter]) + 10 < np.mean(grey[:, -quarter:])
+
+
+@needs_sim
+def test_the_drives_size_is_foreseen_and_a_full_disk_is_refused_by_name(ci_small, tmp_path):
+    """simulate refuses, before rendering, a drive that its disk cannot hold (a sweep's 5 km
+    drive at 20 Hz is tens of GB), with a message naming the folder and the sizes; its size
+    estimate matches what ci_small really wrote."""
+    from satloc.sim.config import WorldError
+    from satloc.sim.simulate import MIN_FREE_BYTES, check_disk, drive_bytes
+    import pathlib
+    import shutil
+    ci_small = pathlib.Path(ci_small[0])
+    world = yaml.safe_load((ci_small / 'world.yaml').read_text())
+    frames = len((ci_small / 'ground_truth.tum').read_text().split('\n')) - 1
+    written = os.path.getsize(ci_small / 'drive.bag') + sum(
+        os.path.getsize(p) for p in (ci_small / 'gt_disparity').iterdir())
+    foreseen = drive_bytes(world['camera'], frames, int(world['gt_disparity_every']))
+    assert 0.8 * written <= foreseen <= 1.25 * written, (foreseen, written)
+    free = shutil.disk_usage(str(tmp_path)).free
+    check_disk(str(tmp_path), max(0, free - MIN_FREE_BYTES - 10 ** 8), 'a small drive')  # fits
+    with pytest.raises(WorldError) as e:
+        check_disk(str(tmp_path), free, 'the drive (9 frames of 10x10)')
+    message = str(e.value)
+    assert 'the drive (9 frames of 10x10) needs about' in message and str(tmp_path) in message
+    assert 'GB free' in message

@@ -2,6 +2,7 @@
 import copy
 import math
 import os
+import shutil
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -12,6 +13,7 @@ from satloc.geo import LocalCartesian
 from satloc.mapbundle import write_bundle
 from satloc.sim import motion_blur, output, satellite
 from satloc.sim.builder import World
+from satloc.sim.config import WorldError
 from satloc.sim.writer import WriterProcess
 
 
@@ -86,6 +88,29 @@ def _rendered_frames(w, n, distorter):
             yield frame
 
 
+# Free space that simulate leaves on the output's disk (bytes): below it, the drive stops with a
+# clear error instead of a bag cut off by a full disk (and other programs starved of space).
+MIN_FREE_BYTES = 2 * 1024 ** 3
+DISK_CHECK_EVERY = 100  # frames between checks of the free space while the drive is written
+
+
+def drive_bytes(camera, frames, gt_every):
+    """The dataset's size, about: two rgb8 images a frame (uncompressed) and every gt_every-th
+    frame a float disparity with its label image."""
+    pixels = int(camera['width']) * int(camera['height'])
+    return frames * (2 * 3 * pixels + 600) + (frames // max(1, gt_every) + 1) * 5 * pixels
+
+
+def check_disk(out, need, what):
+    """Raises WorldError naming the folder, the need and the free space when `need` more bytes
+    would leave less than MIN_FREE_BYTES."""
+    free = shutil.disk_usage(out).free
+    if free - need < MIN_FREE_BYTES:
+        raise WorldError('%s needs about %.1f GB more in %s, but its disk has %.1f GB free (simulate keeps %.0f GB '
+                         'free); free some space or write elsewhere (--out)'
+                         % (what, need / 1e9, out, free / 1e9, MIN_FREE_BYTES / 1024 ** 3))
+
+
 def simulate(world, out, progress=True, max_frames=None, raw=False, bag_compression='none'):
     """Writes the dataset; returns a summary dict (frames, distance, timings)."""
     t0 = time.time()
@@ -97,6 +122,9 @@ def simulate(world, out, progress=True, max_frames=None, raw=False, bag_compress
     w.exposure = 1.0 + world['sensor']['exposure_variation'] * route.smooth_noise(rng, n, 1.0, 0.97)
     t_world = time.time() - t0
     cam = world['camera']
+    gt_every = int(world['gt_disparity_every'])
+    check_disk(out, drive_bytes(cam, n, gt_every) // (2 if bag_compression != 'none' else 1),
+               'the drive (%d frames of %dx%d)' % (n, cam['width'], cam['height']))
     # The bag and the gt_disparity files are written by a process of their own (see
     # satloc.sim.writer); started here, its start-up overlaps the satellite render.
     writer = WriterProcess((os.path.join(out, 'drive.bag'), cam, w.mount_left, w.mount_right),
@@ -120,7 +148,9 @@ def simulate(world, out, progress=True, max_frames=None, raw=False, bag_compress
             writer.submit('write_frame', t, left, right)
             writer.submit('write_odometry', t, T, (float(w.speed[k]), 0.0, 0.0), (0.0, 0.0, float(w.yaw_rate[k])))
             tum.append(output.tum_line(t, T))
-            if k % int(world['gt_disparity_every']) == 0:
+            if k % DISK_CHECK_EVERY == 0 and k > 0:  # another writer may share the disk (a sweep's workers)
+                check_disk(out, 0, 'the drive, at frame %d of %d,' % (k, n))
+            if k % gt_every == 0:
                 writer.submit('gt_disparity', os.path.join(out, 'gt_disparity'), k, depth, label,
                               cam['fx'], cam['baseline_m'])
             if gps['enabled'] and (k % max(1, int(round(world['route']['rate_hz'] / gps['rate_hz']))) == 0):
