@@ -29,8 +29,9 @@ find_path(GeographicLib_INCLUDE_DIR GeographicLib/LocalCartesian.hpp REQUIRED)
 find_library(GeographicLib_LIBRARY NAMES GeographicLib Geographic REQUIRED)
 
 catkin_python_setup()
-# pf_localizer's run-time parameters (PfLocalizerConfig.h in the devel space).
-generate_dynamic_reconfigure_options(cfg/PfLocalizer.cfg)
+# The nodes' run-time parameters (<Node>Config.h in the devel space).
+generate_dynamic_reconfigure_options(cfg/PfLocalizer.cfg cfg/StereoDepth.cfg cfg/TopviewBuilder.cfg
+  cfg/VisualOdometry.cfg)
 
 catkin_package(
   INCLUDE_DIRS include
@@ -92,6 +93,9 @@ function(satloc_add_node name)
   endif()
   add_library(satloc_${name} ${sources})
   target_include_directories(satloc_${name} SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
+  # The dynamic_reconfigure headers (cfg/*.cfg) are generated into the devel space.
+  add_dependencies(satloc_${name} ${PROJECT_NAME}_gencfg)
+  target_include_directories(satloc_${name} PRIVATE ${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_INCLUDE_DESTINATION})
   target_link_libraries(satloc_${name} PUBLIC satloc_ros satloc_core ${catkin_LIBRARIES})
   target_compile_options(satloc_${name} PRIVATE ${SATLOC_WARNINGS})
   if(EXISTS ${PROJECT_SOURCE_DIR}/src/ros/${name}_nodelet.cpp)
@@ -114,8 +118,6 @@ satloc_add_node(visual_odometry)
 satloc_add_node(stereo_depth)
 satloc_add_node(topview_builder)
 satloc_add_node(pf_localizer)
-add_dependencies(satloc_pf_localizer ${PROJECT_NAME}_gencfg)
-target_include_directories(satloc_pf_localizer PRIVATE ${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_INCLUDE_DESTINATION})
 satloc_add_node(cloud_mapper)
 # build_map (DESIGN §5): the offline cloud + overlay of a dataset, a C++ tool reading the bag.
 add_executable(build_map src/ros/build_map_tool.cpp)

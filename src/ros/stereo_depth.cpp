@@ -92,6 +92,8 @@ StereoDepth::StereoDepth(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   points_pub_ = nh_.advertise<sensor_msgs::PointCloud2>("stereo/points2", 1, connect, connect);
   arrival_timer_ = nh_.createWallTimer(ros::WallDuration(params_.input_check_s),
                                        &StereoDepth::checkArrivals, this);
+  reconfigure_ = std::make_unique<dynamic_reconfigure::Server<StereoDepthConfig>>(pnh_);
+  reconfigure_->setCallback([this](StereoDepthConfig& config, uint32_t level) { onReconfigure(config, level); });
   const auto& s = params_.stereo;
   ROS_INFO("stereo_depth: %s, %d level(s), %d disparities (%d at full resolution), rows %.2f-%.2f of the image "
            "(%.2f-%.2f at full resolution), %d thread(s) (0 = OpenCV's), %s sync; waiting for subscribers on %s and %s",
@@ -208,9 +210,15 @@ void StereoDepth::process(const sensor_msgs::ImageConstPtr& left, const sensor_m
     const cv::Mat left_image = toCore(left);
     const cv::Mat right_image = toCore(right);
     cv::Mat disparity;
-    {
+    cv::Range rows;
+    int max_disparity = 0;
+    stereo::CloudLimits cloud_params;
+    {  // the matcher and the depth range as they are for this pair (onReconfigure may swap them)
       std::lock_guard<std::mutex> lock(process_mutex_);
       disparity = matcher_->compute(left_image, right_image);
+      rows = matcher_->roiRows(disparity.rows);
+      max_disparity = matcher_->maxDisparity();
+      cloud_params = params_.cloud;
     }
     if (disparity_pub_.getNumSubscribers() > 0) {
       auto msg = boost::make_shared<stereo_msgs::DisparityImage>();
@@ -218,18 +226,17 @@ void StereoDepth::process(const sensor_msgs::ImageConstPtr& left, const sensor_m
       msg->image = *cv_bridge::CvImage(left->header, enc::TYPE_32FC1, disparity).toImageMsg();
       msg->f = static_cast<float>(model.fx);
       msg->T = static_cast<float>(model.baseline);
-      const cv::Range rows = matcher_->roiRows(disparity.rows);
       msg->valid_window.x_offset = 0;
       msg->valid_window.y_offset = static_cast<uint32_t>(rows.start);
       msg->valid_window.width = static_cast<uint32_t>(disparity.cols);
       msg->valid_window.height = static_cast<uint32_t>(rows.size());
       msg->min_disparity = 0.0f;
-      msg->max_disparity = static_cast<float>(matcher_->maxDisparity());
+      msg->max_disparity = static_cast<float>(max_disparity);
       msg->delta_d = 1.0f / 16.0f;  // SGBM's sub-pixel step
       disparity_pub_.publish(msg);
     }
     if (want_cloud) {
-      const stereo::PointCloud cloud = stereo::reprojectToCloud(disparity, left_image, model, params_.cloud);
+      const stereo::PointCloud cloud = stereo::reprojectToCloud(disparity, left_image, model, cloud_params);
       // As a shared pointer: a nodelet in the same manager (topview_builder, cloud_mapper)
       // gets this message itself, without serialization.
       points_pub_.publish(boost::make_shared<sensor_msgs::PointCloud2>(toPointCloud2(cloud, left->header)));
@@ -240,6 +247,48 @@ void StereoDepth::process(const sensor_msgs::ImageConstPtr& left, const sensor_m
     std::snprintf(text, sizeof text, "cannot process the pair at %.3f s from ", left->header.stamp.toSec());
     refuse(text + left_sub_.getTopic() + ": " + e.what());
   }
+}
+
+void StereoDepth::onReconfigure(StereoDepthConfig& c, uint32_t /*level*/) {
+  StereoDepthParams p = params_;
+  p.stereo.uniqueness_ratio = c.uniqueness_ratio;
+  p.stereo.lr_max_diff = c.lr_max_diff;
+  p.stereo.speckle_window = c.speckle_window;
+  p.stereo.speckle_range = c.speckle_range;
+  p.cloud.min_depth = c.min_depth;
+  p.cloud.max_depth = c.max_depth;
+  const stereo::StereoParams& s = params_.stereo;
+  if (p.stereo.uniqueness_ratio == s.uniqueness_ratio && p.stereo.lr_max_diff == s.lr_max_diff &&
+      p.stereo.speckle_window == s.speckle_window && p.stereo.speckle_range == s.speckle_range &&
+      p.cloud.min_depth == params_.cloud.min_depth && p.cloud.max_depth == params_.cloud.max_depth) {
+    return;  // the server's first call, with the start values
+  }
+  const auto restore = [&] {
+    c.uniqueness_ratio = params_.stereo.uniqueness_ratio;
+    c.lr_max_diff = params_.stereo.lr_max_diff;
+    c.speckle_window = params_.stereo.speckle_window;
+    c.speckle_range = params_.stereo.speckle_range;
+    c.min_depth = params_.cloud.min_depth;
+    c.max_depth = params_.cloud.max_depth;
+  };
+  if (!(p.cloud.max_depth > p.cloud.min_depth)) {
+    ROS_ERROR("stereo_depth: reconfigure refused: max_depth (%.2f m) must exceed min_depth (%.2f m)",
+              p.cloud.max_depth, p.cloud.min_depth);
+    return restore();
+  }
+  std::unique_ptr<stereo::MrSgbm> matcher;
+  try {
+    matcher = std::make_unique<stereo::MrSgbm>(p.stereo);
+  } catch (const std::exception& e) {
+    ROS_ERROR("stereo_depth: reconfigure refused: %s", e.what());
+    return restore();
+  }
+  std::lock_guard<std::mutex> lock(process_mutex_);
+  matcher_ = std::move(matcher);
+  params_ = p;
+  ROS_INFO("stereo_depth: reconfigured: uniqueness %d %%, left-right %d px, speckles %d px / %.1f px, depths "
+           "%.2f-%.2f m", p.stereo.uniqueness_ratio, p.stereo.lr_max_diff, p.stereo.speckle_window,
+           p.stereo.speckle_range, p.cloud.min_depth, p.cloud.max_depth);
 }
 
 void StereoDepth::noteLeftImage() {

@@ -32,6 +32,8 @@ TopviewBuilder::TopviewBuilder(ros::NodeHandle nh, ros::NodeHandle pnh)
     features_pub_ = nh_.advertise<nav_msgs::OccupancyGrid>("topview/features", 2);
     image_pub_ = nh_.advertise<sensor_msgs::Image>("topview/image", 2);
   }
+  reconfigure_ = std::make_unique<dynamic_reconfigure::Server<TopviewBuilderConfig>>(pnh_);
+  reconfigure_->setCallback([this](TopviewBuilderConfig& config, uint32_t level) { onReconfigure(config, level); });
   const auto grid = topview::topViewGrid(params_.topview);
   ROS_INFO("topview_builder: %dx%d cells of %.3f m, %d frame(s), waiting for %s", grid.width, grid.height,
            grid.resolution, params_.accumulate ? params_.topview.frames : 1, cloud_sub_.getTopic().c_str());
@@ -139,6 +141,41 @@ void TopviewBuilder::onCloud(const sensor_msgs::PointCloud2ConstPtr& msg) {
   std_msgs::Header header = msg->header;
   header.frame_id = params_.base_frame;
   publish(view, header);
+}
+
+void TopviewBuilder::onReconfigure(TopviewBuilderConfig& c, uint32_t /*level*/) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  topview::TopViewParams p = params_.topview;
+  p.max_range_m = c.max_range_m;
+  p.max_width_m = c.max_width_m;
+  p.min_points = c.min_points;
+  p.lowest_z = c.lowest_z;
+  p.frames = c.frames;
+  p.decay = c.decay;
+  const topview::TopViewParams& now = params_.topview;
+  if (p.max_range_m == now.max_range_m && p.max_width_m == now.max_width_m && p.min_points == now.min_points &&
+      p.lowest_z == now.lowest_z && p.frames == now.frames && p.decay == now.decay) {
+    return;  // the server's first call, with the start values
+  }
+  const bool restart = p.frames != now.frames || p.decay != now.decay;
+  try {
+    auto accumulator = std::make_unique<topview::TopViewAccumulator>(p);  // validates p
+    if (restart) accumulator_ = std::move(accumulator);
+  } catch (const std::exception& e) {
+    ROS_ERROR("topview_builder: reconfigure refused: %s", e.what());
+    const topview::TopViewParams& old = params_.topview;
+    c.max_range_m = old.max_range_m;
+    c.max_width_m = old.max_width_m;
+    c.min_points = old.min_points;
+    c.lowest_z = old.lowest_z;
+    c.frames = old.frames;
+    c.decay = old.decay;
+    return;
+  }
+  params_.topview = p;
+  ROS_INFO("topview_builder: reconfigured: range %.1f m, width %.1f m, %d point(s) a cell, %s, %d frame(s) at decay "
+           "%.2f%s", p.max_range_m, p.max_width_m, p.min_points, p.lowest_z ? "lowest points" : "mean colours",
+           p.frames, p.decay, restart ? " (the accumulation starts over)" : "");
 }
 
 void TopviewBuilder::refuse(const std::string& why) {

@@ -48,6 +48,8 @@ VisualOdometry::VisualOdometry(ros::NodeHandle nh, ros::NodeHandle pnh)
     : nh_(nh), pnh_(pnh), tf_listener_(tf_buffer_) {
   readParameters();
   diagnostics_ = std::make_unique<InputDiagnostics>(nh_, pnh_, "stereo/left/image_rect");
+  reconfigure_ = std::make_unique<dynamic_reconfigure::Server<VisualOdometryConfig>>(pnh_);
+  reconfigure_->setCallback([this](VisualOdometryConfig& config, uint32_t level) { onReconfigure(config, level); });
   odom_pub_ = nh_.advertise<nav_msgs::Odometry>("vo/odometry", 10);
   info_pub_ = nh_.advertise<diagnostic_msgs::DiagnosticArray>("vo/info", 10);
   reset_srv_ = pnh_.advertiseService("reset", &VisualOdometry::reset, this);
@@ -205,10 +207,42 @@ std::string VisualOdometry::lookupExtrinsics(const std::string& camera_frame) {
   }
 }
 
+void VisualOdometry::onReconfigure(VisualOdometryConfig& c, uint32_t /*level*/) {
+  std::lock_guard<std::mutex> lock(reconfigure_mutex_);
+  odometry::OdometryParams p = pending_core_ ? *pending_core_ : params_.core;
+  const odometry::OdometryParams before = p;
+  p.features.fast_threshold = c.fast_threshold;
+  p.features.bucket_max_features = c.bucket_max_features;
+  p.matching.predicted_search_radius_px = c.predicted_search_radius_px;
+  p.matching.max_descriptor_distance = c.max_descriptor_distance;
+  p.motion.inlier_threshold_px = c.inlier_threshold_px;
+  p.motion.min_inliers = c.min_inliers;
+  p.car.enabled = c.car_check;
+  const bool same = p.features.fast_threshold == before.features.fast_threshold &&
+                    p.features.bucket_max_features == before.features.bucket_max_features &&
+                    p.matching.predicted_search_radius_px == before.matching.predicted_search_radius_px &&
+                    p.matching.max_descriptor_distance == before.matching.max_descriptor_distance &&
+                    p.motion.inlier_threshold_px == before.motion.inlier_threshold_px &&
+                    p.motion.min_inliers == before.motion.min_inliers && p.car.enabled == before.car.enabled;
+  if (same) return;  // the server's first call, with the start values
+  pending_core_ = p;
+}
+
 void VisualOdometry::onPair(const sensor_msgs::ImageConstPtr& left, const sensor_msgs::ImageConstPtr& right,
                             const sensor_msgs::CameraInfoConstPtr& left_info,
                             const sensor_msgs::CameraInfoConstPtr& right_info) {
   diagnostics_->received(left->header.stamp);
+  {
+    std::lock_guard<std::mutex> lock(reconfigure_mutex_);
+    if (pending_core_) {
+      params_.core = *pending_core_;
+      pending_core_.reset();
+      if (vo_) {
+        ROS_INFO("visual_odometry: reconfigured: the odometry restarts at %.3f", left->header.stamp.toSec());
+        vo_.reset();
+      }
+    }
+  }
   odometry::StereoCamera camera;
   const std::string camera_frame = params_.camera_frame.empty() ? left->header.frame_id : params_.camera_frame;
   std::string problem = checkInput(*left, *right, *left_info, *right_info, camera);

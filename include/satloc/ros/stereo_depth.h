@@ -7,6 +7,7 @@
 #include <message_filters/sync_policies/approximate_time.h>
 #include <message_filters/sync_policies/exact_time.h>
 #include <message_filters/synchronizer.h>
+#include <dynamic_reconfigure/server.h>
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
@@ -16,6 +17,7 @@
 #include <mutex>
 #include <string>
 
+#include "satloc/StereoDepthConfig.h"
 #include "satloc/ros/input_diagnostics.h"
 #include "satloc/stereo/mr_sgbm.h"
 #include "satloc/stereo/point_cloud.h"
@@ -58,6 +60,8 @@ class StereoDepth {
   std::string checkInputs(const Image& left, const Image& right, const CameraInfo& left_info,
                           const CameraInfo& right_info, stereo::StereoModel* model) const;
   void refuse(const std::string& why);  ///< a throttled error and the diagnostics' count
+  /// dynamic_reconfigure: a new matcher (and depth range) between two pairs; a bad set is refused.
+  void onReconfigure(StereoDepthConfig& config, uint32_t level);
   /// Reports inputs that never arrive or never synchronize (a missing camera_info above all).
   void checkArrivals(const ros::WallTimerEvent& event);
   /// Counts a left image, and says so when images come again after more than ~input_check_s without.
@@ -70,6 +74,7 @@ class StereoDepth {
   StereoDepthParams params_;
   std::unique_ptr<InputDiagnostics> diagnostics_;  ///< /diagnostics: the stereo pairs' rate, stamps, refusals
   std::unique_ptr<stereo::MrSgbm> matcher_;
+  std::unique_ptr<dynamic_reconfigure::Server<StereoDepthConfig>> reconfigure_;
   std::mutex process_mutex_;   // MrSgbm is not reentrant; a nodelet manager may be multi-threaded
   std::mutex connect_mutex_;
   bool subscribed_ = false;

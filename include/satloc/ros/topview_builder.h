@@ -17,6 +17,7 @@
 /// message and no crash.
 
 #include <nav_msgs/OccupancyGrid.h>
+#include <dynamic_reconfigure/server.h>
 #include <ros/ros.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <tf2_ros/buffer.h>
@@ -27,6 +28,7 @@
 #include <optional>
 #include <string>
 
+#include "satloc/TopviewBuilderConfig.h"
 #include "satloc/maps/layers.h"
 #include "satloc/ros/input_diagnostics.h"
 #include "satloc/topview/top_view.h"
@@ -76,6 +78,10 @@ class TopviewBuilder {
   tf2_ros::Buffer tf_buffer_;
   tf2_ros::TransformListener tf_listener_;
   std::unique_ptr<topview::TopViewAccumulator> accumulator_;
+  std::unique_ptr<dynamic_reconfigure::Server<TopviewBuilderConfig>> reconfigure_;
+  /// dynamic_reconfigure: the point filters at the next cloud; new frames or decay start the
+  /// accumulation over; a bad set is refused.
+  void onReconfigure(TopviewBuilderConfig& config, uint32_t level);
   ros::Time last_stamp_;
   std::optional<Eigen::Isometry3d> last_pose_;  ///< odom_T_base of the last accumulated cloud
   std::mutex mutex_;  // a nodelet manager may call onCloud from several threads

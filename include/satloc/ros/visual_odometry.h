@@ -6,6 +6,8 @@
 /// inliers, ms and the lost flag); serves `~reset` (std_srvs/Trigger).
 
 #include <memory>
+#include <mutex>
+#include <optional>
 #include <string>
 
 #include <Eigen/Geometry>
@@ -14,6 +16,7 @@
 #include <message_filters/sync_policies/approximate_time.h>
 #include <message_filters/sync_policies/exact_time.h>
 #include <message_filters/synchronizer.h>
+#include <dynamic_reconfigure/server.h>
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
@@ -22,6 +25,7 @@
 #include <tf2_ros/transform_broadcaster.h>
 #include <tf2_ros/transform_listener.h>
 
+#include "satloc/VisualOdometryConfig.h"
 #include "satloc/odometry/stereo_odometry.h"
 #include "satloc/ros/input_diagnostics.h"
 
@@ -83,6 +87,11 @@ class VisualOdometry {
   tf2_ros::TransformBroadcaster tf_broadcaster_;
 
   std::unique_ptr<odometry::StereoOdometry> vo_;
+  std::unique_ptr<dynamic_reconfigure::Server<VisualOdometryConfig>> reconfigure_;
+  std::mutex reconfigure_mutex_;
+  std::optional<odometry::OdometryParams> pending_core_;  ///< reconfigured, for the next pair
+  /// dynamic_reconfigure: the new parameters restart the odometry at the next pair.
+  void onReconfigure(VisualOdometryConfig& config, uint32_t level);
   bool have_extrinsics_ = false;
   Eigen::Isometry3d base_from_camera_ = Eigen::Isometry3d::Identity();
   /// odom -> base_link of the last published frame, and where a restarted odometry continues
