@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstring>
 #include <stdexcept>
+#include <tuple>
 
 #include "satloc/maps/occupancy.h"
 #include "satloc/ros/cloud_msg.h"
@@ -143,33 +144,31 @@ void TopviewBuilder::onCloud(const sensor_msgs::PointCloud2ConstPtr& msg) {
   publish(view, header);
 }
 
+namespace {
+
+/// The reconfigurable keys of TopViewParams, for comparing and copying them as one.
+auto reconfigurable(topview::TopViewParams& p) {
+  return std::tie(p.max_range_m, p.max_width_m, p.min_points, p.lowest_z, p.frames, p.decay);
+}
+
+auto reconfigurable(TopviewBuilderConfig& c) {
+  return std::tie(c.max_range_m, c.max_width_m, c.min_points, c.lowest_z, c.frames, c.decay);
+}
+
+}  // namespace
+
 void TopviewBuilder::onReconfigure(TopviewBuilderConfig& c, uint32_t /*level*/) {
   std::lock_guard<std::mutex> lock(mutex_);
   topview::TopViewParams p = params_.topview;
-  p.max_range_m = c.max_range_m;
-  p.max_width_m = c.max_width_m;
-  p.min_points = c.min_points;
-  p.lowest_z = c.lowest_z;
-  p.frames = c.frames;
-  p.decay = c.decay;
-  const topview::TopViewParams& now = params_.topview;
-  if (p.max_range_m == now.max_range_m && p.max_width_m == now.max_width_m && p.min_points == now.min_points &&
-      p.lowest_z == now.lowest_z && p.frames == now.frames && p.decay == now.decay) {
-    return;  // the server's first call, with the start values
-  }
-  const bool restart = p.frames != now.frames || p.decay != now.decay;
+  reconfigurable(p) = reconfigurable(c);
+  if (reconfigurable(p) == reconfigurable(params_.topview)) return;  // the server's first call: the start values
+  const bool restart = p.frames != params_.topview.frames || p.decay != params_.topview.decay;
   try {
     auto accumulator = std::make_unique<topview::TopViewAccumulator>(p);  // validates p
     if (restart) accumulator_ = std::move(accumulator);
   } catch (const std::exception& e) {
     ROS_ERROR("topview_builder: reconfigure refused: %s", e.what());
-    const topview::TopViewParams& old = params_.topview;
-    c.max_range_m = old.max_range_m;
-    c.max_width_m = old.max_width_m;
-    c.min_points = old.min_points;
-    c.lowest_z = old.lowest_z;
-    c.frames = old.frames;
-    c.decay = old.decay;
+    reconfigurable(c) = reconfigurable(params_.topview);
     return;
   }
   params_.topview = p;

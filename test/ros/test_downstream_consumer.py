@@ -173,7 +173,8 @@ class DownstreamConsumer(unittest.TestCase):
             statuses = {k: list(v) for k, v in self.statuses.items()}
         for node, topic in INPUT_NODES.items():
             for task in ('rate', 'stamps'):  # OK from the first frames to the last (no data before and after)
-                found = statuses.get('satloc/%s: %s %s' % (node, topic, task), [])
+                found = [s for s in statuses.get('satloc/%s: %s %s' % (node, topic, task), [])
+                         if s.message != 'Node starting up']  # diagnostic_updater's placeholder
                 ok = [i for i, s in enumerate(found) if s.level == DiagnosticStatus.OK]
                 self.assertTrue(ok, (node, task, sorted(statuses)))
                 during = found[ok[0]:ok[-1] + 1]
