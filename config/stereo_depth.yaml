@@ -90,6 +90,11 @@ queue_size: 5
 # (for example a missing camera_info), or a /clock that stands still under /use_sim_time;
 # images that come again after more than this without any are reported too.
 input_check_s: 5.0
+# The vehicle frame on the ground: once tf has base_frame -> the left image's frame (the camera's
+# height and pitch), the node checks once per calibration that num_disparities reaches the nearest
+# ground the camera sees, and warns with the number needed when it does not (a long-focal, wide
+# rig such as hd720's needs more than the BumbleBee2's 64).
+base_frame: base_link
 
 # --- /diagnostics (diagnostic_updater, under the node's name; once a second, ~diagnostic_period):
 # the rate and the stamps of the input, and how many inputs were used or refused, with the last reason.

@@ -4,10 +4,12 @@
 #include <sensor_msgs/image_encodings.h>
 #include <sensor_msgs/point_cloud2_iterator.h>
 #include <stereo_msgs/DisparityImage.h>
+#include <tf2_eigen/tf2_eigen.h>
 
 #include <boost/bind/bind.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <stdexcept>
@@ -139,6 +141,7 @@ void StereoDepth::readParameters() {
   pnh_.param("queue_size", params_.queue_size, params_.queue_size);
   if (params_.queue_size < 1) throw std::runtime_error("parameter ~queue_size must be >= 1");
   pnh_.param("input_check_s", params_.input_check_s, params_.input_check_s);
+  pnh_.param("base_frame", params_.base_frame, params_.base_frame);
   if (!(params_.input_check_s > 0.0)) throw std::runtime_error("parameter ~input_check_s must be > 0 (s)");
 }
 
@@ -206,6 +209,7 @@ void StereoDepth::process(const sensor_msgs::ImageConstPtr& left, const sensor_m
     refuse(problem);
     return;
   }
+  checkGroundReach(model, left->header.frame_id, static_cast<int>(left->height));
   try {
     const cv::Mat left_image = toCore(left);
     const cv::Mat right_image = toCore(right);
@@ -247,6 +251,36 @@ void StereoDepth::process(const sensor_msgs::ImageConstPtr& left, const sensor_m
     std::snprintf(text, sizeof text, "cannot process the pair at %.3f s from ", left->header.stamp.toSec());
     refuse(text + left_sub_.getTopic() + ": " + e.what());
   }
+}
+
+void StereoDepth::checkGroundReach(const stereo::StereoModel& model, const std::string& frame, int height) {
+  const double fb = model.fx * model.baseline;
+  if (fb == ground_checked_fb_ || frame.empty()) return;
+  geometry_msgs::TransformStamped mount_tf;
+  try {
+    mount_tf = tf_buffer_.lookupTransform(params_.base_frame, frame, ros::Time(0));
+  } catch (const tf2::TransformException&) {
+    return;  // no mount yet: the next pair tries again
+  }
+  ground_checked_fb_ = fb;
+  const Eigen::Isometry3d base_T_camera = tf2::transformToEigen(mount_tf);
+  const Eigen::Vector3d axis = base_T_camera.linear() * Eigen::Vector3d::UnitZ();  // the optical axis
+  const stereo::CameraMount mount{base_T_camera.translation().z(), std::asin(std::clamp(-axis.z(), -1.0, 1.0))};
+  if (!(mount.height_m > 0.0)) return;
+  cv::Range rows;
+  int max_disparity = 0;
+  {
+    std::lock_guard<std::mutex> lock(process_mutex_);
+    rows = matcher_->roiRows(height);
+    max_disparity = matcher_->maxDisparity();
+  }
+  const stereo::GroundReach reach = stereo::groundReach(model, mount, rows.end - 1, max_disparity);
+  if (reach.reaches()) return;
+  ROS_WARN("stereo_depth: with fx * baseline = %.0f px m, disparities up to %d px reach down to %.2f m, but the "
+           "camera (%.2f m above %s, %.1f deg down) sees the ground from %.2f m at row %d: the road nearer than %.2f m "
+           "gets no depth; set ~num_disparities to %d or more", fb, max_disparity, reach.nearest_matched_m,
+           mount.height_m, params_.base_frame.c_str(), mount.pitch_down_rad * 180.0 / M_PI, reach.nearest_ground_m,
+           rows.end - 1, reach.nearest_matched_m, reach.disparities_needed);
 }
 
 void StereoDepth::onReconfigure(StereoDepthConfig& c, uint32_t /*level*/) {

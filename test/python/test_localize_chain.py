@@ -254,3 +254,12 @@ def test_duration_plays_only_the_first_seconds_of_the_drive(tmp_path):
     run = json.loads((out / 'run.json').read_text())
     assert run['duration_s'] == 5.0 and not run['interrupted']
     assert json.loads((out / 'metrics.json').read_text())['pf_online']['ate_rmse_m'] >= 0
+
+
+
+@pytest.mark.skipif(_why_not() is not None and not os.environ.get('SATLOC_STRICT_TESTS'), reason=str(_why_not()))
+def test_ci_smalls_disparity_range_reaches_its_nearest_ground(known_chain_run):
+    """stereo_depth checks, from tf base_link -> the left camera, that num_disparities reaches the
+    nearest ground the camera sees (test_stereo_depth.py has a rig where it does not): ci_small's
+    BumbleBee2-like rig does, and the shared run says nothing."""
+    assert 'set ~num_disparities to' not in (known_chain_run.out / 'nodes.log').read_text()

@@ -3,6 +3,7 @@
 and a PointCloud2, and reports bad input (a 16UC1 image, a size mismatch, an empty
 camera_info) on /rosout while it keeps running."""
 import os
+import re
 import struct
 import tempfile
 import threading
@@ -248,20 +249,45 @@ class StereoDepthOutputs(unittest.TestCase):
     def test_refusals_and_rates_are_on_diagnostics(self):
         """diagnostic_updater's statuses under the node's name: the refused pairs (WARN, with the
         last reason) and the used ones, and the input's rate and stamps."""
+        def counts():
+            with self.lock:
+                return [s for s in self.statuses if s.name.endswith('stereo_depth: processing')]
+        deadline = time.time() + 5.0  # once a second: the status after the last pair may be on its way
+        while time.time() < deadline and not any(
+                int({kv.key: kv.value for kv in s.values}['processed']) >= 3 for s in counts()):
+            time.sleep(0.2)
         with self.lock:
             statuses = list(self.statuses)
         processing = [s for s in statuses if s.name.endswith('stereo_depth: processing')]
         self.assertTrue(processing, [s.name for s in statuses])
         refused = [s for s in processing if s.level >= DiagnosticStatus.WARN and 'refused' in s.message]
         self.assertTrue(refused, [(s.level, s.message) for s in processing])
-        values = {kv.key: kv.value for kv in processing[-1].values}
-        self.assertGreaterEqual(int(values['processed']), 3, values)
-        self.assertGreaterEqual(int(values['rejected']), 3, values)
+        # The counts only grow; the last status may be a second older than the last pair.
+        counts = [{kv.key: kv.value for kv in s.values} for s in processing]
+        self.assertGreaterEqual(max(int(c['processed']) for c in counts), 3, counts[-1])
+        self.assertGreaterEqual(max(int(c['rejected']) for c in counts), 3, counts[-1])
         reasons = ("unsupported encoding", "differ in size", "camera_info has no projection")
         self.assertTrue(any(r in s.message for s in refused for r in reasons), [s.message for s in refused])
         names = set(s.name for s in statuses)
         self.assertTrue(any(n.endswith('stereo/left/image_rect rate') for n in names), names)
         self.assertTrue(any(n.endswith('stereo/left/image_rect stamps') for n in names), names)
+
+    def test_a_range_short_of_the_nearest_ground_is_named(self):
+        """With the camera's mount on tf (stereo_depth.test: 1.65 m high, 20 deg down), the node
+        says once that 128 disparities do not reach the ground it sees, and how many would."""
+        if not rospy.get_param('~expect_ground_warning', False):
+            self.skipTest('~expect_ground_warning is false in this .test (no mount on tf)')
+        pattern = re.compile(r'disparities up to (\d+) px reach down to ([\d.]+) m, but the camera '
+                             r'\(1\.65 m above base_link, 20\.0 deg down\) sees the ground from ([\d.]+) m '
+                             r'.* set ~num_disparities to (\d+) or more')
+        with self.lock:
+            found = [pattern.search(m.msg) for m in self.logs if m.level == Log.WARN and 'stereo_depth' in m.msg]
+        found = [f for f in found if f]
+        self.assertEqual(len(found), 1, 'once per calibration')
+        disparities, reach, ground, needed = int(found[0][1]), float(found[0][2]), float(found[0][3]), int(found[0][4])
+        self.assertEqual(disparities, 127)  # the largest of num_disparities 128
+        self.assertGreater(reach, ground)
+        self.assertTrue(needed > 128 and needed % 16 == 0 and needed * ground >= 127 * reach, needed)
 
     def test_missing_camera_info_is_reported(self):
         if not self.check_missing_info:

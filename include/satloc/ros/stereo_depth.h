@@ -11,6 +11,8 @@
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
+#include <tf2_ros/buffer.h>
+#include <tf2_ros/transform_listener.h>
 
 #include <atomic>
 #include <memory>
@@ -19,6 +21,7 @@
 
 #include "satloc/StereoDepthConfig.h"
 #include "satloc/ros/input_diagnostics.h"
+#include "satloc/stereo/ground_reach.h"
 #include "satloc/stereo/mr_sgbm.h"
 #include "satloc/stereo/point_cloud.h"
 
@@ -31,6 +34,7 @@ struct StereoDepthParams {
   bool approximate_sync = false; ///< pair images and camera_infos by nearest stamps
   int queue_size = 5;            ///< per input topic and in the synchronizer
   double input_check_s = 5.0;    ///< period of the check that the inputs arrive (s)
+  std::string base_frame = "base_link";  ///< on the ground: tf base_frame -> the left frame gives the mount
 };
 
 /// Subscribes `stereo/{left,right}/image_rect` and `stereo/{left,right}/camera_info` (in the
@@ -60,6 +64,9 @@ class StereoDepth {
   std::string checkInputs(const Image& left, const Image& right, const CameraInfo& left_info,
                           const CameraInfo& right_info, stereo::StereoModel* model) const;
   void refuse(const std::string& why);  ///< a throttled error and the diagnostics' count
+  /// Once per calibration (and as soon as tf has the camera's mount): warns, naming the cause,
+  /// when the disparity range cannot reach the nearest ground the camera sees.
+  void checkGroundReach(const stereo::StereoModel& model, const std::string& frame, int height);
   /// dynamic_reconfigure: a new matcher (and depth range) between two pairs; a bad set is refused.
   void onReconfigure(StereoDepthConfig& config, uint32_t level);
   /// Reports inputs that never arrive or never synchronize (a missing camera_info above all).
@@ -75,6 +82,9 @@ class StereoDepth {
   std::unique_ptr<InputDiagnostics> diagnostics_;  ///< /diagnostics: the stereo pairs' rate, stamps, refusals
   std::unique_ptr<stereo::MrSgbm> matcher_;
   std::unique_ptr<dynamic_reconfigure::Server<StereoDepthConfig>> reconfigure_;
+  tf2_ros::Buffer tf_buffer_;
+  tf2_ros::TransformListener tf_listener_{tf_buffer_};
+  double ground_checked_fb_ = 0.0;  ///< fx * baseline of the calibration the ground check has seen
   std::mutex process_mutex_;   // MrSgbm is not reentrant; a nodelet manager may be multi-threaded
   std::mutex connect_mutex_;
   bool subscribed_ = false;
